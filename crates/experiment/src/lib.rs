@@ -1,0 +1,1 @@
+//! The study: data sets, trials, the simulated human, metrics and figures.

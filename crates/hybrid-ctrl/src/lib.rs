@@ -1,0 +1,1 @@
+//! Hybrid intermittent joint controller (motor compliance, spec section 5).

@@ -1,0 +1,1 @@
+//! PV-RNN built from MTRNN layers (spec section 3).
