@@ -1,1 +1,69 @@
 //! Hybrid intermittent joint controller (motor compliance, spec section 5).
+//!
+//! Per joint and per controller tick (100 Hz):
+//!
+//! 1. tau_ext_hat = LPF(tau_hat - tau_act - offset): the sensed torque minus the caller's
+//!    inverse-dynamics prediction, minus a start-up offset, low-passed (first order).
+//! 2. Compliant while |tau_ext_hat| > tau_th, active otherwise, each joint on its own.
+//! 3. Active: theta_act = theta_hat + eta_a(|e|) e, e = theta_net - theta_hat, cosine gain.
+//! 4. Compliant: theta_ext = theta_hat + eta_p tau_ext_hat + f(eta_i sum tau_ext_hat), then
+//!    theta_com = theta_ext + eta_n s(theta_net - theta_hat).
+//! 5. theta* = theta_hat + clip(theta_scheme - theta_hat, +-delta), inside the joint limits.
+//!
+//! The library does not depend on a robot model: the caller computes tau_act (e.g. with
+//! `torobo-model`'s RNEA on the controller-side model) and passes it in a [`TickInput`].
+//!
+//! ```
+//! use hybrid_ctrl::{spec_joint_limits, Controller, ControllerConfig, TickInput};
+//! let (lo, hi) = spec_joint_limits();
+//! let mut ctrl = Controller::new(ControllerConfig::default(), lo, hi).unwrap();
+//! let mut input = TickInput::default();
+//! input.theta_net[9] = 0.3; // right elbow reference
+//! for _ in 0..100 {
+//!     let out = ctrl.tick(&input);
+//!     input.theta_hat = out.theta_star; // an ideal plant
+//! }
+//! assert!((input.theta_hat[9] - 0.3).abs() < 1e-3);
+//! ```
+
+mod config;
+mod controller;
+mod error;
+pub mod laws;
+
+pub use config::{ControllerConfig, PerJoint};
+pub use controller::{
+    Controller, Fault, JointMode, RobotMode, TickInput, TickOutput, TAU_SANE, THETA_SANE,
+};
+pub use error::CtrlError;
+
+/// Joints of the robot: left arm 1-6, right arm 1-6, torso 1-2, head 1-2 (spec section 1).
+pub const N_JOINTS: usize = 16;
+/// Learned arm joints (indices 0..12).
+pub const N_LEARNED: usize = 12;
+/// Torso and head joints held at constant references (indices 12..16).
+pub const N_HELD: usize = N_JOINTS - N_LEARNED;
+/// Index of the right elbow (right arm joint 4), the joint of the paper's Fig. 7.
+pub const RIGHT_ELBOW: usize = 9;
+
+/// The joint limits of spec section 1 (NRL's table), rad, as (lo, hi).
+///
+/// A convenience for tests and examples; a real setup passes the limits of its robot model.
+pub fn spec_joint_limits() -> ([f64; N_JOINTS], [f64; N_JOINTS]) {
+    const ARM_LO: [f64; 6] = [-65.0, -40.0, -155.0, -45.0, -155.0, -100.0];
+    const ARM_HI: [f64; 6] = [245.0, 100.0, 155.0, 110.0, 155.0, 100.0];
+    const TH_LO: [f64; 4] = [-75.0, -20.0, -85.0, -40.0];
+    const TH_HI: [f64; 4] = [75.0, 50.0, 85.0, 40.0];
+    let mut lo = [0.0; N_JOINTS];
+    let mut hi = [0.0; N_JOINTS];
+    for j in 0..N_JOINTS {
+        let (l, h) = if j < N_LEARNED {
+            (ARM_LO[j % 6], ARM_HI[j % 6])
+        } else {
+            (TH_LO[j - N_LEARNED], TH_HI[j - N_LEARNED])
+        };
+        lo[j] = l.to_radians();
+        hi[j] = h.to_radians();
+    }
+    (lo, hi)
+}

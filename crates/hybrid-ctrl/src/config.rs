@@ -1,0 +1,299 @@
+//! All gains, thresholds and saturations of the controller (spec section 5), TOML-loadable.
+//!
+//! Per-joint arrays have [`N_LEARNED`] entries, in the robot's joint order (left arm 1-6, then
+//! right arm 1-6). Gains are per controller tick at [`ControllerConfig::tick_rate_hz`]; angles
+//! in rad, torques in N m. The defaults and their reasons are in `docs/hybrid-ctrl.md`.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::{CtrlError, N_HELD, N_LEARNED};
+
+/// One value per learned joint.
+pub type PerJoint = [f64; N_LEARNED];
+
+/// Repeat a per-arm (6-joint) pattern on both arms.
+const fn both_arms(a: [f64; 6]) -> PerJoint {
+    [
+        a[0], a[1], a[2], a[3], a[4], a[5], a[0], a[1], a[2], a[3], a[4], a[5],
+    ]
+}
+
+/// Controller configuration. Every field has a documented default; load with
+/// [`ControllerConfig::from_toml_str`] or [`ControllerConfig::from_toml_file`] (missing keys take
+/// the default, unknown keys are an error), then [`ControllerConfig::validate`] runs implicitly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Controller rate, Hz (spec section 6: 100). Only the filter's coefficient depends on it.
+    pub tick_rate_hz: f64,
+    /// Cut-off of the first-order low-pass on tau_ext_hat, Hz; must be below tick_rate_hz / 2.
+    pub filter_cutoff_hz: f64,
+    /// Ticks at start-up (robot held still) over which the offset of tau_hat - tau_act is
+    /// averaged and then subtracted; 0 disables the calibration.
+    pub calibration_ticks: u32,
+    /// Switching threshold tau_th (N m): compliant while |tau_ext_hat| > tau_th (spec 5.2).
+    pub tau_th: PerJoint,
+    /// Threshold of the compliant scheme in `M_teach` (N m): below it the joint holds its pose.
+    pub tau_th_teach: PerJoint,
+    /// Hysteresis band (N m): a joint enters compliance only above tau_th + hysteresis and
+    /// leaves it at or below tau_th. 0 (default) = no hysteresis.
+    pub hysteresis: PerJoint,
+    /// Dwell: consecutive ticks above the entry level before a joint turns compliant.
+    /// 0 (default) = switch on the first tick.
+    pub dwell_ticks: u32,
+    /// Cosine-transition gain eta_a far from the target (|e| >= e_c) (spec 5.3).
+    pub eta_min: PerJoint,
+    /// Cosine-transition gain eta_a at the target (|e| = 0) (spec 5.3).
+    pub eta_max: PerJoint,
+    /// Error e_c (rad) at which the cosine transition reaches eta_min (spec 5.3).
+    pub e_c: PerJoint,
+    /// Proportional compliance gain eta_p, rad per N m per tick (spec 5.4).
+    pub eta_p: PerJoint,
+    /// Integral compliance gain eta_i, rad per (N m summed over ticks) (spec 5.4).
+    pub eta_i: PerJoint,
+    /// Anti-windup clip u_max of the integral term f (rad) (spec 5.4).
+    pub u_max: PerJoint,
+    /// Soft-impedance gain eta_n (dimensionless, per tick) (spec 5.5).
+    pub eta_n: PerJoint,
+    /// Soft-impedance saturation s_max of s(theta_net - theta_hat) (rad) (spec 5.5).
+    pub s_max: PerJoint,
+    /// Saturation delta of every target correction theta* - theta_hat (rad per tick) (spec 5.6).
+    pub delta: PerJoint,
+    /// Constant references of the torso and head (joints 12..16), rad.
+    pub held_reference: [f64; N_HELD],
+    /// Saturation of the held joints' target correction (rad per tick).
+    pub held_delta: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            tick_rate_hz: 100.0,
+            filter_cutoff_hz: 5.0,
+            calibration_ticks: 50,
+            // Firmware's 12/12/5/5/1.5/1.5 N m per arm, scaled by 1/10 (docs/hybrid-ctrl.md).
+            tau_th: both_arms([1.2, 1.2, 0.5, 0.5, 0.15, 0.15]),
+            tau_th_teach: both_arms([0.6, 0.6, 0.25, 0.25, 0.08, 0.08]),
+            hysteresis: [0.0; N_LEARNED],
+            dwell_ticks: 0,
+            eta_min: [0.05; N_LEARNED],
+            eta_max: [0.6; N_LEARNED],
+            e_c: [0.2; N_LEARNED],
+            // eta_p * tau_th = 0.003 rad/tick: 0.3 rad/s of yield per threshold of push.
+            eta_p: both_arms([0.0025, 0.0025, 0.006, 0.006, 0.02, 0.02]),
+            eta_i: both_arms([0.000125, 0.000125, 0.0003, 0.0003, 0.001, 0.001]),
+            u_max: [0.004; N_LEARNED],
+            eta_n: [0.02; N_LEARNED],
+            s_max: [0.15; N_LEARNED],
+            delta: [0.02; N_LEARNED],
+            held_reference: [0.0; N_HELD],
+            held_delta: 0.005,
+        }
+    }
+}
+
+fn check(
+    key: &str,
+    j: Option<usize>,
+    v: f64,
+    lo: f64,
+    hi: f64,
+    incl_lo: bool,
+) -> Result<(), CtrlError> {
+    let ok = v.is_finite() && (if incl_lo { v >= lo } else { v > lo }) && v <= hi;
+    if ok {
+        return Ok(());
+    }
+    let key = match j {
+        Some(j) => format!("{key}[{j}]"),
+        None => key.to_string(),
+    };
+    let open = if incl_lo { '[' } else { '(' };
+    Err(CtrlError::InvalidValue {
+        key,
+        value: v,
+        expected: format!("a finite value in {open}{lo}, {hi}]"),
+    })
+}
+
+fn check_all(key: &str, a: &PerJoint, lo: f64, hi: f64, incl_lo: bool) -> Result<(), CtrlError> {
+    a.iter()
+        .enumerate()
+        .try_for_each(|(j, &v)| check(key, Some(j), v, lo, hi, incl_lo))
+}
+
+impl ControllerConfig {
+    /// Parse TOML text (missing keys take the defaults) and validate it.
+    pub fn from_toml_str(text: &str) -> Result<Self, CtrlError> {
+        Self::parse(text, "<string>")
+    }
+
+    /// Read, parse and validate a TOML file.
+    pub fn from_toml_file(path: &Path) -> Result<Self, CtrlError> {
+        let text = std::fs::read_to_string(path).map_err(|source| CtrlError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    fn parse(text: &str, origin: &str) -> Result<Self, CtrlError> {
+        let cfg: Self = toml::from_str(text).map_err(|e| CtrlError::Toml {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Serialise to TOML (every key, so a run manifest records the full configuration).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("a config of numbers always serialises")
+    }
+
+    /// Check every value's range; the error names the first offending key.
+    pub fn validate(&self) -> Result<(), CtrlError> {
+        check("tick_rate_hz", None, self.tick_rate_hz, 0.0, 1.0e5, false)?;
+        let nyquist = self.tick_rate_hz / 2.0;
+        if !(self.filter_cutoff_hz.is_finite()
+            && self.filter_cutoff_hz > 0.0
+            && self.filter_cutoff_hz < nyquist)
+        {
+            return Err(CtrlError::InvalidValue {
+                key: "filter_cutoff_hz".into(),
+                value: self.filter_cutoff_hz,
+                expected: format!("a finite value in (0, tick_rate_hz / 2 = {nyquist})"),
+            });
+        }
+        check(
+            "calibration_ticks",
+            None,
+            f64::from(self.calibration_ticks),
+            0.0,
+            1.0e6,
+            true,
+        )?;
+        check_all("tau_th", &self.tau_th, 0.0, 1.0e3, false)?;
+        check_all("tau_th_teach", &self.tau_th_teach, 0.0, 1.0e3, false)?;
+        check_all("hysteresis", &self.hysteresis, 0.0, 1.0e3, true)?;
+        check(
+            "dwell_ticks",
+            None,
+            f64::from(self.dwell_ticks),
+            0.0,
+            1.0e5,
+            true,
+        )?;
+        check_all("eta_min", &self.eta_min, 0.0, 1.0, true)?;
+        check_all("eta_max", &self.eta_max, 0.0, 1.0, true)?;
+        for j in 0..N_LEARNED {
+            if self.eta_max[j] < self.eta_min[j] {
+                return Err(CtrlError::InvalidValue {
+                    key: format!("eta_max[{j}]"),
+                    value: self.eta_max[j],
+                    expected: format!("a value >= eta_min[{j}] = {}", self.eta_min[j]),
+                });
+            }
+        }
+        check_all("e_c", &self.e_c, 0.0, 10.0, false)?;
+        check_all("eta_p", &self.eta_p, 0.0, 1.0, true)?;
+        check_all("eta_i", &self.eta_i, 0.0, 1.0, true)?;
+        check_all("u_max", &self.u_max, 0.0, 1.0, true)?;
+        check_all("eta_n", &self.eta_n, 0.0, 1.0, true)?;
+        check_all("s_max", &self.s_max, 0.0, 10.0, true)?;
+        check_all("delta", &self.delta, 0.0, 1.0, false)?;
+        for (i, &v) in self.held_reference.iter().enumerate() {
+            check("held_reference", Some(i), v, -10.0, 10.0, true)?;
+        }
+        check("held_delta", None, self.held_delta, 0.0, 1.0, false)?;
+        Ok(())
+    }
+
+    /// Coefficient alpha of the first-order low-pass y += alpha (x - y):
+    /// alpha = 1 - exp(-2 pi f_c / f_tick) (exact discretisation of 1 / (1 + s / (2 pi f_c))).
+    pub fn filter_alpha(&self) -> f64 {
+        1.0 - (-2.0 * std::f64::consts::PI * self.filter_cutoff_hz / self.tick_rate_hz).exp()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_round_trip() {
+        let c = ControllerConfig::default();
+        c.validate().unwrap();
+        let back = ControllerConfig::from_toml_str(&c.to_toml_string()).unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn partial_toml_keeps_defaults() {
+        let c =
+            ControllerConfig::from_toml_str("filter_cutoff_hz = 3.0\ndwell_ticks = 2\n").unwrap();
+        assert_eq!(c.filter_cutoff_hz, 3.0);
+        assert_eq!(c.dwell_ticks, 2);
+        assert_eq!(c.tau_th, ControllerConfig::default().tau_th);
+    }
+
+    #[test]
+    fn out_of_range_names_the_key() {
+        let mut c = ControllerConfig::default();
+        c.delta[7] = -0.1;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("`delta[7]`"), "{e}");
+        let mut c = ControllerConfig::default();
+        c.eta_p[2] = f64::NAN;
+        assert!(c.validate().unwrap_err().to_string().contains("`eta_p[2]`"));
+        let mut c = ControllerConfig::default();
+        c.eta_max[4] = 0.01;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("`eta_max[4]`") && e.contains("eta_min[4]"),
+            "{e}"
+        );
+        let c = ControllerConfig {
+            filter_cutoff_hz: 60.0,
+            ..ControllerConfig::default()
+        };
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("`filter_cutoff_hz`"));
+    }
+
+    #[test]
+    fn toml_errors_name_key_and_origin() {
+        let e = ControllerConfig::from_toml_str("tau_th = [1.0, 2.0]")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("<string>") && e.contains("tau_th"), "{e}");
+        let e = ControllerConfig::from_toml_str("no_such_gain = 1.0")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no_such_gain"), "{e}");
+        let e = ControllerConfig::from_toml_str("held_delta = inf")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`held_delta`"), "{e}");
+    }
+
+    #[test]
+    fn file_errors_name_the_file() {
+        let e = ControllerConfig::from_toml_file(Path::new("/nonexistent/ctrl.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("/nonexistent/ctrl.toml"), "{e}");
+    }
+
+    #[test]
+    fn filter_alpha_matches_cutoff() {
+        let c = ControllerConfig::default();
+        let a = c.filter_alpha();
+        assert!((a - (1.0 - (-std::f64::consts::PI / 10.0).exp())).abs() < 1e-15);
+    }
+}

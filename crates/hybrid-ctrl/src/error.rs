@@ -1,0 +1,70 @@
+//! Typed errors of the controller crate.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong when building or configuring a [`crate::Controller`].
+///
+/// A running controller never fails: bad sensed values are handled by the fault path.
+#[derive(Debug, thiserror::Error)]
+pub enum CtrlError {
+    /// A configuration value is out of its range or not finite; `key` names the TOML key.
+    #[error("controller config: `{key}` = {value} is invalid: expected {expected}")]
+    InvalidValue {
+        /// TOML key, with the joint index for per-joint arrays (e.g. `tau_th[9]`).
+        key: String,
+        /// The rejected value.
+        value: f64,
+        /// The accepted range, in words.
+        expected: String,
+    },
+    /// The configuration file could not be read.
+    #[error("controller config {}: cannot read: {source}", path.display())]
+    Io {
+        /// The file that was read.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The configuration text is not valid TOML for [`crate::ControllerConfig`].
+    #[error("controller config {origin}: {message}")]
+    Toml {
+        /// The file name, or `<string>` for in-memory text.
+        origin: String,
+        /// The parser's message (names the offending key and line).
+        message: String,
+    },
+    /// A joint limit pair passed to [`crate::Controller::new`] is unusable.
+    #[error("joint limits: joint {joint}: [{lo}, {hi}] is invalid: expected finite lo < hi")]
+    InvalidLimits {
+        /// Joint index 0..16.
+        joint: usize,
+        /// Lower limit, rad.
+        lo: f64,
+        /// Upper limit, rad.
+        hi: f64,
+    },
+    /// A held (torso/head) reference lies outside that joint's limits.
+    #[error(
+        "controller config: `held_reference[{index}]` (joint {joint}) = {value} rad lies outside the joint limits [{lo}, {hi}]"
+    )]
+    HeldReferenceOutsideLimits {
+        /// Index into `held_reference` (0..4).
+        index: usize,
+        /// Joint index (12..16).
+        joint: usize,
+        /// The reference, rad.
+        value: f64,
+        /// Lower limit, rad.
+        lo: f64,
+        /// Upper limit, rad.
+        hi: f64,
+    },
+    /// A posture passed to [`crate::Controller::reset`] holds a non-finite angle.
+    #[error("reset posture: joint {joint} = {value} is not finite")]
+    NonFinitePosture {
+        /// Joint index 0..16.
+        joint: usize,
+        /// The rejected value.
+        value: f64,
+    },
+}

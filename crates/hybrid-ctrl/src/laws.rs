@@ -1,0 +1,92 @@
+//! The per-joint control laws of spec section 5, as pure functions of one joint's values.
+
+use std::f64::consts::PI;
+
+/// Symmetric clip to [-m, m] (the saturations f, s and sat_delta of spec section 5); m >= 0.
+#[inline]
+pub fn clip(x: f64, m: f64) -> f64 {
+    x.clamp(-m, m)
+}
+
+/// Cosine-transition gain (spec 5.3): u = min(|e| / e_c, 1),
+/// eta_a = eta_min + (eta_max - eta_min) (1 + cos(pi u)) / 2.
+#[inline]
+pub fn cosine_gain(e_abs: f64, eta_min: f64, eta_max: f64, e_c: f64) -> f64 {
+    let u = (e_abs / e_c).min(1.0);
+    eta_min + (eta_max - eta_min) * 0.5 * (1.0 + (PI * u).cos())
+}
+
+/// Active scheme (spec 5.3) before the safety saturation:
+/// theta_act = theta_hat + eta_a(|theta_net - theta_hat|) (theta_net - theta_hat).
+#[inline]
+pub fn active_scheme(theta_net: f64, theta_hat: f64, eta_min: f64, eta_max: f64, e_c: f64) -> f64 {
+    let e = theta_net - theta_hat;
+    theta_hat + cosine_gain(e.abs(), eta_min, eta_max, e_c) * e
+}
+
+/// Compliant PI scheme (spec 5.4): theta_ext = theta_hat + eta_p tau_ext_hat + u_int, where
+/// u_int = f(eta_i sum tau_ext_hat) is the already clipped integral term.
+#[inline]
+pub fn compliant_scheme(theta_hat: f64, tau_ext: f64, eta_p: f64, u_int: f64) -> f64 {
+    theta_hat + eta_p * tau_ext + u_int
+}
+
+/// Soft impedance (spec 5.5): theta_com = theta_ext + eta_n s(theta_net - theta_hat), s = clip to
+/// +-s_max.
+#[inline]
+pub fn soft_impedance(
+    theta_ext: f64,
+    theta_net: f64,
+    theta_hat: f64,
+    eta_n: f64,
+    s_max: f64,
+) -> f64 {
+    theta_ext + eta_n * clip(theta_net - theta_hat, s_max)
+}
+
+/// Safety (spec 5.6): theta* = theta_hat + clip(theta_scheme - theta_hat, +-delta), with the
+/// scheme's target first clipped into [lo, hi] and the result clipped into [lo, hi] again.
+///
+/// With theta_hat inside [lo - delta, hi + delta] the correction is at most delta and the
+/// target inside the limits; further outside, the limits win (the target is the nearer limit).
+#[inline]
+pub fn safe_target(theta_hat: f64, theta_scheme: f64, delta: f64, lo: f64, hi: f64) -> f64 {
+    let goal = theta_scheme.clamp(lo, hi);
+    (theta_hat + clip(goal - theta_hat, delta)).clamp(lo, hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cosine_gain_ends_and_midpoint() {
+        assert!((cosine_gain(0.0, 0.1, 0.5, 0.2) - 0.5).abs() < 1e-15);
+        assert!((cosine_gain(0.2, 0.1, 0.5, 0.2) - 0.1).abs() < 1e-15);
+        assert!((cosine_gain(7.0, 0.1, 0.5, 0.2) - 0.1).abs() < 1e-15);
+        assert!((cosine_gain(0.1, 0.1, 0.5, 0.2) - 0.3).abs() < 1e-15);
+    }
+
+    #[test]
+    fn active_moves_a_fraction_toward_the_reference() {
+        let t = active_scheme(1.0, 0.9, 0.1, 0.5, 0.2);
+        let g = cosine_gain(0.1, 0.1, 0.5, 0.2);
+        assert!((t - (0.9 + g * 0.1)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn safe_target_saturates_and_limits() {
+        assert_eq!(safe_target(0.0, 1.0, 0.02, -1.0, 1.0), 0.02);
+        assert_eq!(safe_target(0.0, -1.0, 0.02, -1.0, 1.0), -0.02);
+        assert_eq!(safe_target(0.0, 0.01, 0.02, -1.0, 1.0), 0.01);
+        assert_eq!(safe_target(0.99, 5.0, 0.02, -1.0, 1.0), 1.0);
+        assert_eq!(safe_target(1.01, 5.0, 0.02, -1.0, 1.0), 1.0);
+        assert_eq!(safe_target(3.0, 5.0, 0.02, -1.0, 1.0), 1.0);
+    }
+
+    #[test]
+    fn soft_impedance_is_saturated() {
+        assert_eq!(soft_impedance(0.0, 10.0, 0.0, 0.5, 0.1), 0.05);
+        assert_eq!(soft_impedance(0.0, -10.0, 0.0, 0.5, 0.1), -0.05);
+    }
+}
