@@ -30,12 +30,14 @@ mod config;
 mod controller;
 mod error;
 pub mod laws;
+mod motion;
 
 pub use config::{ControllerConfig, PerJoint};
 pub use controller::{
     Controller, Fault, JointMode, RobotMode, TickInput, TickOutput, TAU_SANE, THETA_SANE,
 };
 pub use error::CtrlError;
+pub use motion::MotionEstimator;
 
 /// Joints of the robot: left arm 1-6, right arm 1-6, torso 1-2, head 1-2 (spec section 1).
 pub const N_JOINTS: usize = 16;
