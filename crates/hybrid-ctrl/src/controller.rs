@@ -86,6 +86,37 @@ pub struct TickInput {
     pub tau_act: [f64; N_JOINTS],
 }
 
+impl TickInput {
+    /// Overwrite all four inputs from slices (e.g. `DVector::as_slice()`); checks the lengths
+    /// (12, 16, 16, 16) and leaves `self` unchanged on error. Does not allocate.
+    pub fn fill(
+        &mut self,
+        theta_net: &[f64],
+        theta_hat: &[f64],
+        tau_hat: &[f64],
+        tau_act: &[f64],
+    ) -> Result<(), CtrlError> {
+        let checks = [
+            ("theta_net", theta_net.len(), N_LEARNED),
+            ("theta_hat", theta_hat.len(), N_JOINTS),
+            ("tau_hat", tau_hat.len(), N_JOINTS),
+            ("tau_act", tau_act.len(), N_JOINTS),
+        ];
+        if let Some(&(name, got, expected)) = checks.iter().find(|c| c.1 != c.2) {
+            return Err(CtrlError::Length {
+                name,
+                got,
+                expected,
+            });
+        }
+        self.theta_net.copy_from_slice(theta_net);
+        self.theta_hat.copy_from_slice(theta_hat);
+        self.tau_hat.copy_from_slice(tau_hat);
+        self.tau_act.copy_from_slice(tau_act);
+        Ok(())
+    }
+}
+
 impl Default for TickInput {
     fn default() -> Self {
         Self {

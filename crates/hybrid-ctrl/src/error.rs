@@ -67,4 +67,14 @@ pub enum CtrlError {
         /// The rejected value.
         value: f64,
     },
+    /// A slice passed to [`crate::TickInput::fill`] has the wrong length.
+    #[error("tick input: `{name}` has {got} values, expected {expected}")]
+    Length {
+        /// Which input (`theta_net`, `theta_hat`, `tau_hat` or `tau_act`).
+        name: &'static str,
+        /// Its length.
+        got: usize,
+        /// The required length.
+        expected: usize,
+    },
 }

@@ -269,3 +269,22 @@ fn bad_limits_and_references_are_rejected() {
         "{e}"
     );
 }
+
+#[test]
+fn fill_checks_lengths() {
+    let mut input = TickInput::default();
+    let e = input
+        .fill(&[0.0; 12], &[0.0; 15], &[0.0; 16], &[0.0; 16])
+        .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("`theta_hat` has 15 values, expected 16"),
+        "{e}"
+    );
+    assert!(matches!(e, CtrlError::Length { .. }));
+    input
+        .fill(&[0.5; 12], &[0.1; 16], &[0.2; 16], &[0.3; 16])
+        .unwrap();
+    assert_eq!(input.theta_net[11], 0.5);
+    assert_eq!(input.tau_act[15], 0.3);
+}
