@@ -1,1 +1,14 @@
-//! The study: data sets, trials, the simulated human, metrics and figures.
+//! The study: data sets, the reference primitives, figures, PCA and run directories.
+//!
+//! - [`dataset`]: the CSV + `manifest.toml` data-set format, loading with exact error locations,
+//!   atomic writing;
+//! - [`primitives`]: the three designed reference primitives A, B, C (spec section 7);
+//! - [`plot`]: declarative figures (line charts with bands, grids, scatter/trajectory plots,
+//!   stacked time series) rendered to PNG and SVG with an embedded font;
+//! - [`pca`]: standardised two-component PCA;
+//! - [`run`]: run directories with `manifest.json` and atomic CSV/JSON writes.
+
+pub mod atomic;
+pub mod dataset;
+pub mod plot;
+pub mod primitives;

@@ -1,0 +1,819 @@
+//! Recorded joint-angle data sets: one CSV per sequence plus a `manifest.toml` (spec section 7,
+//! `docs/datasets.md`).
+//!
+//! A CSV has a header row of joint names and one row per network step (4 Hz), angles in radians.
+//! The manifest names the data set, gives each file's primitive label, the sampling rate, the joint
+//! names and limits (the limits of the softmax code, spec section 2) and how the files were made.
+//! Loading checks everything and reports the file, line and column of the first problem.
+
+use std::collections::HashSet;
+use std::fmt::Write as _;
+use std::path::{Component, Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::atomic::write_atomic;
+
+/// File name of the manifest inside a data-set directory.
+pub const MANIFEST_FILE: &str = "manifest.toml";
+
+/// Names of the 12 learned joints, in the network's order (spec section 1: left arm 1-6, then
+/// right arm 1-6).
+pub const LEARNED_JOINT_NAMES: [&str; 12] = [
+    "left_arm/joint_1",
+    "left_arm/joint_2",
+    "left_arm/joint_3",
+    "left_arm/joint_4",
+    "left_arm/joint_5",
+    "left_arm/joint_6",
+    "right_arm/joint_1",
+    "right_arm/joint_2",
+    "right_arm/joint_3",
+    "right_arm/joint_4",
+    "right_arm/joint_5",
+    "right_arm/joint_6",
+];
+
+/// Limits of arm joints 1-6 in degrees (spec section 1 table, from NRL); both arms share them.
+pub const ARM_JOINT_LIMITS_DEG: [(f64, f64); 6] = [
+    (-65.0, 245.0),
+    (-40.0, 100.0),
+    (-155.0, 155.0),
+    (-45.0, 110.0),
+    (-155.0, 155.0),
+    (-100.0, 100.0),
+];
+
+/// The 12 learned joints with their limits in radians (indices 6-11 repeat 0-5).
+pub fn torobo_arm_joints() -> Vec<JointSpec> {
+    LEARNED_JOINT_NAMES
+        .iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let (lo, hi) = ARM_JOINT_LIMITS_DEG[i % 6];
+            JointSpec {
+                name: (*name).to_owned(),
+                min_rad: lo.to_radians(),
+                max_rad: hi.to_radians(),
+            }
+        })
+        .collect()
+}
+
+/// Everything that can be wrong with a data set on disk or in memory.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    /// The file could not be read or written.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// File or directory concerned.
+        path: PathBuf,
+        /// Underlying error.
+        source: std::io::Error,
+    },
+    /// The manifest is not valid TOML or does not have the manifest's fields.
+    #[error("{}: malformed manifest: {message}", .path.display())]
+    ManifestParse {
+        /// The manifest file.
+        path: PathBuf,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+    /// The manifest parses but its content is inconsistent.
+    #[error("{}: invalid manifest: {reason}", .path.display())]
+    ManifestInvalid {
+        /// The manifest file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The manifest lists a sequence file that does not exist.
+    #[error("{}: lists sequence file '{file}', which does not exist ({})", .manifest.display(), .missing.display())]
+    MissingFile {
+        /// The manifest file.
+        manifest: PathBuf,
+        /// The file name as written in the manifest.
+        file: String,
+        /// The path that was looked for.
+        missing: PathBuf,
+    },
+    /// A sequence file has no content at all.
+    #[error("{}: empty file (expected a header row of joint names)", .path.display())]
+    EmptyFile {
+        /// The CSV file.
+        path: PathBuf,
+    },
+    /// A sequence file has a header but no data rows.
+    #[error("{}: header only, no data rows", .path.display())]
+    NoRows {
+        /// The CSV file.
+        path: PathBuf,
+    },
+    /// The header lacks joints that the manifest lists.
+    #[error("{}: line 1: missing joint column(s): {}", .path.display(), .missing.join(", "))]
+    MissingColumns {
+        /// The CSV file.
+        path: PathBuf,
+        /// Joint names absent from the header.
+        missing: Vec<String>,
+    },
+    /// The header has a column that is not one of the manifest's joints.
+    #[error("{}: line 1, column {column}: unknown joint column '{name}' (not in the manifest's joints)", .path.display())]
+    UnknownColumn {
+        /// The CSV file.
+        path: PathBuf,
+        /// 1-based column.
+        column: usize,
+        /// The header text.
+        name: String,
+    },
+    /// The header names a joint twice.
+    #[error("{}: line 1, column {column}: joint column '{name}' appears twice", .path.display())]
+    DuplicateColumn {
+        /// The CSV file.
+        path: PathBuf,
+        /// 1-based column of the second occurrence.
+        column: usize,
+        /// The joint name.
+        name: String,
+    },
+    /// A data row has the wrong number of fields.
+    #[error("{}: line {line}: {found} field(s), expected {expected} (one per header column)", .path.display())]
+    ColumnCount {
+        /// The CSV file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// Number of header columns.
+        expected: usize,
+        /// Number of fields found.
+        found: usize,
+    },
+    /// A field is not a number.
+    #[error("{}: line {line}, column {column} ({joint}): '{text}' is not a number", .path.display())]
+    NotANumber {
+        /// The CSV file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// The column's joint name.
+        joint: String,
+        /// The field's text.
+        text: String,
+    },
+    /// A field is NaN or infinite.
+    #[error("{}: line {line}, column {column} ({joint}): '{text}' is not finite", .path.display())]
+    NonFinite {
+        /// The CSV file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// The column's joint name.
+        joint: String,
+        /// The field's text.
+        text: String,
+    },
+    /// An angle lies outside its joint's limits.
+    #[error("{}: line {line}, column {column} ({joint}): {value} rad ({:.2} deg) is outside the joint limits [{min}, {max}] rad ([{:.1}, {:.1}] deg)",
+        .path.display(), .value.to_degrees(), .min.to_degrees(), .max.to_degrees())]
+    OutOfLimits {
+        /// The CSV file (or the sequence's file name for an in-memory data set).
+        path: PathBuf,
+        /// 1-based line (the header is line 1, step 0 is line 2).
+        line: u64,
+        /// 1-based column.
+        column: usize,
+        /// The column's joint name.
+        joint: String,
+        /// The angle, rad.
+        value: f64,
+        /// Lower limit, rad.
+        min: f64,
+        /// Upper limit, rad.
+        max: f64,
+    },
+    /// The last line of a file is not a data row.
+    #[error("{}: line {line}: trailing garbage after the last data row: '{text}' ({reason})", .path.display())]
+    TrailingGarbage {
+        /// The CSV file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// The line's text (fields re-joined with commas).
+        text: String,
+        /// Why it is not a data row.
+        reason: String,
+    },
+    /// The CSV reader failed (for example invalid UTF-8 or an unclosed quote).
+    #[error("{}: line {line}: {message}", .path.display())]
+    Csv {
+        /// The CSV file.
+        path: PathBuf,
+        /// 1-based line, 0 if unknown.
+        line: u64,
+        /// The reader's message.
+        message: String,
+    },
+    /// Sequences of one data set differ in length.
+    #[error("{}: {steps} steps, but {} has {expected} (all sequences must have the same length)", .path.display(), .reference.display())]
+    UnequalLength {
+        /// The sequence file that differs.
+        path: PathBuf,
+        /// Its number of steps.
+        steps: usize,
+        /// The first sequence's file.
+        reference: PathBuf,
+        /// The first sequence's number of steps.
+        expected: usize,
+    },
+    /// An in-memory data set is inconsistent (checked before writing).
+    #[error("{}: {reason}", .path.display())]
+    Invalid {
+        /// The sequence file or data set concerned.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// How the files of a data set were made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// The program that wrote them, e.g. `experiment::primitives::generate_primitives`.
+    pub generator: String,
+    /// The seed of its random number generator.
+    pub seed: u64,
+    /// The generator's version (the crate version).
+    pub version: String,
+}
+
+/// One learned joint: its name (the CSV column) and limits in radians.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    /// Joint name as used by the robot's driver, e.g. `left_arm/joint_2`.
+    pub name: String,
+    /// Lower limit, rad.
+    pub min_rad: f64,
+    /// Upper limit, rad.
+    pub max_rad: f64,
+}
+
+/// One sequence file and its primitive label.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SequenceEntry {
+    /// File name relative to the data-set directory.
+    pub file: String,
+    /// Primitive label, e.g. `A`.
+    pub label: String,
+}
+
+/// The content of `manifest.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Data-set name (normally the directory name).
+    pub name: String,
+    /// One-line description.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Sampling rate of the rows, Hz (4.0 for the network rate).
+    pub rate_hz: f64,
+    /// How the files were made.
+    pub provenance: Provenance,
+    /// The learned joints in the network's order, with the limits of the softmax code.
+    pub joints: Vec<JointSpec>,
+    /// The sequence files in order.
+    pub sequences: Vec<SequenceEntry>,
+}
+
+impl Manifest {
+    /// Checks the manifest's own consistency; `path` names it in the error.
+    pub fn validate(&self, path: &Path) -> Result<(), DatasetError> {
+        let bad = |reason: String| DatasetError::ManifestInvalid {
+            path: path.to_path_buf(),
+            reason,
+        };
+        if self.name.trim().is_empty() {
+            return Err(bad("`name` is empty".into()));
+        }
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
+            return Err(bad(format!(
+                "`rate_hz` = {} must be finite and positive",
+                self.rate_hz
+            )));
+        }
+        if self.provenance.generator.trim().is_empty() {
+            return Err(bad("`provenance.generator` is empty".into()));
+        }
+        if self.provenance.version.trim().is_empty() {
+            return Err(bad("`provenance.version` is empty".into()));
+        }
+        if self.joints.is_empty() {
+            return Err(bad("no `[[joints]]`".into()));
+        }
+        let mut names = HashSet::new();
+        for (i, j) in self.joints.iter().enumerate() {
+            if j.name.trim().is_empty() || j.name.contains([',', '"', '\n', '\r']) {
+                return Err(bad(format!(
+                    "joints[{i}]: name '{}' is empty or contains ',', '\"' or a line break",
+                    j.name
+                )));
+            }
+            if !names.insert(j.name.as_str()) {
+                return Err(bad(format!("joints[{i}]: joint '{}' listed twice", j.name)));
+            }
+            if !(j.min_rad.is_finite() && j.max_rad.is_finite() && j.min_rad < j.max_rad) {
+                return Err(bad(format!(
+                    "joints[{i}] ({}): limits [{}, {}] must be finite with min < max",
+                    j.name, j.min_rad, j.max_rad
+                )));
+            }
+        }
+        if self.sequences.is_empty() {
+            return Err(bad("no `[[sequences]]`".into()));
+        }
+        let mut files = HashSet::new();
+        for (i, s) in self.sequences.iter().enumerate() {
+            let p = Path::new(&s.file);
+            let plain = !s.file.trim().is_empty()
+                && p.components().all(|c| matches!(c, Component::Normal(_)));
+            if !plain {
+                return Err(bad(format!(
+                    "sequences[{i}]: file '{}' must be a relative path inside the data-set directory",
+                    s.file
+                )));
+            }
+            if !files.insert(s.file.as_str()) {
+                return Err(bad(format!(
+                    "sequences[{i}]: file '{}' listed twice",
+                    s.file
+                )));
+            }
+            if s.label.trim().is_empty() {
+                return Err(bad(format!(
+                    "sequences[{i}] ({}): `label` is empty",
+                    s.file
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Joint limits as (min, max) pairs, rad.
+    pub fn joint_limits(&self) -> Vec<(f64, f64)> {
+        self.joints.iter().map(|j| (j.min_rad, j.max_rad)).collect()
+    }
+}
+
+/// One recorded sequence: `steps` rows of `n_joints` angles (rad), row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sequence {
+    /// Primitive label, e.g. `A`.
+    pub label: String,
+    /// File name relative to the data-set directory.
+    pub file: String,
+    n_joints: usize,
+    values: Vec<f64>,
+}
+
+impl Sequence {
+    /// A sequence from row-major values; `values.len()` must be a multiple of `n_joints`.
+    pub fn new(
+        label: impl Into<String>,
+        file: impl Into<String>,
+        n_joints: usize,
+        values: Vec<f64>,
+    ) -> Result<Self, DatasetError> {
+        let file = file.into();
+        if n_joints == 0 || !values.len().is_multiple_of(n_joints) {
+            return Err(DatasetError::Invalid {
+                path: PathBuf::from(&file),
+                reason: format!(
+                    "{} values do not form rows of {n_joints} joints",
+                    values.len()
+                ),
+            });
+        }
+        Ok(Self {
+            label: label.into(),
+            file,
+            n_joints,
+            values,
+        })
+    }
+
+    /// Number of steps (rows).
+    pub fn steps(&self) -> usize {
+        self.values.len() / self.n_joints
+    }
+
+    /// Number of joints (columns).
+    pub fn n_joints(&self) -> usize {
+        self.n_joints
+    }
+
+    /// All angles, row-major (`steps x n_joints`), rad.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// The posture at step `t` (0-based), rad. Panics if `t >= steps()`.
+    pub fn row(&self, t: usize) -> &[f64] {
+        &self.values[t * self.n_joints..(t + 1) * self.n_joints]
+    }
+
+    /// The postures in step order.
+    pub fn rows(&self) -> std::slice::ChunksExact<'_, f64> {
+        self.values.chunks_exact(self.n_joints)
+    }
+
+    /// The trajectory of joint `j` over all steps, rad.
+    pub fn joint(&self, j: usize) -> Vec<f64> {
+        self.rows().map(|r| r[j]).collect()
+    }
+}
+
+/// A data set: its manifest and its sequences in manifest order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// The manifest.
+    pub manifest: Manifest,
+    /// The sequences, in the order of `manifest.sequences`.
+    pub sequences: Vec<Sequence>,
+    dir: Option<PathBuf>,
+}
+
+impl Dataset {
+    /// An in-memory data set; checked like a loaded one.
+    pub fn new(manifest: Manifest, sequences: Vec<Sequence>) -> Result<Self, DatasetError> {
+        let ds = Self {
+            manifest,
+            sequences,
+            dir: None,
+        };
+        ds.validate()?;
+        Ok(ds)
+    }
+
+    /// Loads and validates the data set in `dir` (its `manifest.toml` and the CSVs it lists).
+    pub fn load(dir: impl AsRef<Path>) -> Result<Self, DatasetError> {
+        let dir = dir.as_ref();
+        let mpath = dir.join(MANIFEST_FILE);
+        let text = std::fs::read_to_string(&mpath).map_err(|source| DatasetError::Io {
+            path: mpath.clone(),
+            source,
+        })?;
+        let manifest: Manifest =
+            toml::from_str(&text).map_err(|e| DatasetError::ManifestParse {
+                path: mpath.clone(),
+                message: e.to_string().trim_end().to_owned(),
+            })?;
+        manifest.validate(&mpath)?;
+        let mut sequences = Vec::with_capacity(manifest.sequences.len());
+        let mut first: Option<(PathBuf, usize)> = None;
+        for entry in &manifest.sequences {
+            let path = dir.join(&entry.file);
+            if !path.is_file() {
+                return Err(DatasetError::MissingFile {
+                    manifest: mpath.clone(),
+                    file: entry.file.clone(),
+                    missing: path,
+                });
+            }
+            let values = read_sequence_csv(&path, &manifest.joints)?;
+            let seq = Sequence::new(&entry.label, &entry.file, manifest.joints.len(), values)?;
+            match &first {
+                None => first = Some((path, seq.steps())),
+                Some((reference, expected)) if *expected != seq.steps() => {
+                    return Err(DatasetError::UnequalLength {
+                        path,
+                        steps: seq.steps(),
+                        reference: reference.clone(),
+                        expected: *expected,
+                    })
+                }
+                Some(_) => {}
+            }
+            sequences.push(seq);
+        }
+        Ok(Self {
+            manifest,
+            sequences,
+            dir: Some(dir.to_path_buf()),
+        })
+    }
+
+    /// Checks that the sequences match the manifest, have the same length, and hold finite angles
+    /// inside the joint limits. Errors name the sequence's file and the CSV line it would be on.
+    pub fn validate(&self) -> Result<(), DatasetError> {
+        let m = &self.manifest;
+        m.validate(Path::new(MANIFEST_FILE))?;
+        if m.sequences.len() != self.sequences.len() {
+            return Err(DatasetError::Invalid {
+                path: PathBuf::from(&m.name),
+                reason: format!(
+                    "manifest lists {} sequences but the data set holds {}",
+                    m.sequences.len(),
+                    self.sequences.len()
+                ),
+            });
+        }
+        let nj = m.joints.len();
+        let first = &self.sequences[0];
+        for (entry, seq) in m.sequences.iter().zip(&self.sequences) {
+            let path = PathBuf::from(&seq.file);
+            if entry.file != seq.file || entry.label != seq.label {
+                return Err(DatasetError::Invalid {
+                    path,
+                    reason: format!(
+                        "sequence ({}, {}) does not match the manifest entry ({}, {})",
+                        seq.file, seq.label, entry.file, entry.label
+                    ),
+                });
+            }
+            if seq.n_joints != nj {
+                return Err(DatasetError::Invalid {
+                    path,
+                    reason: format!("{} joints per row, manifest has {nj}", seq.n_joints),
+                });
+            }
+            if seq.steps() == 0 {
+                return Err(DatasetError::NoRows { path });
+            }
+            if seq.steps() != first.steps() {
+                return Err(DatasetError::UnequalLength {
+                    path,
+                    steps: seq.steps(),
+                    reference: PathBuf::from(&first.file),
+                    expected: first.steps(),
+                });
+            }
+            for (t, row) in seq.rows().enumerate() {
+                for (j, (&v, spec)) in row.iter().zip(&m.joints).enumerate() {
+                    let line = t as u64 + 2;
+                    if !v.is_finite() {
+                        return Err(DatasetError::NonFinite {
+                            path,
+                            line,
+                            column: j + 1,
+                            joint: spec.name.clone(),
+                            text: v.to_string(),
+                        });
+                    }
+                    if v < spec.min_rad || v > spec.max_rad {
+                        return Err(DatasetError::OutOfLimits {
+                            path,
+                            line,
+                            column: j + 1,
+                            joint: spec.name.clone(),
+                            value: v,
+                            min: spec.min_rad,
+                            max: spec.max_rad,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The directory the data set was loaded from, if any.
+    pub fn dir(&self) -> Option<&Path> {
+        self.dir.as_deref()
+    }
+
+    /// Joint names in column order.
+    pub fn joint_names(&self) -> Vec<&str> {
+        self.manifest
+            .joints
+            .iter()
+            .map(|j| j.name.as_str())
+            .collect()
+    }
+
+    /// Joint limits (min, max) in column order, rad.
+    pub fn joint_limits(&self) -> Vec<(f64, f64)> {
+        self.manifest.joint_limits()
+    }
+
+    /// Number of joints per row.
+    pub fn n_joints(&self) -> usize {
+        self.manifest.joints.len()
+    }
+
+    /// Number of steps of every sequence.
+    pub fn steps(&self) -> usize {
+        self.sequences.first().map_or(0, Sequence::steps)
+    }
+
+    /// Sampling rate, Hz.
+    pub fn rate_hz(&self) -> f64 {
+        self.manifest.rate_hz
+    }
+
+    /// The label of each sequence, in order.
+    pub fn labels(&self) -> Vec<&str> {
+        self.sequences.iter().map(|s| s.label.as_str()).collect()
+    }
+
+    /// The first sequence with this label.
+    pub fn sequence(&self, label: &str) -> Option<&Sequence> {
+        self.sequences.iter().find(|s| s.label == label)
+    }
+}
+
+/// Parses one sequence CSV against the manifest's joints; returns row-major values in the
+/// manifest's joint order (the file's columns may be in any order).
+fn read_sequence_csv(path: &Path, joints: &[JointSpec]) -> Result<Vec<f64>, DatasetError> {
+    let bytes = std::fs::read(path).map_err(|source| DatasetError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if bytes.iter().all(u8::is_ascii_whitespace) {
+        return Err(DatasetError::EmptyFile {
+            path: path.to_path_buf(),
+        });
+    }
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(bytes.as_slice());
+    let mut records = Vec::new();
+    for r in reader.records() {
+        let rec = r.map_err(|e| DatasetError::Csv {
+            path: path.to_path_buf(),
+            line: e.position().map_or(0, |p| p.line()),
+            message: e.to_string(),
+        })?;
+        records.push(rec);
+    }
+    let Some((header, rows)) = records.split_first() else {
+        return Err(DatasetError::EmptyFile {
+            path: path.to_path_buf(),
+        });
+    };
+    // column_of[c] = manifest index of file column c
+    let mut column_of = Vec::with_capacity(header.len());
+    let mut seen = vec![false; joints.len()];
+    for (c, name) in header.iter().enumerate() {
+        let Some(j) = joints.iter().position(|s| s.name == name) else {
+            return Err(DatasetError::UnknownColumn {
+                path: path.to_path_buf(),
+                column: c + 1,
+                name: name.to_owned(),
+            });
+        };
+        if seen[j] {
+            return Err(DatasetError::DuplicateColumn {
+                path: path.to_path_buf(),
+                column: c + 1,
+                name: name.to_owned(),
+            });
+        }
+        seen[j] = true;
+        column_of.push(j);
+    }
+    let missing: Vec<String> = joints
+        .iter()
+        .zip(&seen)
+        .filter(|(_, &s)| !s)
+        .map(|(j, _)| j.name.clone())
+        .collect();
+    if !missing.is_empty() {
+        return Err(DatasetError::MissingColumns {
+            path: path.to_path_buf(),
+            missing,
+        });
+    }
+    if rows.is_empty() {
+        return Err(DatasetError::NoRows {
+            path: path.to_path_buf(),
+        });
+    }
+    let nj = joints.len();
+    let mut values = vec![0.0; rows.len() * nj];
+    for (k, rec) in rows.iter().enumerate() {
+        let line = rec.position().map_or(k as u64 + 2, |p| p.line());
+        let is_last = k + 1 == rows.len();
+        let garbage = |reason: String| DatasetError::TrailingGarbage {
+            path: path.to_path_buf(),
+            line,
+            text: rec.iter().collect::<Vec<_>>().join(","),
+            reason,
+        };
+        if rec.len() != nj {
+            if is_last {
+                return Err(garbage(format!("{} field(s), expected {nj}", rec.len())));
+            }
+            return Err(DatasetError::ColumnCount {
+                path: path.to_path_buf(),
+                line,
+                expected: nj,
+                found: rec.len(),
+            });
+        }
+        if is_last && rec.iter().all(|f| f.parse::<f64>().is_err()) {
+            return Err(garbage("no field is a number".into()));
+        }
+        for (c, text) in rec.iter().enumerate() {
+            let j = column_of[c];
+            let spec = &joints[j];
+            let v: f64 = text.parse().map_err(|_| DatasetError::NotANumber {
+                path: path.to_path_buf(),
+                line,
+                column: c + 1,
+                joint: spec.name.clone(),
+                text: text.to_owned(),
+            })?;
+            if !v.is_finite() {
+                return Err(DatasetError::NonFinite {
+                    path: path.to_path_buf(),
+                    line,
+                    column: c + 1,
+                    joint: spec.name.clone(),
+                    text: text.to_owned(),
+                });
+            }
+            if v < spec.min_rad || v > spec.max_rad {
+                return Err(DatasetError::OutOfLimits {
+                    path: path.to_path_buf(),
+                    line,
+                    column: c + 1,
+                    joint: spec.name.clone(),
+                    value: v,
+                    min: spec.min_rad,
+                    max: spec.max_rad,
+                });
+            }
+            values[k * nj + j] = v;
+        }
+    }
+    Ok(values)
+}
+
+/// The CSV text of one sequence: header of joint names, one row per step. Values use Rust's
+/// shortest round-trip formatting, so reading the file back gives the same `f64`s.
+pub fn sequence_csv(joints: &[JointSpec], seq: &Sequence) -> String {
+    let mut out = String::with_capacity(seq.values().len() * 12);
+    let header: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
+    out.push_str(&header.join(","));
+    out.push('\n');
+    for row in seq.rows() {
+        for (j, v) in row.iter().enumerate() {
+            if j > 0 {
+                out.push(',');
+            }
+            let _ = write!(out, "{v}");
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// The text of `manifest.toml` (a comment line, then the TOML).
+pub fn manifest_toml(manifest: &Manifest) -> Result<String, DatasetError> {
+    let body = toml::to_string(manifest).map_err(|e| DatasetError::Invalid {
+        path: PathBuf::from(MANIFEST_FILE),
+        reason: format!("cannot serialise the manifest: {e}"),
+    })?;
+    Ok(format!(
+        "# Data-set manifest (docs/datasets.md). Angles and limits in radians; one CSV row per \
+         step at rate_hz.\n{body}"
+    ))
+}
+
+/// Validates `ds` and writes it to `dir` (created if needed): every CSV, then `manifest.toml`,
+/// each atomically (temporary file in `dir`, then rename).
+pub fn write_dataset(dir: impl AsRef<Path>, ds: &Dataset) -> Result<(), DatasetError> {
+    let dir = dir.as_ref();
+    ds.validate()?;
+    let manifest_text = manifest_toml(&ds.manifest)?;
+    std::fs::create_dir_all(dir).map_err(|source| DatasetError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    for seq in &ds.sequences {
+        let path = dir.join(&seq.file);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(|source| DatasetError::Io {
+                path: parent.to_path_buf(),
+                source,
+            })?;
+        }
+        write_atomic(&path, sequence_csv(&ds.manifest.joints, seq).as_bytes())
+            .map_err(|source| DatasetError::Io { path, source })?;
+    }
+    let mpath = dir.join(MANIFEST_FILE);
+    write_atomic(&mpath, manifest_text.as_bytes()).map_err(|source| DatasetError::Io {
+        path: mpath,
+        source,
+    })
+}
