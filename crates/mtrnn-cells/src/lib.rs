@@ -1,1 +1,11 @@
-//! PV-RNN built from MTRNN layers (spec section 3).
+//! PV-RNN built from MTRNN layers (spec section 3): an immutable [`Network`] (configuration,
+//! softmax code, parameters), the adaptive variables [`AVars`], and a preallocated
+//! [`Workspace`] running the forward pass along the posterior path and exact BPTT.
+
+pub mod config;
+pub mod network;
+pub mod workspace;
+
+pub use config::{ConfigError, LayerConfig, NetworkConfig};
+pub use network::{AVars, Network};
+pub use workspace::{GradMode, Workspace};

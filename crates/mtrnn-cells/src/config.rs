@@ -1,0 +1,246 @@
+//! Network configuration and the layout of the flat parameter vector.
+
+use serde::{Deserialize, Serialize};
+
+/// One MTRNN layer (spec section 3). Layers are listed bottom (Low) first.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LayerConfig {
+    /// Deterministic units `d_k`.
+    pub d: usize,
+    /// Stochastic units `z_k`.
+    pub z: usize,
+    /// Time constant `tau_k` (>= 1).
+    pub tau: f64,
+    /// Meta-prior `w_k` weighting this layer's KL.
+    pub w: f64,
+}
+
+/// The whole network: its layers, bottom first. The output size comes from the softmax code.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetworkConfig {
+    /// Layers, bottom (Low, reads out to the joints) first.
+    pub layers: Vec<LayerConfig>,
+}
+
+/// A configuration value out of range; names the key.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("network config: {key} = {value}: {why}")]
+pub struct ConfigError {
+    /// The offending key, e.g. `layers[1].tau`.
+    pub key: String,
+    /// Its value.
+    pub value: String,
+    /// What is required.
+    pub why: &'static str,
+}
+
+impl NetworkConfig {
+    /// The paper's network: Low 40 d / 4 z / tau 2, High 10 d / 1 z / tau 10, with meta-prior `w`.
+    pub fn paper(w: f64) -> Self {
+        Self {
+            layers: vec![
+                LayerConfig {
+                    d: 40,
+                    z: 4,
+                    tau: 2.0,
+                    w,
+                },
+                LayerConfig {
+                    d: 10,
+                    z: 1,
+                    tau: 10.0,
+                    w,
+                },
+            ],
+        }
+    }
+
+    /// Checks every value; the error names the first bad key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let err = |key: String, value: String, why| Err(ConfigError { key, value, why });
+        if self.layers.is_empty() {
+            return err("layers".into(), "[]".into(), "at least one layer is needed");
+        }
+        for (k, l) in self.layers.iter().enumerate() {
+            if l.d == 0 || l.d > 100_000 {
+                return err(
+                    format!("layers[{k}].d"),
+                    l.d.to_string(),
+                    "must be in 1..=100000",
+                );
+            }
+            if l.z == 0 || l.z > 100_000 {
+                return err(
+                    format!("layers[{k}].z"),
+                    l.z.to_string(),
+                    "must be in 1..=100000",
+                );
+            }
+            if !(l.tau.is_finite() && l.tau >= 1.0) {
+                return err(
+                    format!("layers[{k}].tau"),
+                    l.tau.to_string(),
+                    "must be finite and >= 1",
+                );
+            }
+            if !(l.w.is_finite() && l.w >= 0.0) {
+                return err(
+                    format!("layers[{k}].w"),
+                    l.w.to_string(),
+                    "must be finite and >= 0",
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// `Z = sum_k z_k`, the KL normalisation.
+    pub fn z_total(&self) -> usize {
+        self.layers.iter().map(|l| l.z).sum()
+    }
+
+    /// Input width of layer `k`: `[d_k, z_k, d_{k-1}, d_{k+1}]`.
+    pub fn in_dim(&self, k: usize) -> usize {
+        let l = &self.layers;
+        l[k].d
+            + l[k].z
+            + if k > 0 { l[k - 1].d } else { 0 }
+            + if k + 1 < l.len() { l[k + 1].d } else { 0 }
+    }
+}
+
+/// Offsets of one layer's blocks in the flat parameter vector (all column-major).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayerLayout {
+    /// `W_in = [W_dd | W_zd | W_bu | W_td]`, `d x in`.
+    pub w_in: usize,
+    /// Input width `in`.
+    pub in_dim: usize,
+    /// `b_h`, length `d`.
+    pub b_h: usize,
+    /// `W_head = [W_mu^p; W_sigma^p; W_mu^q; W_sigma^q]`, `4z x d`.
+    pub w_head: usize,
+    /// `b_head = [b_mu^p; b_sigma^p; b_mu^q; b_sigma^q]`, length `4z`.
+    pub b_head: usize,
+}
+
+/// Where every block lives in the flat parameter vector.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layout {
+    /// Per-layer blocks, bottom first.
+    pub layers: Vec<LayerLayout>,
+    /// Output weights `W_dx`, `n_out x d_0`.
+    pub w_out: usize,
+    /// Output bias `b_x`, length `n_out`.
+    pub b_out: usize,
+    /// Number of output units.
+    pub n_out: usize,
+    /// Total parameter count.
+    pub len: usize,
+}
+
+impl Layout {
+    /// Lays out the parameters of `config` with `n_out` output units.
+    pub fn new(config: &NetworkConfig, n_out: usize) -> Self {
+        let mut off = 0;
+        let mut take = |n: usize| {
+            let o = off;
+            off += n;
+            o
+        };
+        let layers = config
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(k, l)| {
+                let in_dim = config.in_dim(k);
+                LayerLayout {
+                    w_in: take(l.d * in_dim),
+                    in_dim,
+                    b_h: take(l.d),
+                    w_head: take(4 * l.z * l.d),
+                    b_head: take(4 * l.z),
+                }
+            })
+            .collect();
+        let d0 = config.layers[0].d;
+        let w_out = take(n_out * d0);
+        let b_out = take(n_out);
+        Self {
+            layers,
+            w_out,
+            b_out,
+            n_out,
+            len: off,
+        }
+    }
+}
+
+/// Offsets of the adaptive variables: per layer a `2z x (T*B)` block, column `t*B + b`,
+/// rows `[a_mu; a_sigma]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ALayout {
+    /// Block offset per layer.
+    pub offsets: Vec<usize>,
+    /// Steps `T`.
+    pub steps: usize,
+    /// Sequences `B`.
+    pub seqs: usize,
+    /// Total length.
+    pub len: usize,
+}
+
+impl ALayout {
+    /// Layout for `seqs` sequences of `steps` steps.
+    pub fn new(config: &NetworkConfig, seqs: usize, steps: usize) -> Self {
+        let mut offsets = Vec::new();
+        let mut off = 0;
+        for l in &config.layers {
+            offsets.push(off);
+            off += 2 * l.z * steps * seqs;
+        }
+        Self {
+            offsets,
+            steps,
+            seqs,
+            len: off,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_layout_sizes() {
+        let c = NetworkConfig::paper(0.01);
+        c.validate().unwrap();
+        assert_eq!(c.in_dim(0), 40 + 4 + 10);
+        assert_eq!(c.in_dim(1), 10 + 1 + 40);
+        let l = Layout::new(&c, 286);
+        let want = 40 * 54 + 40 + 16 * 40 + 16 + 10 * 51 + 10 + 4 * 10 + 4 + 286 * 40 + 286;
+        assert_eq!(l.len, want);
+        assert_eq!(c.z_total(), 5);
+        assert_eq!(ALayout::new(&c, 3, 90).len, (8 + 2) * 270);
+    }
+
+    #[test]
+    fn validation_names_the_key() {
+        let mut c = NetworkConfig::paper(0.01);
+        c.layers[1].tau = 0.5;
+        assert_eq!(
+            c.validate().unwrap_err().to_string(),
+            "network config: layers[1].tau = 0.5: must be finite and >= 1"
+        );
+        c.layers[1].tau = 10.0;
+        c.layers[0].w = f64::NAN;
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("layers[0].w = NaN"));
+        c.layers.clear();
+        assert!(c.validate().is_err());
+    }
+}

@@ -1,0 +1,631 @@
+//! The mutable workspace of a batch of `B` sequences of `T` steps, with the forward pass along
+//! the posterior path and exact backpropagation through time (spec section 3).
+//!
+//! Every buffer is allocated once in [`Workspace::new`]; `forward` and `backward` allocate
+//! nothing. Matrices are column-major; the column of sequence `b` at step `t` is `t*B + b`.
+
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations
+
+use crate::network::{AVars, Network};
+use pvrnn_core::gaussian::{kl, kl_grad};
+use pvrnn_core::loss::{neg_entropy, recon_column};
+use pvrnn_core::rng::{fill_normal, SeededRng};
+use pvrnn_core::{LossTerms, Real};
+
+/// Buffers of one layer.
+#[derive(Clone, Debug)]
+struct LayerWs<T> {
+    d: usize,
+    z: usize,
+    in_dim: usize,
+    /// Internal state `h`, `d x (T+1)B`; block 0 is the initial state.
+    h: Vec<T>,
+    /// Output `d = tanh(h)`, `d x (T+1)B`.
+    dst: Vec<T>,
+    /// Layer input `[d_{t-1}; z_t; d_{t-1}^{k-1}; d_{t-1}^{k+1}]`, `in x TB`.
+    x_in: Vec<T>,
+    /// `[mu_p; ls_p; mu_q; ls_q]` after activation, `4z x TB`.
+    head: Vec<T>,
+    /// Noise `eps`, `z x TB`.
+    eps: Vec<T>,
+    /// dL/d(pre-activation of h) divided into the `1/tau` step, `d x TB`.
+    dpre: Vec<T>,
+    /// dL/d(head pre-activations), `4z x TB`.
+    dhead: Vec<T>,
+    /// dL/dd at the current step, `d x B`.
+    dd: Vec<T>,
+    /// dL/dd at the previous step, `d x B`.
+    dd_prev: Vec<T>,
+    /// dL/dh carried back through the leak, `d x B`.
+    dh: Vec<T>,
+    /// dL/dx_in at the current step, `in x B`.
+    dx: Vec<T>,
+    /// Scratch, `max(4z, d) x B`.
+    tmp: Vec<T>,
+}
+
+/// Preallocated buffers for forward and backward passes of `seqs` sequences of `steps` steps.
+#[derive(Clone, Debug)]
+pub struct Workspace<T> {
+    steps: usize,
+    seqs: usize,
+    n_out: usize,
+    layers: Vec<LayerWs<T>>,
+    /// Targets `y`, `n_out x TB`.
+    y: Vec<T>,
+    /// `sum y log y` per column.
+    y_log_y: Vec<T>,
+    logits: Vec<T>,
+    /// Network output `x` (per-joint softmax), `n_out x TB`.
+    x: Vec<T>,
+    /// dL/dlogits, `n_out x TB`.
+    g: Vec<T>,
+    /// dL/dd of the Low layer from the output, `d_0 x TB`.
+    dd0: Vec<T>,
+    recon_sum: f64,
+    kl_sums: Vec<f64>,
+}
+
+/// What [`Workspace::backward`] computes besides the a-variable gradient.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GradMode {
+    /// Gradients of every weight, bias and a-variable (training).
+    All,
+    /// Only the a-variables (error regression, weights frozen).
+    AOnly,
+}
+
+impl<T: Real> Workspace<T> {
+    /// Buffers for `net`, `seqs` sequences and `steps` steps; initial state zero.
+    pub fn new(net: &Network<T>, seqs: usize, steps: usize) -> Self {
+        assert!(seqs > 0 && steps > 0, "empty batch");
+        let tb = steps * seqs;
+        let z = T::zero();
+        let layers = net
+            .config
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(k, l)| {
+                let in_dim = net.config.in_dim(k);
+                LayerWs {
+                    d: l.d,
+                    z: l.z,
+                    in_dim,
+                    h: vec![z; l.d * (steps + 1) * seqs],
+                    dst: vec![z; l.d * (steps + 1) * seqs],
+                    x_in: vec![z; in_dim * tb],
+                    head: vec![z; 4 * l.z * tb],
+                    eps: vec![z; l.z * tb],
+                    dpre: vec![z; l.d * tb],
+                    dhead: vec![z; 4 * l.z * tb],
+                    dd: vec![z; l.d * seqs],
+                    dd_prev: vec![z; l.d * seqs],
+                    dh: vec![z; l.d * seqs],
+                    dx: vec![z; in_dim * seqs],
+                    tmp: vec![z; (4 * l.z).max(l.d) * seqs],
+                }
+            })
+            .collect();
+        let n_out = net.layout.n_out;
+        let d0 = net.config.layers[0].d;
+        Self {
+            steps,
+            seqs,
+            n_out,
+            layers,
+            y: vec![z; n_out * tb],
+            y_log_y: vec![z; tb],
+            logits: vec![z; n_out * tb],
+            x: vec![z; n_out * tb],
+            g: vec![z; n_out * tb],
+            dd0: vec![z; d0 * tb],
+            recon_sum: 0.0,
+            kl_sums: vec![0.0; net.config.layers.len()],
+        }
+    }
+
+    /// Steps `T`.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Sequences `B`.
+    pub fn seqs(&self) -> usize {
+        self.seqs
+    }
+
+    /// Sets the target column of sequence `b` at step `t` (a softmax-coded posture).
+    pub fn set_target(&mut self, t: usize, b: usize, y: &[T]) {
+        let col = t * self.seqs + b;
+        let n = self.n_out;
+        self.y[col * n..(col + 1) * n].copy_from_slice(y);
+        self.y_log_y[col] = neg_entropy(y);
+    }
+
+    /// The target column of sequence `b` at step `t`.
+    pub fn target(&self, t: usize, b: usize) -> &[T] {
+        let col = t * self.seqs + b;
+        &self.y[col * self.n_out..(col + 1) * self.n_out]
+    }
+
+    /// Draws fresh noise `eps ~ N(0, I)` for every layer, step and sequence.
+    pub fn sample_noise(&mut self, rng: &mut SeededRng) {
+        for l in &mut self.layers {
+            fill_normal(rng, &mut l.eps);
+        }
+    }
+
+    /// Noise of layer `k`, `z x TB` (to hold it fixed, or record it).
+    pub fn eps(&self, k: usize) -> &[T] {
+        &self.layers[k].eps
+    }
+
+    /// Mutable noise of layer `k`.
+    pub fn eps_mut(&mut self, k: usize) -> &mut [T] {
+        &mut self.layers[k].eps
+    }
+
+    /// Sets the initial internal state `h_0` of layer `k` (`d x B`), and `d_0 = tanh(h_0)`.
+    pub fn set_initial_state(&mut self, k: usize, h0: &[T]) {
+        let l = &mut self.layers[k];
+        let n = l.d * self.seqs;
+        l.h[..n].copy_from_slice(h0);
+        for (d, &h) in l.dst[..n].iter_mut().zip(h0) {
+            *d = h.tanh();
+        }
+    }
+
+    /// Internal state `h` of layer `k` after step `t` (0 = initial), `d x B`.
+    pub fn h(&self, k: usize, t: usize) -> &[T] {
+        let l = &self.layers[k];
+        let n = l.d * self.seqs;
+        &l.h[t * n..(t + 1) * n]
+    }
+
+    /// Output `d` of layer `k` after step `t` (0 = initial), `d x B`.
+    pub fn d(&self, k: usize, t: usize) -> &[T] {
+        let l = &self.layers[k];
+        let n = l.d * self.seqs;
+        &l.dst[t * n..(t + 1) * n]
+    }
+
+    /// `[mu_p; ls_p; mu_q; ls_q]` of layer `k` at step `t` (0-based), `4z x B`.
+    pub fn head(&self, k: usize, t: usize) -> &[T] {
+        let l = &self.layers[k];
+        let n = 4 * l.z * self.seqs;
+        &l.head[t * n..(t + 1) * n]
+    }
+
+    /// Network output `x` (per-joint softmax) of sequence `b` at step `t`.
+    pub fn output(&self, t: usize, b: usize) -> &[T] {
+        let col = t * self.seqs + b;
+        &self.x[col * self.n_out..(col + 1) * self.n_out]
+    }
+
+    /// The loss of the last forward pass.
+    pub fn loss(&self, net: &Network<T>) -> f64 {
+        let z = net.config.z_total() as f64;
+        let kl: f64 = self
+            .kl_sums
+            .iter()
+            .zip(&net.config.layers)
+            .map(|(s, l)| l.w * s / z)
+            .sum();
+        self.recon_sum / net.code.n_joints() as f64 + kl
+    }
+
+    /// The loss terms of the last forward pass, with the network's meta-priors.
+    pub fn terms(&self, net: &Network<T>) -> LossTerms {
+        let w: Vec<f64> = net.config.layers.iter().map(|l| l.w).collect();
+        self.terms_with(net, &w)
+    }
+
+    /// The loss terms of the last forward pass, weighted with `w` (one per layer).
+    pub fn terms_with(&self, net: &Network<T>, w: &[f64]) -> LossTerms {
+        LossTerms::new(
+            self.recon_sum,
+            &self.kl_sums,
+            w,
+            net.code.n_joints(),
+            net.config.z_total(),
+        )
+    }
+
+    /// Forward pass along the posterior path with the stored noise; returns the loss.
+    pub fn forward(&mut self, net: &Network<T>, a: &AVars<T>) -> f64 {
+        self.forward_w(net, a, None)
+    }
+
+    /// Forward pass; `w` overrides the network's meta-priors (error regression uses 1e-5).
+    pub fn forward_w(&mut self, net: &Network<T>, a: &AVars<T>, w: Option<&[f64]>) -> f64 {
+        assert_eq!(a.layout.steps, self.steps, "a-variables steps");
+        assert_eq!(a.layout.seqs, self.seqs, "a-variables sequences");
+        let (bsz, steps) = (self.seqs, self.steps);
+        let p = &net.params;
+        let nl = self.layers.len();
+        self.kl_sums.iter_mut().for_each(|s| *s = 0.0);
+        for t in 0..steps {
+            for k in 0..nl {
+                let ll = &net.layout.layers[k];
+                let (d, z, in_dim) = {
+                    let l = &self.layers[k];
+                    (l.d, l.z, l.in_dim)
+                };
+                let z4 = 4 * z;
+                let (lower, rest) = self.layers.split_at_mut(k);
+                let (cur, upper) = rest.split_first_mut().unwrap();
+                let prev = &cur.dst[t * d * bsz..(t + 1) * d * bsz];
+                // Heads: [mu_p; ls_p; mu_q; ls_q] pre-activations = W_head d_{t-1}.
+                T::gemm(
+                    &mut cur.tmp,
+                    z4,
+                    bsz,
+                    &p[ll.w_head..],
+                    z4,
+                    d,
+                    false,
+                    prev,
+                    d,
+                    bsz,
+                    false,
+                    T::one(),
+                    false,
+                );
+                let bh = &p[ll.b_head..ll.b_head + z4];
+                let aoff = a.layout.offsets[k];
+                let mut kl_sum = T::zero();
+                for b in 0..bsz {
+                    let col = t * bsz + b;
+                    let pre = &cur.tmp[b * z4..(b + 1) * z4];
+                    let av = &a.data[aoff + col * 2 * z..aoff + (col + 1) * 2 * z];
+                    let hd = &mut cur.head[col * z4..(col + 1) * z4];
+                    let eps = &cur.eps[col * z..(col + 1) * z];
+                    let xin = &mut cur.x_in[col * in_dim..(col + 1) * in_dim];
+                    for r in 0..z {
+                        let mu_p = (pre[r] + bh[r]).tanh();
+                        let ls_p = pre[z + r] + bh[z + r];
+                        let mu_q = (pre[2 * z + r] + bh[2 * z + r] + av[r]).tanh();
+                        let ls_q = pre[3 * z + r] + bh[3 * z + r] + av[z + r];
+                        hd[r] = mu_p;
+                        hd[z + r] = ls_p;
+                        hd[2 * z + r] = mu_q;
+                        hd[3 * z + r] = ls_q;
+                        xin[d + r] = mu_q + ls_q.exp() * eps[r];
+                        kl_sum += kl(mu_q, ls_q, mu_p, ls_p);
+                    }
+                    xin[..d].copy_from_slice(&prev[b * d..(b + 1) * d]);
+                    let mut off = d + z;
+                    if k > 0 {
+                        let lo = &lower[k - 1];
+                        let src = &lo.dst[(t * bsz + b) * lo.d..(t * bsz + b + 1) * lo.d];
+                        xin[off..off + lo.d].copy_from_slice(src);
+                        off += lo.d;
+                    }
+                    if let Some(up) = upper.first() {
+                        let src = &up.dst[(t * bsz + b) * up.d..(t * bsz + b + 1) * up.d];
+                        xin[off..off + up.d].copy_from_slice(src);
+                    }
+                }
+                self.kl_sums[k] += kl_sum.to_f64_exact();
+            }
+            for k in 0..nl {
+                let ll = &net.layout.layers[k];
+                let tau = net.config.layers[k].tau;
+                let cur = &mut self.layers[k];
+                let (d, in_dim) = (cur.d, cur.in_dim);
+                T::gemm(
+                    &mut cur.tmp,
+                    d,
+                    bsz,
+                    &p[ll.w_in..],
+                    d,
+                    in_dim,
+                    false,
+                    &cur.x_in[t * bsz * in_dim..(t + 1) * bsz * in_dim],
+                    in_dim,
+                    bsz,
+                    false,
+                    T::one(),
+                    false,
+                );
+                let inv_tau = T::of(1.0 / tau);
+                let keep = T::one() - inv_tau;
+                let bias = &p[ll.b_h..ll.b_h + d];
+                let n = d * bsz;
+                let (h_old, h_new) = cur.h[t * n..(t + 2) * n].split_at_mut(n);
+                let d_new = &mut cur.dst[(t + 1) * n..(t + 2) * n];
+                for b in 0..bsz {
+                    for i in 0..d {
+                        let j = b * d + i;
+                        let h = keep * h_old[j] + inv_tau * (cur.tmp[j] + bias[i]);
+                        h_new[j] = h;
+                        d_new[j] = h.tanh();
+                    }
+                }
+            }
+        }
+        // Output: logits = W_dx d_t^Low + b_x for all t at once, then per-joint softmax.
+        let tb = steps * bsz;
+        let n_out = self.n_out;
+        let d0 = self.layers[0].d;
+        T::gemm(
+            &mut self.logits,
+            n_out,
+            tb,
+            &p[net.layout.w_out..],
+            n_out,
+            d0,
+            false,
+            &self.layers[0].dst[d0 * bsz..],
+            d0,
+            tb,
+            false,
+            T::one(),
+            false,
+        );
+        let bo = &p[net.layout.b_out..net.layout.b_out + n_out];
+        let scale = T::of(1.0 / net.code.n_joints() as f64);
+        let offsets = net.code.offsets();
+        let mut recon = T::zero();
+        for col in 0..tb {
+            let r = col * n_out..(col + 1) * n_out;
+            let lg = &mut self.logits[r.clone()];
+            lg.iter_mut().zip(bo).for_each(|(l, &b)| *l += b);
+            recon += recon_column(
+                offsets,
+                lg,
+                &self.y[r.clone()],
+                self.y_log_y[col],
+                &mut self.x[r.clone()],
+                &mut self.g[r],
+                scale,
+            );
+        }
+        self.recon_sum = recon.to_f64_exact();
+        match w {
+            None => self.loss(net),
+            Some(w) => self.terms_with(net, w).total,
+        }
+    }
+
+    /// Backpropagation through time of the last forward pass. Overwrites `grad` (parameter
+    /// layout; untouched in [`GradMode::AOnly`]) and `a_grad` (a-variable layout).
+    /// `w` must be the same meta-priors the forward pass used (`None` for the network's).
+    pub fn backward(
+        &mut self,
+        net: &Network<T>,
+        w: Option<&[f64]>,
+        mode: GradMode,
+        grad: &mut [T],
+        a_grad: &mut [T],
+    ) {
+        let (bsz, steps) = (self.seqs, self.steps);
+        let tb = steps * bsz;
+        let p = &net.params;
+        let nl = self.layers.len();
+        let n_out = self.n_out;
+        let d0 = self.layers[0].d;
+        let z_total = net.config.z_total() as f64;
+        // dL/dd^Low from the output, all steps at once: dd0 = W_dx^T g.
+        T::gemm(
+            &mut self.dd0,
+            d0,
+            tb,
+            &p[net.layout.w_out..],
+            n_out,
+            d0,
+            true,
+            &self.g,
+            n_out,
+            tb,
+            false,
+            T::one(),
+            false,
+        );
+        if mode == GradMode::All {
+            assert_eq!(grad.len(), net.layout.len, "gradient length");
+            T::gemm(
+                &mut grad[net.layout.w_out..],
+                n_out,
+                d0,
+                &self.g,
+                n_out,
+                tb,
+                false,
+                &self.layers[0].dst[d0 * bsz..],
+                d0,
+                tb,
+                true,
+                T::one(),
+                false,
+            );
+            row_sums(
+                &self.g,
+                n_out,
+                tb,
+                &mut grad[net.layout.b_out..net.layout.b_out + n_out],
+            );
+        }
+        for l in &mut self.layers {
+            l.dd.iter_mut().for_each(|v| *v = T::zero());
+            l.dh.iter_mut().for_each(|v| *v = T::zero());
+        }
+        for t in (0..steps).rev() {
+            for k in 0..nl {
+                let tau = net.config.layers[k].tau;
+                let inv_tau = T::of(1.0 / tau);
+                let keep = T::one() - inv_tau;
+                let l = &mut self.layers[k];
+                let n = l.d * bsz;
+                if k == 0 {
+                    let src = &self.dd0[t * n..(t + 1) * n];
+                    l.dd.iter_mut().zip(src).for_each(|(a, &b)| *a += b);
+                }
+                let d_new = &l.dst[(t + 1) * n..(t + 2) * n];
+                let dpre = &mut l.dpre[t * n..(t + 1) * n];
+                for j in 0..n {
+                    let dh = l.dd[j] * (T::one() - d_new[j] * d_new[j]) + keep * l.dh[j];
+                    l.dh[j] = dh;
+                    dpre[j] = dh * inv_tau;
+                }
+                let ll = &net.layout.layers[k];
+                T::gemm(
+                    &mut l.dx,
+                    l.in_dim,
+                    bsz,
+                    &p[ll.w_in..],
+                    l.d,
+                    l.in_dim,
+                    true,
+                    dpre,
+                    l.d,
+                    bsz,
+                    false,
+                    T::one(),
+                    false,
+                );
+            }
+            // Route dL/dx_in back to the states of t-1 that fed it.
+            for k in 0..nl {
+                let (d, z) = (self.layers[k].d, self.layers[k].z);
+                for b in 0..bsz {
+                    let (lower, rest) = self.layers.split_at_mut(k);
+                    let cur = &mut rest[0];
+                    let in_dim = cur.in_dim;
+                    let dx = &cur.dx[b * in_dim..(b + 1) * in_dim];
+                    cur.dd_prev[b * d..(b + 1) * d].copy_from_slice(&dx[..d]);
+                    if k > 0 {
+                        // Bottom-up input of layer k reads d^{k-1}; its dd_prev is already set.
+                        let lo = &mut lower[k - 1];
+                        let off = d + z;
+                        lo.dd_prev[b * lo.d..(b + 1) * lo.d]
+                            .iter_mut()
+                            .zip(&dx[off..off + lo.d])
+                            .for_each(|(a, &v)| *a += v);
+                    }
+                }
+            }
+            // Top-down inputs: layer k's W_td reads d^{k+1}; add after dd_prev^{k+1} is set.
+            for k in 0..nl.saturating_sub(1) {
+                let (d, z) = (self.layers[k].d, self.layers[k].z);
+                let below = if k > 0 { self.layers[k - 1].d } else { 0 };
+                let (lo, hi) = self.layers.split_at_mut(k + 1);
+                let cur = &lo[k];
+                let up = &mut hi[0];
+                let off = d + z + below;
+                for b in 0..bsz {
+                    let dx = &cur.dx[b * cur.in_dim..(b + 1) * cur.in_dim];
+                    up.dd_prev[b * up.d..(b + 1) * up.d]
+                        .iter_mut()
+                        .zip(&dx[off..off + up.d])
+                        .for_each(|(a, &v)| *a += v);
+                }
+            }
+            // Heads: KL terms and the reparameterised z.
+            for k in 0..nl {
+                let wk = w.map_or(net.config.layers[k].w, |w| w[k]);
+                let ws = T::of(wk / z_total);
+                let ll = &net.layout.layers[k];
+                let l = &mut self.layers[k];
+                let (d, z, in_dim) = (l.d, l.z, l.in_dim);
+                let z4 = 4 * z;
+                for b in 0..bsz {
+                    let col = t * bsz + b;
+                    let hd = &l.head[col * z4..(col + 1) * z4];
+                    let eps = &l.eps[col * z..(col + 1) * z];
+                    let dz = &l.dx[b * in_dim + d..b * in_dim + d + z];
+                    let dhd = &mut l.dhead[col * z4..(col + 1) * z4];
+                    for r in 0..z {
+                        let (mu_p, ls_p, mu_q, ls_q) =
+                            (hd[r], hd[z + r], hd[2 * z + r], hd[3 * z + r]);
+                        let (_, g) = kl_grad(mu_q, ls_q, mu_p, ls_p);
+                        let dmu_q = dz[r] + ws * g.mu_q;
+                        let dls_q = dz[r] * ls_q.exp() * eps[r] + ws * g.ls_q;
+                        dhd[r] = ws * g.mu_p * (T::one() - mu_p * mu_p);
+                        dhd[z + r] = ws * g.ls_p;
+                        dhd[2 * z + r] = dmu_q * (T::one() - mu_q * mu_q);
+                        dhd[3 * z + r] = dls_q;
+                    }
+                }
+                let n4 = z4 * bsz;
+                T::gemm(
+                    &mut l.dd_prev,
+                    d,
+                    bsz,
+                    &p[ll.w_head..],
+                    z4,
+                    d,
+                    true,
+                    &l.dhead[t * n4..(t + 1) * n4],
+                    z4,
+                    bsz,
+                    false,
+                    T::one(),
+                    true,
+                );
+                std::mem::swap(&mut l.dd, &mut l.dd_prev);
+            }
+        }
+        // a-variable gradients: dL/da_mu = dL/d(mu_q pre), dL/da_sigma = dL/d(ls_q).
+        let mut aoff = 0;
+        for l in &self.layers {
+            let z = l.z;
+            for col in 0..tb {
+                let dhd = &l.dhead[col * 4 * z..(col + 1) * 4 * z];
+                let o = aoff + col * 2 * z;
+                a_grad[o..o + z].copy_from_slice(&dhd[2 * z..3 * z]);
+                a_grad[o + z..o + 2 * z].copy_from_slice(&dhd[3 * z..4 * z]);
+            }
+            aoff += 2 * z * tb;
+        }
+        if mode == GradMode::All {
+            for (k, l) in self.layers.iter().enumerate() {
+                let ll = &net.layout.layers[k];
+                let (d, z4, in_dim) = (l.d, 4 * l.z, l.in_dim);
+                T::gemm(
+                    &mut grad[ll.w_in..],
+                    d,
+                    in_dim,
+                    &l.dpre,
+                    d,
+                    tb,
+                    false,
+                    &l.x_in,
+                    in_dim,
+                    tb,
+                    true,
+                    T::one(),
+                    false,
+                );
+                row_sums(&l.dpre, d, tb, &mut grad[ll.b_h..ll.b_h + d]);
+                T::gemm(
+                    &mut grad[ll.w_head..],
+                    z4,
+                    d,
+                    &l.dhead,
+                    z4,
+                    tb,
+                    false,
+                    &l.dst[..d * tb],
+                    d,
+                    tb,
+                    true,
+                    T::one(),
+                    false,
+                );
+                row_sums(&l.dhead, z4, tb, &mut grad[ll.b_head..ll.b_head + z4]);
+            }
+        }
+    }
+}
+
+/// `out[i] = sum_j m[i, j]` of a column-major `rows x cols` matrix.
+fn row_sums<T: Real>(m: &[T], rows: usize, cols: usize, out: &mut [T]) {
+    out.iter_mut().for_each(|v| *v = T::zero());
+    for c in 0..cols {
+        out.iter_mut()
+            .zip(&m[c * rows..(c + 1) * rows])
+            .for_each(|(o, &v)| *o += v);
+    }
+}
