@@ -1,1 +1,32 @@
 //! Simulated Torobo: URDF model, rigid-body dynamics and the 1 kHz plant (spec sections 1 and 6).
+//!
+//! Pinocchio-style: an immutable [`Model`] (from the bundled URDF, [`Model::torobo`]) and a
+//! reusable [`Data`] workspace; one module per algorithm ([`fk`], [`jacobian`], [`rnea`],
+//! [`gravity`], [`crba`], [`aba`]); and the [`plant`] (physics, servo, planner, sensors).
+//! Vectors follow the spec's joint order: left arm 1-6, right arm 1-6, torso yaw, torso pitch,
+//! head pan, head tilt. See docs/torobo-model.md.
+
+pub mod aba;
+pub mod crba;
+pub mod data;
+pub mod energy;
+pub mod error;
+pub mod fk;
+pub mod gravity;
+pub mod jacobian;
+pub mod model;
+pub mod rnea;
+pub mod spatial;
+
+pub use aba::aba;
+pub use crba::crba;
+pub use data::Data;
+pub use energy::{kinetic_energy, potential_energy};
+pub use error::{ModelError, PlantError};
+pub use fk::{forward_kinematics, frame_point_position, ExtForce};
+pub use gravity::gravity_torque;
+pub use jacobian::point_jacobian;
+pub use model::{Frame, FrameId, Model, G0, TOROBO_ARMATURE, TOROBO_URDF};
+pub use nalgebra;
+pub use rnea::rnea;
+pub use spatial::{Se3, V3};

@@ -1,0 +1,191 @@
+//! Typed errors of the loader and the plant; each names the file and element at fault.
+
+use thiserror::Error;
+
+/// Errors building a [`crate::Model`] from a URDF (and its armature sidecar).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ModelError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {msg}")]
+    Io {
+        /// File name.
+        file: String,
+        /// The OS error.
+        msg: String,
+    },
+    /// The URDF XML could not be parsed.
+    #[error("{file}: URDF parse error: {msg}")]
+    Parse {
+        /// File name.
+        file: String,
+        /// Parser message.
+        msg: String,
+    },
+    /// The armature sidecar (TOML) could not be parsed.
+    #[error("{file}: armature file parse error: {msg}")]
+    ArmatureParse {
+        /// File name.
+        file: String,
+        /// Parser message.
+        msg: String,
+    },
+    /// A joint names a parent or child link that does not exist.
+    #[error("{file}: joint '{joint}' names {role} link '{link}', which does not exist")]
+    MissingLink {
+        /// File name.
+        file: String,
+        /// Joint name.
+        joint: String,
+        /// "parent" or "child".
+        role: &'static str,
+        /// Link name.
+        link: String,
+    },
+    /// Two links or two joints share a name.
+    #[error("{file}: duplicate {kind} name '{name}'")]
+    Duplicate {
+        /// File name.
+        file: String,
+        /// "link" or "joint".
+        kind: &'static str,
+        /// The name.
+        name: String,
+    },
+    /// A link is the child of more than one joint.
+    #[error("{file}: link '{link}' is the child of several joints ('{first}' and '{second}')")]
+    MultipleParents {
+        /// File name.
+        file: String,
+        /// Link name.
+        link: String,
+        /// First joint.
+        first: String,
+        /// Second joint.
+        second: String,
+    },
+    /// The links do not form a tree with a single root.
+    #[error("{file}: kinematic loop or disconnected links: link '{link}' is not reachable from the root '{root}'")]
+    Loop {
+        /// File name.
+        file: String,
+        /// A link on the loop (or detached from the tree).
+        link: String,
+        /// The root link found.
+        root: String,
+    },
+    /// No root link (every link is some joint's child).
+    #[error("{file}: no root link (every link is a child: kinematic loop)")]
+    NoRoot {
+        /// File name.
+        file: String,
+    },
+    /// Several root links.
+    #[error("{file}: several root links ('{first}' and '{second}')")]
+    MultipleRoots {
+        /// File name.
+        file: String,
+        /// First root.
+        first: String,
+        /// Second root.
+        second: String,
+    },
+    /// A joint type other than revolute, continuous or fixed.
+    #[error(
+        "{file}: joint '{joint}' has unsupported type '{kind}' (only revolute, continuous, fixed)"
+    )]
+    UnsupportedJoint {
+        /// File name.
+        file: String,
+        /// Joint name.
+        joint: String,
+        /// The type.
+        kind: String,
+    },
+    /// A joint axis of zero (or non-finite) length.
+    #[error("{file}: joint '{joint}' has an invalid axis {axis:?}")]
+    BadAxis {
+        /// File name.
+        file: String,
+        /// Joint name.
+        joint: String,
+        /// The axis given.
+        axis: [f64; 3],
+    },
+    /// Joint limits with lower > upper, or a non-positive effort/velocity limit.
+    #[error("{file}: joint '{joint}' has invalid limits: {msg}")]
+    BadLimits {
+        /// File name.
+        file: String,
+        /// Joint name.
+        joint: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// Zero or negative mass of a moving body (or a negative mass anywhere).
+    #[error("{file}: link '{link}' has invalid mass {mass} (must be > 0 for a moving link, >= 0 otherwise)")]
+    BadMass {
+        /// File name.
+        file: String,
+        /// Link name.
+        link: String,
+        /// The mass.
+        mass: f64,
+    },
+    /// An inertia tensor that is not positive definite (or not finite).
+    #[error("{file}: link '{link}' has an inertia tensor that is not positive definite (eigenvalues {eigenvalues:?})")]
+    BadInertia {
+        /// File name.
+        file: String,
+        /// Link name.
+        link: String,
+        /// Its eigenvalues.
+        eigenvalues: [f64; 3],
+    },
+    /// A configuration (e.g. the armature file) names a joint the model does not have.
+    #[error("{file}: unknown joint '{joint}'")]
+    UnknownJoint {
+        /// File name.
+        file: String,
+        /// Joint name.
+        joint: String,
+    },
+    /// A configuration value that is not acceptable.
+    #[error("{file}: invalid value for '{key}': {msg}")]
+    BadValue {
+        /// File name.
+        file: String,
+        /// The key.
+        key: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// An unknown frame (link) name or index.
+    #[error("unknown frame '{0}'")]
+    UnknownFrame(String),
+}
+
+/// Errors of the plant API (wrong input sizes or values).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum PlantError {
+    /// A vector argument has the wrong length.
+    #[error("{what}: expected {expected} values, got {got}")]
+    Length {
+        /// Argument name.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Given length.
+        got: usize,
+    },
+    /// A non-finite value.
+    #[error("{what}: value {index} is not finite")]
+    NonFinite {
+        /// Argument name.
+        what: &'static str,
+        /// Index of the bad value.
+        index: usize,
+    },
+    /// A bad configuration.
+    #[error("plant config: {0}")]
+    Config(String),
+}

@@ -1,0 +1,278 @@
+//! Loader: the bundled model's structure, and one test per kind of broken URDF.
+
+use torobo_model::{Model, ModelError};
+
+const LINK: &str = r#"<inertial><mass value="1.0"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>"#;
+
+fn link(name: &str) -> String {
+    format!(r#"<link name="{name}">{LINK}</link>"#)
+}
+
+fn joint(name: &str, kind: &str, parent: &str, child: &str) -> String {
+    format!(
+        r#"<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>
+        <origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>"#
+    )
+}
+
+fn robot(body: &str) -> String {
+    format!(r#"<?xml version="1.0"?><robot name="t"><link name="base"/>{body}</robot>"#)
+}
+
+fn good() -> String {
+    robot(
+        &[
+            link("a"),
+            link("b"),
+            joint("j1", "revolute", "base", "a"),
+            joint("j2", "revolute", "a", "b"),
+        ]
+        .concat(),
+    )
+}
+
+fn load(urdf: &str) -> Result<Model, ModelError> {
+    Model::from_urdf_str(urdf, None, "test.urdf")
+}
+
+#[test]
+fn bundled_model_structure() {
+    let m = Model::torobo();
+    assert_eq!(m.nq(), 16);
+    let mut expected: Vec<String> = Vec::new();
+    for side in ["left_arm", "right_arm"] {
+        for j in 1..=6 {
+            expected.push(format!("{side}/joint_{j}"));
+        }
+    }
+    for j in 1..=4 {
+        expected.push(format!("torso_head/joint_{j}"));
+    }
+    assert_eq!(m.joint_names(), expected.as_slice());
+    let deg = std::f64::consts::PI / 180.0;
+    let lo = [-65.0, -40.0, -155.0, -45.0, -155.0, -100.0];
+    let hi = [245.0, 100.0, 155.0, 110.0, 155.0, 100.0];
+    for i in 0..6 {
+        for arm in [0, 6] {
+            assert!((m.q_min()[arm + i] - lo[i] * deg).abs() < 1e-5);
+            assert!((m.q_max()[arm + i] - hi[i] * deg).abs() < 1e-5);
+        }
+    }
+    let tlo = [-75.0, -20.0, -85.0, -40.0];
+    for (i, lo) in tlo.iter().enumerate() {
+        assert!((m.q_min()[12 + i] - lo * deg).abs() < 1e-5);
+    }
+    assert_eq!(&m.tau_max()[0..6], &[60.0, 60.0, 25.0, 11.0, 11.0, 5.0]);
+    assert!((m.armature()[1] - 0.011).abs() < 1e-12 && (m.armature()[9] - 0.010).abs() < 1e-12);
+    let arm_mass: f64 = (0..6).map(|j| m.body_mass(j)).sum();
+    assert!((arm_mass - 7.7).abs() < 1e-9, "arm mass {arm_mass}");
+    assert!(m.frame_index("left_arm/flange").is_some());
+    assert!(m.frame_index("right_arm/flange").is_some());
+    // parents come before children
+    for b in 0..16 {
+        if let Some(p) = m.body_parent(b) {
+            assert!(p < b);
+        }
+    }
+}
+
+#[test]
+fn loads_from_file_with_sidecar_from_any_cwd() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/torobo.urdf");
+    let m = Model::from_urdf_file(path).unwrap();
+    assert_eq!(m.armature(), Model::torobo().armature());
+}
+
+#[test]
+fn good_minimal_urdf_loads() {
+    let m = load(&good()).unwrap();
+    assert_eq!(m.nq(), 2);
+}
+
+#[test]
+fn missing_parent_link() {
+    let u = robot(
+        &[
+            link("a"),
+            link("b"),
+            joint("j1", "revolute", "base", "a"),
+            joint("j2", "revolute", "nope", "b"),
+        ]
+        .concat(),
+    );
+    match load(&u) {
+        Err(ModelError::MissingLink {
+            joint, role, link, ..
+        }) => {
+            assert_eq!(
+                (joint.as_str(), role, link.as_str()),
+                ("j2", "parent", "nope")
+            )
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn missing_child_link() {
+    let u = robot(
+        &[
+            link("a"),
+            joint("j1", "revolute", "base", "a"),
+            joint("j2", "revolute", "a", "ghost"),
+        ]
+        .concat(),
+    );
+    let e = load(&u).unwrap_err();
+    assert!(
+        matches!(&e, ModelError::MissingLink { role: "child", link, .. } if link == "ghost"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("test.urdf") && e.to_string().contains("ghost"));
+}
+
+#[test]
+fn kinematic_loop() {
+    let u = robot(
+        &[
+            link("a"),
+            link("b"),
+            link("c"),
+            joint("j1", "revolute", "base", "a"),
+            joint("j2", "revolute", "c", "b"),
+            joint("j3", "revolute", "b", "c"),
+        ]
+        .concat(),
+    );
+    match load(&u) {
+        Err(ModelError::Loop { link, .. }) => assert!(link == "b" || link == "c"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn unsupported_joint_type() {
+    let u = robot(&[link("a"), joint("slide", "prismatic", "base", "a")].concat());
+    match load(&u) {
+        Err(ModelError::UnsupportedJoint { joint, kind, .. }) => {
+            assert_eq!((joint.as_str(), kind.as_str()), ("slide", "prismatic"))
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn zero_and_negative_mass() {
+    for mass in ["0", "-1.5"] {
+        let l = format!(
+            r#"<link name="a"><inertial><mass value="{mass}"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>"#
+        );
+        let u = robot(&[l, joint("j1", "revolute", "base", "a")].concat());
+        match load(&u) {
+            Err(ModelError::BadMass { link, .. }) => assert_eq!(link, "a"),
+            other => panic!("mass {mass}: {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn inertia_not_positive_definite() {
+    let l = r#"<link name="a"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0.02" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>"#;
+    let u = robot(&[l.to_string(), joint("j1", "revolute", "base", "a")].concat());
+    match load(&u) {
+        Err(ModelError::BadInertia {
+            link, eigenvalues, ..
+        }) => {
+            assert_eq!(link, "a");
+            assert!(eigenvalues.iter().any(|&e| e <= 0.0));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn lower_limit_above_upper() {
+    let j = r#"<joint name="bad" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/><limit lower="1" upper="-1" effort="10" velocity="1"/></joint>"#;
+    let u = robot(&[link("a"), j.to_string()].concat());
+    match load(&u) {
+        Err(ModelError::BadLimits { joint, msg, .. }) => {
+            assert_eq!(joint, "bad");
+            assert!(msg.contains("lower"));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn zero_axis() {
+    let j = r#"<joint name="z" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 0"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>"#;
+    let u = robot(&[link("a"), j.to_string()].concat());
+    assert!(matches!(load(&u), Err(ModelError::BadAxis { joint, .. }) if joint == "z"));
+}
+
+#[test]
+fn unknown_joint_in_armature_config() {
+    let e = Model::from_urdf_str(
+        &good(),
+        Some("[armature]\nj1 = 0.01\nnot_a_joint = 0.02\n"),
+        "test.urdf",
+    )
+    .unwrap_err();
+    match &e {
+        ModelError::UnknownJoint { joint, file } => {
+            assert_eq!(joint, "not_a_joint");
+            assert!(file.contains("armature"));
+        }
+        other => panic!("{other:?}"),
+    }
+    let ok = Model::from_urdf_str(&good(), Some("[armature]\nj1 = 0.01\n"), "test.urdf").unwrap();
+    assert_eq!(ok.armature(), &[0.01, 0.0]);
+}
+
+#[test]
+fn negative_armature_and_bad_toml() {
+    let e = Model::from_urdf_str(&good(), Some("[armature]\nj1 = -0.01\n"), "t").unwrap_err();
+    assert!(matches!(e, ModelError::BadValue { key, .. } if key == "j1"));
+    let e = Model::from_urdf_str(&good(), Some("armature = 3"), "t").unwrap_err();
+    assert!(matches!(e, ModelError::ArmatureParse { .. }));
+}
+
+#[test]
+fn duplicate_and_multiple_parents() {
+    let u = robot(&[link("a"), link("a")].concat());
+    assert!(matches!(
+        load(&u),
+        Err(ModelError::Duplicate { kind: "link", .. })
+    ));
+    let u = robot(
+        &[
+            link("a"),
+            link("b"),
+            joint("j1", "revolute", "base", "a"),
+            joint("j2", "revolute", "b", "a"),
+        ]
+        .concat(),
+    );
+    assert!(matches!(load(&u), Err(ModelError::MultipleParents { link, .. }) if link == "a"));
+}
+
+#[test]
+fn not_xml() {
+    assert!(matches!(load("<robot"), Err(ModelError::Parse { .. })));
+}
+
+#[test]
+fn fixed_joints_are_merged() {
+    let u = robot(&[
+        link("a"),
+        link("tool"),
+        joint("j1", "revolute", "base", "a"),
+        r#"<joint name="fix" type="fixed"><parent link="a"/><child link="tool"/><origin xyz="0.2 0 0"/></joint>"#.to_string(),
+    ]
+    .concat());
+    let m = load(&u).unwrap();
+    assert_eq!(m.nq(), 1);
+    assert!((m.body_mass(0) - 2.0).abs() < 1e-12);
+    let tool = m.frame_index("tool").unwrap();
+    assert!((m.frame_placement(tool).translation.vector.x - 0.2).abs() < 1e-12);
+}
