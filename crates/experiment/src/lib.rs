@@ -10,5 +10,6 @@
 
 pub mod atomic;
 pub mod dataset;
+pub mod pca;
 pub mod plot;
 pub mod primitives;

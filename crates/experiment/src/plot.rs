@@ -634,7 +634,11 @@ impl Figure {
         Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
     {
         let blank = |_: &f64| String::new();
-        let tick_fmt = |v: &f64| format_tick(*v);
+        let xr = chart.x_range();
+        let x_span = (xr.end - xr.start).abs();
+        let y_span = (y1 - y0).abs();
+        let x_fmt = move |v: &f64| format_tick(snap_zero(*v, x_span));
+        let y_fmt = move |v: &f64| format_tick(snap_zero(*v, y_span));
         let log_fmt = |v: &f64| format_log_tick(*v);
         {
             let mut mesh = chart.configure_mesh();
@@ -643,11 +647,11 @@ impl Figure {
                 .y_desc(&c.y_label)
                 .light_line_style(BLACK.mix(0.04))
                 .bold_line_style(BLACK.mix(0.12))
-                .x_label_formatter(&tick_fmt);
+                .x_label_formatter(&x_fmt);
             if c.log_y {
                 mesh.y_label_formatter(&log_fmt);
             } else {
-                mesh.y_label_formatter(&tick_fmt);
+                mesh.y_label_formatter(&y_fmt);
             }
             if show_x {
                 mesh.x_desc(&c.x_label);
@@ -764,7 +768,16 @@ impl Figure {
                 c.y_range.map_or(y0..y1, |r| r.0..r.1),
             )
             .map_err(|e| self.draw_err(e))?;
-        let tick_fmt = |v: &f64| format_tick(*v);
+        let (xa, xb) = {
+            let r = chart.x_range();
+            (r.start, r.end)
+        };
+        let (ya, yb) = {
+            let r = chart.y_range();
+            (r.start, r.end)
+        };
+        let x_fmt = move |v: &f64| format_tick(snap_zero(*v, (xb - xa).abs()));
+        let y_fmt = move |v: &f64| format_tick(snap_zero(*v, (yb - ya).abs()));
         chart
             .configure_mesh()
             .label_style((FONT, TICK_PX))
@@ -773,8 +786,8 @@ impl Figure {
             .y_desc(&c.y_label)
             .light_line_style(BLACK.mix(0.04))
             .bold_line_style(BLACK.mix(0.12))
-            .x_label_formatter(&tick_fmt)
-            .y_label_formatter(&tick_fmt)
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
             .draw()
             .map_err(|e| self.draw_err(e))?;
         let inside_legend = legend_area.is_none() && label_position(c.legend).is_some();
@@ -1016,6 +1029,15 @@ fn scatter_ranges(c: &ScatterChart) -> ((f64, f64), (f64, f64)) {
         padded(min_max(pts().map(|p| p.0))),
         padded(min_max(pts().map(|p| p.1))),
     )
+}
+
+/// A tick value that is zero up to rounding noise (|v| < 1e-9 of the axis span) becomes 0.
+fn snap_zero(v: f64, span: f64) -> f64 {
+    if v.abs() < span * 1e-9 {
+        0.0
+    } else {
+        v
+    }
 }
 
 /// Tick text without floating-point noise: up to 4 significant decimals, no trailing zeros.
