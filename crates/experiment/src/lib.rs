@@ -13,3 +13,4 @@ pub mod dataset;
 pub mod pca;
 pub mod plot;
 pub mod primitives;
+pub mod run;
