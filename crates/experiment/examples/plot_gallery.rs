@@ -3,14 +3,9 @@
 
 use experiment::pca::Pca;
 use experiment::plot::{
-    steps, Figure, Legend, LineChart, Panel, RGBColor, ScatterChart, Series, Trajectory,
+    named_color, steps, Figure, Legend, LineChart, Panel, ScatterChart, Series, Trajectory,
+    PROFILE_COLORS as PROFILES,
 };
-
-const PROFILES: [(&str, RGBColor); 3] = [
-    ("rigid", RGBColor(31, 119, 180)),
-    ("moderate", RGBColor(44, 160, 44)),
-    ("flexible", RGBColor(214, 39, 40)),
-];
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = std::path::PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "gallery".into()));
@@ -107,7 +102,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     let pts = (0..n)
                         .map(|t| (proj[(p * n + t) * 2], proj[(p * n + t) * 2 + 1]))
                         .collect();
-                    Trajectory::new(*label, pts)
+                    let t = Trajectory::new(*label, pts);
+                    match named_color(label) {
+                        Some(c) => t.with_color(c),
+                        None => t,
+                    }
                 })
                 .collect();
             panels.push(Panel::Scatter(ScatterChart {
@@ -143,6 +142,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }),
             ),
         ],
+        x_spans: vec![(4.0, 6.0)],
         ..LineChart::default()
     };
     let torque = LineChart {
@@ -158,6 +158,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             }),
         )],
+        x_spans: vec![(4.0, 6.0)],
         ..LineChart::default()
     };
     Figure::stacked(

@@ -51,6 +51,29 @@ const TICK_PX: f64 = 16.0;
 /// Legend text size, px.
 const LEGEND_PX: f64 = 16.0;
 
+/// Colours of the three cognitive profiles, the same in every figure.
+pub const PROFILE_COLORS: [(&str, RGBColor); 3] = [
+    ("rigid", RGBColor(31, 119, 180)),
+    ("moderate", RGBColor(44, 160, 44)),
+    ("flexible", RGBColor(214, 39, 40)),
+];
+
+/// Colours of the primitives A, B, C, the same in every figure.
+pub const PRIMITIVE_COLORS: [(&str, RGBColor); 3] = [
+    ("A", RGBColor(255, 127, 14)),
+    ("B", RGBColor(148, 103, 189)),
+    ("C", RGBColor(23, 190, 207)),
+];
+
+/// The colour of a profile or primitive name from [`PROFILE_COLORS`] / [`PRIMITIVE_COLORS`].
+pub fn named_color(name: &str) -> Option<RGBColor> {
+    PROFILE_COLORS
+        .iter()
+        .chain(&PRIMITIVE_COLORS)
+        .find(|(n, _)| *n == name)
+        .map(|(_, c)| *c)
+}
+
 /// The default series colours (Tableau 10), used in order when a series has no colour.
 pub const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
@@ -223,6 +246,8 @@ pub struct LineChart {
     pub y_range: Option<(f64, f64)>,
     /// Legend placement.
     pub legend: Legend,
+    /// x intervals shaded light grey behind the data (e.g. the periods of a push).
+    pub x_spans: Vec<(f64, f64)>,
 }
 
 /// One coloured point set of a [`ScatterChart`], e.g. a PCA trajectory.
@@ -662,6 +687,16 @@ impl Figure {
         }
         let valid = |v: f64| v.is_finite() && (!c.log_y || v > 0.0);
         let clamp_y = |v: f64| v.clamp(y0, y1);
+        for &(a, b) in &c.x_spans {
+            if a.is_finite() && b.is_finite() {
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(a.min(b), y0), (a.max(b), y1)],
+                        BLACK.mix(0.08).filled(),
+                    )))
+                    .map_err(|e| self.draw_err(e))?;
+            }
+        }
         // bands first, so every line is drawn over every band
         for (k, s) in c.series.iter().enumerate() {
             let Some(band) = &s.band else { continue };

@@ -184,6 +184,7 @@ fn stacked_panels_share_x_and_label_it_once() {
             ),
         ],
         legend: Legend::UpperRight,
+        x_spans: vec![(1.0, 2.0)],
         ..LineChart::default()
     };
     let fig = Figure::stacked(
@@ -199,6 +200,11 @@ fn stacked_panels_share_x_and_label_it_once() {
         "x label only under the bottom panel"
     );
     assert!((texts(&svg, "angle (rad)") > 0) && (texts(&svg, "torque (N m)") > 0));
+    let spans = svg
+        .lines()
+        .filter(|l| l.starts_with("<rect") && l.contains("opacity=\"0.08\""))
+        .count();
+    assert_eq!(spans, 2, "one shaded span per panel");
 }
 
 #[test]
@@ -281,6 +287,25 @@ fn invalid_figures_are_reported_not_drawn() {
         .save(dir.path().join("file/fig"))
         .unwrap_err();
     assert!(matches!(e, PlotError::Io { .. }), "{e}");
+}
+
+#[test]
+fn fixed_colours_for_profiles_and_primitives() {
+    use experiment::plot::{named_color, PRIMITIVE_COLORS, PROFILE_COLORS};
+    assert_eq!(named_color("rigid"), Some(PROFILE_COLORS[0].1));
+    assert_eq!(named_color("C"), Some(PRIMITIVE_COLORS[2].1));
+    assert_eq!(named_color("other"), None);
+    let all: Vec<_> = PROFILE_COLORS
+        .iter()
+        .chain(&PRIMITIVE_COLORS)
+        .map(|c| c.1)
+        .collect();
+    for (i, a) in all.iter().enumerate() {
+        assert!(
+            all[i + 1..].iter().all(|b| b != a),
+            "colour {a:?} used twice"
+        );
+    }
 }
 
 #[test]
