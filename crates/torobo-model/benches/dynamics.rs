@@ -1,10 +1,14 @@
-//! Criterion benchmarks of the dynamics on the 16-joint Torobo (names fixed by the task:
-//! rnea, gravity, crba, aba).
+//! Criterion benchmarks on the 16-joint Torobo (names fixed by the task): the dynamics
+//! (`rnea`, `gravity`, `crba`, `aba`) and one simulated second of the plant (`plant_1s`: 1000
+//! ticks of planner + servo + physics + sensors, a new target every 10 ticks, a force on the
+//! left wrist).
+
+#![allow(clippy::needless_range_loop)]
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use torobo_model::{aba, crba, gravity_torque, rnea, Data, Model};
+use torobo_model::{aba, crba, gravity_torque, rnea, Data, ExtForce, Model, Plant, V3};
 
 fn state(n: usize, k: f64) -> Vec<f64> {
     (0..n).map(|i| ((i as f64 + 1.0) * k).sin() * 0.7).collect()
@@ -47,5 +51,38 @@ fn dynamics(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, dynamics);
+fn plant(c: &mut Criterion) {
+    let mut plant = Plant::torobo();
+    let mut q0 = vec![0.0; 16];
+    for arm in [0, 6] {
+        q0[arm] = 0.6;
+        q0[arm + 1] = 0.9;
+        q0[arm + 3] = 0.8;
+    }
+    let flange = plant.model().frame("left_arm/flange").unwrap();
+    let w = [ExtForce::at_point(
+        flange,
+        V3::zeros(),
+        V3::new(5.0, 0.0, -10.0),
+    )];
+    let mut target = q0.clone();
+    c.bench_function("plant_1s", |b| {
+        b.iter(|| {
+            plant.reset(&q0).unwrap();
+            for k in 0..1000 {
+                if k % 10 == 0 {
+                    let s = (k as f64 * 0.01).sin() * 0.1;
+                    for (t, q) in target.iter_mut().zip(&q0) {
+                        *t = q + s;
+                    }
+                    plant.set_target(&target).unwrap();
+                }
+                plant.step(&w).unwrap();
+            }
+            plant.sensed().1[0]
+        })
+    });
+}
+
+criterion_group!(benches, dynamics, plant);
 criterion_main!(benches);

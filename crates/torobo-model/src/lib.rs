@@ -6,6 +6,8 @@
 //! Vectors follow the spec's joint order: left arm 1-6, right arm 1-6, torso yaw, torso pitch,
 //! head pan, head tilt. See docs/torobo-model.md.
 
+#![allow(clippy::needless_range_loop)] // index loops read like the equations here
+
 pub mod aba;
 pub mod crba;
 pub mod data;
@@ -15,6 +17,7 @@ pub mod fk;
 pub mod gravity;
 pub mod jacobian;
 pub mod model;
+pub mod plant;
 pub mod rnea;
 pub mod spatial;
 
@@ -28,5 +31,6 @@ pub use gravity::gravity_torque;
 pub use jacobian::point_jacobian;
 pub use model::{Frame, FrameId, Model, G0, TOROBO_ARMATURE, TOROBO_URDF};
 pub use nalgebra;
+pub use plant::{Plant, PlantConfig};
 pub use rnea::rnea;
 pub use spatial::{Se3, V3};

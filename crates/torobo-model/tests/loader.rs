@@ -1,5 +1,7 @@
 //! Loader: the bundled model's structure, and one test per kind of broken URDF.
 
+#![allow(clippy::needless_range_loop)]
+
 use torobo_model::{Model, ModelError};
 
 const LINK: &str = r#"<inertial><mass value="1.0"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>"#;

@@ -1,6 +1,8 @@
 //! The vendor's validation targets of spec section 1: gravity vectors within 0.003 N m and the
 //! mass-matrix diagonal within 2 % (g = 9.81).
 
+#![allow(clippy::needless_range_loop)]
+
 use torobo_model::{crba, gravity_torque, Data, Model, V3};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
