@@ -1,28 +1,60 @@
-//! `ctrl_tick`: one controller tick for the 12 learned joints (plus the 4 held ones).
+//! `ctrl_tick`: one controller tick for the 12 learned joints (plus the 4 held ones), alone and
+//! together with the inverse-dynamics prediction tau_act (torobo-model's RNEA) that feeds it.
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use hybrid_ctrl::{spec_joint_limits, Controller, ControllerConfig, TickInput, N_LEARNED};
+use hybrid_ctrl::{
+    spec_joint_limits, Controller, ControllerConfig, MotionEstimator, TickInput, N_JOINTS,
+    N_LEARNED,
+};
+use torobo_model::{rnea, Data, Model};
 
-fn bench_tick(c: &mut Criterion) {
+fn controller() -> (Controller, TickInput) {
     let (lo, hi) = spec_joint_limits();
     let cfg = ControllerConfig {
         calibration_ticks: 0,
         ..ControllerConfig::default()
     };
-    let mut ctrl = Controller::new(cfg, lo, hi).unwrap();
+    let ctrl = Controller::new(cfg, lo, hi).unwrap();
     let mut input = TickInput::default();
     // Half the joints pushed above threshold, half tracking: both schemes are exercised.
     for j in 0..N_LEARNED {
         input.theta_net[j] = 0.3;
         input.tau_hat[j] = if j % 2 == 0 { 3.0 } else { 0.0 };
     }
+    (ctrl, input)
+}
+
+fn bench_tick(c: &mut Criterion) {
+    let (mut ctrl, mut input) = controller();
     let mut k = 0u64;
     c.bench_function("ctrl_tick", |b| {
         b.iter(|| {
             k += 1;
             input.theta_hat[0] = 1e-6 * (k % 1000) as f64;
+            let out = ctrl.tick(black_box(&input));
+            black_box(out.theta_star[0])
+        })
+    });
+
+    // The controller-side work of one 10 ms period: motion estimate, RNEA, tick.
+    let model = Model::torobo();
+    let mut data = Data::new(&model);
+    let mut motion = MotionEstimator::new(0.01, 10.0).unwrap();
+    let (mut ctrl, mut input) = controller();
+    let mut q = [0.0; N_JOINTS];
+    let mut k = 0u64;
+    c.bench_function("ctrl_tick_with_rnea", |b| {
+        b.iter(|| {
+            k += 1;
+            for (j, qj) in q.iter_mut().enumerate() {
+                *qj = 0.3 + 1e-4 * ((k + j as u64) % 100) as f64;
+            }
+            let (v, a) = motion.update(&q);
+            let tau = rnea(&model, &mut data, &q, v, a, &[]);
+            input.tau_act.copy_from_slice(tau.as_slice());
+            input.theta_hat = q;
             let out = ctrl.tick(black_box(&input));
             black_box(out.theta_star[0])
         })
