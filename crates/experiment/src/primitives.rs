@@ -1,4 +1,4 @@
-//! The three designed reference primitives A, B, C (spec section 7 [D]; equations and amplitudes
+//! The three designed reference primitives A, B, C (spec section 7, a decision \[D\]; equations and amplitudes
 //! in `docs/datasets.md`).
 //!
 //! Until kinesthetic teaching in the simulator exists, the data set is made from closed-form
