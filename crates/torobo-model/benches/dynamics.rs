@@ -2,24 +2,87 @@
 //! (`rnea`, `gravity`, `crba`, `aba`) and one simulated second of the plant (`plant_1s`: 1000
 //! ticks of planner + servo + physics + sensors, a new target every 10 ticks, a force on the
 //! left wrist).
+//!
+//! Each is measured twice: by wall time under its plain name, and by the thread's CPU time
+//! (`thread_cpu/<name>`, clock_gettime(CLOCK_THREAD_CPUTIME_ID)), which is not inflated when
+//! other processes share the two cores.
 
 #![allow(clippy::needless_range_loop)]
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use torobo_model::{aba, crba, gravity_torque, rnea, Data, ExtForce, Model, Plant, V3};
 
 fn state(n: usize, k: f64) -> Vec<f64> {
     (0..n).map(|i| ((i as f64 + 1.0) * k).sin() * 0.7).collect()
 }
 
-fn dynamics(c: &mut Criterion) {
+/// CPU time of the calling thread.
+struct ThreadCpu;
+
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+struct NsFormatter;
+
+impl ValueFormatter for NsFormatter {
+    fn scale_values(&self, ns: f64, values: &mut [f64]) -> &'static str {
+        let (f, unit) = if ns < 1e3 {
+            (1.0, "ns")
+        } else if ns < 1e6 {
+            (1e-3, "µs")
+        } else {
+            (1e-6, "ms")
+        };
+        values.iter_mut().for_each(|v| *v *= f);
+        unit
+    }
+    fn scale_throughputs(&self, _t: f64, _th: &Throughput, values: &mut [f64]) -> &'static str {
+        self.scale_values(1.0, values)
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+impl Measurement for ThreadCpu {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, i: u64) -> u64 {
+        thread_cpu_ns().saturating_sub(i)
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &NsFormatter
+    }
+}
+
+fn dynamics_named<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
     let model = Model::torobo();
     let mut data = Data::new(&model);
     let n = model.nq();
     let (q, v, a) = (state(n, 0.37), state(n, 1.3), state(n, 2.1));
-    c.bench_function("rnea", |b| {
+    c.bench_function(&format!("{prefix}rnea"), |b| {
         b.iter(|| {
             rnea(
                 &model,
@@ -31,13 +94,13 @@ fn dynamics(c: &mut Criterion) {
             )[0]
         })
     });
-    c.bench_function("gravity", |b| {
+    c.bench_function(&format!("{prefix}gravity"), |b| {
         b.iter(|| gravity_torque(&model, &mut data, black_box(&q))[0])
     });
-    c.bench_function("crba", |b| {
+    c.bench_function(&format!("{prefix}crba"), |b| {
         b.iter(|| crba(&model, &mut data, black_box(&q))[(0, 0)])
     });
-    c.bench_function("aba", |b| {
+    c.bench_function(&format!("{prefix}aba"), |b| {
         b.iter(|| {
             aba(
                 &model,
@@ -51,7 +114,7 @@ fn dynamics(c: &mut Criterion) {
     });
 }
 
-fn plant(c: &mut Criterion) {
+fn plant_named<M: Measurement + 'static>(c: &mut Criterion<M>, name: &str) {
     let mut plant = Plant::torobo();
     let mut q0 = vec![0.0; 16];
     for arm in [0, 6] {
@@ -66,7 +129,7 @@ fn plant(c: &mut Criterion) {
         V3::new(5.0, 0.0, -10.0),
     )];
     let mut target = q0.clone();
-    c.bench_function("plant_1s", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             plant.reset(&q0).unwrap();
             for k in 0..1000 {
@@ -84,5 +147,20 @@ fn plant(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, dynamics, plant);
-criterion_main!(benches);
+fn wall(c: &mut Criterion) {
+    dynamics_named(c, "");
+    plant_named(c, "plant_1s");
+}
+
+fn cpu(c: &mut Criterion<ThreadCpu>) {
+    dynamics_named(c, "thread_cpu/");
+    plant_named(c, "thread_cpu/plant_1s");
+}
+
+criterion_group!(benches, wall);
+criterion_group! {
+    name = cpu_benches;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = cpu
+}
+criterion_main!(benches, cpu_benches);

@@ -14,6 +14,7 @@ const TOL_G: f64 = 0.003;
 
 fn check_g(got: &[f64], want: &[f64], what: &str) {
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        println!("{what}[{i}]: {g:+.5} want {w:+.5} err {:+.5}", g - w);
         assert!(
             (g - w).abs() <= TOL_G,
             "{what}[{i}]: got {g:.5}, want {w:.5} (err {:.5})",
