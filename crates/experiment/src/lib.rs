@@ -6,7 +6,10 @@
 //! - [`plot`]: declarative figures (line charts with bands, grids, scatter/trajectory plots,
 //!   stacked time series) rendered to PNG and SVG with an embedded font;
 //! - [`pca`]: standardised two-component PCA;
-//! - [`run`]: run directories with `manifest.json` and atomic CSV/JSON writes.
+//! - [`run`]: run directories with `manifest.json` and atomic CSV/JSON writes;
+//! - [`atomic`]: the atomic file write (temporary file in the same directory, then rename).
+//!
+//! Documentation: `docs/datasets.md` and `docs/figures.md`.
 
 pub mod atomic;
 pub mod dataset;

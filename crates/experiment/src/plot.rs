@@ -374,13 +374,11 @@ pub struct SavedFigure {
 impl Figure {
     /// One panel, 1000 x 650 px.
     pub fn single(panel: impl Into<Panel>) -> Self {
-        let panel = panel.into();
-        let title = String::new();
         Self {
-            title,
+            title: String::new(),
             rows: 1,
             cols: 1,
-            panels: vec![panel],
+            panels: vec![panel.into()],
             width: 1000,
             height: 650,
             share_x: false,

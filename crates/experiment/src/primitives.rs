@@ -14,7 +14,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::StandardNormal;
 
 use crate::dataset::{torobo_arm_joints, Dataset, Manifest, Provenance, Sequence, SequenceEntry};
 use crate::plot::{Figure, Legend, LineChart, Panel, Series};
@@ -137,8 +137,8 @@ pub fn primitive_designs() -> [PrimitiveDesign; 3] {
 }
 
 fn clipped_normal(rng: &mut ChaCha8Rng, sd: f64, max: f64) -> f64 {
-    let n = Normal::new(0.0, 1.0).expect("unit normal");
-    (sd * n.sample(rng)).clamp(-max, max)
+    let z: f64 = rng.sample(StandardNormal);
+    (sd * z).clamp(-max, max)
 }
 
 /// One primitive's 90 x 12 angles (rad, row-major), jitter and noise drawn from `rng`.

@@ -1,0 +1,33 @@
+//! Data-layer costs: loading the committed primitives, a Fig. 6-sized PCA, rendering a figure.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use experiment::dataset::Dataset;
+use experiment::pca::pca2;
+use experiment::primitives::{dataset_figure, generate_primitives};
+
+fn benches(c: &mut Criterion) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../datasets/primitives");
+    c.bench_function("dataset_load_primitives", |b| {
+        b.iter(|| Dataset::load(black_box(&dir)).expect("committed data set loads"))
+    });
+    c.bench_function("generate_primitives", |b| {
+        b.iter(|| generate_primitives(black_box(1)))
+    });
+    // Fig. 6: the High layer's d (10 units) over 3 x 90 steps
+    let data: Vec<f64> = (0..270 * 10)
+        .map(|i| ((i / 10) as f64 * 0.2 + (i % 10) as f64).sin())
+        .collect();
+    c.bench_function("pca2_270x10", |b| {
+        b.iter(|| pca2(black_box(&data), 270, 10).expect("valid shape"))
+    });
+    let fig = dataset_figure(&generate_primitives(1), "primitives");
+    c.bench_function("render_primitives_svg", |b| {
+        b.iter(|| fig.render_svg().expect("renders"))
+    });
+}
+
+criterion_group!(data, benches);
+criterion_main!(data);
