@@ -250,3 +250,68 @@ fn write_and_load_round_trip_is_exact() {
     assert_eq!(back.manifest, ds.manifest);
     assert_eq!(back.sequences, ds.sequences);
 }
+
+/// Flange position of one arm (torso frame at q_torso = 0, origin on the torso pitch axis), from
+/// the chain of crates/torobo-model/robots/torobo.urdf: all joint frames parallel at q = 0, left
+/// arm axes -y, -x, -y, -x, -y, -x; the right arm is the mirror image through the x-z plane.
+fn flange(q: &[f64], right: bool) -> nalgebra::Vector3<f64> {
+    use nalgebra::{Rotation3, Unit, Vector3};
+    let s = if right { -1.0 } else { 1.0 };
+    let offsets = [
+        [0.0, 0.1775, 0.285],
+        [0.0, 0.02, -0.021],
+        [0.0, 0.1, 0.0],
+        [0.0, 0.155, 0.0],
+        [0.0, 0.12, 0.0],
+        [0.0, 0.12, 0.0],
+    ];
+    let mut p = Vector3::zeros();
+    let mut r = Rotation3::identity();
+    for (j, o) in offsets.iter().enumerate() {
+        p += r * Vector3::new(o[0], s * o[1], o[2]);
+        // left: (0,-1,0) for joints 1,3,5 and (-1,0,0) for 2,4,6; mirror maps a to (-ax, ay, -az)
+        let axis = if j % 2 == 0 {
+            Vector3::new(0.0, -1.0, 0.0)
+        } else {
+            Vector3::new(-s, 0.0, 0.0)
+        };
+        r *= Rotation3::from_axis_angle(&Unit::new_normalize(axis), q[j]);
+    }
+    p + r * Vector3::new(0.0, s * 0.057, 0.0)
+}
+
+#[test]
+fn hands_stay_apart_and_in_front_of_the_body() {
+    // sanity of the chain: T-pose hand far out at the side; joints 1 = 2 = 90 deg points forward
+    let t = flange(&[0.0; 6], false);
+    assert!((t.y - 0.7495).abs() < 1e-9 && t.x.abs() < 1e-9);
+    let f = flange(
+        &[90f64.to_radians(), 90f64.to_radians(), 0.0, 0.0, 0.0, 0.0],
+        false,
+    );
+    assert!((f.x - 0.573).abs() < 1e-9, "{f:?}");
+    let (mut min_gap, mut min_forward, mut min_lateral) =
+        (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for seed in SEEDS {
+        let ds = generate_primitives(seed);
+        for seq in &ds.sequences {
+            for row in seq.rows() {
+                let l = flange(&row[..6], false);
+                let r = flange(&row[6..], true);
+                min_gap = min_gap.min((l - r).norm());
+                min_forward = min_forward.min(l.x.min(r.x));
+                min_lateral = min_lateral.min(l.y.min(-r.y));
+            }
+        }
+    }
+    println!("hands: closest {min_gap:.3} m apart, at least {min_forward:.3} m in front of the torso axis, {min_lateral:.3} m from the midline");
+    assert!(min_gap > 0.3, "hands come within {min_gap} m");
+    assert!(
+        min_forward > 0.15,
+        "a hand comes within {min_forward} m of the torso plane"
+    );
+    assert!(
+        min_lateral > 0.05,
+        "a hand reaches {min_lateral} m past the midline"
+    );
+}
