@@ -1,8 +1,8 @@
 //! Simulated Torobo: URDF model, rigid-body dynamics and the 1 kHz plant (spec sections 1 and 6).
 //!
 //! Pinocchio-style: an immutable [`Model`] (from the bundled URDF, [`Model::torobo`]) and a
-//! reusable [`Data`] workspace; one module per algorithm ([`fk`], [`jacobian`], [`rnea`],
-//! [`gravity`], [`crba`], [`aba`]); and the [`plant`] (physics, servo, planner, sensors).
+//! reusable [`Data`] workspace; one module per algorithm ([`fk`], [`jacobian`], [`mod@rnea`],
+//! [`gravity`], [`mod@crba`], [`mod@aba`]); and the [`plant`] (physics, servo, planner, sensors).
 //! Vectors follow the spec's joint order: left arm 1-6, right arm 1-6, torso yaw, torso pitch,
 //! head pan, head tilt. See docs/torobo-model.md.
 
