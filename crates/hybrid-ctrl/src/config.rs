@@ -78,9 +78,9 @@ impl Default for ControllerConfig {
             tau_th_teach: both_arms([0.6, 0.6, 0.25, 0.25, 0.08, 0.08]),
             hysteresis: [0.0; N_LEARNED],
             dwell_ticks: 0,
-            eta_min: [0.05; N_LEARNED],
-            eta_max: [0.6; N_LEARNED],
-            e_c: [0.2; N_LEARNED],
+            eta_min: [0.01; N_LEARNED],
+            eta_max: [0.1; N_LEARNED],
+            e_c: [0.3; N_LEARNED],
             // eta_p * tau_th = 0.003 rad/tick: 0.3 rad/s of yield per threshold of push.
             eta_p: both_arms([0.0025, 0.0025, 0.006, 0.006, 0.02, 0.02]),
             eta_i: both_arms([0.000125, 0.000125, 0.0003, 0.0003, 0.001, 0.001]),
@@ -249,7 +249,7 @@ mod tests {
         c.eta_p[2] = f64::NAN;
         assert!(c.validate().unwrap_err().to_string().contains("`eta_p[2]`"));
         let mut c = ControllerConfig::default();
-        c.eta_max[4] = 0.01;
+        c.eta_max[4] = 0.005;
         let e = c.validate().unwrap_err().to_string();
         assert!(
             e.contains("`eta_max[4]`") && e.contains("eta_min[4]"),

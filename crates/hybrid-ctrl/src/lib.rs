@@ -19,7 +19,7 @@
 //! let mut ctrl = Controller::new(ControllerConfig::default(), lo, hi).unwrap();
 //! let mut input = TickInput::default();
 //! input.theta_net[9] = 0.3; // right elbow reference
-//! for _ in 0..100 {
+//! for _ in 0..300 {
 //!     let out = ctrl.tick(&input);
 //!     input.theta_hat = out.theta_star; // an ideal plant
 //! }
@@ -37,7 +37,7 @@ pub use controller::{
     Controller, Fault, JointMode, RobotMode, TickInput, TickOutput, TAU_SANE, THETA_SANE,
 };
 pub use error::CtrlError;
-pub use motion::MotionEstimator;
+pub use motion::{MotionEstimator, TorqueAverager};
 
 /// Joints of the robot: left arm 1-6, right arm 1-6, torso 1-2, head 1-2 (spec section 1).
 pub const N_JOINTS: usize = 16;

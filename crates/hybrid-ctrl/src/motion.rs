@@ -75,9 +75,88 @@ impl MotionEstimator {
     }
 }
 
+/// Mean of tau_hat and tau_act over one controller period, sampled at the servo rate.
+///
+/// The driver reads the torque sensors at 1 kHz; averaging the samples of a period (each with
+/// its own tau_act from the motion of that servo tick) before the controller tick matches the
+/// sensed torque and the dynamics prediction in time, where a single sample at the tick would
+/// compare an instantaneous torque with a period-averaged acceleration. Allocation-free.
+#[derive(Debug, Clone, Default)]
+pub struct TorqueAverager {
+    sum_hat: [f64; N_JOINTS],
+    sum_act: [f64; N_JOINTS],
+    n: u32,
+}
+
+impl TorqueAverager {
+    /// An empty averager.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Add one servo-tick sample of tau_hat and tau_act (16 values each; extra values are
+    /// ignored, missing ones count as 0).
+    pub fn add(&mut self, tau_hat: &[f64], tau_act: &[f64]) {
+        for (s, &x) in self.sum_hat.iter_mut().zip(tau_hat) {
+            *s += x;
+        }
+        for (s, &x) in self.sum_act.iter_mut().zip(tau_act) {
+            *s += x;
+        }
+        self.n += 1;
+    }
+
+    /// Samples added since the last [`TorqueAverager::take_into`].
+    pub fn len(&self) -> u32 {
+        self.n
+    }
+
+    /// True when no sample was added since the last [`TorqueAverager::take_into`].
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Write the means into `tau_hat` and `tau_act` and start a new period. With no sample the
+    /// outputs are left unchanged and `false` is returned.
+    pub fn take_into(
+        &mut self,
+        tau_hat: &mut [f64; N_JOINTS],
+        tau_act: &mut [f64; N_JOINTS],
+    ) -> bool {
+        if self.n == 0 {
+            return false;
+        }
+        let inv = 1.0 / f64::from(self.n);
+        for j in 0..N_JOINTS {
+            tau_hat[j] = self.sum_hat[j] * inv;
+            tau_act[j] = self.sum_act[j] * inv;
+        }
+        *self = Self::default();
+        true
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn averager_means_and_restarts() {
+        let mut avg = TorqueAverager::new();
+        let (mut h, mut a) = ([9.0; N_JOINTS], [9.0; N_JOINTS]);
+        assert!(!avg.take_into(&mut h, &mut a));
+        assert_eq!(h[0], 9.0);
+        avg.add(&[1.0; N_JOINTS], &[2.0; N_JOINTS]);
+        avg.add(&[3.0; N_JOINTS], &[f64::NAN; N_JOINTS]);
+        assert_eq!(avg.len(), 2);
+        assert!(avg.take_into(&mut h, &mut a));
+        assert_eq!(h[15], 2.0);
+        assert!(
+            a[3].is_nan(),
+            "a NaN sample reaches the controller, which faults the joint"
+        );
+        assert!(avg.is_empty());
+    }
 
     #[test]
     fn rejects_bad_parameters() {
