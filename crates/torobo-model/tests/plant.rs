@@ -272,3 +272,89 @@ fn config_round_trips_through_toml() {
     assert_eq!(partial.seed, 5);
     assert_eq!(partial.viscous, cfg.viscous);
 }
+
+/// Random targets across the joint ranges (sent as a controller would: small steps every 10 ms)
+/// and random wrist forces: the plant stays finite, inside its limits, and follows.
+#[test]
+fn random_targets_and_pushes_stay_stable() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut plant = Plant::torobo();
+    let (lo, hi) = (
+        plant.model().q_min().to_vec(),
+        plant.model().q_max().to_vec(),
+    );
+    let frames = [
+        plant.model().frame("left_arm/flange").unwrap(),
+        plant.model().frame("right_arm/flange").unwrap(),
+    ];
+    let mut cmd = vec![0.0; 16];
+    let mut worst_lag: f64 = 0.0;
+    for _segment in 0..8 {
+        let goal: Vec<f64> = (0..16)
+            .map(|j| {
+                let (a, b) = (lo[j].max(-2.5), hi[j].min(2.5));
+                a + 0.1 * (b - a) + rng.random::<f64>() * 0.8 * (b - a)
+            })
+            .collect();
+        let f: Vec<V3> = (0..2)
+            .map(|_| {
+                V3::new(
+                    rng.random_range(-20.0..20.0),
+                    rng.random_range(-20.0..20.0),
+                    rng.random_range(-20.0..20.0),
+                )
+            })
+            .collect();
+        let w = [
+            ExtForce::at_point(frames[0], V3::zeros(), f[0]),
+            ExtForce::at_point(frames[1], V3::zeros(), f[1]),
+        ];
+        for k in 0..150 {
+            // at most 0.02 rad per controller period (2 rad/s)
+            for j in 0..16 {
+                cmd[j] += (goal[j] - cmd[j]).clamp(-0.02, 0.02);
+            }
+            plant.set_target(&cmd).unwrap();
+            for _ in 0..10 {
+                plant.step(if k < 75 { &w } else { &[] }).unwrap();
+            }
+        }
+        for j in 0..16 {
+            assert!(plant.q()[j] >= lo[j] && plant.q()[j] <= hi[j]);
+            let lag = (plant.q()[j] - cmd[j]).abs();
+            if lag > 0.01 {
+                println!(
+                    "joint {j}: q {:.4} cmd {:.4} goal {:.4}",
+                    plant.q()[j],
+                    cmd[j],
+                    goal[j]
+                );
+            }
+            worst_lag = worst_lag.max(lag);
+        }
+    }
+    println!("worst final tracking error {worst_lag:.4} rad");
+    assert!(worst_lag < 0.02, "worst final tracking error {worst_lag}");
+}
+
+#[test]
+fn servo_gains_follow_the_effective_inertia() {
+    let mut plant = Plant::torobo();
+    plant.reset(&[0.0; 16]).unwrap();
+    let m = torobo_model::crba(
+        plant.controller_model(),
+        &mut torobo_model::Data::new(plant.controller_model()),
+        &[0.0; 16],
+    )
+    .clone();
+    let minv = m.clone().try_inverse().unwrap();
+    let w = 2.0 * std::f64::consts::PI * plant.config().servo_bandwidth_hz;
+    let (kp, kd) = plant.servo_gains();
+    for j in 0..16 {
+        let meff = 1.0 / minv[(j, j)];
+        assert!((kp[j] - meff * w * w).abs() < 1e-9 * kp[j], "kp {j}");
+        assert!((kd[j] - 2.0 * meff * w).abs() < 1e-9 * kd[j], "kd {j}");
+        assert!(meff <= m[(j, j)] + 1e-15);
+    }
+}

@@ -28,7 +28,7 @@ pub struct PlantConfig {
     pub dt: f64,
     /// Servo ticks per controller period (10: controller at 100 Hz).
     pub controller_ticks: usize,
-    /// Servo natural frequency, Hz (10).
+    /// Servo natural frequency, Hz (15).
     pub servo_bandwidth_hz: f64,
     /// Servo damping ratio (1.0).
     pub servo_damping: f64,
@@ -62,7 +62,7 @@ impl Default for PlantConfig {
         PlantConfig {
             dt: 1e-3,
             controller_ticks: 10,
-            servo_bandwidth_hz: 10.0,
+            servo_bandwidth_hz: 15.0,
             servo_damping: 1.0,
             viscous: per_joint([0.5, 0.5, 0.2, 0.2, 0.05, 0.05], [1.0, 1.0, 0.05, 0.05]),
             coulomb: per_joint([0.3, 0.3, 0.1, 0.1, 0.03, 0.03], [0.5, 0.5, 0.03, 0.03]),
