@@ -72,10 +72,16 @@ struct ArmatureFile {
 }
 
 impl Model {
-    /// The bundled 16-joint Torobo (URDF and armature compiled in; works from any cwd).
+    /// The bundled 16-joint Torobo (URDF and armature compiled in; works from any cwd). Parsed
+    /// once per process; later calls clone it.
     pub fn torobo() -> Model {
-        Model::from_urdf_str(TOROBO_URDF, Some(TOROBO_ARMATURE), "torobo.urdf")
-            .expect("the bundled Torobo URDF is valid (checked by the tests)")
+        static TOROBO: std::sync::OnceLock<Model> = std::sync::OnceLock::new();
+        TOROBO
+            .get_or_init(|| {
+                Model::from_urdf_str(TOROBO_URDF, Some(TOROBO_ARMATURE), "torobo.urdf")
+                    .expect("the bundled Torobo URDF is valid (checked by the tests)")
+            })
+            .clone()
     }
 
     /// Load a URDF file; `<stem>.armature.toml` beside it is read when present.
