@@ -11,7 +11,16 @@ fn train_epoch(c: &mut Criterion) {
     let mut a = AVars::zeros(&net.config, b, t);
     a.init(&net.config, &mut rng);
     let mut ws = Workspace::new(&net, b, t);
-    let y = vec![1.0f32 / 31.0; net.code.n_units()];
+    let mut y = vec![0.0f32; net.code.n_units()];
+    let post: Vec<f64> = net
+        .code
+        .joints()
+        .iter()
+        .map(|j| 0.5 * (j.min + j.max))
+        .collect();
+    net.code
+        .encode(&post, &mut y, &mut Default::default())
+        .unwrap();
     for tt in 0..t {
         for bb in 0..b {
             ws.set_target(tt, bb, &y);

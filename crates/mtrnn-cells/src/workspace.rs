@@ -7,8 +7,9 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 use crate::network::{AVars, Network};
-use pvrnn_core::gaussian::{kl, kl_grad};
-use pvrnn_core::loss::{neg_entropy, recon_column};
+use pvrnn_core::kernels::matmul_nn;
+use pvrnn_core::loss::{neg_entropy, recon_batch, ReconScratch};
+use pvrnn_core::reduce;
 use pvrnn_core::rng::{fill_normal, SeededRng};
 use pvrnn_core::{LossTerms, Real};
 
@@ -28,6 +29,8 @@ struct LayerWs<T> {
     head: Vec<T>,
     /// Noise `eps`, `z x TB`.
     eps: Vec<T>,
+    /// `[sigma_q; 1/sigma_p^2]`, `2z x TB`, kept for the backward pass.
+    aux: Vec<T>,
     /// dL/d(pre-activation of h) divided into the `1/tau` step, `d x TB`.
     dpre: Vec<T>,
     /// dL/d(head pre-activations), `4z x TB`.
@@ -42,6 +45,10 @@ struct LayerWs<T> {
     dx: Vec<T>,
     /// Scratch, `max(4z, d) x B`.
     tmp: Vec<T>,
+    /// `W_in^T`, `in x d`, refreshed at the start of each backward pass.
+    w_in_t: Vec<T>,
+    /// `W_head^T`, `d x 4z`, refreshed at the start of each backward pass.
+    w_head_t: Vec<T>,
 }
 
 /// Preallocated buffers for forward and backward passes of `seqs` sequences of `steps` steps.
@@ -51,15 +58,17 @@ pub struct Workspace<T> {
     seqs: usize,
     n_out: usize,
     layers: Vec<LayerWs<T>>,
-    /// Targets `y`, `n_out x TB`.
-    y: Vec<T>,
+    /// Targets `y`, stored transposed: `TB x n_out`.
+    y_t: Vec<T>,
     /// `sum y log y` per column.
     y_log_y: Vec<T>,
-    logits: Vec<T>,
-    /// Network output `x` (per-joint softmax), `n_out x TB`.
-    x: Vec<T>,
-    /// dL/dlogits, `n_out x TB`.
-    g: Vec<T>,
+    /// Output logits, `TB x n_out`.
+    logits_t: Vec<T>,
+    /// Network output `x` (per-joint softmax), `TB x n_out`.
+    x_t: Vec<T>,
+    /// dL/dlogits, `TB x n_out`.
+    g_t: Vec<T>,
+    recon_scratch: ReconScratch<T>,
     /// dL/dd of the Low layer from the output, `d_0 x TB`.
     dd0: Vec<T>,
     recon_sum: f64,
@@ -97,6 +106,7 @@ impl<T: Real> Workspace<T> {
                     x_in: vec![z; in_dim * tb],
                     head: vec![z; 4 * l.z * tb],
                     eps: vec![z; l.z * tb],
+                    aux: vec![z; 2 * l.z * tb],
                     dpre: vec![z; l.d * tb],
                     dhead: vec![z; 4 * l.z * tb],
                     dd: vec![z; l.d * seqs],
@@ -104,6 +114,8 @@ impl<T: Real> Workspace<T> {
                     dh: vec![z; l.d * seqs],
                     dx: vec![z; in_dim * seqs],
                     tmp: vec![z; (4 * l.z).max(l.d) * seqs],
+                    w_in_t: vec![z; in_dim * l.d],
+                    w_head_t: vec![z; 4 * l.z * l.d],
                 }
             })
             .collect();
@@ -114,11 +126,12 @@ impl<T: Real> Workspace<T> {
             seqs,
             n_out,
             layers,
-            y: vec![z; n_out * tb],
+            y_t: vec![z; n_out * tb],
             y_log_y: vec![z; tb],
-            logits: vec![z; n_out * tb],
-            x: vec![z; n_out * tb],
-            g: vec![z; n_out * tb],
+            logits_t: vec![z; n_out * tb],
+            x_t: vec![z; n_out * tb],
+            g_t: vec![z; n_out * tb],
+            recon_scratch: ReconScratch::new(tb),
             dd0: vec![z; d0 * tb],
             recon_sum: 0.0,
             kl_sums: vec![0.0; net.config.layers.len()],
@@ -135,18 +148,25 @@ impl<T: Real> Workspace<T> {
         self.seqs
     }
 
-    /// Sets the target column of sequence `b` at step `t` (a softmax-coded posture).
+    /// Sets the target of sequence `b` at step `t`: a softmax-coded posture (a distribution
+    /// per joint group, as [`pvrnn_core::SoftmaxCode::encode`] makes).
     pub fn set_target(&mut self, t: usize, b: usize, y: &[T]) {
+        assert_eq!(y.len(), self.n_out, "target length");
+        let tb = self.steps * self.seqs;
         let col = t * self.seqs + b;
-        let n = self.n_out;
-        self.y[col * n..(col + 1) * n].copy_from_slice(y);
+        for (r, &v) in y.iter().enumerate() {
+            self.y_t[col + r * tb] = v;
+        }
         self.y_log_y[col] = neg_entropy(y);
     }
 
-    /// The target column of sequence `b` at step `t`.
-    pub fn target(&self, t: usize, b: usize) -> &[T] {
+    /// Copies the target of sequence `b` at step `t` into `out`.
+    pub fn target_into(&self, t: usize, b: usize, out: &mut [T]) {
+        let tb = self.steps * self.seqs;
         let col = t * self.seqs + b;
-        &self.y[col * self.n_out..(col + 1) * self.n_out]
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = self.y_t[col + r * tb];
+        }
     }
 
     /// Draws fresh noise `eps ~ N(0, I)` for every layer, step and sequence.
@@ -197,10 +217,13 @@ impl<T: Real> Workspace<T> {
         &l.head[t * n..(t + 1) * n]
     }
 
-    /// Network output `x` (per-joint softmax) of sequence `b` at step `t`.
-    pub fn output(&self, t: usize, b: usize) -> &[T] {
+    /// Copies the network output `x` (per-joint softmax) of sequence `b` at step `t` into `out`.
+    pub fn output_into(&self, t: usize, b: usize, out: &mut [T]) {
+        let tb = self.steps * self.seqs;
         let col = t * self.seqs + b;
-        &self.x[col * self.n_out..(col + 1) * self.n_out]
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = self.x_t[col + r * tb];
+        }
     }
 
     /// The loss of the last forward pass.
@@ -257,24 +280,11 @@ impl<T: Real> Workspace<T> {
                 let (cur, upper) = rest.split_first_mut().unwrap();
                 let prev = &cur.dst[t * d * bsz..(t + 1) * d * bsz];
                 // Heads: [mu_p; ls_p; mu_q; ls_q] pre-activations = W_head d_{t-1}.
-                T::gemm(
-                    &mut cur.tmp,
-                    z4,
-                    bsz,
-                    &p[ll.w_head..],
-                    z4,
-                    d,
-                    false,
-                    prev,
-                    d,
-                    bsz,
-                    false,
-                    T::one(),
-                    false,
-                );
+                matmul_nn(&mut cur.tmp, &p[ll.w_head..], prev, z4, d, bsz, false);
                 let bh = &p[ll.b_head..ll.b_head + z4];
                 let aoff = a.layout.offsets[k];
                 let mut kl_sum = T::zero();
+                let (half, one) = (T::of(0.5), T::one());
                 for b in 0..bsz {
                     let col = t * bsz + b;
                     let pre = &cur.tmp[b * z4..(b + 1) * z4];
@@ -283,16 +293,23 @@ impl<T: Real> Workspace<T> {
                     let eps = &cur.eps[col * z..(col + 1) * z];
                     let xin = &mut cur.x_in[col * in_dim..(col + 1) * in_dim];
                     for r in 0..z {
-                        let mu_p = (pre[r] + bh[r]).tanh();
+                        let mu_p = (pre[r] + bh[r]).tanh_fast();
                         let ls_p = pre[z + r] + bh[z + r];
-                        let mu_q = (pre[2 * z + r] + bh[2 * z + r] + av[r]).tanh();
+                        let mu_q = (pre[2 * z + r] + bh[2 * z + r] + av[r]).tanh_fast();
                         let ls_q = pre[3 * z + r] + bh[3 * z + r] + av[z + r];
                         hd[r] = mu_p;
                         hd[z + r] = ls_p;
                         hd[2 * z + r] = mu_q;
                         hd[3 * z + r] = ls_q;
-                        xin[d + r] = mu_q + ls_q.exp() * eps[r];
-                        kl_sum += kl(mu_q, ls_q, mu_p, ls_p);
+                        let sq = ls_q.exp_fast();
+                        let ivp = (-(ls_p + ls_p)).exp_fast();
+                        let ax = &mut cur.aux[col * 2 * z..(col + 1) * 2 * z];
+                        ax[r] = sq;
+                        ax[z + r] = ivp;
+                        xin[d + r] = mu_q + sq * eps[r];
+                        // KL(q || p) of spec section 3 (pvrnn_core::gaussian::kl), fused.
+                        let dm = mu_p - mu_q;
+                        kl_sum += half * ((sq * sq + dm * dm) * ivp - one) - (ls_q - ls_p);
                     }
                     xin[..d].copy_from_slice(&prev[b * d..(b + 1) * d]);
                     let mut off = d + z;
@@ -314,21 +331,8 @@ impl<T: Real> Workspace<T> {
                 let tau = net.config.layers[k].tau;
                 let cur = &mut self.layers[k];
                 let (d, in_dim) = (cur.d, cur.in_dim);
-                T::gemm(
-                    &mut cur.tmp,
-                    d,
-                    bsz,
-                    &p[ll.w_in..],
-                    d,
-                    in_dim,
-                    false,
-                    &cur.x_in[t * bsz * in_dim..(t + 1) * bsz * in_dim],
-                    in_dim,
-                    bsz,
-                    false,
-                    T::one(),
-                    false,
-                );
+                let x_t = &cur.x_in[t * bsz * in_dim..(t + 1) * bsz * in_dim];
+                matmul_nn(&mut cur.tmp, &p[ll.w_in..], x_t, d, in_dim, bsz, false);
                 let inv_tau = T::of(1.0 / tau);
                 let keep = T::one() - inv_tau;
                 let bias = &p[ll.b_h..ll.b_h + d];
@@ -340,49 +344,49 @@ impl<T: Real> Workspace<T> {
                         let j = b * d + i;
                         let h = keep * h_old[j] + inv_tau * (cur.tmp[j] + bias[i]);
                         h_new[j] = h;
-                        d_new[j] = h.tanh();
+                        d_new[j] = h.tanh_fast();
                     }
                 }
             }
         }
-        // Output: logits = W_dx d_t^Low + b_x for all t at once, then per-joint softmax.
+        // Output for all steps at once, transposed: logits^T = D^T W_dx^T (+ b_x).
         let tb = steps * bsz;
         let n_out = self.n_out;
         let d0 = self.layers[0].d;
         T::gemm(
-            &mut self.logits,
-            n_out,
+            &mut self.logits_t,
             tb,
-            &p[net.layout.w_out..],
             n_out,
-            d0,
-            false,
             &self.layers[0].dst[d0 * bsz..],
             d0,
             tb,
-            false,
+            true,
+            &p[net.layout.w_out..],
+            n_out,
+            d0,
+            true,
             T::one(),
             false,
         );
         let bo = &p[net.layout.b_out..net.layout.b_out + n_out];
-        let scale = T::of(1.0 / net.code.n_joints() as f64);
-        let offsets = net.code.offsets();
-        let mut recon = T::zero();
-        for col in 0..tb {
-            let r = col * n_out..(col + 1) * n_out;
-            let lg = &mut self.logits[r.clone()];
-            lg.iter_mut().zip(bo).for_each(|(l, &b)| *l += b);
-            recon += recon_column(
-                offsets,
-                lg,
-                &self.y[r.clone()],
-                self.y_log_y[col],
-                &mut self.x[r.clone()],
-                &mut self.g[r],
-                scale,
-            );
+        for (r, &b) in bo.iter().enumerate() {
+            self.logits_t[r * tb..(r + 1) * tb]
+                .iter_mut()
+                .for_each(|l| *l += b);
         }
-        self.recon_sum = recon.to_f64_exact();
+        let scale = T::of(1.0 / net.code.n_joints() as f64);
+        let recon = recon_batch(
+            net.code.offsets(),
+            tb,
+            &self.logits_t,
+            &self.y_t,
+            &self.y_log_y,
+            &mut self.x_t,
+            &mut self.g_t,
+            scale,
+            &mut self.recon_scratch,
+        );
+        self.recon_sum = recon;
         match w {
             None => self.loss(net),
             Some(w) => self.terms_with(net, w).total,
@@ -407,7 +411,7 @@ impl<T: Real> Workspace<T> {
         let n_out = self.n_out;
         let d0 = self.layers[0].d;
         let z_total = net.config.z_total() as f64;
-        // dL/dd^Low from the output, all steps at once: dd0 = W_dx^T g.
+        // dL/dd^Low from the output, all steps at once: dd0 = W_dx^T G = W_dx^T (G^T)^T.
         T::gemm(
             &mut self.dd0,
             d0,
@@ -416,10 +420,10 @@ impl<T: Real> Workspace<T> {
             n_out,
             d0,
             true,
-            &self.g,
-            n_out,
+            &self.g_t,
             tb,
-            false,
+            n_out,
+            true,
             T::one(),
             false,
         );
@@ -429,10 +433,10 @@ impl<T: Real> Workspace<T> {
                 &mut grad[net.layout.w_out..],
                 n_out,
                 d0,
-                &self.g,
-                n_out,
+                &self.g_t,
                 tb,
-                false,
+                n_out,
+                true,
                 &self.layers[0].dst[d0 * bsz..],
                 d0,
                 tb,
@@ -440,16 +444,17 @@ impl<T: Real> Workspace<T> {
                 T::one(),
                 false,
             );
-            row_sums(
-                &self.g,
-                n_out,
-                tb,
-                &mut grad[net.layout.b_out..net.layout.b_out + n_out],
-            );
+            let gb = &mut grad[net.layout.b_out..net.layout.b_out + n_out];
+            for (r, g) in gb.iter_mut().enumerate() {
+                *g = reduce::sum(&self.g_t[r * tb..(r + 1) * tb]);
+            }
         }
-        for l in &mut self.layers {
+        for (k, l) in self.layers.iter_mut().enumerate() {
             l.dd.iter_mut().for_each(|v| *v = T::zero());
             l.dh.iter_mut().for_each(|v| *v = T::zero());
+            let ll = &net.layout.layers[k];
+            transpose(&p[ll.w_in..], l.d, l.in_dim, &mut l.w_in_t);
+            transpose(&p[ll.w_head..], 4 * l.z, l.d, &mut l.w_head_t);
         }
         for t in (0..steps).rev() {
             for k in 0..nl {
@@ -469,22 +474,7 @@ impl<T: Real> Workspace<T> {
                     l.dh[j] = dh;
                     dpre[j] = dh * inv_tau;
                 }
-                let ll = &net.layout.layers[k];
-                T::gemm(
-                    &mut l.dx,
-                    l.in_dim,
-                    bsz,
-                    &p[ll.w_in..],
-                    l.d,
-                    l.in_dim,
-                    true,
-                    dpre,
-                    l.d,
-                    bsz,
-                    false,
-                    T::one(),
-                    false,
-                );
+                matmul_nn(&mut l.dx, &l.w_in_t, dpre, l.in_dim, l.d, bsz, false);
             }
             // Route dL/dx_in back to the states of t-1 that fed it.
             for k in 0..nl {
@@ -526,44 +516,34 @@ impl<T: Real> Workspace<T> {
             for k in 0..nl {
                 let wk = w.map_or(net.config.layers[k].w, |w| w[k]);
                 let ws = T::of(wk / z_total);
-                let ll = &net.layout.layers[k];
                 let l = &mut self.layers[k];
                 let (d, z, in_dim) = (l.d, l.z, l.in_dim);
                 let z4 = 4 * z;
+                let one = T::one();
                 for b in 0..bsz {
                     let col = t * bsz + b;
                     let hd = &l.head[col * z4..(col + 1) * z4];
                     let eps = &l.eps[col * z..(col + 1) * z];
                     let dz = &l.dx[b * in_dim + d..b * in_dim + d + z];
                     let dhd = &mut l.dhead[col * z4..(col + 1) * z4];
+                    let ax = &l.aux[col * 2 * z..(col + 1) * 2 * z];
                     for r in 0..z {
-                        let (mu_p, ls_p, mu_q, ls_q) =
-                            (hd[r], hd[z + r], hd[2 * z + r], hd[3 * z + r]);
-                        let (_, g) = kl_grad(mu_q, ls_q, mu_p, ls_p);
-                        let dmu_q = dz[r] + ws * g.mu_q;
-                        let dls_q = dz[r] * ls_q.exp() * eps[r] + ws * g.ls_q;
-                        dhd[r] = ws * g.mu_p * (T::one() - mu_p * mu_p);
-                        dhd[z + r] = ws * g.ls_p;
-                        dhd[2 * z + r] = dmu_q * (T::one() - mu_q * mu_q);
+                        let (mu_p, mu_q) = (hd[r], hd[2 * z + r]);
+                        let (sq, ivp) = (ax[r], ax[z + r]);
+                        // dKL/d(mu_q, ls_q, mu_p, ls_p), as pvrnn_core::gaussian::kl_grad.
+                        let dm = (mu_p - mu_q) * ivp;
+                        let ratio = sq * sq * ivp;
+                        let dmu_q = dz[r] - ws * dm;
+                        let dls_q = dz[r] * sq * eps[r] + ws * (ratio - one);
+                        dhd[r] = ws * dm * (one - mu_p * mu_p);
+                        dhd[z + r] = ws * (one - ratio - dm * (mu_p - mu_q));
+                        dhd[2 * z + r] = dmu_q * (one - mu_q * mu_q);
                         dhd[3 * z + r] = dls_q;
                     }
                 }
                 let n4 = z4 * bsz;
-                T::gemm(
-                    &mut l.dd_prev,
-                    d,
-                    bsz,
-                    &p[ll.w_head..],
-                    z4,
-                    d,
-                    true,
-                    &l.dhead[t * n4..(t + 1) * n4],
-                    z4,
-                    bsz,
-                    false,
-                    T::one(),
-                    true,
-                );
+                let dh_t = &l.dhead[t * n4..(t + 1) * n4];
+                matmul_nn(&mut l.dd_prev, &l.w_head_t, dh_t, d, z4, bsz, true);
                 std::mem::swap(&mut l.dd, &mut l.dd_prev);
             }
         }
@@ -616,6 +596,15 @@ impl<T: Real> Workspace<T> {
                 );
                 row_sums(&l.dhead, z4, tb, &mut grad[ll.b_head..ll.b_head + z4]);
             }
+        }
+    }
+}
+
+/// `out (cols x rows) = m^T` of a column-major `rows x cols` matrix.
+fn transpose<T: Real>(m: &[T], rows: usize, cols: usize, out: &mut [T]) {
+    for c in 0..cols {
+        for r in 0..rows {
+            out[c + r * cols] = m[r + c * rows];
         }
     }
 }

@@ -5,8 +5,10 @@
 pub mod adam;
 pub mod fileio;
 pub mod gaussian;
+pub mod kernels;
 pub mod loss;
 pub mod real;
+pub mod reduce;
 pub mod rng;
 pub mod softmax;
 

@@ -1,7 +1,8 @@
 //! Loss terms of the negative ELBO with NRL's normalisation (spec section 3):
 //! `L = (1/J) sum KL(y || x) + (1/Z) sum_k w_k sum KL^k`.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
-use crate::Real;
+use crate::{reduce, Real};
 use serde::{Deserialize, Serialize};
 
 /// The terms of one loss evaluation, summed over sequences and steps.
@@ -65,37 +66,135 @@ pub fn recon_column<T: Real>(
     let mut cross = T::zero();
     for w in offsets.windows(2) {
         let (a, b) = (w[0], w[1]);
-        let l = &logits[a..b];
-        let m = l.iter().copied().fold(T::neg_infinity(), T::max);
+        let m = reduce::max(&logits[a..b]);
         let xs = &mut x[a..b];
-        let mut s = T::zero();
-        for (xi, &li) in xs.iter_mut().zip(l) {
-            let e = (li - m).exp();
-            *xi = e;
-            s += e;
-        }
+        xs.iter_mut()
+            .zip(&logits[a..b])
+            .for_each(|(xi, &li)| *xi = li - m);
+        // Cross term of the log-softmax: sum y (l - m) - (sum y) log s.
+        cross += reduce::dot(&y[a..b], xs);
+        let sy = reduce::sum(&y[a..b]);
+        T::exp_in_place(xs);
+        let s = reduce::sum(xs);
         let inv = s.recip();
-        let log_s = s.ln();
-        for ((xi, gi), (&yi, &li)) in xs.iter_mut().zip(&mut g[a..b]).zip(y[a..b].iter().zip(l)) {
+        cross -= sy * s.ln();
+        for ((xi, gi), &yi) in xs.iter_mut().zip(&mut g[a..b]).zip(&y[a..b]) {
             *xi *= inv;
             *gi = scale * (*xi - yi);
-            cross += yi * (li - m - log_s);
         }
     }
     y_log_y - cross
+}
+
+/// Scratch of [`recon_batch`] for a given number of columns.
+#[derive(Clone, Debug)]
+pub struct ReconScratch<T> {
+    m: Vec<T>,
+    s: Vec<T>,
+    cross: Vec<T>,
+    prod: Vec<f64>,
+    log_acc: Vec<f64>,
+}
+
+impl<T: Real> ReconScratch<T> {
+    /// Scratch for `cols` columns.
+    pub fn new(cols: usize) -> Self {
+        Self {
+            m: vec![T::zero(); cols],
+            s: vec![T::zero(); cols],
+            cross: vec![T::zero(); cols],
+            prod: vec![1.0; cols],
+            log_acc: vec![0.0; cols],
+        }
+    }
+}
+
+/// The reconstruction term of a batch of `cols` columns stored transposed (`cols x n_out`,
+/// column-major: unit `r` of every column is contiguous, so every operation runs across
+/// columns in vector lanes). Per joint group: softmax of `logits_t` into `x_t`, the gradient
+/// `g_t = scale * (x - y)`; returns `sum_col sum_j KL(y_j || x_j)`.
+/// Targets must be distributions per group (`sum_r y_r = 1`), as the gradient assumes.
+#[allow(clippy::too_many_arguments)]
+pub fn recon_batch<T: Real>(
+    offsets: &[usize],
+    cols: usize,
+    logits_t: &[T],
+    y_t: &[T],
+    y_log_y: &[T],
+    x_t: &mut [T],
+    g_t: &mut [T],
+    scale: T,
+    sc: &mut ReconScratch<T>,
+) -> f64 {
+    let n = cols;
+    sc.cross.iter_mut().for_each(|v| *v = T::zero());
+    sc.prod.iter_mut().for_each(|v| *v = 1.0);
+    sc.log_acc.iter_mut().for_each(|v| *v = 0.0);
+    for w in offsets.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        sc.m.copy_from_slice(&logits_t[a * n..(a + 1) * n]);
+        for r in a + 1..b {
+            let l = &logits_t[r * n..(r + 1) * n];
+            sc.m.iter_mut()
+                .zip(l)
+                .for_each(|(m, &v)| *m = if v > *m { v } else { *m });
+        }
+        for r in a..b {
+            let l = &logits_t[r * n..(r + 1) * n];
+            let y = &y_t[r * n..(r + 1) * n];
+            let x = &mut x_t[r * n..(r + 1) * n];
+            for i in 0..n {
+                let v = l[i] - sc.m[i];
+                x[i] = v;
+                sc.cross[i] += y[i] * v;
+            }
+        }
+        T::exp_in_place(&mut x_t[a * n..b * n]);
+        sc.s.copy_from_slice(&x_t[a * n..(a + 1) * n]);
+        for r in a + 1..b {
+            let x = &x_t[r * n..(r + 1) * n];
+            sc.s.iter_mut().zip(x).for_each(|(s, &v)| *s += v);
+        }
+        for (p, &s) in sc.prod.iter_mut().zip(&sc.s) {
+            *p *= s.to_f64_exact();
+        }
+        if sc.prod.iter().any(|&p| p > 1e280) {
+            for (p, acc) in sc.prod.iter_mut().zip(&mut sc.log_acc) {
+                *acc += p.ln();
+                *p = 1.0;
+            }
+        }
+        sc.s.iter_mut().for_each(|s| *s = s.recip());
+        for r in a..b {
+            let x = &mut x_t[r * n..(r + 1) * n];
+            let g = &mut g_t[r * n..(r + 1) * n];
+            let y = &y_t[r * n..(r + 1) * n];
+            for i in 0..n {
+                x[i] *= sc.s[i];
+                g[i] = scale * (x[i] - y[i]);
+            }
+        }
+    }
+    // KL = sum y log y - [sum y (l - m) - sum_j log s_j]
+    let mut total = 0.0;
+    for i in 0..n {
+        total += y_log_y[i].to_f64_exact() - sc.cross[i].to_f64_exact()
+            + sc.prod[i].ln()
+            + sc.log_acc[i];
+    }
+    total
 }
 
 /// Per-joint softmax of one column of logits (generation, no loss).
 pub fn softmax_groups<T: Real>(offsets: &[usize], logits: &[T], x: &mut [T]) {
     for w in offsets.windows(2) {
         let (a, b) = (w[0], w[1]);
-        let m = logits[a..b].iter().copied().fold(T::neg_infinity(), T::max);
-        let mut s = T::zero();
+        let m = reduce::max(&logits[a..b]);
         for (xi, &li) in x[a..b].iter_mut().zip(&logits[a..b]) {
-            *xi = (li - m).exp();
-            s += *xi;
+            *xi = li - m;
         }
-        let inv = s.recip();
+        T::exp_in_place(&mut x[a..b]);
+        let inv = reduce::sum(&x[a..b]).recip();
         x[a..b].iter_mut().for_each(|v| *v *= inv);
     }
 }
@@ -103,6 +202,59 @@ pub fn softmax_groups<T: Real>(offsets: &[usize], logits: &[T], x: &mut [T]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn batch_matches_per_column() {
+        let offsets = [0, 4, 7, 9];
+        let (nu, cols) = (9, 21);
+        let logits: Vec<f64> = (0..nu * cols)
+            .map(|i| (i as f64 * 0.37).sin() * 3.0)
+            .collect();
+        let mut y = vec![0.0; nu * cols];
+        for c in 0..cols {
+            for w in offsets.windows(2) {
+                let s: f64 = (w[0]..w[1]).map(|r| 1.0 + ((r + c) % 3) as f64).sum();
+                for r in w[0]..w[1] {
+                    y[c * nu + r] = (1.0 + ((r + c) % 3) as f64) / s;
+                }
+            }
+        }
+        let tr = |m: &[f64]| -> Vec<f64> {
+            (0..nu * cols)
+                .map(|i| m[(i % cols) * nu + i / cols])
+                .collect()
+        };
+        let (lt, yt) = (tr(&logits), tr(&y));
+        let yly: Vec<f64> = (0..cols)
+            .map(|c| neg_entropy(&y[c * nu..(c + 1) * nu]))
+            .collect();
+        let mut xt = vec![0.0; nu * cols];
+        let mut gt = vec![0.0; nu * cols];
+        let mut sc = ReconScratch::new(cols);
+        let tot = recon_batch(
+            &offsets, cols, &lt, &yt, &yly, &mut xt, &mut gt, 0.5, &mut sc,
+        );
+        let mut want = 0.0;
+        for c in 0..cols {
+            let r = c * nu..(c + 1) * nu;
+            let mut x = vec![0.0; nu];
+            let mut g = vec![0.0; nu];
+            want += recon_column(
+                &offsets,
+                &logits[r.clone()],
+                &y[r],
+                yly[c],
+                &mut x,
+                &mut g,
+                0.5,
+            );
+            for u in 0..nu {
+                assert!((xt[u * cols + c] - x[u]).abs() < 1e-14);
+                assert!((gt[u * cols + c] - g[u]).abs() < 1e-14);
+            }
+        }
+        assert!((tot - want).abs() < 1e-12, "{tot} vs {want}");
+    }
 
     #[test]
     fn recon_is_kl_and_gradient_is_x_minus_y() {

@@ -50,6 +50,58 @@ pub trait Real:
         alpha: Self,
         accumulate: bool,
     );
+
+    /// `x <- exp(x)` element-wise. `f32`: a vectorisable polynomial (relative error below
+    /// 3e-7 on [-87, 88], inputs below -87.3 give about 1e-38); `f64`: the correctly rounded libm.
+    fn exp_in_place(xs: &mut [Self]);
+
+    /// Scalar `exp` with the same implementation as [`Real::exp_in_place`].
+    fn exp_fast(self) -> Self;
+
+    /// `tanh(x)`. `f32`: a branch-free rational approximation (absolute error below 1e-6);
+    /// `f64`: libm.
+    fn tanh_fast(self) -> Self;
+}
+
+/// Vectorisable `exp` for `f32` (Cephes polynomial on the reduced argument).
+#[inline(always)]
+fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let x = x.clamp(-87.336_55, 88.376_26);
+    // Round to nearest with the 1.5 * 2^23 trick (vectorises without a rounding instruction).
+    let n = (x * LOG2E + 12_582_912.0) - 12_582_912.0;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let mut p = 1.987_569_1e-4f32;
+    p = p.mul_add(r, 1.398_199_9e-3);
+    p = p.mul_add(r, 8.333_452e-3);
+    p = p.mul_add(r, 4.166_579_6e-2);
+    p = p.mul_add(r, 1.666_666_5e-1);
+    p = p.mul_add(r, 0.5);
+    let e = (p * r).mul_add(r, r) + 1.0;
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    e * scale
+}
+
+/// Branch-free rational `tanh` for `f32` (odd 13/6 minimax form, clamped where it saturates).
+#[inline(always)]
+fn tanh_f32(x: f32) -> f32 {
+    let x = x.clamp(-7.905_311, 7.905_311);
+    let x2 = x * x;
+    let mut p = -2.760_768_5e-16f32;
+    p = p.mul_add(x2, 2.000_188e-13);
+    p = p.mul_add(x2, -8.604_672e-11);
+    p = p.mul_add(x2, 5.122_297e-8);
+    p = p.mul_add(x2, 1.485_722_4e-5);
+    p = p.mul_add(x2, 6.372_619_3e-4);
+    p = p.mul_add(x2, 4.893_524_6e-3);
+    p *= x;
+    let mut q = 1.198_258_4e-6f32;
+    q = q.mul_add(x2, 1.185_347_1e-4);
+    q = q.mul_add(x2, 2.268_434_6e-3);
+    q = q.mul_add(x2, 4.893_525e-3);
+    p / q
 }
 
 macro_rules! impl_real {
@@ -92,8 +144,57 @@ macro_rules! impl_real {
                 };
                 faer::linalg::matmul::matmul(c, beta, a, b, alpha, Par::Seq);
             }
+            #[inline]
+            fn exp_in_place(xs: &mut [Self]) {
+                Self::exp_impl(xs)
+            }
+            #[inline(always)]
+            fn exp_fast(self) -> Self {
+                Self::exp_one(self)
+            }
+            #[inline(always)]
+            fn tanh_fast(self) -> Self {
+                Self::tanh_impl(self)
+            }
         }
     };
+}
+
+/// Per-type kernels behind [`Real::exp_in_place`] and [`Real::tanh_fast`].
+trait Kernels: Sized {
+    fn exp_impl(xs: &mut [Self]);
+    fn exp_one(x: Self) -> Self;
+    fn tanh_impl(x: Self) -> Self;
+}
+
+impl Kernels for f32 {
+    #[inline]
+    fn exp_impl(xs: &mut [f32]) {
+        xs.iter_mut().for_each(|x| *x = exp_f32(*x));
+    }
+    #[inline(always)]
+    fn exp_one(x: f32) -> f32 {
+        exp_f32(x)
+    }
+    #[inline(always)]
+    fn tanh_impl(x: f32) -> f32 {
+        tanh_f32(x)
+    }
+}
+
+impl Kernels for f64 {
+    #[inline]
+    fn exp_impl(xs: &mut [f64]) {
+        xs.iter_mut().for_each(|x| *x = x.exp());
+    }
+    #[inline(always)]
+    fn exp_one(x: f64) -> f64 {
+        x.exp()
+    }
+    #[inline(always)]
+    fn tanh_impl(x: f64) -> f64 {
+        x.tanh()
+    }
 }
 
 impl_real!(f32, "f32");
@@ -102,6 +203,29 @@ impl_real!(f64, "f64");
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_exp_and_tanh_are_accurate() {
+        let mut worst_exp = 0.0f64;
+        let mut worst_tanh = 0.0f64;
+        for i in 0..=200_000 {
+            let x = -87.0 + 175.0 * i as f64 / 200_000.0;
+            let mut v = [x as f32];
+            f32::exp_in_place(&mut v);
+            let want = (x as f32 as f64).exp();
+            worst_exp = worst_exp.max(((v[0] as f64) - want).abs() / want);
+            let t = -10.0 + 20.0 * i as f64 / 200_000.0;
+            let got = (t as f32).tanh_fast() as f64;
+            worst_tanh = worst_tanh.max((got - (t as f32 as f64).tanh()).abs());
+        }
+        assert!(worst_exp < 3e-7, "exp relative error {worst_exp:e}");
+        assert!(worst_tanh < 1e-6, "tanh absolute error {worst_tanh:e}");
+        let mut v = [-200.0f32, 0.0];
+        f32::exp_in_place(&mut v);
+        assert!(v[0] >= 0.0 && v[0] < 1e-37 && v[1] == 1.0);
+        assert_eq!(0.0f32.tanh_fast(), 0.0);
+        assert!((20.0f32.tanh_fast() - 1.0).abs() < 1e-6);
+    }
 
     #[test]
     fn gemm_matches_naive_with_transposes() {

@@ -1,0 +1,141 @@
+//! Small dense products for the per-step recurrences (a few columns each), where a general
+//! GEMM's packing costs more than the arithmetic. Column-major, caller-owned memory, no
+//! allocation. Large products go through [`crate::Real::gemm`] (faer).
+
+use crate::{reduce, Real};
+
+/// `c (m x n) = a (m x k) * b (k x n)`, or `c += ...` when `accumulate`.
+///
+/// Register-blocked: a tile of `R` rows by up to 4 columns of `c` stays in accumulators while
+/// the `k` columns of `a` stream past.
+#[inline]
+pub fn matmul_nn<T: Real>(
+    c: &mut [T],
+    a: &[T],
+    b: &[T],
+    m: usize,
+    k: usize,
+    n: usize,
+    accumulate: bool,
+) {
+    let (a, b, c) = (&a[..m * k], &b[..k * n], &mut c[..m * n]);
+    let mut j0 = 0;
+    while j0 < n {
+        match n - j0 {
+            1 => rows::<T, 1>(c, a, b, m, k, j0, accumulate),
+            2 => rows::<T, 2>(c, a, b, m, k, j0, accumulate),
+            3 => rows::<T, 3>(c, a, b, m, k, j0, accumulate),
+            _ => rows::<T, 4>(c, a, b, m, k, j0, accumulate),
+        }
+        j0 += (n - j0).min(4);
+    }
+}
+
+/// All rows of columns `j0..j0+NJ`, in tiles of 16, 8, 4 and 1 rows.
+#[inline(always)]
+fn rows<T: Real, const NJ: usize>(
+    c: &mut [T],
+    a: &[T],
+    b: &[T],
+    m: usize,
+    k: usize,
+    j0: usize,
+    acc: bool,
+) {
+    let mut i0 = 0;
+    while m - i0 >= 16 {
+        tile::<T, 16, NJ>(c, a, b, m, k, i0, j0, acc);
+        i0 += 16;
+    }
+    if m - i0 >= 8 {
+        tile::<T, 8, NJ>(c, a, b, m, k, i0, j0, acc);
+        i0 += 8;
+    }
+    if m - i0 >= 4 {
+        tile::<T, 4, NJ>(c, a, b, m, k, i0, j0, acc);
+        i0 += 4;
+    }
+    while i0 < m {
+        tile::<T, 1, NJ>(c, a, b, m, k, i0, j0, acc);
+        i0 += 1;
+    }
+}
+
+/// `c[i0..i0+R, j0..j0+NJ] (+)= a[i0..i0+R, :] * b[:, j0..j0+NJ]`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn tile<T: Real, const R: usize, const NJ: usize>(
+    c: &mut [T],
+    a: &[T],
+    b: &[T],
+    m: usize,
+    k: usize,
+    i0: usize,
+    j0: usize,
+    acc: bool,
+) {
+    let mut t = [[T::zero(); R]; NJ];
+    for l in 0..k {
+        let al: &[T; R] = a[l * m + i0..l * m + i0 + R].try_into().unwrap();
+        for (jj, tj) in t.iter_mut().enumerate() {
+            let bv = b[(j0 + jj) * k + l];
+            for i in 0..R {
+                tj[i] = al[i].mul_add(bv, tj[i]);
+            }
+        }
+    }
+    for (jj, tj) in t.iter().enumerate() {
+        let cj = &mut c[(j0 + jj) * m + i0..(j0 + jj) * m + i0 + R];
+        for i in 0..R {
+            cj[i] = if acc { cj[i] + tj[i] } else { tj[i] };
+        }
+    }
+}
+
+/// `c (k x n) = a^T * b` with `a` stored `m x k` and `b` stored `m x n`; `c += ...` when
+/// `accumulate`.
+#[inline]
+pub fn matmul_tn<T: Real>(
+    c: &mut [T],
+    a: &[T],
+    b: &[T],
+    m: usize,
+    k: usize,
+    n: usize,
+    accumulate: bool,
+) {
+    let (a, b, c) = (&a[..m * k], &b[..m * n], &mut c[..k * n]);
+    for j in 0..n {
+        let bj = &b[j * m..(j + 1) * m];
+        let cj = &mut c[j * k..(j + 1) * k];
+        for (l, cv) in cj.iter_mut().enumerate() {
+            let v = reduce::dot(&a[l * m..(l + 1) * m], bj);
+            *cv = if accumulate { *cv + v } else { v };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_products_match_gemm() {
+        for (m, k, n) in [(37, 19, 3), (16, 5, 1), (4, 10, 6), (54, 40, 3)] {
+            let _ = ();
+            let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.13).sin()).collect();
+            let b: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.71).cos()).collect();
+            let bt: Vec<f64> = (0..m * n).map(|i| (i as f64 * 0.29).cos()).collect();
+            let mut c1 = vec![0.5; m * n];
+            let mut c2 = c1.clone();
+            matmul_nn(&mut c1, &a, &b, m, k, n, true);
+            f64::gemm(&mut c2, m, n, &a, m, k, false, &b, k, n, false, 1.0, true);
+            assert!(c1.iter().zip(&c2).all(|(x, y)| (x - y).abs() < 1e-12));
+            let mut d1 = vec![0.0; k * n];
+            let mut d2 = vec![0.0; k * n];
+            matmul_tn(&mut d1, &a, &bt, m, k, n, false);
+            f64::gemm(&mut d2, k, n, &a, m, k, true, &bt, m, n, false, 1.0, false);
+            assert!(d1.iter().zip(&d2).all(|(x, y)| (x - y).abs() < 1e-12));
+        }
+    }
+}
