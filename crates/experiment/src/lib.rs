@@ -12,6 +12,7 @@
 //! Documentation: `docs/datasets.md` and `docs/figures.md`.
 
 pub mod atomic;
+pub mod control_demo;
 pub mod dataset;
 pub mod pca;
 pub mod plot;
