@@ -3,9 +3,11 @@
 //! [`Workspace`] running the forward pass along the posterior path and exact BPTT.
 
 pub mod config;
+pub mod generate;
 pub mod network;
 pub mod workspace;
 
 pub use config::{ConfigError, LayerConfig, NetworkConfig};
+pub use generate::{generate_with_intention, GenState, Generated, Generator, Source};
 pub use network::{AVars, Network};
 pub use workspace::{GradMode, Workspace};

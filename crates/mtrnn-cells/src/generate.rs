@@ -1,0 +1,286 @@
+//! Step-by-step generation of one sequence (spec section 3, "Generation with an intention"):
+//! the posterior with given a-variables for the first steps, then the prior.
+
+use crate::network::{AVars, Network};
+use pvrnn_core::kernels::matmul_nn;
+use pvrnn_core::loss::softmax_groups;
+use pvrnn_core::rng::{fill_normal, SeededRng};
+use pvrnn_core::Real;
+
+/// The recurrent state of one sequence: `h` and `d = tanh(h)` of every layer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GenState<T> {
+    /// Internal states `h^k`, bottom first.
+    pub h: Vec<Vec<T>>,
+    /// Outputs `d^k = tanh(h^k)`.
+    pub d: Vec<Vec<T>>,
+}
+
+impl<T: Real> GenState<T> {
+    /// The zero initial state `h_0 = d_0 = 0`.
+    pub fn zeros(net: &Network<T>) -> Self {
+        let h: Vec<Vec<T>> = net
+            .config
+            .layers
+            .iter()
+            .map(|l| vec![T::zero(); l.d])
+            .collect();
+        Self { d: h.clone(), h }
+    }
+
+    /// Sets `h` and recomputes `d = tanh(h)`.
+    pub fn set_h(&mut self, k: usize, h: &[T]) {
+        self.h[k].copy_from_slice(h);
+        for (d, &v) in self.d[k].iter_mut().zip(h) {
+            *d = v.tanh();
+        }
+    }
+}
+
+/// Where z comes from at one step.
+#[derive(Clone, Copy, Debug)]
+pub enum Source<'a, T> {
+    /// The prior `p(z_t | d_{t-1})`.
+    Prior,
+    /// The posterior with adaptive variables `a` of sequence `seq` at step `step`.
+    Posterior {
+        /// The adaptive variables.
+        a: &'a AVars<T>,
+        /// Sequence index into `a`.
+        seq: usize,
+        /// Step index into `a`.
+        step: usize,
+    },
+}
+
+/// Preallocated scratch for generation; one step allocates nothing.
+#[derive(Clone, Debug)]
+pub struct Generator<T> {
+    x_in: Vec<Vec<T>>,
+    head: Vec<Vec<T>>,
+    h_new: Vec<Vec<T>>,
+    eps: Vec<Vec<T>>,
+    logits: Vec<T>,
+    x: Vec<T>,
+    theta: Vec<f64>,
+}
+
+impl<T: Real> Generator<T> {
+    /// Scratch for `net`.
+    pub fn new(net: &Network<T>) -> Self {
+        let cfg = &net.config;
+        let n = cfg.layers.len();
+        Self {
+            x_in: (0..n).map(|k| vec![T::zero(); cfg.in_dim(k)]).collect(),
+            head: cfg
+                .layers
+                .iter()
+                .map(|l| vec![T::zero(); 4 * l.z])
+                .collect(),
+            h_new: cfg.layers.iter().map(|l| vec![T::zero(); l.d]).collect(),
+            eps: cfg.layers.iter().map(|l| vec![T::zero(); l.z]).collect(),
+            logits: vec![T::zero(); net.layout.n_out],
+            x: vec![T::zero(); net.layout.n_out],
+            theta: vec![0.0; net.code.n_joints()],
+        }
+    }
+
+    /// One step: samples z from `source` with fresh noise from `rng`, updates `state`, and
+    /// returns the decoded posture `theta_net` (rad).
+    pub fn step(
+        &mut self,
+        net: &Network<T>,
+        state: &mut GenState<T>,
+        source: Source<'_, T>,
+        rng: &mut SeededRng,
+    ) -> &[f64] {
+        for e in &mut self.eps {
+            fill_normal(rng, e);
+        }
+        self.step_with_noise(net, state, source);
+        &self.theta
+    }
+
+    /// One step with the noise already in [`Generator::eps_mut`] (for reproducing a pass).
+    pub fn step_with_noise(
+        &mut self,
+        net: &Network<T>,
+        state: &mut GenState<T>,
+        source: Source<'_, T>,
+    ) {
+        let cfg = &net.config;
+        let p = &net.params;
+        let nl = cfg.layers.len();
+        for k in 0..nl {
+            let l = &cfg.layers[k];
+            let ll = &net.layout.layers[k];
+            let (d, z) = (l.d, l.z);
+            let hd = &mut self.head[k];
+            matmul_nn(hd, &p[ll.w_head..], &state.d[k], 4 * z, d, 1, false);
+            let bh = &p[ll.b_head..ll.b_head + 4 * z];
+            let xin = &mut self.x_in[k];
+            for r in 0..z {
+                let zr = match source {
+                    Source::Prior => {
+                        let mu = (hd[r] + bh[r]).tanh_fast();
+                        let ls = hd[z + r] + bh[z + r];
+                        mu + ls.exp_fast() * self.eps[k][r]
+                    }
+                    Source::Posterior { a, seq, step } => {
+                        let (am, als) = a.at(cfg, k, step, seq);
+                        let mu = (hd[2 * z + r] + bh[2 * z + r] + am[r]).tanh_fast();
+                        let ls = hd[3 * z + r] + bh[3 * z + r] + als[r];
+                        mu + ls.exp_fast() * self.eps[k][r]
+                    }
+                };
+                xin[d + r] = zr;
+            }
+            xin[..d].copy_from_slice(&state.d[k]);
+            let mut off = d + z;
+            if k > 0 {
+                let below = &state.d[k - 1];
+                xin[off..off + below.len()].copy_from_slice(below);
+                off += below.len();
+            }
+            if k + 1 < nl {
+                let above = &state.d[k + 1];
+                xin[off..off + above.len()].copy_from_slice(above);
+            }
+        }
+        for k in 0..nl {
+            let l = &cfg.layers[k];
+            let ll = &net.layout.layers[k];
+            let in_dim = cfg.in_dim(k);
+            let hn = &mut self.h_new[k];
+            matmul_nn(hn, &p[ll.w_in..], &self.x_in[k], l.d, in_dim, 1, false);
+            let inv_tau = T::of(1.0 / l.tau);
+            let keep = T::one() - inv_tau;
+            for i in 0..l.d {
+                hn[i] = keep * state.h[k][i] + inv_tau * (hn[i] + p[ll.b_h + i]);
+            }
+        }
+        for k in 0..nl {
+            std::mem::swap(&mut state.h[k], &mut self.h_new[k]);
+            for (d, &h) in state.d[k].iter_mut().zip(&state.h[k]) {
+                *d = h.tanh_fast();
+            }
+        }
+        let d0 = cfg.layers[0].d;
+        let n_out = net.layout.n_out;
+        matmul_nn(
+            &mut self.logits,
+            &p[net.layout.w_out..],
+            &state.d[0],
+            n_out,
+            d0,
+            1,
+            false,
+        );
+        for (l, &b) in self
+            .logits
+            .iter_mut()
+            .zip(&p[net.layout.b_out..net.layout.b_out + n_out])
+        {
+            *l += b;
+        }
+        softmax_groups(net.code.offsets(), &self.logits, &mut self.x);
+        net.code.decode(&self.x, &mut self.theta);
+    }
+
+    /// The noise of the next [`Generator::step_with_noise`], per layer.
+    pub fn eps_mut(&mut self, k: usize) -> &mut [T] {
+        &mut self.eps[k]
+    }
+
+    /// The softmax output `x` of the last step.
+    pub fn output(&self) -> &[T] {
+        &self.x
+    }
+
+    /// The decoded posture of the last step.
+    pub fn theta(&self) -> &[f64] {
+        &self.theta
+    }
+}
+
+/// Generates `steps` postures with an intention: the posterior with sequence `seq`'s trained
+/// a-variables for the first `posterior_steps` steps (the spec: 3), then the prior. Returns
+/// the postures row by row (`steps x J`) and every layer's `d` per step.
+pub fn generate_with_intention<T: Real>(
+    net: &Network<T>,
+    a: &AVars<T>,
+    seq: usize,
+    steps: usize,
+    posterior_steps: usize,
+    rng: &mut SeededRng,
+) -> Generated<T> {
+    let mut g = Generator::new(net);
+    let mut s = GenState::zeros(net);
+    let mut out = Generated {
+        theta: Vec::with_capacity(steps * net.code.n_joints()),
+        d: vec![Vec::with_capacity(steps); net.n_layers()],
+    };
+    for t in 0..steps {
+        let src = if t < posterior_steps.min(a.layout.steps) {
+            Source::Posterior { a, seq, step: t }
+        } else {
+            Source::Prior
+        };
+        let th = g.step(net, &mut s, src, rng);
+        out.theta.extend_from_slice(th);
+        for (k, d) in s.d.iter().enumerate() {
+            out.d[k].push(d.clone());
+        }
+    }
+    out
+}
+
+/// The result of [`generate_with_intention`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Generated<T> {
+    /// Decoded postures, row-major `steps x J` (rad).
+    pub theta: Vec<f64>,
+    /// `d^k` after each step, per layer.
+    pub d: Vec<Vec<Vec<T>>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{NetworkConfig, Workspace};
+    use pvrnn_core::{rng_from_seed, SoftmaxCode};
+
+    /// With a-variables everywhere and the same noise, step-by-step generation along the
+    /// posterior equals the batched forward pass.
+    #[test]
+    fn posterior_generation_matches_forward_pass() {
+        let mut rng = rng_from_seed(3);
+        let net = Network::<f64>::new(NetworkConfig::paper(0.01), SoftmaxCode::torobo(), &mut rng)
+            .unwrap();
+        let (b, t) = (2, 6);
+        let mut a = AVars::zeros(&net.config, b, t);
+        a.init(&net.config, &mut rng);
+        let mut ws = Workspace::new(&net, b, t);
+        ws.sample_noise(&mut rng);
+        ws.forward(&net, &a);
+        let seq = 1;
+        let mut g = Generator::new(&net);
+        let mut s = GenState::zeros(&net);
+        let mut out = vec![0.0; net.layout.n_out];
+        for step in 0..t {
+            for k in 0..net.n_layers() {
+                let z = net.config.layers[k].z;
+                let col = step * b + seq;
+                let e = ws.eps(k)[col * z..(col + 1) * z].to_vec();
+                g.eps_mut(k).copy_from_slice(&e);
+            }
+            g.step_with_noise(&net, &mut s, Source::Posterior { a: &a, seq, step });
+            ws.output_into(step, seq, &mut out);
+            for (x, y) in g.output().iter().zip(&out) {
+                assert!((x - y).abs() < 1e-12, "step {step}: {x} vs {y}");
+            }
+            let dd = &ws.d(1, step + 1)[seq * 10..(seq + 1) * 10];
+            assert!(s.d[1].iter().zip(dd).all(|(x, y)| (x - y).abs() < 1e-12));
+        }
+    }
+}
