@@ -5,9 +5,11 @@
 pub mod config;
 pub mod generate;
 pub mod network;
+pub mod train;
 pub mod workspace;
 
 pub use config::{ConfigError, LayerConfig, NetworkConfig};
 pub use generate::{generate_with_intention, GenState, Generated, Generator, Source};
 pub use network::{AVars, Network};
+pub use train::{TrainConfig, TrainError, Trainer, TrainerState};
 pub use workspace::{GradMode, Workspace};
