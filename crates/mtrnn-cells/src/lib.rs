@@ -3,6 +3,8 @@
 //! [`Workspace`] running the forward pass along the posterior path and exact BPTT.
 
 pub mod config;
+pub mod export;
+pub mod model_file;
 pub mod generate;
 pub mod network;
 pub mod train;
