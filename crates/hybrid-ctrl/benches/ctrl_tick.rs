@@ -5,10 +5,10 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hybrid_ctrl::{
-    spec_joint_limits, Controller, ControllerConfig, MotionEstimator, TickInput, N_JOINTS,
-    N_LEARNED,
+    spec_joint_limits, Controller, ControllerConfig, MotionEstimator, TickInput, TorqueAverager,
+    N_JOINTS, N_LEARNED,
 };
-use torobo_model::{rnea, Data, Model};
+use torobo_model::{rnea, Data, Plant};
 
 fn controller() -> (Controller, TickInput) {
     let (lo, hi) = spec_joint_limits();
@@ -38,8 +38,9 @@ fn bench_tick(c: &mut Criterion) {
         })
     });
 
-    // The controller-side work of one 10 ms period: motion estimate, RNEA, tick.
-    let model = Model::torobo();
+    // One tick with its inverse-dynamics prediction: motion estimate, RNEA of the
+    // controller-side (perturbed) model, tick.
+    let model = Plant::torobo().controller_model().clone();
     let mut data = Data::new(&model);
     let mut motion = MotionEstimator::new(0.01, 10.0).unwrap();
     let (mut ctrl, mut input) = controller();
@@ -54,6 +55,30 @@ fn bench_tick(c: &mut Criterion) {
             let (v, a) = motion.update(&q);
             let tau = rnea(&model, &mut data, &q, v, a, &[]);
             input.tau_act.copy_from_slice(tau.as_slice());
+            input.theta_hat = q;
+            let out = ctrl.tick(black_box(&input));
+            black_box(out.theta_star[0])
+        })
+    });
+
+    // The whole controller-side work of one 10 ms period as the closed-loop tests run it:
+    // RNEA at each of the 10 servo ticks, the period mean, then the tick.
+    let (mut ctrl, mut input) = controller();
+    let mut avg = TorqueAverager::new();
+    let (v, a) = ([0.1; N_JOINTS], [0.5; N_JOINTS]);
+    let tau_hat = [0.2; N_JOINTS];
+    let mut k = 0u64;
+    c.bench_function("ctrl_period_10x_rnea", |b| {
+        b.iter(|| {
+            for s in 0..10u64 {
+                k += 1;
+                for (j, qj) in q.iter_mut().enumerate() {
+                    *qj = 0.3 + 1e-4 * ((k + s + j as u64) % 100) as f64;
+                }
+                let tau = rnea(&model, &mut data, &q, &v, &a, &[]);
+                avg.add(&tau_hat, tau.as_slice());
+            }
+            avg.take_into(&mut input.tau_hat, &mut input.tau_act);
             input.theta_hat = q;
             let out = ctrl.tick(black_box(&input));
             black_box(out.theta_star[0])
