@@ -4,8 +4,8 @@
 //! Run with `--nocapture` to see the measured numbers quoted in docs/hybrid-ctrl.md.
 
 use hybrid_ctrl::{
-    Controller, ControllerConfig, JointMode, TickInput, TorqueAverager, N_JOINTS, N_LEARNED,
-    RIGHT_ELBOW,
+    Controller, ControllerConfig, JointMode, RobotMode, TickInput, TorqueAverager, N_JOINTS,
+    N_LEARNED, RIGHT_ELBOW,
 };
 use torobo_model::nalgebra::Vector3;
 use torobo_model::{ExtForce, FrameId, Model, Plant, PlantConfig};
@@ -366,4 +366,47 @@ fn after_the_push_the_elbow_returns_without_overshoot() {
         .position(|m| m[j] == JointMode::Active);
     assert!(back.is_some(), "the elbow returns to the active scheme");
     let _ = run.t_on;
+}
+
+#[test]
+fn teach_mode_follows_a_push_and_holds_the_pose_after_release() {
+    let mut rig = Rig::new(4);
+    rig.calibrate();
+    rig.ctrl.set_robot_mode(RobotMode::Teach);
+    let net = [f64::NAN; N_LEARNED];
+    let start = rig.theta;
+    let col = Vector3::new(
+        rig.wrist_torques(&Vector3::x())[RIGHT_ELBOW],
+        rig.wrist_torques(&Vector3::y())[RIGHT_ELBOW],
+        rig.wrist_torques(&Vector3::z())[RIGHT_ELBOW],
+    );
+    // 0.6 N m at the elbow for 0.8 s (teaching threshold 0.25 N m), then let go.
+    let force = col * (0.6 / col.norm_squared());
+    for _ in 0..80 {
+        rig.period(&net, Some(force));
+    }
+    assert_eq!(rig.ctrl.output().mode[RIGHT_ELBOW], JointMode::Compliant);
+    for _ in 0..50 {
+        rig.period(&net, None);
+    }
+    let released = rig.theta;
+    for _ in 0..200 {
+        rig.period(&net, None);
+        assert!(
+            !rig.ctrl.output().any_fault,
+            "theta_net is not read in M_teach"
+        );
+    }
+    let moved = released[RIGHT_ELBOW] - start[RIGHT_ELBOW];
+    let drift = (0..N_LEARNED)
+        .map(|j| (rig.theta[j] - released[j]).abs())
+        .fold(0.0, f64::max);
+    let untouched = (0..6)
+        .map(|j| (rig.theta[j] - start[j]).abs())
+        .fold(0.0, f64::max);
+    eprintln!("(teach) elbow moved {moved:.3} rad; drift over 2 s after release {drift:.2e} rad; left arm {untouched:.2e} rad");
+    assert!(moved > 0.1, "the push taught a new elbow angle: {moved}");
+    assert!(drift < 2e-3, "the released pose is held: drift {drift}");
+    assert!(untouched < 2e-3, "the unpushed arm holds: {untouched}");
+    assert_eq!(rig.ctrl.output().mode[RIGHT_ELBOW], JointMode::Hold);
 }
