@@ -31,6 +31,8 @@ struct Rig {
     wrench: Vec<ExtForce>,
     theta: [f64; N_JOINTS],
     tau: [f64; N_JOINTS],
+    /// Joint whose sensed angle and torque read NaN in the next period (a sensor dropout).
+    dropout: Option<usize>,
 }
 
 impl Rig {
@@ -58,6 +60,7 @@ impl Rig {
             wrench: Vec::with_capacity(1),
             theta: posture(),
             tau: [0.0; N_JOINTS],
+            dropout: None,
         }
     }
 
@@ -92,6 +95,10 @@ impl Rig {
         self.input.theta_net = *theta_net;
         self.avg
             .take_into(&mut self.input.tau_hat, &mut self.input.tau_act);
+        if let Some(j) = self.dropout {
+            self.input.theta_hat[j] = f64::NAN;
+            self.input.tau_hat[j] = f64::INFINITY;
+        }
         let out = self.ctrl.tick(&self.input);
         self.plant.set_target(&out.theta_star).unwrap();
     }
@@ -409,4 +416,43 @@ fn teach_mode_follows_a_push_and_holds_the_pose_after_release() {
     assert!(drift < 2e-3, "the released pose is held: drift {drift}");
     assert!(untouched < 2e-3, "the unpushed arm holds: {untouched}");
     assert_eq!(rig.ctrl.output().mode[RIGHT_ELBOW], JointMode::Hold);
+}
+
+#[test]
+fn a_sensor_dropout_holds_the_joint_and_tracking_resumes() {
+    let mut rig = Rig::new(5);
+    rig.calibrate();
+    let mut worst_after = 0.0f64;
+    let mut held = None;
+    for k in 0..300 {
+        let t = k as f64 * 0.01;
+        let net = sine_reference(t);
+        rig.dropout = (100..120).contains(&k).then_some(RIGHT_ELBOW);
+        rig.period(&net, None);
+        let out = rig.ctrl.output();
+        assert!(out.theta_star.iter().all(|x| x.is_finite()));
+        if rig.dropout.is_some() {
+            assert_eq!(out.mode[RIGHT_ELBOW], JointMode::Fault);
+            let target = out.theta_star[RIGHT_ELBOW];
+            assert_eq!(
+                *held.get_or_insert(target),
+                target,
+                "holds the last safe target"
+            );
+            let off = (rig.plant.q()[RIGHT_ELBOW] - target).abs();
+            if k == 119 {
+                eprintln!("(dropout) true elbow 0.2 s into the dropout: {off:.4} rad from the held target");
+                assert!(off < 0.01, "the robot holds the joint: {off}");
+            }
+            for j in (0..N_LEARNED).filter(|&j| j != RIGHT_ELBOW) {
+                assert_eq!(out.mode[j], JointMode::Active, "joint {j} unaffected");
+            }
+        } else if k >= 200 {
+            worst_after = worst_after.max((rig.theta[RIGHT_ELBOW] - net[RIGHT_ELBOW]).abs());
+            assert_ne!(out.mode[RIGHT_ELBOW], JointMode::Compliant);
+        }
+    }
+    eprintln!("(dropout) elbow error 0.8-2 s after a 0.2 s dropout: max {worst_after:.4} rad");
+    assert_eq!(rig.ctrl.fault_ticks()[RIGHT_ELBOW], 20);
+    assert!(worst_after < 0.15, "tracking resumes: {worst_after}");
 }
