@@ -440,3 +440,51 @@ fn huge_string_length_does_not_allocate_unboundedly() {
     assert!(e.contains("cannot decode the PV-RNN model payload"), "{e}");
     assert!(e.contains("LimitExceeded"), "{e}");
 }
+
+#[test]
+fn trainer_resumes_exactly_from_a_checkpoint_file() {
+    use mtrnn_cells::{TrainConfig, Trainer, TrainerState};
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("ckpt.bin");
+    let code = small_code();
+    let postures: Vec<Vec<f64>> = (0..2)
+        .map(|b| {
+            (0..6 * 2)
+                .map(|i| 0.1 * (i as f64 + b as f64).sin())
+                .collect()
+        })
+        .collect();
+    let tc = TrainConfig {
+        epochs: 6,
+        ..TrainConfig::default()
+    };
+    let new = || Trainer::new(small_config(), code.clone(), postures.clone(), tc.clone()).unwrap();
+    let mut straight = new();
+    let want: Vec<f64> = (0..6).map(|_| straight.epoch()).collect();
+    let mut first = new();
+    let mut got: Vec<f64> = (0..3).map(|_| first.epoch()).collect();
+    save_checkpoint(&p, &first.state()).unwrap();
+    let state: TrainerState = load_checkpoint(&p).unwrap();
+    // Adam's cached step size is not serialised (serde skip), so compare the rest.
+    let now = first.state();
+    assert_eq!(
+        (state.epoch, &state.params, &state.a),
+        (now.epoch, &now.params, &now.a)
+    );
+    assert_eq!(
+        (&state.adam_w.m, &state.adam_a.v),
+        (&now.adam_w.m, &now.adam_a.v)
+    );
+    let mut resumed = new();
+    resumed.restore(state).unwrap();
+    got.extend((0..3).map(|_| resumed.epoch()));
+    let f64_bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(f64_bits(&got), f64_bits(&want));
+    // The trained model goes through model.bin unchanged.
+    let m = dir.path().join("model.bin");
+    let labels = vec!["wave".to_string(), "reach".to_string()];
+    save_model(&m, &resumed.net, &resumed.a, &labels).unwrap();
+    let back = load_model(&m).unwrap();
+    assert_eq!(back.net, straight.net);
+    assert_eq!(back.a, straight.a);
+}
