@@ -327,6 +327,12 @@ pub fn export_safetensors(
     metadata: &BTreeMap<String, String>,
 ) -> Result<(), ModelFileError> {
     let path = path.as_ref();
+    net.config
+        .validate()
+        .map_err(|source| ModelFileError::Config {
+            path: path.to_path_buf(),
+            source,
+        })?;
     let layout = Layout::new(&net.config, net.code.n_units());
     if net.params.len() != layout.len {
         return Err(ModelFileError::Length {

@@ -395,6 +395,15 @@ fn export_refuses_mismatched_a_variables() {
         "{e}"
     );
     assert!(!p.exists());
+    let mut bad = net.clone();
+    bad.config.layers.clear();
+    let e = export_safetensors(&p, &bad, None, &BTreeMap::new())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.ends_with("network config: layers = []: at least one layer is needed"),
+        "{e}"
+    );
 }
 
 #[test]
