@@ -1,7 +1,8 @@
 //! All gains, thresholds and saturations of the controller (spec section 5), TOML-loadable.
 //!
 //! Per-joint arrays have [`N_LEARNED`] entries, in the robot's joint order (left arm 1-6, then
-//! right arm 1-6). Gains are per controller tick at [`ControllerConfig::tick_rate_hz`]; angles
+//! right arm 1-6); in TOML a per-joint key takes one number (every joint), 6 numbers (one arm's
+//! joints 1-6, used for both arms) or 12 numbers. Gains are per controller tick at [`ControllerConfig::tick_rate_hz`]; angles
 //! in rad, torques in N m. The defaults and their reasons are in `docs/hybrid-ctrl.md`.
 
 use std::path::Path;
@@ -20,6 +21,49 @@ const fn both_arms(a: [f64; 6]) -> PerJoint {
     ]
 }
 
+/// Deserialise a per-joint array from a number (every joint), 6 values (one arm's joints 1-6,
+/// used for both arms) or 12 values (left arm 1-6, right arm 1-6).
+fn per_joint<'de, D: serde::Deserializer<'de>>(d: D) -> Result<PerJoint, D::Error> {
+    struct V;
+    impl<'de> serde::de::Visitor<'de> for V {
+        type Value = PerJoint;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(
+                f,
+                "a number, 6 numbers (one arm, used for both) or {N_LEARNED} numbers"
+            )
+        }
+        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<PerJoint, E> {
+            Ok([v; N_LEARNED])
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<PerJoint, E> {
+            Ok([v as f64; N_LEARNED])
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<PerJoint, E> {
+            Ok([v as f64; N_LEARNED])
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<PerJoint, A::Error> {
+            let mut vals = [0.0; N_LEARNED];
+            let mut n = 0;
+            while let Some(v) = seq.next_element::<f64>()? {
+                if n == N_LEARNED {
+                    return Err(serde::de::Error::invalid_length(n + 1, &self));
+                }
+                vals[n] = v;
+                n += 1;
+            }
+            match n {
+                6 => Ok(both_arms([
+                    vals[0], vals[1], vals[2], vals[3], vals[4], vals[5],
+                ])),
+                N_LEARNED => Ok(vals),
+                _ => Err(serde::de::Error::invalid_length(n, &self)),
+            }
+        }
+    }
+    d.deserialize_any(V)
+}
+
 /// Controller configuration. Every field has a documented default; load with
 /// [`ControllerConfig::from_toml_str`] or [`ControllerConfig::from_toml_file`] (missing keys take
 /// the default, unknown keys are an error), then [`ControllerConfig::validate`] runs implicitly.
@@ -34,32 +78,44 @@ pub struct ControllerConfig {
     /// averaged and then subtracted; 0 disables the calibration.
     pub calibration_ticks: u32,
     /// Switching threshold tau_th (N m): compliant while |tau_ext_hat| > tau_th (spec 5.2).
+    #[serde(deserialize_with = "per_joint")]
     pub tau_th: PerJoint,
     /// Threshold of the compliant scheme in `M_teach` (N m): below it the joint holds its pose.
+    #[serde(deserialize_with = "per_joint")]
     pub tau_th_teach: PerJoint,
     /// Hysteresis band (N m): a joint enters compliance only above tau_th + hysteresis and
     /// leaves it at or below tau_th. 0 (default) = no hysteresis.
+    #[serde(deserialize_with = "per_joint")]
     pub hysteresis: PerJoint,
     /// Dwell: consecutive ticks above the entry level before a joint turns compliant.
     /// 0 (default) = switch on the first tick.
     pub dwell_ticks: u32,
     /// Cosine-transition gain eta_a far from the target (|e| >= e_c) (spec 5.3).
+    #[serde(deserialize_with = "per_joint")]
     pub eta_min: PerJoint,
     /// Cosine-transition gain eta_a at the target (|e| = 0) (spec 5.3).
+    #[serde(deserialize_with = "per_joint")]
     pub eta_max: PerJoint,
     /// Error e_c (rad) at which the cosine transition reaches eta_min (spec 5.3).
+    #[serde(deserialize_with = "per_joint")]
     pub e_c: PerJoint,
     /// Proportional compliance gain eta_p, rad per N m per tick (spec 5.4).
+    #[serde(deserialize_with = "per_joint")]
     pub eta_p: PerJoint,
     /// Integral compliance gain eta_i, rad per (N m summed over ticks) (spec 5.4).
+    #[serde(deserialize_with = "per_joint")]
     pub eta_i: PerJoint,
     /// Anti-windup clip u_max of the integral term f (rad) (spec 5.4).
+    #[serde(deserialize_with = "per_joint")]
     pub u_max: PerJoint,
     /// Soft-impedance gain eta_n (dimensionless, per tick) (spec 5.5).
+    #[serde(deserialize_with = "per_joint")]
     pub eta_n: PerJoint,
     /// Soft-impedance saturation s_max of s(theta_net - theta_hat) (rad) (spec 5.5).
+    #[serde(deserialize_with = "per_joint")]
     pub s_max: PerJoint,
     /// Saturation delta of every target correction theta* - theta_hat (rad per tick) (spec 5.6).
+    #[serde(deserialize_with = "per_joint")]
     pub delta: PerJoint,
     /// Constant references of the torso and head (joints 12..16), rad.
     pub held_reference: [f64; N_HELD],
@@ -112,6 +168,7 @@ fn check(
     };
     let open = if incl_lo { '[' } else { '(' };
     Err(CtrlError::InvalidValue {
+        origin: String::new(),
         key,
         value: v,
         expected: format!("a finite value in {open}{lo}, {hi}]"),
@@ -144,7 +201,20 @@ impl ControllerConfig {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
-        cfg.validate()?;
+        cfg.validate().map_err(|e| match e {
+            CtrlError::InvalidValue {
+                key,
+                value,
+                expected,
+                ..
+            } => CtrlError::InvalidValue {
+                origin: origin.to_string(),
+                key,
+                value,
+                expected,
+            },
+            other => other,
+        })?;
         Ok(cfg)
     }
 
@@ -162,6 +232,7 @@ impl ControllerConfig {
             && self.filter_cutoff_hz < nyquist)
         {
             return Err(CtrlError::InvalidValue {
+                origin: String::new(),
                 key: "filter_cutoff_hz".into(),
                 value: self.filter_cutoff_hz,
                 expected: format!("a finite value in (0, tick_rate_hz / 2 = {nyquist})"),
@@ -191,6 +262,7 @@ impl ControllerConfig {
         for j in 0..N_LEARNED {
             if self.eta_max[j] < self.eta_min[j] {
                 return Err(CtrlError::InvalidValue {
+                    origin: String::new(),
                     key: format!("eta_max[{j}]"),
                     value: self.eta_max[j],
                     expected: format!("a value >= eta_min[{j}] = {}", self.eta_min[j]),
@@ -237,6 +309,32 @@ mod tests {
         assert_eq!(c.filter_cutoff_hz, 3.0);
         assert_eq!(c.dwell_ticks, 2);
         assert_eq!(c.tau_th, ControllerConfig::default().tau_th);
+    }
+
+    #[test]
+    fn per_joint_keys_take_one_six_or_twelve_values() {
+        let c = ControllerConfig::from_toml_str(
+            "delta = 0.01\neta_p = [1e-3, 2e-3, 3e-3, 4e-3, 5e-3, 6e-3]\nu_max = 0\n",
+        )
+        .unwrap();
+        assert_eq!(c.delta, [0.01; N_LEARNED]);
+        assert_eq!(c.eta_p[1], 2e-3);
+        assert_eq!(c.eta_p[7], 2e-3, "6 values are used for both arms");
+        assert_eq!(c.u_max, [0.0; N_LEARNED]);
+        let twelve: Vec<String> = (0..12).map(|j| format!("0.{j}")).collect();
+        let c =
+            ControllerConfig::from_toml_str(&format!("s_max = [{}]", twelve.join(", "))).unwrap();
+        assert_eq!(c.s_max[3], 0.3);
+        assert_eq!(c.s_max[10], 0.10);
+        assert_eq!(c.s_max[11], 0.11);
+        let e = ControllerConfig::from_toml_str("delta = [0.1, 0.2, 0.3]")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("delta") && e.contains("6 numbers"), "{e}");
+        let e = ControllerConfig::from_toml_str("delta = \"big\"")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("delta"), "{e}");
     }
 
     #[test]
@@ -288,6 +386,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("/nonexistent/ctrl.toml"), "{e}");
+        let dir = std::env::temp_dir().join(format!("hybrid-ctrl-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("ctrl.toml");
+        std::fs::write(&path, "eta_n = 2.0\n").unwrap();
+        let e = ControllerConfig::from_toml_file(&path)
+            .unwrap_err()
+            .to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(
+            e.contains("ctrl.toml") && e.contains("`eta_n[0]` = 2"),
+            "{e}"
+        );
     }
 
     #[test]

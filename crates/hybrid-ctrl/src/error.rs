@@ -2,14 +2,28 @@
 
 use std::path::PathBuf;
 
+/// " <origin>" or nothing.
+fn at(origin: &str) -> String {
+    if origin.is_empty() {
+        String::new()
+    } else {
+        format!(" {origin}")
+    }
+}
+
 /// Everything that can go wrong when building or configuring a [`crate::Controller`].
 ///
 /// A running controller never fails: bad sensed values are handled by the fault path.
 #[derive(Debug, thiserror::Error)]
 pub enum CtrlError {
     /// A configuration value is out of its range or not finite; `key` names the TOML key.
-    #[error("controller config: `{key}` = {value} is invalid: expected {expected}")]
+    #[error(
+        "controller config{}: `{key}` = {value} is invalid: expected {expected}",
+        at(origin)
+    )]
     InvalidValue {
+        /// The file the value came from (empty when validating a config built in memory).
+        origin: String,
         /// TOML key, with the joint index for per-joint arrays (e.g. `tau_th[9]`).
         key: String,
         /// The rejected value.
