@@ -7,11 +7,13 @@ pub mod export;
 pub mod model_file;
 pub mod generate;
 pub mod network;
+pub mod regressor;
 pub mod train;
 pub mod workspace;
 
 pub use config::{ConfigError, LayerConfig, NetworkConfig};
 pub use generate::{generate_with_intention, GenState, Generated, Generator, Source};
 pub use network::{AVars, Network};
+pub use regressor::{RegressError, Regressor, RegressorConfig, StepOutput};
 pub use train::{TrainConfig, TrainError, Trainer, TrainerState};
 pub use workspace::{GradMode, Workspace};

@@ -1,0 +1,487 @@
+//! Error regression, the on-line inference of spec section 4: one [`Regressor::step`] per network
+//! step (4 Hz) takes the newest measured posture and returns the next intended posture.
+//!
+//! Timing (see `docs/error-regression.md`): call `n = 1, 2, ...` returns `theta_net(n)`, the
+//! output of network step `n`, and takes `theta_hat(n-1)`, the posture measured after the
+//! controller executed `theta_net(n-1)`, i.e. the target of network step `n-1`. The posture of
+//! the first call is the start posture; no network step produced it and it is not a target.
+//! Once the FIFO holds `W` targets (steps `n-W .. n-1`), every call regresses that window from
+//! the posterior state `s0` after step `n-W-1` and generates step `n` with the prior from the
+//! window-end state.
+//!
+//! Everything a step touches is allocated in [`Regressor::new`]; [`Regressor::step`] allocates
+//! nothing (the integration test counts allocations).
+
+use crate::config::ALayout;
+use crate::generate::{GenState, Generator, Source};
+use crate::network::{AVars, Network};
+use crate::workspace::{GradMode, Workspace};
+use pvrnn_core::rng::{rng_from_seed, SeededRng};
+use pvrnn_core::softmax::{CodeError, EncodeStats};
+use pvrnn_core::{Adam, AdamConfig};
+use serde::{Deserialize, Serialize};
+
+/// Error-regression settings; the defaults are the spec's (section 4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RegressorConfig {
+    /// Window length `W` in network steps (paper: 20).
+    pub window: usize,
+    /// Adam iterations `E` per network step (paper: 28).
+    pub iterations: usize,
+    /// Meta-prior `w` of every layer during regression (paper: 1e-5).
+    pub w: f64,
+    /// Adam on the window's a-variables (alpha 0.1, beta1 0.9, beta2 0.999, eps 1e-8).
+    pub adam: AdamConfig,
+    /// Index of the training sequence whose a-variables drive the first generation steps.
+    pub intention: usize,
+    /// Posterior steps of open-loop generation with the intention (spec: 3).
+    pub posterior_steps: usize,
+    /// Seed of the regressor's noise.
+    pub seed: u64,
+}
+
+impl Default for RegressorConfig {
+    fn default() -> Self {
+        Self {
+            window: 20,
+            iterations: 28,
+            w: 1e-5,
+            adam: AdamConfig {
+                alpha: 0.1,
+                beta1: 0.9,
+                beta2: 0.999,
+                eps: 1e-8,
+            },
+            intention: 0,
+            posterior_steps: 3,
+            seed: 1,
+        }
+    }
+}
+
+/// Errors of building or stepping a [`Regressor`].
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum RegressError {
+    /// A configuration value is out of range; names the key.
+    #[error("regressor config: {key} = {value}: {why}")]
+    Config {
+        /// The key, e.g. `window`.
+        key: &'static str,
+        /// Its value.
+        value: String,
+        /// What is required.
+        why: String,
+    },
+    /// The intention's a-variables do not belong to the network.
+    #[error("regressor: intention a-variables: {0}")]
+    AVars(String),
+    /// A measured posture was rejected (wrong length or not finite); the state is unchanged.
+    #[error("regressor: measured posture rejected: {0}")]
+    Posture(#[from] CodeError),
+}
+
+impl RegressorConfig {
+    /// Checks every value against the intention's a-variables `a`; the error names the key.
+    pub fn validate(&self, a: &AVars<f32>) -> Result<(), RegressError> {
+        let bad = |key, value: String, why: String| Err(RegressError::Config { key, value, why });
+        if self.window == 0 || self.window > 100_000 {
+            return bad(
+                "window",
+                self.window.to_string(),
+                "must be in 1..=100000".into(),
+            );
+        }
+        if self.iterations == 0 || self.iterations > 100_000 {
+            return bad(
+                "iterations",
+                self.iterations.to_string(),
+                "must be in 1..=100000".into(),
+            );
+        }
+        if !(self.w.is_finite() && self.w >= 0.0) {
+            return bad("w", self.w.to_string(), "must be finite and >= 0".into());
+        }
+        if let Err(e) = self.adam.validate() {
+            return bad("adam", format!("{:?}", self.adam), e);
+        }
+        if self.intention >= a.layout.seqs {
+            return bad(
+                "intention",
+                self.intention.to_string(),
+                format!("must be < {} (the training sequences)", a.layout.seqs),
+            );
+        }
+        if self.posterior_steps > a.layout.steps {
+            return bad(
+                "posterior_steps",
+                self.posterior_steps.to_string(),
+                format!("must be <= {} (the training steps)", a.layout.steps),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// What one [`Regressor::step`] produced. Layers are bottom (Low) first; the High layer is last.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepOutput {
+    /// Network step `n` of `theta_net` (1 for the first call).
+    pub step: u64,
+    /// The next intended posture `theta_net(n)` (rad, one per coded joint).
+    pub theta_net: Vec<f64>,
+    /// Whether error regression ran in this call (the FIFO was full).
+    pub regressed: bool,
+    /// Loss (section 3, `w` of the config) of the best iteration; NaN when not regressed.
+    pub loss: f64,
+    /// Its reconstruction term `(1/J) sum_t sum_j KL(y || x)`.
+    pub recon: f64,
+    /// Its unweighted KL per layer, summed over the window.
+    pub kl: Vec<f64>,
+    /// Its weighted regulation per layer, `(w/Z) KL^k`.
+    pub kl_weighted: Vec<f64>,
+    /// Iteration (0-based) of the best loss.
+    pub best_iteration: usize,
+    /// Loss of the first iteration (a-variables as slid in from the previous step).
+    pub first_loss: f64,
+    /// Loss of the last iteration.
+    pub last_loss: f64,
+    /// `d^k` of the state `theta_net` was generated from: the best iteration's posterior state
+    /// at the window end when regressed, otherwise the open-loop state after step `n-1`.
+    pub d_window_end: Vec<Vec<f64>>,
+    /// `d^k` after the generation step that produced `theta_net`.
+    pub d_generated: Vec<Vec<f64>>,
+}
+
+impl StepOutput {
+    /// The High (top) layer's `d` at the window end (Fig. 6).
+    pub fn d_high(&self) -> &[f64] {
+        self.d_window_end.last().map_or(&[], |v| v.as_slice())
+    }
+}
+
+/// Error regression over a sliding window with a trained model (spec section 4).
+///
+/// Owns a copy of the network whose meta-priors are set to the config's `w`, the training
+/// a-variables of the intention, and every buffer a step needs.
+#[derive(Clone, Debug)]
+pub struct Regressor {
+    config: RegressorConfig,
+    net: Network<f32>,
+    a_train: AVars<f32>,
+    ws: Workspace<f32>,
+    /// Window a-variables, `W` slots per layer (column `t` = window step `t`).
+    a_win: AVars<f32>,
+    a_grad: Vec<f32>,
+    a_best: Vec<f32>,
+    adam: Adam<f32>,
+    gen: Generator<f32>,
+    /// Generation state: open-loop until the first regression, then the window end.
+    gen_state: GenState<f32>,
+    /// Window start state `s0` (posterior path).
+    s0: GenState<f32>,
+    best_end: GenState<f32>,
+    best_first: GenState<f32>,
+    /// Encoded targets, a ring of `W` columns of `n_out`.
+    fifo: Vec<f32>,
+    fifo_head: usize,
+    fifo_len: usize,
+    /// `z_k` per layer.
+    zs: Vec<usize>,
+    rng: SeededRng,
+    calls: u64,
+    encode_stats: EncodeStats,
+    out: StepOutput,
+}
+
+fn copy_state(dst: &mut GenState<f32>, ws: &Workspace<f32>, t: usize) {
+    for k in 0..dst.h.len() {
+        dst.h[k].copy_from_slice(ws.h(k, t));
+        dst.d[k].copy_from_slice(ws.d(k, t));
+    }
+}
+
+fn zero_state(s: &mut GenState<f32>) {
+    for v in s.h.iter_mut().chain(s.d.iter_mut()) {
+        v.iter_mut().for_each(|x| *x = 0.0);
+    }
+}
+
+fn store_d(dst: &mut [Vec<f64>], s: &GenState<f32>) {
+    for (o, d) in dst.iter_mut().zip(&s.d) {
+        o.iter_mut().zip(d).for_each(|(o, &v)| *o = v as f64);
+    }
+}
+
+/// Drops the first column of every layer's `2z x W` block of `v`, zeroes the new last column.
+fn slide(v: &mut [f32], a: &ALayout, zs: &[usize]) {
+    let w = a.steps;
+    for (k, &z) in zs.iter().enumerate() {
+        let (off, c) = (a.offsets[k], 2 * z);
+        v.copy_within(off + c..off + w * c, off);
+        v[off + (w - 1) * c..off + w * c]
+            .iter_mut()
+            .for_each(|x| *x = 0.0);
+    }
+}
+
+impl Regressor {
+    /// A regressor for `net` with the training a-variables `a_train` (the intention is one of
+    /// their sequences). Validates `config`.
+    pub fn new(
+        net: &Network<f32>,
+        a_train: &AVars<f32>,
+        config: RegressorConfig,
+    ) -> Result<Self, RegressError> {
+        if a_train.layout != ALayout::new(&net.config, a_train.layout.seqs, a_train.layout.steps)
+            || a_train.data.len() != a_train.layout.len
+        {
+            return Err(RegressError::AVars(
+                "layout does not match the network's layers".into(),
+            ));
+        }
+        config.validate(a_train)?;
+        let mut net = net.clone();
+        net.config.layers.iter_mut().for_each(|l| l.w = config.w);
+        let w = config.window;
+        let ws = Workspace::new(&net, 1, w);
+        let a_win = AVars::zeros(&net.config, 1, w);
+        let na = a_win.data.len();
+        let gen = Generator::new(&net);
+        let zero = GenState::zeros(&net);
+        let n_out = net.layout.n_out;
+        let nl = net.n_layers();
+        let d_like: Vec<Vec<f64>> = net.config.layers.iter().map(|l| vec![0.0; l.d]).collect();
+        let out = StepOutput {
+            step: 0,
+            theta_net: vec![0.0; net.code.n_joints()],
+            regressed: false,
+            loss: f64::NAN,
+            recon: f64::NAN,
+            kl: vec![f64::NAN; nl],
+            kl_weighted: vec![f64::NAN; nl],
+            best_iteration: 0,
+            first_loss: f64::NAN,
+            last_loss: f64::NAN,
+            d_window_end: d_like.clone(),
+            d_generated: d_like,
+        };
+        Ok(Self {
+            rng: rng_from_seed(config.seed),
+            adam: Adam::new(config.adam, na),
+            config,
+            a_train: a_train.clone(),
+            ws,
+            a_win,
+            a_grad: vec![0.0; na],
+            a_best: vec![0.0; na],
+            gen,
+            gen_state: zero.clone(),
+            s0: zero.clone(),
+            best_end: zero.clone(),
+            best_first: zero,
+            fifo: vec![0.0; w * n_out],
+            fifo_head: 0,
+            fifo_len: 0,
+            calls: 0,
+            encode_stats: EncodeStats::default(),
+            zs: net.config.layers.iter().map(|l| l.z).collect(),
+            out,
+            net,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &RegressorConfig {
+        &self.config
+    }
+
+    /// The network used (the trained one with meta-priors set to the config's `w`).
+    pub fn network(&self) -> &Network<f32> {
+        &self.net
+    }
+
+    /// The output of the last successful step.
+    pub fn last(&self) -> &StepOutput {
+        &self.out
+    }
+
+    /// Calls accepted so far (= the network step of the last `theta_net`).
+    pub fn steps_taken(&self) -> u64 {
+        self.calls
+    }
+
+    /// Targets currently in the FIFO (`W` once regression runs).
+    pub fn fifo_len(&self) -> usize {
+        self.fifo_len
+    }
+
+    /// Measured angles clamped into the joint limits while encoding.
+    pub fn encode_stats(&self) -> EncodeStats {
+        self.encode_stats
+    }
+
+    /// The window's current a-variables (after the slide), `W` slots per layer.
+    pub fn window_a(&self) -> &AVars<f32> {
+        &self.a_win
+    }
+
+    /// Starts a new trial: zero states, empty FIFO, zero window a-variables and Adam moments,
+    /// noise re-seeded with `seed`. Allocates nothing.
+    pub fn reset(&mut self, seed: u64) {
+        self.rng = rng_from_seed(seed);
+        self.config.seed = seed;
+        self.a_win.data.iter_mut().for_each(|x| *x = 0.0);
+        self.adam.reset();
+        for s in [
+            &mut self.gen_state,
+            &mut self.s0,
+            &mut self.best_end,
+            &mut self.best_first,
+        ] {
+            zero_state(s);
+        }
+        self.fifo_head = 0;
+        self.fifo_len = 0;
+        self.calls = 0;
+        self.encode_stats = EncodeStats::default();
+    }
+
+    /// One network step: takes the newest measured posture `theta_hat` (rad, one per coded
+    /// joint), regresses the window once it is full, and returns `theta_net` and diagnostics.
+    /// A posture of the wrong length or with a non-finite angle is rejected and changes nothing.
+    pub fn step(&mut self, theta_hat: &[f64]) -> Result<&StepOutput, RegressError> {
+        self.net.code.check_posture(theta_hat)?;
+        self.calls += 1;
+        if self.calls > 1 {
+            self.push(theta_hat);
+        }
+        let w = self.config.window;
+        self.out.step = self.calls;
+        if self.fifo_len == w {
+            self.regress();
+            std::mem::swap(&mut self.gen_state, &mut self.best_end);
+        } else {
+            self.out.regressed = false;
+            for v in [
+                &mut self.out.loss,
+                &mut self.out.recon,
+                &mut self.out.first_loss,
+                &mut self.out.last_loss,
+            ] {
+                *v = f64::NAN;
+            }
+            self.out.kl.iter_mut().for_each(|v| *v = f64::NAN);
+            self.out.kl_weighted.iter_mut().for_each(|v| *v = f64::NAN);
+            self.out.best_iteration = 0;
+        }
+        store_d(&mut self.out.d_window_end, &self.gen_state);
+        let t = (self.calls - 1) as usize;
+        let src = if self.out.regressed || t >= self.config.posterior_steps {
+            Source::Prior
+        } else {
+            Source::Posterior {
+                a: &self.a_train,
+                seq: self.config.intention,
+                step: t,
+            }
+        };
+        let th = self
+            .gen
+            .step(&self.net, &mut self.gen_state, src, &mut self.rng);
+        self.out.theta_net.copy_from_slice(th);
+        store_d(&mut self.out.d_generated, &self.gen_state);
+        Ok(&self.out)
+    }
+
+    /// Encodes `theta_hat` (already checked) into the FIFO, dropping the oldest when full.
+    fn push(&mut self, theta_hat: &[f64]) {
+        let (w, n_out) = (self.config.window, self.net.layout.n_out);
+        let slot = if self.fifo_len < w {
+            self.fifo_len += 1;
+            (self.fifo_head + self.fifo_len - 1) % w
+        } else {
+            let s = self.fifo_head;
+            self.fifo_head = (self.fifo_head + 1) % w;
+            s
+        };
+        let col = &mut self.fifo[slot * n_out..(slot + 1) * n_out];
+        self.net
+            .code
+            .encode(theta_hat, col, &mut self.encode_stats)
+            .expect("posture checked before");
+    }
+
+    /// Steps 3-5 of spec section 4 on the full window; leaves the best window-end state in
+    /// `best_end`.
+    fn regress(&mut self) {
+        let (w, n_out) = (self.config.window, self.net.layout.n_out);
+        for i in 0..w {
+            let slot = (self.fifo_head + i) % w;
+            self.ws
+                .set_target(i, 0, &self.fifo[slot * n_out..(slot + 1) * n_out]);
+        }
+        for k in 0..self.net.n_layers() {
+            self.ws.set_initial_state(k, &self.s0.h[k]);
+        }
+        let mut best = f64::INFINITY;
+        let e_max = self.config.iterations;
+        for e in 0..e_max {
+            self.ws.sample_noise(&mut self.rng);
+            let loss = self.ws.forward(&self.net, &self.a_win);
+            if e == 0 {
+                self.out.first_loss = loss;
+            }
+            if e + 1 == e_max {
+                self.out.last_loss = loss;
+            }
+            if loss < best || e == 0 {
+                best = loss;
+                self.out.best_iteration = e;
+                self.a_best.copy_from_slice(&self.a_win.data);
+                copy_state(&mut self.best_end, &self.ws, w);
+                copy_state(&mut self.best_first, &self.ws, 1);
+                self.record_terms(loss);
+            }
+            self.ws
+                .backward(&self.net, None, GradMode::AOnly, &mut [], &mut self.a_grad);
+            self.adam.begin_step();
+            self.adam.update(0, &mut self.a_win.data, &self.a_grad);
+        }
+        self.out.regressed = true;
+        self.out.loss = best;
+        // Slide (step 5): s0 <- best state after the first step, a_{1..W-1} <- best a_{2..W},
+        // a_W <- 0, Adam moments shift with their slots.
+        std::mem::swap(&mut self.s0, &mut self.best_first);
+        self.a_win.data.copy_from_slice(&self.a_best);
+        let (a, zs) = (&mut self.a_win, &self.zs);
+        slide(&mut a.data, &a.layout, zs);
+        slide(&mut self.adam.m, &a.layout, zs);
+        slide(&mut self.adam.v, &a.layout, zs);
+    }
+
+    /// Loss terms of the last forward pass: the KL of every layer from the stored heads (spec
+    /// section 3), the reconstruction as the rest of `loss`.
+    fn record_terms(&mut self, loss: f64) {
+        let z_total = self.net.config.z_total() as f64;
+        let mut weighted = 0.0;
+        for (k, l) in self.net.config.layers.iter().enumerate() {
+            let z = l.z;
+            let mut kl = 0.0;
+            for t in 0..self.config.window {
+                let hd = self.ws.head(k, t);
+                for r in 0..z {
+                    let (mu_p, ls_p) = (hd[r] as f64, hd[z + r] as f64);
+                    let (mu_q, ls_q) = (hd[2 * z + r] as f64, hd[3 * z + r] as f64);
+                    let dm = mu_p - mu_q;
+                    kl += ls_p - ls_q + (dm * dm + (2.0 * ls_q).exp()) / (2.0 * (2.0 * ls_p).exp())
+                        - 0.5;
+                }
+            }
+            self.out.kl[k] = kl;
+            self.out.kl_weighted[k] = l.w * kl / z_total;
+            weighted += self.out.kl_weighted[k];
+        }
+        self.out.recon = loss - weighted;
+    }
+}

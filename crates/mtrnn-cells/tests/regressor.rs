@@ -1,0 +1,352 @@
+//! Error regression (spec section 4) with a small model trained inside the test: intention kept
+//! under congruent evidence, transition toward incongruent evidence, determinism, rejected
+//! input leaves the state untouched, configuration errors name the key, no allocation per step.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::OnceLock;
+
+use mtrnn_cells::{
+    AVars, Network, NetworkConfig, RegressError, Regressor, RegressorConfig, TrainConfig, Trainer,
+};
+use pvrnn_core::{AdamConfig, SoftmaxCode};
+
+/// Counts allocations of the current thread while `COUNTING` is set.
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.with(|c| c.get()) {
+            ALLOCS.with(|a| a.set(a.get() + 1));
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Steps per sequence and the period of the synthetic primitives.
+const STEPS: usize = 40;
+const PERIOD: f64 = 20.0;
+
+/// Primitive `p` (0 = A, 1 = B, 2 = C) at step `t`: A swings the left arm, B the right arm,
+/// C both arms in anti-phase; still joints rest mid-range.
+fn primitive(code: &SoftmaxCode, p: usize, t: usize) -> Vec<f64> {
+    let ph = 2.0 * std::f64::consts::PI * t as f64 / PERIOD;
+    code.joints()
+        .iter()
+        .enumerate()
+        .map(|(j, s)| {
+            let left = j < 6;
+            let amp = match p {
+                0 if left => 0.3,
+                1 if !left => 0.3,
+                2 => 0.25,
+                _ => 0.0,
+            };
+            let sign = if p == 2 && !left { -1.0 } else { 1.0 };
+            let u = 0.5 + sign * amp * (ph + 0.4 * (j % 6) as f64).sin();
+            s.min + u * (s.max - s.min)
+        })
+        .collect()
+}
+
+struct Model {
+    net: Network<f32>,
+    a: AVars<f32>,
+    /// The primitives, `[p][t]`.
+    prims: Vec<Vec<Vec<f64>>>,
+    gen_err: f64,
+}
+
+/// The paper network trained briefly on the three primitives (shared by the tests).
+fn model() -> &'static Model {
+    static M: OnceLock<Model> = OnceLock::new();
+    M.get_or_init(|| {
+        let code = SoftmaxCode::torobo();
+        let prims: Vec<Vec<Vec<f64>>> = (0..3)
+            .map(|p| (0..STEPS).map(|t| primitive(&code, p, t)).collect())
+            .collect();
+        let postures = prims.iter().map(|s| s.concat()).collect();
+        let cfg = TrainConfig {
+            epochs: EPOCHS,
+            seed: 7,
+            adam: AdamConfig {
+                alpha: 0.01,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut tr = Trainer::new(NetworkConfig::paper(0.001), code, postures, cfg).unwrap();
+        for _ in 0..EPOCHS {
+            tr.epoch();
+        }
+        let gen_err = tr.generation_error(3);
+        Model {
+            net: tr.net.clone(),
+            a: tr.a.clone(),
+            prims,
+            gen_err,
+        }
+    })
+}
+
+const EPOCHS: u64 = 600;
+
+/// Mean absolute angle error (rad) over the joints.
+fn err(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f64>() / a.len() as f64
+}
+
+/// Runs `n` calls with primitive `evidence` played back in a loop and aligned with training
+/// (call `n` gets the row of network step `n-1`); returns per call the error of `theta_net` to
+/// the evidence, to the intention and to the third primitive.
+fn run(reg: &mut Regressor, m: &Model, evidence: usize, n: usize) -> Vec<(f64, f64, f64)> {
+    let intention = reg.config().intention;
+    let third = (0..3)
+        .find(|&p| p != intention && p != evidence)
+        .unwrap_or((evidence + 1) % 3);
+    (1..=n)
+        .map(|call| {
+            let row = (call + STEPS - 2) % STEPS;
+            let o = reg.step(&m.prims[evidence][row]).unwrap();
+            let next = (call - 1) % STEPS;
+            let e = |p: usize| err(&o.theta_net, &m.prims[p][next]);
+            (e(evidence), e(intention), e(third))
+        })
+        .collect()
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    s / n as f64
+}
+
+fn regressor(m: &Model, intention: usize, seed: u64) -> Regressor {
+    let cfg = RegressorConfig {
+        intention,
+        seed,
+        ..Default::default()
+    };
+    Regressor::new(&m.net, &m.a, cfg).unwrap()
+}
+
+/// Everything observable of one output, NaN-safe.
+fn fingerprint(o: &mtrnn_cells::StepOutput) -> Vec<u64> {
+    let mut v = vec![o.step, o.regressed as u64, o.best_iteration as u64];
+    let f = [o.loss, o.recon, o.first_loss, o.last_loss];
+    v.extend(
+        f.iter()
+            .chain(&o.theta_net)
+            .chain(&o.kl)
+            .map(|x| x.to_bits()),
+    );
+    v.extend(o.d_window_end.iter().flatten().map(|x| x.to_bits()));
+    v.extend(o.d_generated.iter().flatten().map(|x| x.to_bits()));
+    v
+}
+
+#[test]
+fn trained_model_generates_its_primitives() {
+    let m = model();
+    assert!(m.gen_err < 0.03, "closed-loop generation MSE {}", m.gen_err);
+}
+
+#[test]
+fn congruent_evidence_keeps_the_intended_primitive() {
+    let m = model();
+    for intention in 0..3 {
+        let mut reg = regressor(m, intention, 11);
+        let r = run(&mut reg, m, intention, 80);
+        let w = reg.config().window;
+        assert!(!reg.last().d_high().is_empty());
+        let open = mean(r[..w].iter().map(|x| x.0));
+        let regressed = mean(r[w..].iter().map(|x| x.0));
+        let to_other = mean(r[w..].iter().map(|x| x.2));
+        assert!(open < 0.1, "intention {intention}: open-loop error {open}");
+        assert!(
+            regressed < 0.06,
+            "intention {intention}: error while regressing {regressed}"
+        );
+        assert!(to_other > 0.3, "{to_other}");
+    }
+}
+
+#[test]
+fn incongruent_evidence_pulls_the_posture_toward_it() {
+    let m = model();
+    for (intention, evidence) in [(0, 1), (1, 2), (2, 0)] {
+        let mut reg = regressor(m, intention, 5);
+        let r = run(&mut reg, m, evidence, 70);
+        let w = reg.config().window;
+        let open_ev = mean(r[..w].iter().map(|x| x.0));
+        let open_int = mean(r[..w].iter().map(|x| x.1));
+        let late_ev = mean(r[w + 10..].iter().map(|x| x.0));
+        let late_int = mean(r[w + 10..].iter().map(|x| x.1));
+        assert!(open_int < 0.1 && open_ev > 0.3, "{open_int} {open_ev}");
+        assert!(
+            late_ev < 0.2 * open_ev && late_ev < 0.08,
+            "{intention}->{evidence}: error to the evidence {open_ev} -> {late_ev}"
+        );
+        assert!(late_int > 3.0 * late_ev, "{late_int}");
+        let o = reg.last();
+        assert!(o.regressed && o.loss <= o.first_loss);
+        let sum = o.recon + o.kl_weighted.iter().sum::<f64>();
+        assert!((sum - o.loss).abs() < 1e-9 * o.loss.max(1.0));
+        assert!(o.kl.iter().all(|&k| k >= -1e-6), "{:?}", o.kl);
+    }
+}
+
+#[test]
+fn same_seed_same_outputs() {
+    let m = model();
+    let (mut a, mut b, mut c) = (regressor(m, 1, 9), regressor(m, 1, 9), regressor(m, 1, 10));
+    let mut differ = false;
+    for call in 1..=45 {
+        let p = &m.prims[0][call % STEPS];
+        let fa = fingerprint(a.step(p).unwrap());
+        assert_eq!(fa, fingerprint(b.step(p).unwrap()), "call {call}");
+        differ |= fa != fingerprint(c.step(p).unwrap());
+    }
+    assert!(differ, "another seed gave the same outputs");
+    a.reset(10);
+    let mut fresh = regressor(m, 1, 10);
+    for call in 1..=30 {
+        let p = &m.prims[2][call % STEPS];
+        assert_eq!(
+            fingerprint(a.step(p).unwrap()),
+            fingerprint(fresh.step(p).unwrap()),
+            "after reset, call {call}"
+        );
+    }
+}
+
+#[test]
+fn rejected_posture_leaves_the_state_untouched() {
+    let m = model();
+    let (mut reg, mut twin) = (regressor(m, 0, 4), regressor(m, 0, 4));
+    let j = m.net.code.n_joints();
+    for call in 1..=50 {
+        let p = &m.prims[1][call % STEPS];
+        if call % 7 == 0 || call == 20 || call == 21 {
+            let short = reg.step(&p[..j - 1]).unwrap_err();
+            assert!(matches!(short, RegressError::Posture(_)), "{short}");
+            assert!(short.to_string().contains("11 angles"), "{short}");
+            let mut bad = p.clone();
+            bad[4] = f64::NAN;
+            let nan = reg.step(&bad).unwrap_err().to_string();
+            assert!(
+                nan.contains("left_arm/joint_5") && nan.contains("NaN"),
+                "{nan}"
+            );
+            bad[4] = f64::INFINITY;
+            assert!(reg.step(&bad).is_err());
+            assert!(reg.step(&[]).is_err());
+        }
+        assert_eq!(reg.steps_taken(), call as u64 - 1);
+        assert_eq!(
+            fingerprint(reg.step(p).unwrap()),
+            fingerprint(twin.step(p).unwrap()),
+            "call {call}"
+        );
+    }
+    assert_eq!(reg.window_a(), twin.window_a());
+}
+
+#[test]
+fn window_slides_and_fills() {
+    let m = model();
+    let mut reg = regressor(m, 2, 1);
+    let w = reg.config().window;
+    for call in 1..=w + 3 {
+        let o = reg.step(&m.prims[2][call % STEPS]).unwrap();
+        assert_eq!(o.regressed, call > w, "call {call}");
+        assert_eq!(o.loss.is_nan(), call <= w);
+        assert_eq!(reg.fifo_len(), (call - 1).min(w));
+    }
+    let a = reg.window_a();
+    for k in 0..m.net.n_layers() {
+        let (am, als) = a.at(&m.net.config, k, w - 1, 0);
+        assert!(
+            am.iter().chain(als).all(|&v| v == 0.0),
+            "new slot of layer {k}"
+        );
+        let (pm, _) = a.at(&m.net.config, k, w - 2, 0);
+        assert!(pm.iter().any(|&v| v != 0.0), "regressed slot of layer {k}");
+    }
+    assert!(reg.network().config.layers.iter().all(|l| l.w == 1e-5));
+}
+
+#[test]
+fn steps_do_not_allocate() {
+    let m = model();
+    let p = m.prims[1].clone();
+    // The matrix-product crate allocates a packing buffer on a thread's first product.
+    let mut warm = regressor(m, 0, 2);
+    for call in 1..=22 {
+        warm.step(&p[call % STEPS]).unwrap();
+    }
+    let mut reg = regressor(m, 0, 2);
+    COUNTING.with(|c| c.set(true));
+    for call in 1..=45 {
+        reg.step(&p[call % STEPS]).unwrap();
+        let _ = reg.step(&p[0][..3]);
+    }
+    reg.reset(3);
+    reg.step(&p[0]).unwrap();
+    COUNTING.with(|c| c.set(false));
+    assert_eq!(ALLOCS.with(|a| a.get()), 0, "allocations inside step");
+}
+
+#[test]
+fn config_errors_name_the_key() {
+    let m = model();
+    let bad = |cfg: RegressorConfig| Regressor::new(&m.net, &m.a, cfg).unwrap_err().to_string();
+    let d = RegressorConfig::default();
+    assert_eq!(
+        bad(RegressorConfig {
+            window: 0,
+            ..d.clone()
+        }),
+        "regressor config: window = 0: must be in 1..=100000"
+    );
+    assert!(bad(RegressorConfig {
+        iterations: 0,
+        ..d.clone()
+    })
+    .contains("iterations = 0"));
+    assert!(bad(RegressorConfig {
+        w: f64::NAN,
+        ..d.clone()
+    })
+    .contains("w = NaN"));
+    assert!(bad(RegressorConfig {
+        intention: 3,
+        ..d.clone()
+    })
+    .contains("intention = 3: must be < 3"));
+    assert!(bad(RegressorConfig {
+        posterior_steps: 41,
+        ..d.clone()
+    })
+    .contains("posterior_steps"));
+    let mut adam = d.adam;
+    adam.beta2 = 1.0;
+    assert!(bad(RegressorConfig { adam, ..d.clone() }).contains("adam.beta2"));
+    let other = AVars::<f32>::zeros(&NetworkConfig::paper(0.0), 3, 10);
+    let mut small = NetworkConfig::paper(0.0);
+    small.layers[0].z = 2;
+    let wrong = AVars::<f32>::zeros(&small, 3, 10);
+    assert!(Regressor::new(&m.net, &other, d.clone()).is_ok());
+    let e = Regressor::new(&m.net, &wrong, d).unwrap_err();
+    assert!(matches!(e, RegressError::AVars(_)), "{e}");
+}
