@@ -1,10 +1,258 @@
-//! `cargo xtask`: the command line of pvrnn-hri.
-use clap::Parser;
+//! `cargo xtask`: the command line of pvrnn-hri. Thin: parses, calls `experiment`, prints.
+
+use clap::{Args, Parser, Subcommand};
+use experiment::train::{progress_bar, run_training, TrainFile, TrainJob, PROFILES};
+use indicatif::MultiProgress;
+use std::path::PathBuf;
+use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "xtask", about = "pvrnn-hri command line")]
-enum Cmd {}
+#[command(
+    name = "xtask",
+    version,
+    about = "pvrnn-hri: cognitive and motor compliance in pHRI"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
 
-fn main() {
-    let _ = Cmd::parse();
+#[derive(Subcommand)]
+enum Cmd {
+    /// The main job on built-in defaults: train the three profiles, then Figs. 4, 5 and 7.
+    Reproduce {
+        /// Epochs per profile (paper: 50,000).
+        #[arg(long)]
+        epochs: Option<u64>,
+        /// Where runs go.
+        #[arg(long, default_value = "runs")]
+        runs: PathBuf,
+        /// Where figures go.
+        #[arg(long, default_value = "docs/figures")]
+        figures: PathBuf,
+    },
+    /// Write the designed reference primitives A, B, C as a data set.
+    MakePrimitives {
+        /// Seed of the jitter.
+        #[arg(long, default_value_t = experiment::primitives::DEFAULT_SEED)]
+        seed: u64,
+        /// Output directory.
+        #[arg(long, default_value = "datasets/primitives")]
+        out: PathBuf,
+    },
+    /// Train a cognitive profile (or all three in parallel with --all).
+    Train(TrainArgs),
+    /// Generate postures from a trained model with an intention.
+    Generate {
+        /// The model file.
+        #[arg(long)]
+        model: PathBuf,
+        /// The intended primitive's label.
+        #[arg(long, default_value = "B")]
+        intention: String,
+        /// Steps to generate.
+        #[arg(long, default_value_t = 90)]
+        steps: usize,
+        /// Noise seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output CSV (joint names header, radians).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Figs. 4 and 5 from the training runs of the three profiles.
+    Figures {
+        /// Where runs are.
+        #[arg(long, default_value = "runs")]
+        runs: PathBuf,
+        /// Where figures go.
+        #[arg(long, default_value = "docs/figures")]
+        out: PathBuf,
+        /// Noise seeds of Fig. 5.
+        #[arg(long, default_value_t = 10)]
+        seeds: u64,
+    },
+    /// Fig. 7: the right elbow under the hybrid controller, congruent and incongruent push.
+    ControlDemo {
+        /// Where figures go.
+        #[arg(long, default_value = "docs/figures")]
+        out: PathBuf,
+        /// Seed of the plant's noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// Profile: rigid (w = 0.01), mod (0.001) or flex (0.0001).
+    #[arg(long, required_unless_present = "all", value_parser = ["rigid", "mod", "flex"])]
+    profile: Option<String>,
+    /// Train the three profiles in parallel.
+    #[arg(long, conflicts_with = "profile")]
+    all: bool,
+    /// TOML config (keys of `TrainFile`; missing keys keep the paper's defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override train.epochs.
+    #[arg(long)]
+    epochs: Option<u64>,
+    /// Override train.seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Override train.checkpoint_every.
+    #[arg(long)]
+    checkpoint_every: Option<u64>,
+    /// Override train.log_every.
+    #[arg(long)]
+    log_every: Option<u64>,
+    /// Data set directory.
+    #[arg(long, default_value = "datasets/primitives")]
+    dataset: PathBuf,
+    /// Directory holding the run directories (`train-<profile>`).
+    #[arg(long, default_value = "runs")]
+    runs: PathBuf,
+    /// Continue interrupted runs from their checkpoints.
+    #[arg(long)]
+    resume: bool,
+}
+
+type Res = Result<(), Box<dyn std::error::Error>>;
+
+fn train(a: &TrainArgs) -> Res {
+    let mut cfg = match &a.config {
+        Some(p) => TrainFile::load(p)?,
+        None => TrainFile::default(),
+    };
+    if let Some(e) = a.epochs {
+        cfg.train.epochs = e;
+    }
+    if let Some(s) = a.seed {
+        cfg.train.seed = s;
+    }
+    if let Some(c) = a.checkpoint_every {
+        cfg.train.checkpoint_every = c;
+    }
+    if let Some(l) = a.log_every {
+        cfg.train.log_every = l;
+    }
+    let profiles: Vec<String> = if a.all {
+        PROFILES.iter().map(|(p, _)| p.to_string()).collect()
+    } else {
+        vec![a.profile.clone().expect("clap requires it")]
+    };
+    let mp = MultiProgress::new();
+    let t0 = std::time::Instant::now();
+    let results: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = profiles
+            .iter()
+            .map(|p| {
+                let job = TrainJob {
+                    profile: p.clone(),
+                    dataset: a.dataset.clone(),
+                    out: a.runs.join(format!("train-{p}")),
+                    config: cfg.clone(),
+                    resume: a.resume,
+                    stop_after: None,
+                    progress: Some(mp.add(progress_bar(p, cfg.train.epochs))),
+                };
+                s.spawn(move || run_training(job))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("training thread"))
+            .collect()
+    });
+    let mut failed = false;
+    for (p, r) in profiles.iter().zip(results) {
+        match r {
+            Ok(s) => {
+                let last = s.log.last();
+                println!(
+                    "{p}: {} epochs in {}; final {}",
+                    s.epoch,
+                    s.dir.display(),
+                    last.map_or("-".into(), |r| format!(
+                        "recon {:.4e}, KL {:?}, weighted {:?}, loss {:.4e}, gen MSE {:.3e} rad^2",
+                        r.recon, r.kl, r.kl_weighted, r.loss, r.gen_mse
+                    ))
+                );
+            }
+            Err(e) => {
+                eprintln!("error: {p}: {e}");
+                failed = true;
+            }
+        }
+    }
+    println!("wall time {:.1} s", t0.elapsed().as_secs_f64());
+    if failed {
+        return Err("training failed".into());
+    }
+    Ok(())
+}
+
+fn run(cli: Cli) -> Res {
+    match cli.cmd {
+        Cmd::MakePrimitives { seed, out } => {
+            let ds = experiment::primitives::generate_primitives(seed);
+            experiment::dataset::write_dataset(&out, &ds)?;
+            let fig = experiment::primitives::dataset_figure(&ds, "Reference primitives A, B, C");
+            let saved = fig.save(PathBuf::from("docs/figures/primitives"))?;
+            println!("wrote {} and {}", out.display(), saved.png.display());
+        }
+        Cmd::Train(a) => train(&a)?,
+        Cmd::Generate {
+            model,
+            intention,
+            steps,
+            seed,
+            out,
+        } => {
+            experiment::figures::generate_csv(&model, &intention, steps, seed, &out)?;
+            println!("wrote {}", out.display());
+        }
+        Cmd::Figures { runs, out, seeds } => {
+            let r = experiment::figures::training_figures(&runs, &out, seeds)?;
+            println!("{r}");
+        }
+        Cmd::ControlDemo { out, seed } => {
+            let r = experiment::control_demo::run_control_demo(&out, seed)?;
+            println!("{r:?}");
+        }
+        Cmd::Reproduce {
+            epochs,
+            runs,
+            figures,
+        } => {
+            let a = TrainArgs {
+                profile: None,
+                all: true,
+                config: None,
+                epochs,
+                seed: None,
+                checkpoint_every: None,
+                log_every: None,
+                dataset: "datasets/primitives".into(),
+                runs: runs.clone(),
+                resume: true,
+            };
+            train(&a)?;
+            let r = experiment::figures::training_figures(&runs, &figures, 10)?;
+            println!("{r}");
+            let c = experiment::control_demo::run_control_demo(&figures, 1)?;
+            println!("{c:?}");
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

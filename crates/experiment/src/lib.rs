@@ -7,6 +7,7 @@
 //!   stacked time series) rendered to PNG and SVG with an embedded font;
 //! - [`pca`]: standardised two-component PCA;
 //! - [`run`]: run directories with `manifest.json` and atomic CSV/JSON writes;
+//! - [`train`]: training jobs of the three profiles (run directory, log, checkpoints, resume);
 //! - [`atomic`]: the atomic file write (temporary file in the same directory, then rename).
 //!
 //! Documentation: `docs/datasets.md` and `docs/figures.md`.
@@ -14,7 +15,9 @@
 pub mod atomic;
 pub mod control_demo;
 pub mod dataset;
+pub mod figures;
 pub mod pca;
 pub mod plot;
 pub mod primitives;
 pub mod run;
+pub mod train;

@@ -61,8 +61,6 @@ pub struct Adam<T> {
     pub v: Vec<T>,
     /// Steps taken.
     pub t: u64,
-    #[serde(skip)]
-    lr_t: T,
 }
 
 impl<T: Real> Adam<T> {
@@ -73,17 +71,12 @@ impl<T: Real> Adam<T> {
             m: vec![T::zero(); len],
             v: vec![T::zero(); len],
             t: 0,
-            lr_t: T::zero(),
         }
     }
 
-    /// Starts step `t + 1`: fixes the bias-corrected step size.
+    /// Starts step `t + 1`.
     pub fn begin_step(&mut self) {
         self.t += 1;
-        let c = &self.config;
-        let t = self.t as i32;
-        let lr = c.alpha * (1.0 - c.beta2.powi(t)).sqrt() / (1.0 - c.beta1.powi(t));
-        self.lr_t = T::of(lr);
     }
 
     /// Updates one block `params` with gradient `grads`, moments at `offset..offset+len`.
@@ -94,7 +87,9 @@ impl<T: Real> Adam<T> {
         let one = T::one();
         // Epsilon scaled as in the bias-corrected form: eps_hat = eps * sqrt(1 - beta2^t).
         let eps = T::of(self.config.eps * (1.0 - self.config.beta2.powi(self.t as i32)).sqrt());
-        let lr = self.lr_t;
+        let t = self.t as i32;
+        let c = &self.config;
+        let lr = T::of(c.alpha * (1.0 - c.beta2.powi(t)).sqrt() / (1.0 - c.beta1.powi(t)));
         let n = params.len();
         let m = &mut self.m[offset..offset + n];
         let v = &mut self.v[offset..offset + n];

@@ -1,0 +1,224 @@
+//! The training figures of the paper: Fig. 4 (training curves of the three profiles) and
+//! Fig. 5 (per-step generation error against the recorded primitives), with their CSV data.
+
+use crate::dataset::Dataset;
+use crate::plot::{steps, Figure, Legend, LineChart, Panel, Series, PROFILE_COLORS};
+use crate::run::write_csv_table;
+use crate::train::{read_log, JobError, LogRow, PROFILES};
+use mtrnn_cells::generate_with_intention;
+use mtrnn_cells::model_file::{load_model, Model};
+use pvrnn_core::rng::substream;
+use std::fmt::Write as _;
+use std::path::Path;
+
+fn other(e: impl std::fmt::Display) -> JobError {
+    JobError::Other(e.to_string())
+}
+
+/// Loads the model of a run directory.
+pub fn load_run_model(dir: &Path) -> Result<Model, JobError> {
+    load_model(dir.join("model.bin")).map_err(other)
+}
+
+/// Per-step MSE (rad^2, mean over joints) of generation with each training sequence's
+/// intention against the recorded sequence, for `seeds` noise seeds: one row per
+/// (sequence, seed), `steps` values each.
+pub fn generation_mse(model: &Model, recorded: &[Vec<f64>], seeds: u64) -> Vec<Vec<f64>> {
+    let j = model.net.code.n_joints();
+    let steps = model.a.layout.steps;
+    let mut rows = Vec::new();
+    for (b, rec) in recorded.iter().enumerate() {
+        for s in 0..seeds {
+            let mut rng = substream(s, b as u64);
+            let g = generate_with_intention(&model.net, &model.a, b, steps, 3, &mut rng);
+            rows.push(
+                (0..steps)
+                    .map(|t| {
+                        (0..j)
+                            .map(|i| (g.theta[t * j + i] - rec[t * j + i]).powi(2))
+                            .sum::<f64>()
+                            / j as f64
+                    })
+                    .collect(),
+            );
+        }
+    }
+    rows
+}
+
+fn mean_sd(rows: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
+    let n = rows.len() as f64;
+    let len = rows[0].len();
+    let mean: Vec<f64> = (0..len)
+        .map(|t| rows.iter().map(|r| r[t]).sum::<f64>() / n)
+        .collect();
+    let sd = (0..len)
+        .map(|t| (rows.iter().map(|r| (r[t] - mean[t]).powi(2)).sum::<f64>() / n).sqrt())
+        .collect();
+    (mean, sd)
+}
+
+fn curve(log: &[LogRow], f: impl Fn(&LogRow) -> f64) -> (Vec<f64>, Vec<f64>) {
+    (
+        log.iter().map(|r| r.epoch as f64).collect(),
+        log.iter().map(f).collect(),
+    )
+}
+
+/// Writes Fig. 4 and Fig. 5 (PNG, SVG, CSV) from `runs/train-{rigid,mod,flex}` into `out`;
+/// returns a plain-text report of the numbers behind them.
+pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, JobError> {
+    let mut report = String::new();
+    let mut panels: Vec<Vec<Series>> = vec![Vec::new(), Vec::new(), Vec::new()];
+    let mut fig5 = Vec::new();
+    let mut fig5_rows: Vec<Vec<String>> = Vec::new();
+    for (p, (profile, _)) in PROFILES.iter().enumerate() {
+        let dir = runs.join(format!("train-{profile}"));
+        let log = read_log(&dir.join("log.csv"))?;
+        let (label, color) = PROFILE_COLORS[p];
+        let (x, y) = curve(&log, |r| r.recon);
+        panels[0].push(Series::line(label, x, y).with_color(color));
+        let (x, y) = curve(&log, |r| r.kl.iter().sum());
+        panels[1].push(Series::line(label, x, y).with_color(color));
+        let (x, y) = curve(&log, |r| r.kl_weighted.iter().sum());
+        panels[2].push(Series::line(label, x, y).with_color(color));
+        if let Some(last) = log.last() {
+            let _ = writeln!(
+                report,
+                "{label}: epoch {} recon {:.4e} KL {:?} weighted {:?} loss {:.4e} gen MSE {:.3e}",
+                last.epoch, last.recon, last.kl, last.kl_weighted, last.loss, last.gen_mse
+            );
+        }
+        let model = load_run_model(&dir)?;
+        let manifest: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("manifest.json")).map_err(other)?,
+        )
+        .map_err(other)?;
+        let ds_dir = manifest["config"]["dataset"]
+            .as_str()
+            .unwrap_or("datasets/primitives");
+        let ds = Dataset::load(ds_dir)?;
+        let recorded: Vec<Vec<f64>> = model
+            .labels
+            .iter()
+            .map(|l| {
+                ds.sequence(l).map(|s| s.values().to_vec()).ok_or_else(|| {
+                    other(format!(
+                        "{ds_dir}: no sequence '{l}' the model was trained on"
+                    ))
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        let rows = generation_mse(&model, &recorded, seeds);
+        let (mean, sd) = mean_sd(&rows);
+        let overall = rows.iter().flatten().sum::<f64>() / (rows.len() * rows[0].len()) as f64;
+        let spread = {
+            let per: Vec<f64> = rows
+                .iter()
+                .map(|r| r.iter().sum::<f64>() / r.len() as f64)
+                .collect();
+            let m = per.iter().sum::<f64>() / per.len() as f64;
+            (per.iter().map(|v| (v - m).powi(2)).sum::<f64>() / per.len() as f64).sqrt()
+        };
+        let _ = writeln!(
+            report,
+            "{label}: Fig. 5 mean per-step MSE {overall:.4e} rad^2, sd over runs {spread:.4e}, max step mean {:.4e}",
+            mean.iter().cloned().fold(0.0, f64::max)
+        );
+        for (t, (m, s)) in mean.iter().zip(&sd).enumerate() {
+            fig5_rows.push(vec![
+                label.to_string(),
+                t.to_string(),
+                format!("{m:e}"),
+                format!("{s:e}"),
+            ]);
+        }
+        fig5.push(
+            Series::line(label, steps(mean.len()), mean)
+                .with_band(sd)
+                .with_color(color),
+        );
+    }
+    let titles = [
+        "reconstruction",
+        "KL, unweighted (sum over layers)",
+        "KL, weighted (w/Z KL)",
+    ];
+    let charts: Vec<Panel> = panels
+        .into_iter()
+        .zip(titles)
+        .map(|(series, title)| {
+            Panel::Line(LineChart {
+                title: title.into(),
+                x_label: "epoch".into(),
+                y_label: "value".into(),
+                series,
+                log_y: true,
+                legend: Legend::UpperRight,
+                ..LineChart::default()
+            })
+        })
+        .collect();
+    Figure::grid("Fig. 4: training of the three profiles", 1, 3, charts)
+        .save(out.join("fig4_training"))
+        .map_err(other)?;
+    Figure::single(LineChart {
+        title: String::new(),
+        x_label: "generation step".into(),
+        y_label: "MSE (rad^2, 12 joints)".into(),
+        series: fig5,
+        log_y: true,
+        legend: Legend::UpperLeft,
+        ..LineChart::default()
+    })
+    .with_title(format!(
+        "Fig. 5: generation error, mean +- sd over primitives x {seeds} seeds"
+    ))
+    .save(out.join("fig5_generation"))
+    .map_err(other)?;
+    write_csv_table(
+        &out.join("fig5_generation.csv"),
+        &["profile", "step", "mse_mean", "mse_sd"],
+        fig5_rows,
+    )?;
+    Ok(report)
+}
+
+/// Generates `steps` postures with the intention `label` and writes them as a data-set CSV.
+pub fn generate_csv(
+    model: &Path,
+    label: &str,
+    steps: usize,
+    seed: u64,
+    out: &Path,
+) -> Result<(), JobError> {
+    let m = load_model(model).map_err(other)?;
+    let b = m.labels.iter().position(|l| l == label).ok_or_else(|| {
+        other(format!(
+            "{}: no intention '{label}' (trained: {:?})",
+            model.display(),
+            m.labels
+        ))
+    })?;
+    let mut rng = substream(seed, b as u64);
+    let g = generate_with_intention(&m.net, &m.a, b, steps, 3, &mut rng);
+    let names: Vec<&str> = m
+        .net
+        .code
+        .joints()
+        .iter()
+        .map(|j| j.name.as_str())
+        .collect();
+    let j = names.len();
+    write_csv_table(
+        out,
+        &names,
+        (0..steps).map(|t| {
+            g.theta[t * j..(t + 1) * j]
+                .iter()
+                .map(|v| format!("{v}"))
+                .collect::<Vec<_>>()
+        }),
+    )?;
+    Ok(())
+}
