@@ -13,8 +13,8 @@ use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 use hybrid_ctrl::{
-    Controller, ControllerConfig, CtrlError, JointMode, TickInput, TorqueAverager, N_JOINTS,
-    N_LEARNED, RIGHT_ELBOW,
+    Controller, ControllerConfig, CtrlError, JointMode, TickInput, TickOutput, TorqueAverager,
+    N_JOINTS, N_LEARNED, RIGHT_ELBOW,
 };
 use torobo_model::nalgebra::Vector3;
 use torobo_model::{ExtForce, FrameId, Model, ModelError, Plant, PlantConfig, PlantError};
@@ -162,94 +162,170 @@ fn grip(t: f64) -> f64 {
     on.min(off)
 }
 
+/// The controller in closed loop with the plant at the rates of spec section 6, fed as
+/// `docs/hybrid-ctrl.md` ("Estimating tau_ext") prescribes: at every servo tick the sensed torque
+/// and the controller-side inverse-dynamics prediction of that tick's motion (driver velocity
+/// before the tick, acceleration from the velocities around it) go into a [`TorqueAverager`];
+/// once per period the means, the sensed angles and theta_net go to [`Controller::tick`], whose
+/// targets go to the planner. Reusable by any trial loop; allocation-free per period.
+#[derive(Debug, Clone)]
+pub struct ControlLoop {
+    /// The simulated robot.
+    pub plant: Plant,
+    /// The hybrid controller.
+    pub ctrl: Controller,
+    input: TickInput,
+    avg: TorqueAverager,
+    wrenches: Vec<ExtForce>,
+    q_s: [f64; N_JOINTS],
+    v_prev: [f64; N_JOINTS],
+    acc: [f64; N_JOINTS],
+    tau: [f64; N_JOINTS],
+}
+
+impl ControlLoop {
+    /// A plant of the bundled Torobo at rest in `q0`, and a controller with the model's limits
+    /// whose first safe target is `q0` (its offset calibration runs during the first periods).
+    pub fn new(
+        plant_cfg: PlantConfig,
+        ctrl_cfg: ControllerConfig,
+        q0: &[f64; N_JOINTS],
+    ) -> Result<Self, ControlDemoError> {
+        let model = Model::torobo();
+        let lo: [f64; N_JOINTS] = std::array::from_fn(|j| model.q_min()[j]);
+        let hi: [f64; N_JOINTS] = std::array::from_fn(|j| model.q_max()[j]);
+        let mut plant = Plant::new(model, plant_cfg)?;
+        plant.reset(q0)?;
+        let mut ctrl = Controller::new(ctrl_cfg, lo, hi)?;
+        ctrl.reset(Some(q0))?;
+        let mut input = TickInput::default();
+        input.theta_net.copy_from_slice(&q0[..N_LEARNED]);
+        Ok(Self {
+            plant,
+            ctrl,
+            input,
+            avg: TorqueAverager::new(),
+            wrenches: Vec::with_capacity(4),
+            q_s: [0.0; N_JOINTS],
+            v_prev: [0.0; N_JOINTS],
+            acc: [0.0; N_JOINTS],
+            tau: [0.0; N_JOINTS],
+        })
+    }
+
+    /// One controller period: `controller_ticks` servo ticks, before each of which `human`
+    /// writes the external wrenches of that tick into the (cleared) vector, then one controller
+    /// tick on `theta_net`. Returns the controller's output.
+    pub fn period(
+        &mut self,
+        theta_net: &[f64; N_LEARNED],
+        mut human: impl FnMut(&mut Plant, &mut Vec<ExtForce>),
+    ) -> Result<&TickOutput, ControlDemoError> {
+        let dt = self.plant.config().dt;
+        for _ in 0..self.plant.config().controller_ticks {
+            self.wrenches.clear();
+            human(&mut self.plant, &mut self.wrenches);
+            self.q_s.copy_from_slice(self.plant.sensed().0);
+            self.v_prev.copy_from_slice(self.plant.v());
+            self.plant.step(&self.wrenches)?;
+            for j in 0..N_JOINTS {
+                self.acc[j] = (self.plant.v()[j] - self.v_prev[j]) / dt;
+            }
+            self.tau.copy_from_slice(self.plant.sensed().1);
+            let tau_act = self.plant.tau_act(&self.q_s, &self.v_prev, &self.acc);
+            self.avg.add(&self.tau, tau_act);
+        }
+        self.input.theta_net = *theta_net;
+        self.input.theta_hat.copy_from_slice(self.plant.sensed().0);
+        self.avg
+            .take_into(&mut self.input.tau_hat, &mut self.input.tau_act);
+        let out = self.ctrl.tick(&self.input);
+        self.plant.set_target(&out.theta_star)?;
+        Ok(out)
+    }
+
+    /// The controller's input of the last period (sensed angles, mean torques, theta_net).
+    pub fn input(&self) -> &TickInput {
+        &self.input
+    }
+}
+
+/// The person's elbow torque at the current state: a clipped spring-damper toward `wanted`,
+/// scaled by the grip.
+fn human_torque(plant: &Plant, wanted: f64, grip: f64) -> f64 {
+    let (theta, v) = (plant.q()[RIGHT_ELBOW], plant.v()[RIGHT_ELBOW]);
+    grip * (HUMAN_STIFFNESS * (wanted - theta) - HUMAN_DAMPING * v)
+        .clamp(-HUMAN_MAX_TORQUE, HUMAN_MAX_TORQUE)
+}
+
 fn simulate(
     interaction: Interaction,
     seed: u64,
     cfg: &ControllerConfig,
 ) -> Result<Vec<Sample>, ControlDemoError> {
-    let model = Model::torobo();
-    let wrist: FrameId = model.frame("right_arm/flange")?;
-    let lo: [f64; N_JOINTS] = std::array::from_fn(|j| model.q_min()[j]);
-    let hi: [f64; N_JOINTS] = std::array::from_fn(|j| model.q_max()[j]);
+    let wrist: FrameId = Model::torobo().frame("right_arm/flange")?;
     let pcfg = PlantConfig {
         seed,
         ..PlantConfig::default()
     };
     let (dt, sub) = (pcfg.dt, pcfg.controller_ticks);
     let period = dt * sub as f64;
-    let mut plant = Plant::new(model, pcfg)?;
     let q0 = posture();
-    plant.reset(&q0)?;
-    let mut ctrl = Controller::new(cfg.clone(), lo, hi)?;
-    ctrl.reset(Some(&q0))?;
-    let mut input = TickInput::default();
-    input.theta_net.copy_from_slice(&q0[..N_LEARNED]);
-    let mut avg = TorqueAverager::new();
-    let (mut q_s, mut v_prev, mut acc, mut tau) = (
-        [0.0; N_JOINTS],
-        [0.0; N_JOINTS],
-        [0.0; N_JOINTS],
-        [0.0; N_JOINTS],
-    );
-    let mut wrench: Vec<ExtForce> = Vec::with_capacity(1);
-    let calib = ctrl.config().calibration_ticks as usize;
+    let mut lp = ControlLoop::new(pcfg, cfg.clone(), &q0)?;
+    let mut net = [0.0; N_LEARNED];
+    net.copy_from_slice(&q0[..N_LEARNED]);
+    let calib = cfg.calibration_ticks as usize;
     let n_periods = calib + (DURATION_S / period).round() as usize;
     let mut out = Vec::with_capacity(n_periods - calib);
     for k in 0..n_periods {
         // Time of the plotted trace: 0 when the calibration ends.
-        let t = k as f64 * period - calib as f64 * period;
+        let t0 = (k as f64 - calib as f64) * period;
         let running = k >= calib;
         if running {
-            input.theta_net[RIGHT_ELBOW] = theta_net(t);
+            net[RIGHT_ELBOW] = theta_net(t0);
         }
-        // The person: spring-damper toward the wanted elbow angle, along the elbow's column.
-        let g = if running { grip(t) } else { 0.0 };
-        let wanted = interaction.wanted(t);
-        let (theta_e, v_e) = (plant.q()[RIGHT_ELBOW], plant.v()[RIGHT_ELBOW]);
-        let tau_h = g
-            * (HUMAN_STIFFNESS * (wanted - theta_e) - HUMAN_DAMPING * v_e)
-                .clamp(-HUMAN_MAX_TORQUE, HUMAN_MAX_TORQUE);
-        wrench.clear();
-        if g > 0.0 {
+        // The person acts at the servo rate: spring-damper toward the wanted elbow angle,
+        // as a force along the elbow's Jacobian column at the wrist.
+        let mut servo_tick = 0usize;
+        let mut tau_sum = 0.0;
+        let o = lp.period(&net, |plant, wrenches| {
+            let t = t0 + servo_tick as f64 * dt;
+            servo_tick += 1;
+            let g = if running { grip(t) } else { 0.0 };
+            if g == 0.0 {
+                return;
+            }
+            let tau_h = human_torque(plant, interaction.wanted(t), g);
+            tau_sum += tau_h;
             let jac = plant.frame_jacobian(wrist, &Vector3::zeros());
             let col = Vector3::new(
                 jac[(0, RIGHT_ELBOW)],
                 jac[(1, RIGHT_ELBOW)],
                 jac[(2, RIGHT_ELBOW)],
             );
-            wrench.push(ExtForce {
+            wrenches.push(ExtForce {
                 frame: wrist,
                 point: Vector3::zeros(),
                 force: col * (tau_h / col.norm_squared()),
                 torque: Vector3::zeros(),
             });
-        }
-        for _ in 0..sub {
-            q_s.copy_from_slice(plant.sensed().0);
-            v_prev.copy_from_slice(plant.v());
-            plant.step(&wrench)?;
-            for j in 0..N_JOINTS {
-                acc[j] = (plant.v()[j] - v_prev[j]) / dt;
-            }
-            tau.copy_from_slice(plant.sensed().1);
-            let tau_act = plant.tau_act(&q_s, &v_prev, &acc);
-            avg.add(&tau, tau_act);
-        }
-        input.theta_hat.copy_from_slice(plant.sensed().0);
-        avg.take_into(&mut input.tau_hat, &mut input.tau_act);
-        let o = ctrl.tick(&input);
-        plant.set_target(&o.theta_star)?;
+        })?;
+        let (theta_star, tau_ext_hat, mode) = (
+            o.theta_star[RIGHT_ELBOW],
+            o.tau_ext_hat[RIGHT_ELBOW],
+            o.mode[RIGHT_ELBOW],
+        );
         if running {
             out.push(Sample {
-                t,
-                theta_net: input.theta_net[RIGHT_ELBOW],
-                theta_hat: input.theta_hat[RIGHT_ELBOW],
-                theta_star: o.theta_star[RIGHT_ELBOW],
-                tau_ext_hat: o.tau_ext_hat[RIGHT_ELBOW],
-                tau_human: tau_h,
-                wanted,
-                grip: g,
-                compliant: o.mode[RIGHT_ELBOW] == JointMode::Compliant,
+                t: t0,
+                theta_net: net[RIGHT_ELBOW],
+                theta_hat: lp.input().theta_hat[RIGHT_ELBOW],
+                theta_star,
+                tau_ext_hat,
+                tau_human: tau_sum / sub as f64,
+                wanted: interaction.wanted(t0),
+                grip: grip(t0),
+                compliant: mode == JointMode::Compliant,
             });
         }
     }
