@@ -11,7 +11,9 @@
 //! 5. theta* = theta_hat + clip(theta_scheme - theta_hat, +-delta), inside the joint limits.
 //!
 //! The library does not depend on a robot model: the caller computes tau_act (e.g. with
-//! `torobo-model`'s RNEA on the controller-side model) and passes it in a [`TickInput`].
+//! `torobo-model`'s RNEA on the controller-side model) and passes it in a [`TickInput`]; with a
+//! 1 kHz plant, average tau_hat and tau_act of each servo tick over the period with a
+//! [`TorqueAverager`] (see docs/hybrid-ctrl.md, "Estimating tau_ext").
 //!
 //! ```
 //! use hybrid_ctrl::{spec_joint_limits, Controller, ControllerConfig, TickInput};

@@ -7,6 +7,10 @@ use crate::{N_JOINTS, THETA_SANE};
 /// Backward differences of theta_hat, each low-passed (first order):
 /// v_k = LPF((q_k - q_{k-1}) / dt), a_k = LPF((v_k - v_{k-1}) / dt).
 ///
+/// A fallback for callers that have angles only. At the controller rate it lags the servo's
+/// sharp accelerations and can fake an external torque above threshold; with the 1 kHz plant
+/// prefer the driver's velocity per servo tick and a [`TorqueAverager`] (docs/hybrid-ctrl.md).
+///
 /// Preallocated and allocation-free. A non-finite sample leaves that joint's state unchanged.
 #[derive(Debug, Clone)]
 pub struct MotionEstimator {
