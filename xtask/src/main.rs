@@ -60,6 +60,22 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
     },
+    /// One forward/backward pass of a model on a data set: noise, loss terms and every
+    /// gradient to a safetensors file.
+    Eval {
+        /// The model file.
+        #[arg(long)]
+        model: PathBuf,
+        /// The data set the model was trained on.
+        #[arg(long, default_value = "datasets/primitives")]
+        dataset: PathBuf,
+        /// Noise seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output file (.safetensors).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Figs. 4 and 5 from the training runs of the three profiles.
     Figures {
         /// Where runs are.
@@ -211,6 +227,15 @@ fn run(cli: Cli) -> Res {
         } => {
             experiment::figures::generate_csv(&model, &intention, steps, seed, &out)?;
             println!("wrote {}", out.display());
+        }
+        Cmd::Eval {
+            model,
+            dataset,
+            seed,
+            out,
+        } => {
+            let loss = experiment::eval::eval_dump(&model, &dataset, seed, &out)?;
+            println!("loss {loss:.6e}; wrote {}", out.display());
         }
         Cmd::Figures { runs, out, seeds } => {
             let r = experiment::figures::training_figures(&runs, &out, seeds)?;

@@ -167,7 +167,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, J
         x_label: "generation step".into(),
         y_label: "MSE (rad^2, 12 joints)".into(),
         series: fig5,
-        log_y: true,
+        log_y: false,
         legend: Legend::UpperLeft,
         ..LineChart::default()
     })

@@ -15,6 +15,7 @@
 pub mod atomic;
 pub mod control_demo;
 pub mod dataset;
+pub mod eval;
 pub mod figures;
 pub mod pca;
 pub mod plot;

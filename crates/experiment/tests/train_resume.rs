@@ -74,3 +74,29 @@ fn unknown_profile_and_bad_config_are_rejected() {
     let e = run_training(j).unwrap_err().to_string();
     assert_eq!(e, "adam.alpha = -1 must be > 0");
 }
+
+#[test]
+fn eval_dump_has_noise_terms_and_gradients() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = run_training(job("rigid", tmp.path().join("r"), 20)).unwrap();
+    assert!(s.finished);
+    let out = tmp.path().join("eval.safetensors");
+    let ds = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../datasets/primitives");
+    let loss = experiment::eval::eval_dump(&tmp.path().join("r/model.bin"), &ds, 7, &out).unwrap();
+    let d = mtrnn_cells::export::read_eval_dump(&out).unwrap();
+    let get = |n: &str| {
+        d.tensors
+            .iter()
+            .find(|t| t.0 == n)
+            .unwrap_or_else(|| panic!("{n} missing"))
+    };
+    assert_eq!(get("noise.layer0.eps").1, vec![90, 3, 4]);
+    assert_eq!(get("grad.out.W_dx").1, vec![286, 40]);
+    assert_eq!(get("grad.a.layer1.a_mu").1, vec![3, 90, 1]);
+    match &get("loss.total").2 {
+        mtrnn_cells::export::TensorData::F64(v) => assert!((v[0] - loss).abs() < 1e-12),
+        _ => panic!("loss.total should be f64"),
+    }
+    let e = experiment::eval::eval_dump(&tmp.path().join("nope.bin"), &ds, 7, &out).unwrap_err();
+    assert!(e.to_string().contains("nope.bin"), "{e}");
+}
