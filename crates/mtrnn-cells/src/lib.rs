@@ -4,8 +4,8 @@
 
 pub mod config;
 pub mod export;
-pub mod model_file;
 pub mod generate;
+pub mod model_file;
 pub mod network;
 pub mod regressor;
 pub mod train;
