@@ -339,13 +339,16 @@ impl<T: Real> Workspace<T> {
                 let n = d * bsz;
                 let (h_old, h_new) = cur.h[t * n..(t + 2) * n].split_at_mut(n);
                 let d_new = &mut cur.dst[(t + 1) * n..(t + 2) * n];
-                for b in 0..bsz {
-                    for i in 0..d {
-                        let j = b * d + i;
-                        let h = keep * h_old[j] + inv_tau * (cur.tmp[j] + bias[i]);
-                        h_new[j] = h;
-                        d_new[j] = h.tanh_fast();
-                    }
+                let pre = &cur.tmp[..n];
+                for (((hn, dn), (&ho, &pr)), &bi) in h_new
+                    .iter_mut()
+                    .zip(d_new.iter_mut())
+                    .zip(h_old.iter().zip(pre))
+                    .zip(bias.iter().cycle())
+                {
+                    let h = keep * ho + inv_tau * (pr + bi);
+                    *hn = h;
+                    *dn = h.tanh_fast();
                 }
             }
         }
@@ -469,10 +472,13 @@ impl<T: Real> Workspace<T> {
                 }
                 let d_new = &l.dst[(t + 1) * n..(t + 2) * n];
                 let dpre = &mut l.dpre[t * n..(t + 1) * n];
-                for j in 0..n {
-                    let dh = l.dd[j] * (T::one() - d_new[j] * d_new[j]) + keep * l.dh[j];
-                    l.dh[j] = dh;
-                    dpre[j] = dh * inv_tau;
+                for ((dh, dp), (&dd, &dn)) in
+                    l.dh.iter_mut()
+                        .zip(dpre.iter_mut())
+                        .zip(l.dd.iter().zip(d_new))
+                {
+                    *dh = dd * (T::one() - dn * dn) + keep * *dh;
+                    *dp = *dh * inv_tau;
                 }
                 matmul_nn(&mut l.dx, &l.w_in_t, dpre, l.in_dim, l.d, bsz, false);
             }

@@ -71,7 +71,8 @@ fn exp_f32(x: f32) -> f32 {
     const LN2_LO: f32 = -2.121_944_4e-4;
     let x = x.clamp(-87.336_55, 88.376_26);
     // Round to nearest with the 1.5 * 2^23 trick (vectorises without a rounding instruction).
-    let n = (x * LOG2E + 12_582_912.0) - 12_582_912.0;
+    let shifted = x * LOG2E + 12_582_912.0;
+    let n = shifted - 12_582_912.0;
     let r = x - n * LN2_HI - n * LN2_LO;
     let mut p = 1.987_569_1e-4f32;
     p = p.mul_add(r, 1.398_199_9e-3);
@@ -80,7 +81,9 @@ fn exp_f32(x: f32) -> f32 {
     p = p.mul_add(r, 1.666_666_5e-1);
     p = p.mul_add(r, 0.5);
     let e = (p * r).mul_add(r, r) + 1.0;
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    // The integer n sits in the low mantissa bits of the shifted float: no conversion.
+    let k = shifted.to_bits().wrapping_sub(12_582_912f32.to_bits());
+    let scale = f32::from_bits(k.wrapping_add(127) << 23);
     e * scale
 }
 
