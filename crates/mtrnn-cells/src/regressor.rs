@@ -19,7 +19,6 @@
 use crate::config::ALayout;
 use crate::generate::{GenState, Generator, Source};
 use crate::network::{AVars, Network};
-use pvrnn_core::kernels::matmul_nn;
 use pvrnn_core::loss::{neg_entropy, recon_batch, ReconScratch};
 use pvrnn_core::rng::{fill_normal, rng_from_seed, SeededRng};
 use pvrnn_core::softmax::{CodeError, EncodeStats};
@@ -494,6 +493,10 @@ struct PassLayer {
     aux: Vec<f32>,
     /// Noise `eps`, `z x W`.
     eps: Vec<f32>,
+    /// `W_head`, `4z x d`, rows zero-padded to a multiple of [`LANES`] (as all four below).
+    w_head_p: Vec<f32>,
+    /// `W_in`, `d x in`.
+    w_in_p: Vec<f32>,
     /// `W_in^T`, `in x d` (weights are frozen: transposed once).
     w_in_t: Vec<f32>,
     /// `W_head^T`, `d x 4z`.
@@ -531,6 +534,58 @@ struct WindowPass {
     kl_sums: Vec<f64>,
 }
 
+/// Rows per block of [`matvec`]: one 512-bit vector of `f32`.
+const LANES: usize = 16;
+
+/// `n` rounded up to a multiple of [`LANES`].
+fn padded(n: usize) -> usize {
+    n.div_ceil(LANES) * LANES
+}
+
+/// A column-major `rows x cols` matrix with its rows zero-padded to [`padded`]`(rows)`.
+fn pad_rows(m: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let rp = padded(rows);
+    let mut out = vec![0.0; rp * cols];
+    for c in 0..cols {
+        out[c * rp..c * rp + rows].copy_from_slice(&m[c * rows..(c + 1) * rows]);
+    }
+    out
+}
+
+/// `y[..rp] = A x` for a row-padded column-major `rp x k` matrix `a` (`rp` a multiple of
+/// [`LANES`]): blocks of 16 rows with two independent accumulators over the columns, so the
+/// one-column products of the recurrence are not bound by one FMA chain.
+#[inline]
+fn matvec(y: &mut [f32], a: &[f32], x: &[f32], rp: usize, k: usize) {
+    debug_assert!(rp.is_multiple_of(LANES) && a.len() >= rp * k && x.len() >= k);
+    for (blk, out) in y[..rp].chunks_exact_mut(LANES).enumerate() {
+        let (mut s0, mut s1) = ([0.0f32; LANES], [0.0f32; LANES]);
+        let col = |c: usize| -> &[f32; LANES] {
+            a[c * rp + blk * LANES..c * rp + (blk + 1) * LANES]
+                .try_into()
+                .unwrap()
+        };
+        let mut c = 0;
+        while c + 1 < k {
+            let (a0, a1, x0, x1) = (col(c), col(c + 1), x[c], x[c + 1]);
+            for i in 0..LANES {
+                s0[i] = a0[i].mul_add(x0, s0[i]);
+                s1[i] = a1[i].mul_add(x1, s1[i]);
+            }
+            c += 2;
+        }
+        if c < k {
+            let (a0, x0) = (col(c), x[c]);
+            for i in 0..LANES {
+                s0[i] = a0[i].mul_add(x0, s0[i]);
+            }
+        }
+        for i in 0..LANES {
+            out[i] = s0[i] + s1[i];
+        }
+    }
+}
+
 fn transpose(m: &[f32], rows: usize, cols: usize, out: &mut [f32]) {
     for c in 0..cols {
         for r in 0..rows {
@@ -550,10 +605,15 @@ impl WindowPass {
             .map(|(k, l)| {
                 let in_dim = net.config.in_dim(k);
                 let ll = &net.layout.layers[k];
-                let mut w_in_t = vec![0.0; in_dim * l.d];
-                transpose(&p[ll.w_in..], l.d, in_dim, &mut w_in_t);
-                let mut w_head_t = vec![0.0; 4 * l.z * l.d];
-                transpose(&p[ll.w_head..], 4 * l.z, l.d, &mut w_head_t);
+                let (d, z4) = (l.d, 4 * l.z);
+                let mut t_in = vec![0.0; in_dim * d];
+                transpose(&p[ll.w_in..], d, in_dim, &mut t_in);
+                let mut t_head = vec![0.0; z4 * d];
+                transpose(&p[ll.w_head..], z4, d, &mut t_head);
+                let w_head_p = pad_rows(&p[ll.w_head..ll.w_head + z4 * d], z4, d);
+                let w_in_p = pad_rows(&p[ll.w_in..ll.w_in + d * in_dim], d, in_dim);
+                let w_in_t = pad_rows(&t_in, in_dim, d);
+                let w_head_t = pad_rows(&t_head, d, z4);
                 PassLayer {
                     d: l.d,
                     z: l.z,
@@ -564,14 +624,16 @@ impl WindowPass {
                     head: vec![0.0; 4 * l.z * steps],
                     aux: vec![0.0; 2 * l.z * steps],
                     eps: vec![0.0; l.z * steps],
+                    w_head_p,
+                    w_in_p,
                     w_in_t,
                     w_head_t,
-                    tmp: vec![0.0; (4 * l.z).max(l.d)],
+                    tmp: vec![0.0; padded(4 * l.z).max(padded(l.d))],
                     dd: vec![0.0; l.d],
                     dd_prev: vec![0.0; l.d],
                     dh: vec![0.0; l.d],
                     dpre: vec![0.0; l.d],
-                    dx: vec![0.0; in_dim],
+                    dx: vec![0.0; padded(in_dim)],
                     dhead: vec![0.0; 4 * l.z],
                 }
             })
@@ -647,7 +709,7 @@ impl WindowPass {
                 let (d, z, in_dim) = (cur.d, cur.z, cur.in_dim);
                 let z4 = 4 * z;
                 let prev = &cur.dst[t * d..(t + 1) * d];
-                matmul_nn(&mut cur.tmp, &p[ll.w_head..], prev, z4, d, 1, false);
+                matvec(&mut cur.tmp, &cur.w_head_p, prev, padded(z4), d);
                 let bh = &p[ll.b_head..ll.b_head + z4];
                 let aoff = a.layout.offsets[k] + t * 2 * z;
                 let av = &a.data[aoff..aoff + 2 * z];
@@ -692,7 +754,7 @@ impl WindowPass {
                 let cur = &mut self.layers[k];
                 let (d, in_dim) = (cur.d, cur.in_dim);
                 let xin = &cur.x_in[t * in_dim..(t + 1) * in_dim];
-                matmul_nn(&mut cur.tmp, &p[ll.w_in..], xin, d, in_dim, 1, false);
+                matvec(&mut cur.tmp, &cur.w_in_p, xin, padded(d), in_dim);
                 let bias = &p[ll.b_h..ll.b_h + d];
                 let (h_old, h_new) = cur.h[t * d..(t + 2) * d].split_at_mut(d);
                 let d_new = &mut cur.dst[(t + 1) * d..(t + 2) * d];
@@ -789,7 +851,7 @@ impl WindowPass {
                     *dh = v;
                     *dp = v * inv_tau;
                 }
-                matmul_nn(&mut l.dx, &l.w_in_t, &l.dpre, l.in_dim, d, 1, false);
+                matvec(&mut l.dx, &l.w_in_t, &l.dpre, padded(l.in_dim), d);
             }
             for k in 0..nl {
                 let (lower, rest) = self.layers.split_at_mut(k);
@@ -839,7 +901,8 @@ impl WindowPass {
                     ag[r] = l.dhead[2 * z + r];
                     ag[z + r] = dls_q;
                 }
-                matmul_nn(&mut l.dd_prev, &l.w_head_t, &l.dhead, d, z4, 1, true);
+                matvec(&mut l.tmp, &l.w_head_t, &l.dhead, padded(d), z4);
+                l.dd_prev.iter_mut().zip(&l.tmp).for_each(|(a, &v)| *a += v);
                 std::mem::swap(&mut l.dd, &mut l.dd_prev);
                 aoff += 2 * z * steps;
             }
@@ -918,8 +981,9 @@ mod tests {
     use pvrnn_core::rng::fill_uniform;
     use pvrnn_core::{rng_from_seed, SoftmaxCode};
 
-    /// The specialised window pass equals the workspace (`B = 1`, `T = W`): states, loss terms
-    /// and the a-variable gradient, with the same noise, targets and start state.
+    /// The specialised window pass equals the workspace (`B = 1`, `T = W`) up to rounding (its
+    /// products sum in another order): states, loss terms and the a-variable gradient, with the
+    /// same noise, targets and start state.
     #[test]
     fn window_pass_matches_workspace() {
         for w in [7, 20] {
@@ -980,8 +1044,10 @@ mod tests {
                 "KL {k}: {x} vs {y}"
             );
             for t in 0..=w {
-                assert_eq!(ws.h(k, t), pass.h(k, t), "h layer {k} step {t}");
-                assert_eq!(ws.d(k, t), pass.d(k, t), "d layer {k} step {t}");
+                let close =
+                    |x: &[f32], y: &[f32]| x.iter().zip(y).all(|(a, b)| (a - b).abs() < 1e-5);
+                assert!(close(ws.h(k, t), pass.h(k, t)), "h layer {k} step {t}");
+                assert!(close(ws.d(k, t), pass.d(k, t)), "d layer {k} step {t}");
             }
         }
         let mut gw = vec![0.0f32; a.data.len()];
