@@ -340,15 +340,17 @@ impl<T: Real> Workspace<T> {
                 let (h_old, h_new) = cur.h[t * n..(t + 2) * n].split_at_mut(n);
                 let d_new = &mut cur.dst[(t + 1) * n..(t + 2) * n];
                 let pre = &cur.tmp[..n];
-                for (((hn, dn), (&ho, &pr)), &bi) in h_new
-                    .iter_mut()
-                    .zip(d_new.iter_mut())
-                    .zip(h_old.iter().zip(pre))
-                    .zip(bias.iter().cycle())
+                for (((hn, dn), ho), pr) in h_new
+                    .chunks_exact_mut(d)
+                    .zip(d_new.chunks_exact_mut(d))
+                    .zip(h_old.chunks_exact(d))
+                    .zip(pre.chunks_exact(d))
                 {
-                    let h = keep * ho + inv_tau * (pr + bi);
-                    *hn = h;
-                    *dn = h.tanh_fast();
+                    for i in 0..d {
+                        let h = keep * ho[i] + inv_tau * (pr[i] + bias[i]);
+                        hn[i] = h;
+                        dn[i] = h.tanh_fast();
+                    }
                 }
             }
         }
