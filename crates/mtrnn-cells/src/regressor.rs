@@ -12,7 +12,7 @@
 //! Everything a step touches is allocated in [`Regressor::new`]; [`Regressor::step`] allocates
 //! nothing (the integration test counts allocations).
 //!
-//! The window's forward and backward pass is [`WindowPass`], the equations of
+//! The window's forward and backward pass is the private `WindowPass`, the equations of
 //! [`crate::Workspace`] specialised to one sequence and frozen weights (checked against it in
 //! the unit test below).
 
