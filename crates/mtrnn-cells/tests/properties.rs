@@ -7,11 +7,10 @@ use pvrnn_core::rng::{fill_normal, fill_uniform, rng_from_seed};
 use pvrnn_core::softmax::EncodeStats;
 use pvrnn_core::SoftmaxCode;
 
-fn setup(
-    seed: u64,
-    b: usize,
-    t: usize,
-) -> (Network<f64>, AVars<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+/// Network, a-variables, targets (one per column) and noise (one block per layer).
+type Case = (Network<f64>, AVars<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+
+fn setup(seed: u64, b: usize, t: usize) -> Case {
     let mut rng = rng_from_seed(seed);
     let cfg = NetworkConfig {
         layers: vec![
