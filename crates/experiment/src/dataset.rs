@@ -35,14 +35,7 @@ pub const LEARNED_JOINT_NAMES: [&str; 12] = [
 ];
 
 /// Limits of arm joints 1-6 in degrees (spec section 1 table, from NRL); both arms share them.
-pub const ARM_JOINT_LIMITS_DEG: [(f64, f64); 6] = [
-    (-65.0, 245.0),
-    (-40.0, 100.0),
-    (-155.0, 155.0),
-    (-45.0, 110.0),
-    (-155.0, 155.0),
-    (-100.0, 100.0),
-];
+pub const ARM_JOINT_LIMITS_DEG: [(f64, f64); 6] = pvrnn_core::softmax::TOROBO_ARM_LIMITS_DEG;
 
 /// The 12 learned joints with their limits in radians (indices 6-11 repeat 0-5).
 pub fn torobo_arm_joints() -> Vec<JointSpec> {
