@@ -21,4 +21,5 @@ pub mod pca;
 pub mod plot;
 pub mod primitives;
 pub mod run;
+pub mod simulate;
 pub mod train;
