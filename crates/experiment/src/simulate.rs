@@ -111,6 +111,25 @@ pub fn transition(classes: &[usize], target: usize) -> Transition {
     }
 }
 
+/// Mean over the last `tail` steps and the `j` joints of `(theta_net(n) - P[(n-1) % T])^2`: how
+/// well the output predicts the looped evidence `P` (`T x j`) played back as in [`simulate_run`].
+pub fn tracking_mse(theta: &[f64], evidence: &[f64], j: usize, tail: usize) -> f64 {
+    let steps = theta.len() / j;
+    let t_len = evidence.len() / j;
+    let from = steps.saturating_sub(tail);
+    let sum: f64 = (from..steps)
+        .map(|i| {
+            let k = i % t_len;
+            theta[i * j..(i + 1) * j]
+                .iter()
+                .zip(&evidence[k * j..(k + 1) * j])
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+        })
+        .sum();
+    sum / ((steps - from).max(1) * j) as f64
+}
+
 fn median(v: &mut [usize]) -> Option<f64> {
     if v.is_empty() {
         return None;
@@ -313,13 +332,15 @@ pub fn run_simulation(
         "Transitions (intention {INTENTION}, {seeds} seeds x {steps} steps): fraction of seeds whose \
          theta_net is classified as the evidence in the majority of the last {TAIL_STEPS} steps; \
          median step n of the switch ({SWITCH_RUN} consecutive steps of the evidence's class) over \
-         the seeds that switched.\n"
+         the seeds that switched; tail MSE: mean over seeds and the last {TAIL_STEPS} steps of the \
+         squared error (mean over joints) of theta_net(n) against the evidence's next posture \
+         P[(n-1) % T].\n"
     );
     let _ = writeln!(
         report,
-        "| profile | evidence | matched | fraction | switched | median switch step |"
+        "| profile | evidence | matched | fraction | switched | median switch step | tail MSE (rad^2) |"
     );
-    let _ = writeln!(report, "|---|---|---|---|---|---|");
+    let _ = writeln!(report, "|---|---|---|---|---|---|---|");
     let mut rows = Vec::new();
     for p in 0..PROFILES.len() {
         for (e, ev) in EVIDENCE.iter().enumerate() {
@@ -339,6 +360,11 @@ pub fn run_simulation(
                     transition(&classes, e)
                 })
                 .collect();
+            let tail_mse = runs_pe
+                .iter()
+                .map(|r| tracking_mse(&r.trace.theta, &evidence[e], j, TAIL_STEPS))
+                .sum::<f64>()
+                / runs_pe.len() as f64;
             let matched = tr.iter().filter(|t| t.matched).count();
             let mut sw: Vec<usize> = tr.iter().filter_map(|t| t.switch_step).collect();
             let switched = sw.len();
@@ -347,7 +373,7 @@ pub fn run_simulation(
             let med_s = med.map_or("-".to_string(), |m| format!("{m}"));
             let _ = writeln!(
                 report,
-                "| {} | {INTENTION} to {ev} | {matched}/{} | {frac:.2} | {switched}/{} | {med_s} |",
+                "| {} | {INTENTION} to {ev} | {matched}/{} | {frac:.2} | {switched}/{} | {med_s} | {tail_mse:.2e} |",
                 PROFILE_COLORS[p].0,
                 tr.len(),
                 tr.len()
@@ -360,6 +386,7 @@ pub fn run_simulation(
                 frac.to_string(),
                 switched.to_string(),
                 med.map_or(String::new(), |m| m.to_string()),
+                tail_mse.to_string(),
             ]);
         }
     }
@@ -373,6 +400,7 @@ pub fn run_simulation(
             "fraction",
             "switched",
             "median_switch_step",
+            "tail_mse",
         ],
         rows,
     )?;
@@ -473,6 +501,17 @@ mod tests {
         let t = transition(&alt, 1);
         assert!(!t.matched);
         assert_eq!(t.switch_step, None);
+    }
+
+    #[test]
+    fn tracking_mse_is_zero_on_the_looped_evidence_only() {
+        let p: Vec<f64> = (0..10).map(|v| v as f64).collect(); // T = 5, J = 2
+        let looped: Vec<f64> = (0..12)
+            .flat_map(|i| p[(i % 5) * 2..(i % 5) * 2 + 2].to_vec())
+            .collect();
+        assert_eq!(tracking_mse(&looped, &p, 2, 7), 0.0);
+        let shifted: Vec<f64> = looped.iter().map(|v| v + 0.5).collect();
+        assert!((tracking_mse(&shifted, &p, 2, 7) - 0.25).abs() < 1e-12);
     }
 
     #[test]
