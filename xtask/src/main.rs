@@ -19,7 +19,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// The main job on built-in defaults: train the three profiles, then Figs. 4, 5 and 7.
+    /// The main job on built-in defaults: train the three profiles, then Figs. 4-7.
     Reproduce {
         /// Epochs per profile (paper: 50,000).
         #[arg(long)]
@@ -87,6 +87,25 @@ enum Cmd {
         /// Noise seeds of Fig. 5.
         #[arg(long, default_value_t = 10)]
         seeds: u64,
+    },
+    /// The simulation study of cognitive compliance: intention B, evidence A/B/C played back,
+    /// per profile and seed (simulation.csv, Fig. 6 PCA, transition table).
+    Simulate {
+        /// Where the training runs are.
+        #[arg(long, default_value = "runs")]
+        runs: PathBuf,
+        /// The data set of the evidence.
+        #[arg(long, default_value = "datasets/primitives")]
+        dataset: PathBuf,
+        /// Where results and figures go.
+        #[arg(long, default_value = "docs/figures")]
+        out: PathBuf,
+        /// Noise seeds per condition.
+        #[arg(long, default_value_t = 10)]
+        seeds: u64,
+        /// Network steps per run (4 Hz).
+        #[arg(long, default_value_t = 300)]
+        steps: usize,
     },
     /// Fig. 7: the right elbow under the hybrid controller, congruent and incongruent push.
     ControlDemo {
@@ -241,6 +260,16 @@ fn run(cli: Cli) -> Res {
             let r = experiment::figures::training_figures(&runs, &out, seeds)?;
             println!("{r}");
         }
+        Cmd::Simulate {
+            runs,
+            dataset,
+            out,
+            seeds,
+            steps,
+        } => {
+            let r = experiment::simulate::run_simulation(&runs, &dataset, &out, seeds, steps)?;
+            println!("{r}");
+        }
         Cmd::ControlDemo { out, seed } => {
             let r = experiment::control_demo::run_control_demo(&out, seed)?;
             println!("{r:?}");
@@ -265,6 +294,14 @@ fn run(cli: Cli) -> Res {
             train(&a)?;
             let r = experiment::figures::training_figures(&runs, &figures, 10)?;
             println!("{r}");
+            let s = experiment::simulate::run_simulation(
+                &runs,
+                std::path::Path::new("datasets/primitives"),
+                &figures,
+                10,
+                300,
+            )?;
+            println!("{s}");
             let c = experiment::control_demo::run_control_demo(&figures, 1)?;
             println!("{c:?}");
         }
