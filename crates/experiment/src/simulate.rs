@@ -143,14 +143,37 @@ fn median(v: &mut [usize]) -> Option<f64> {
     })
 }
 
-/// Runs the regressor of `model` with intention `intention` for `steps` network steps, the
-/// recorded primitive `evidence` (`T x J`) looped as the measured posture.
+/// The meta-prior `w` of both layers during error regression.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RegressW {
+    /// The spec's 1e-5 for every profile (section 4).
+    Spec,
+    /// Each profile's training `w` ([`PROFILES`]), a sensitivity check.
+    Training,
+    /// One value for every profile.
+    Fixed(f64),
+}
+
+impl RegressW {
+    /// The `w` of profile `p` (index into [`PROFILES`]).
+    pub fn of_profile(self, p: usize) -> f64 {
+        match self {
+            RegressW::Spec => RegressorConfig::default().w,
+            RegressW::Training => PROFILES[p].1,
+            RegressW::Fixed(w) => w,
+        }
+    }
+}
+
+/// Runs the regressor of `model` with intention `intention` and meta-prior `w` for `steps`
+/// network steps, the recorded primitive `evidence` (`T x J`) looped as the measured posture.
 pub fn simulate_run(
     model: &Model,
     intention: usize,
     evidence: &[f64],
     seed: u64,
     steps: usize,
+    w: f64,
 ) -> Result<Trace, JobError> {
     let j = model.net.code.n_joints();
     let t_len = evidence.len() / j;
@@ -166,6 +189,7 @@ pub fn simulate_run(
         RegressorConfig {
             intention,
             seed,
+            w,
             ..Default::default()
         },
     )
@@ -203,13 +227,25 @@ fn recorded(model: &Model, ds: &Dataset, dir: &Path, label: &str) -> Result<Vec<
 /// The simulation study: for each profile (`runs/train-{rigid,mod,flex}/model.bin`), evidence A,
 /// B, C from `dataset` and seeds `0..seeds`, `steps` regressor steps with intention B. Writes
 /// `out/simulation.csv`, `out/transitions.csv` and Fig. 6 (`out/fig6_pca.{png,svg}`); returns a
-/// report with the transition table in markdown.
+/// report with the transition table in markdown. Regression uses the spec's `w` = 1e-5.
 pub fn run_simulation(
     runs: &Path,
     dataset: &Path,
     out: &Path,
     seeds: u64,
     steps: usize,
+) -> Result<String, JobError> {
+    run_simulation_with(runs, dataset, out, seeds, steps, RegressW::Spec)
+}
+
+/// [`run_simulation`] with the regression meta-prior chosen by `regress_w`.
+pub fn run_simulation_with(
+    runs: &Path,
+    dataset: &Path,
+    out: &Path,
+    seeds: u64,
+    steps: usize,
+    regress_w: RegressW,
 ) -> Result<String, JobError> {
     if seeds == 0 || steps == 0 {
         return Err(other(format!(
@@ -268,6 +304,7 @@ pub fn run_simulation(
                                     &evidence[e],
                                     s,
                                     steps,
+                                    regress_w.of_profile(p),
                                 )?,
                             })
                         })
@@ -329,12 +366,13 @@ pub fn run_simulation(
     let mut report = String::new();
     let _ = writeln!(
         report,
-        "Transitions (intention {INTENTION}, {seeds} seeds x {steps} steps): fraction of seeds whose \
+        "Transitions (intention {INTENTION}, {seeds} seeds x {steps} steps, regression w {:?}): fraction of seeds whose \
          theta_net is classified as the evidence in the majority of the last {TAIL_STEPS} steps; \
          median step n of the switch ({SWITCH_RUN} consecutive steps of the evidence's class) over \
          the seeds that switched; tail MSE: mean over seeds and the last {TAIL_STEPS} steps of the \
          squared error (mean over joints) of theta_net(n) against the evidence's next posture \
-         P[(n-1) % T].\n"
+         P[(n-1) % T].\n",
+        (0..PROFILES.len()).map(|p| regress_w.of_profile(p)).collect::<Vec<_>>()
     );
     let _ = writeln!(
         report,
