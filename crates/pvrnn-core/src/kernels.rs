@@ -2,7 +2,7 @@
 //! GEMM's packing costs more than the arithmetic. Column-major, caller-owned memory, no
 //! allocation. Large products go through [`crate::Real::gemm`] (faer).
 
-use crate::{reduce, Real};
+use crate::Real;
 
 /// `c (m x n) = a (m x k) * b (k x n)`, or `c += ...` when `accumulate`.
 ///
@@ -92,29 +92,6 @@ fn tile<T: Real, const R: usize, const NJ: usize>(
     }
 }
 
-/// `c (k x n) = a^T * b` with `a` stored `m x k` and `b` stored `m x n`; `c += ...` when
-/// `accumulate`.
-#[inline]
-pub fn matmul_tn<T: Real>(
-    c: &mut [T],
-    a: &[T],
-    b: &[T],
-    m: usize,
-    k: usize,
-    n: usize,
-    accumulate: bool,
-) {
-    let (a, b, c) = (&a[..m * k], &b[..m * n], &mut c[..k * n]);
-    for j in 0..n {
-        let bj = &b[j * m..(j + 1) * m];
-        let cj = &mut c[j * k..(j + 1) * k];
-        for (l, cv) in cj.iter_mut().enumerate() {
-            let v = reduce::dot(&a[l * m..(l + 1) * m], bj);
-            *cv = if accumulate { *cv + v } else { v };
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -122,20 +99,13 @@ mod tests {
     #[test]
     fn small_products_match_gemm() {
         for (m, k, n) in [(37, 19, 3), (16, 5, 1), (4, 10, 6), (54, 40, 3)] {
-            let _ = ();
             let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.13).sin()).collect();
             let b: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.71).cos()).collect();
-            let bt: Vec<f64> = (0..m * n).map(|i| (i as f64 * 0.29).cos()).collect();
             let mut c1 = vec![0.5; m * n];
             let mut c2 = c1.clone();
             matmul_nn(&mut c1, &a, &b, m, k, n, true);
             f64::gemm(&mut c2, m, n, &a, m, k, false, &b, k, n, false, 1.0, true);
             assert!(c1.iter().zip(&c2).all(|(x, y)| (x - y).abs() < 1e-12));
-            let mut d1 = vec![0.0; k * n];
-            let mut d2 = vec![0.0; k * n];
-            matmul_tn(&mut d1, &a, &bt, m, k, n, false);
-            f64::gemm(&mut d2, k, n, &a, m, k, true, &bt, m, n, false, 1.0, false);
-            assert!(d1.iter().zip(&d2).all(|(x, y)| (x - y).abs() < 1e-12));
         }
     }
 }
