@@ -19,6 +19,10 @@ struct LayerWs<T> {
     d: usize,
     z: usize,
     in_dim: usize,
+    /// `d` rounded up to a multiple of 4: the row stride of the padded products.
+    d_p: usize,
+    /// `in_dim` rounded up to a multiple of 4.
+    in_p: usize,
     /// Internal state `h`, `d x (T+1)B`; block 0 is the initial state.
     h: Vec<T>,
     /// Output `d = tanh(h)`, `d x (T+1)B`.
@@ -41,13 +45,15 @@ struct LayerWs<T> {
     dd_prev: Vec<T>,
     /// dL/dh carried back through the leak, `d x B`.
     dh: Vec<T>,
-    /// dL/dx_in at the current step, `in x B`.
+    /// dL/dx_in at the current step, `in_p x B` (rows past `in` are zero).
     dx: Vec<T>,
-    /// Scratch, `max(4z, d) x B`.
+    /// Scratch, `max(4z, d_p) x B`.
     tmp: Vec<T>,
-    /// `W_in^T`, `in x d`, refreshed at the start of each backward pass.
+    /// `W_in` with rows zero-padded to `d_p`, refreshed at the start of each forward pass.
+    w_in_p: Vec<T>,
+    /// `W_in^T`, `in_p x d` (zero-padded rows), refreshed at the start of each backward pass.
     w_in_t: Vec<T>,
-    /// `W_head^T`, `d x 4z`, refreshed at the start of each backward pass.
+    /// `W_head^T`, `d_p x 4z` (zero-padded rows), refreshed at the start of each backward pass.
     w_head_t: Vec<T>,
 }
 
@@ -97,10 +103,13 @@ impl<T: Real> Workspace<T> {
             .enumerate()
             .map(|(k, l)| {
                 let in_dim = net.config.in_dim(k);
+                let (d_p, in_p) = (pad4(l.d), pad4(in_dim));
                 LayerWs {
                     d: l.d,
                     z: l.z,
                     in_dim,
+                    d_p,
+                    in_p,
                     h: vec![z; l.d * (steps + 1) * seqs],
                     dst: vec![z; l.d * (steps + 1) * seqs],
                     x_in: vec![z; in_dim * tb],
@@ -112,10 +121,11 @@ impl<T: Real> Workspace<T> {
                     dd: vec![z; l.d * seqs],
                     dd_prev: vec![z; l.d * seqs],
                     dh: vec![z; l.d * seqs],
-                    dx: vec![z; in_dim * seqs],
-                    tmp: vec![z; (4 * l.z).max(l.d) * seqs],
-                    w_in_t: vec![z; in_dim * l.d],
-                    w_head_t: vec![z; 4 * l.z * l.d],
+                    dx: vec![z; in_p * seqs],
+                    tmp: vec![z; (4 * l.z).max(d_p) * seqs],
+                    w_in_p: vec![z; d_p * in_dim],
+                    w_in_t: vec![z; in_p * l.d],
+                    w_head_t: vec![z; 4 * l.z * d_p],
                 }
             })
             .collect();
@@ -268,6 +278,10 @@ impl<T: Real> Workspace<T> {
         let p = &net.params;
         let nl = self.layers.len();
         self.kl_sums.iter_mut().for_each(|s| *s = 0.0);
+        for (k, l) in self.layers.iter_mut().enumerate() {
+            let w_in = &p[net.layout.layers[k].w_in..];
+            pad_rows(w_in, l.d, l.in_dim, l.d_p, &mut l.w_in_p);
+        }
         for t in 0..steps {
             for k in 0..nl {
                 let ll = &net.layout.layers[k];
@@ -330,21 +344,21 @@ impl<T: Real> Workspace<T> {
                 let ll = &net.layout.layers[k];
                 let tau = net.config.layers[k].tau;
                 let cur = &mut self.layers[k];
-                let (d, in_dim) = (cur.d, cur.in_dim);
+                let (d, d_p, in_dim) = (cur.d, cur.d_p, cur.in_dim);
                 let x_t = &cur.x_in[t * bsz * in_dim..(t + 1) * bsz * in_dim];
-                matmul_nn(&mut cur.tmp, &p[ll.w_in..], x_t, d, in_dim, bsz, false);
+                matmul_nn(&mut cur.tmp, &cur.w_in_p, x_t, d_p, in_dim, bsz, false);
                 let inv_tau = T::of(1.0 / tau);
                 let keep = T::one() - inv_tau;
                 let bias = &p[ll.b_h..ll.b_h + d];
                 let n = d * bsz;
                 let (h_old, h_new) = cur.h[t * n..(t + 2) * n].split_at_mut(n);
                 let d_new = &mut cur.dst[(t + 1) * n..(t + 2) * n];
-                let pre = &cur.tmp[..n];
+                let pre = &cur.tmp[..d_p * bsz];
                 for (((hn, dn), ho), pr) in h_new
                     .chunks_exact_mut(d)
                     .zip(d_new.chunks_exact_mut(d))
                     .zip(h_old.chunks_exact(d))
-                    .zip(pre.chunks_exact(d))
+                    .zip(pre.chunks_exact(d_p))
                 {
                     for i in 0..d {
                         let h = keep * ho[i] + inv_tau * (pr[i] + bias[i]);
@@ -458,8 +472,8 @@ impl<T: Real> Workspace<T> {
             l.dd.iter_mut().for_each(|v| *v = T::zero());
             l.dh.iter_mut().for_each(|v| *v = T::zero());
             let ll = &net.layout.layers[k];
-            transpose(&p[ll.w_in..], l.d, l.in_dim, &mut l.w_in_t);
-            transpose(&p[ll.w_head..], 4 * l.z, l.d, &mut l.w_head_t);
+            transpose(&p[ll.w_in..], l.d, l.in_dim, l.in_p, &mut l.w_in_t);
+            transpose(&p[ll.w_head..], 4 * l.z, l.d, l.d_p, &mut l.w_head_t);
         }
         for t in (0..steps).rev() {
             for k in 0..nl {
@@ -482,7 +496,7 @@ impl<T: Real> Workspace<T> {
                     *dh = dd * (T::one() - dn * dn) + keep * *dh;
                     *dp = *dh * inv_tau;
                 }
-                matmul_nn(&mut l.dx, &l.w_in_t, dpre, l.in_dim, l.d, bsz, false);
+                matmul_nn(&mut l.dx, &l.w_in_t, dpre, l.in_p, l.d, bsz, false);
             }
             // Route dL/dx_in back to the states of t-1 that fed it.
             for k in 0..nl {
@@ -490,8 +504,8 @@ impl<T: Real> Workspace<T> {
                 for b in 0..bsz {
                     let (lower, rest) = self.layers.split_at_mut(k);
                     let cur = &mut rest[0];
-                    let in_dim = cur.in_dim;
-                    let dx = &cur.dx[b * in_dim..(b + 1) * in_dim];
+                    let in_p = cur.in_p;
+                    let dx = &cur.dx[b * in_p..(b + 1) * in_p];
                     cur.dd_prev[b * d..(b + 1) * d].copy_from_slice(&dx[..d]);
                     if k > 0 {
                         // Bottom-up input of layer k reads d^{k-1}; its dd_prev is already set.
@@ -513,7 +527,7 @@ impl<T: Real> Workspace<T> {
                 let up = &mut hi[0];
                 let off = d + z + below;
                 for b in 0..bsz {
-                    let dx = &cur.dx[b * cur.in_dim..(b + 1) * cur.in_dim];
+                    let dx = &cur.dx[b * cur.in_p..(b + 1) * cur.in_p];
                     up.dd_prev[b * up.d..(b + 1) * up.d]
                         .iter_mut()
                         .zip(&dx[off..off + up.d])
@@ -525,14 +539,14 @@ impl<T: Real> Workspace<T> {
                 let wk = w.map_or(net.config.layers[k].w, |w| w[k]);
                 let ws = T::of(wk / z_total);
                 let l = &mut self.layers[k];
-                let (d, z, in_dim) = (l.d, l.z, l.in_dim);
+                let (d, z, in_p) = (l.d, l.z, l.in_p);
                 let z4 = 4 * z;
                 let one = T::one();
                 for b in 0..bsz {
                     let col = t * bsz + b;
                     let hd = &l.head[col * z4..(col + 1) * z4];
                     let eps = &l.eps[col * z..(col + 1) * z];
-                    let dz = &l.dx[b * in_dim + d..b * in_dim + d + z];
+                    let dz = &l.dx[b * in_p + d..b * in_p + d + z];
                     let dhd = &mut l.dhead[col * z4..(col + 1) * z4];
                     let ax = &l.aux[col * 2 * z..(col + 1) * 2 * z];
                     for r in 0..z {
@@ -551,7 +565,14 @@ impl<T: Real> Workspace<T> {
                 }
                 let n4 = z4 * bsz;
                 let dh_t = &l.dhead[t * n4..(t + 1) * n4];
-                matmul_nn(&mut l.dd_prev, &l.w_head_t, dh_t, d, z4, bsz, true);
+                if l.d_p == d {
+                    matmul_nn(&mut l.dd_prev, &l.w_head_t, dh_t, d, z4, bsz, true);
+                } else {
+                    matmul_nn(&mut l.tmp, &l.w_head_t, dh_t, l.d_p, z4, bsz, false);
+                    for (dp, tp) in l.dd_prev.chunks_exact_mut(d).zip(l.tmp.chunks_exact(l.d_p)) {
+                        dp.iter_mut().zip(tp).for_each(|(a, &v)| *a += v);
+                    }
+                }
                 std::mem::swap(&mut l.dd, &mut l.dd_prev);
             }
         }
@@ -608,12 +629,31 @@ impl<T: Real> Workspace<T> {
     }
 }
 
-/// `out (cols x rows) = m^T` of a column-major `rows x cols` matrix.
-fn transpose<T: Real>(m: &[T], rows: usize, cols: usize, out: &mut [T]) {
-    for c in 0..cols {
-        for r in 0..rows {
-            out[c + r * cols] = m[r + c * rows];
+/// `n` rounded up to a multiple of 4, so the small products run without one-row tiles.
+fn pad4(n: usize) -> usize {
+    n.div_ceil(4) * 4
+}
+
+/// `out (cols_p x rows) = m^T` of a column-major `rows x cols` matrix, rows `cols..cols_p`
+/// of `out` zero.
+fn transpose<T: Real>(m: &[T], rows: usize, cols: usize, cols_p: usize, out: &mut [T]) {
+    for r in 0..rows {
+        let o = &mut out[r * cols_p..(r + 1) * cols_p];
+        for c in 0..cols {
+            o[c] = m[r + c * rows];
         }
+        o[cols..].iter_mut().for_each(|v| *v = T::zero());
+    }
+}
+
+/// `out (rows_p x cols)`: a column-major `rows x cols` matrix with zero rows up to `rows_p`.
+fn pad_rows<T: Real>(m: &[T], rows: usize, cols: usize, rows_p: usize, out: &mut [T]) {
+    for (o, c) in out[..rows_p * cols]
+        .chunks_exact_mut(rows_p)
+        .zip(m[..rows * cols].chunks_exact(rows))
+    {
+        o[..rows].copy_from_slice(c);
+        o[rows..].iter_mut().for_each(|v| *v = T::zero());
     }
 }
 

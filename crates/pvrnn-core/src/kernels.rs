@@ -6,8 +6,12 @@ use crate::Real;
 
 /// `c (m x n) = a (m x k) * b (k x n)`, or `c += ...` when `accumulate`.
 ///
-/// Register-blocked: a tile of `R` rows by up to 4 columns of `c` stays in accumulators while
-/// the `k` columns of `a` stream past.
+/// Register-blocked: a tile of up to 32 rows by up to 4 columns of `c` stays in accumulators
+/// while the `k` columns of `a` stream past. Rows go in tiles of 32, 16, 8, 4 and then one at
+/// a time; a caller on the hot path pads `m` to a multiple of 4 (zero rows) to avoid the last.
+///
+/// # Panics
+/// If a slice is shorter than its dimensions.
 #[inline]
 pub fn matmul_nn<T: Real>(
     c: &mut [T],
@@ -31,7 +35,7 @@ pub fn matmul_nn<T: Real>(
     }
 }
 
-/// All rows of columns `j0..j0+NJ`, in tiles of 16, 8, 4 and 1 rows.
+/// All rows of columns `j0..j0+NJ`.
 #[inline(always)]
 fn rows<T: Real, const NJ: usize>(
     c: &mut [T],
@@ -42,8 +46,13 @@ fn rows<T: Real, const NJ: usize>(
     j0: usize,
     acc: bool,
 ) {
+    debug_assert!(a.len() >= m * k && b.len() >= k * (j0 + NJ) && c.len() >= m * (j0 + NJ));
     let mut i0 = 0;
-    while m - i0 >= 16 {
+    while m - i0 >= 32 {
+        tile::<T, 32, NJ>(c, a, b, m, k, i0, j0, acc);
+        i0 += 32;
+    }
+    if m - i0 >= 16 {
         tile::<T, 16, NJ>(c, a, b, m, k, i0, j0, acc);
         i0 += 16;
     }
@@ -62,6 +71,9 @@ fn rows<T: Real, const NJ: usize>(
 }
 
 /// `c[i0..i0+R, j0..j0+NJ] (+)= a[i0..i0+R, :] * b[:, j0..j0+NJ]`.
+///
+/// The caller ([`rows`], from [`matmul_nn`]'s slicing) guarantees `i0 + R <= m`,
+/// `a.len() >= m k`, `b.len() >= k (j0 + NJ)` and `c.len() >= m (j0 + NJ)`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn tile<T: Real, const R: usize, const NJ: usize>(
@@ -74,11 +86,14 @@ fn tile<T: Real, const R: usize, const NJ: usize>(
     j0: usize,
     acc: bool,
 ) {
+    assert!(i0 + R <= m);
     let mut t = [[T::zero(); R]; NJ];
-    for l in 0..k {
-        let al: &[T; R] = a[l * m + i0..l * m + i0 + R].try_into().unwrap();
-        for (jj, tj) in t.iter_mut().enumerate() {
-            let bv = b[(j0 + jj) * k + l];
+    let bj: [&[T]; NJ] = std::array::from_fn(|jj| &b[(j0 + jj) * k..(j0 + jj + 1) * k]);
+    for (l, acol) in a.chunks_exact(m).take(k).enumerate() {
+        let al: &[T; R] = acol[i0..i0 + R].try_into().unwrap();
+        for (tj, bcol) in t.iter_mut().zip(&bj) {
+            // SAFETY: `l < k` and every `bcol` has length `k`.
+            let bv = unsafe { *bcol.get_unchecked(l) };
             for i in 0..R {
                 tj[i] = al[i].mul_add(bv, tj[i]);
             }
@@ -98,7 +113,14 @@ mod tests {
 
     #[test]
     fn small_products_match_gemm() {
-        for (m, k, n) in [(37, 19, 3), (16, 5, 1), (4, 10, 6), (54, 40, 3)] {
+        for (m, k, n) in [
+            (37, 19, 3),
+            (16, 5, 1),
+            (4, 10, 6),
+            (54, 40, 3),
+            (71, 9, 5),
+            (56, 40, 3),
+        ] {
             let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.13).sin()).collect();
             let b: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.71).cos()).collect();
             let mut c1 = vec![0.5; m * n];

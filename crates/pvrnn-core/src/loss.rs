@@ -114,6 +114,9 @@ impl<T: Real> ReconScratch<T> {
 /// columns in vector lanes). Per joint group: softmax of `logits_t` into `x_t`, the gradient
 /// `g_t = scale * (x - y)`; returns `sum_col sum_j KL(y_j || x_j)`.
 /// Targets must be distributions per group (`sum_r y_r = 1`), as the gradient assumes.
+///
+/// Three passes over the rows of a joint group: the maximum, then `exp(l - m)` fused with
+/// the cross term and the sum, then the normalisation fused with the gradient.
 #[allow(clippy::too_many_arguments)]
 pub fn recon_batch<T: Real>(
     offsets: &[usize],
@@ -127,62 +130,68 @@ pub fn recon_batch<T: Real>(
     sc: &mut ReconScratch<T>,
 ) -> f64 {
     let n = cols;
-    sc.cross.iter_mut().for_each(|v| *v = T::zero());
-    sc.prod.iter_mut().for_each(|v| *v = 1.0);
-    sc.log_acc.iter_mut().for_each(|v| *v = 0.0);
+    let (m, s, cross) = (&mut sc.m[..n], &mut sc.s[..n], &mut sc.cross[..n]);
+    let (prod, log_acc) = (&mut sc.prod[..n], &mut sc.log_acc[..n]);
+    cross.fill(T::zero());
+    prod.fill(1.0);
+    log_acc.fill(0.0);
     for w in offsets.windows(2) {
         let (a, b) = (w[0], w[1]);
-        sc.m.copy_from_slice(&logits_t[a * n..(a + 1) * n]);
+        m.copy_from_slice(&logits_t[a * n..(a + 1) * n]);
         for r in a + 1..b {
-            let l = &logits_t[r * n..(r + 1) * n];
-            sc.m.iter_mut()
-                .zip(l)
+            m.iter_mut()
+                .zip(&logits_t[r * n..(r + 1) * n])
                 .for_each(|(m, &v)| *m = if v > *m { v } else { *m });
         }
+        s.fill(T::zero());
         for r in a..b {
-            let l = &logits_t[r * n..(r + 1) * n];
-            let y = &y_t[r * n..(r + 1) * n];
             let x = &mut x_t[r * n..(r + 1) * n];
-            for i in 0..n {
-                let v = l[i] - sc.m[i];
-                x[i] = v;
-                sc.cross[i] += y[i] * v;
+            for ((x, (&l, &y)), ((&m, c), s)) in x
+                .iter_mut()
+                .zip(
+                    logits_t[r * n..(r + 1) * n]
+                        .iter()
+                        .zip(&y_t[r * n..(r + 1) * n]),
+                )
+                .zip(m.iter().zip(cross.iter_mut()).zip(s.iter_mut()))
+            {
+                let v = l - m;
+                *c += y * v;
+                let e = v.exp_fast();
+                *s += e;
+                *x = e;
             }
         }
-        T::exp_in_place(&mut x_t[a * n..b * n]);
-        sc.s.copy_from_slice(&x_t[a * n..(a + 1) * n]);
-        for r in a + 1..b {
-            let x = &x_t[r * n..(r + 1) * n];
-            sc.s.iter_mut().zip(x).for_each(|(s, &v)| *s += v);
-        }
-        for (p, &s) in sc.prod.iter_mut().zip(&sc.s) {
+        for (p, s) in prod.iter_mut().zip(s.iter_mut()) {
             *p *= s.to_f64_exact();
+            *s = s.recip();
         }
-        if sc.prod.iter().any(|&p| p > 1e280) {
-            for (p, acc) in sc.prod.iter_mut().zip(&mut sc.log_acc) {
+        if prod.iter().any(|&p| p > 1e280) {
+            for (p, acc) in prod.iter_mut().zip(log_acc.iter_mut()) {
                 *acc += p.ln();
                 *p = 1.0;
             }
         }
-        sc.s.iter_mut().for_each(|s| *s = s.recip());
         for r in a..b {
             let x = &mut x_t[r * n..(r + 1) * n];
             let g = &mut g_t[r * n..(r + 1) * n];
-            let y = &y_t[r * n..(r + 1) * n];
-            for i in 0..n {
-                x[i] *= sc.s[i];
-                g[i] = scale * (x[i] - y[i]);
+            for ((x, g), (&y, &inv)) in x
+                .iter_mut()
+                .zip(g)
+                .zip(y_t[r * n..(r + 1) * n].iter().zip(&*s))
+            {
+                *x *= inv;
+                *g = scale * (*x - y);
             }
         }
     }
     // KL = sum y log y - [sum y (l - m) - sum_j log s_j]
-    let mut total = 0.0;
-    for i in 0..n {
-        total += y_log_y[i].to_f64_exact() - sc.cross[i].to_f64_exact()
-            + sc.prod[i].ln()
-            + sc.log_acc[i];
-    }
-    total
+    y_log_y[..n]
+        .iter()
+        .zip(&*cross)
+        .zip(prod.iter().zip(&*log_acc))
+        .map(|((&yl, &c), (&p, &acc))| yl.to_f64_exact() - c.to_f64_exact() + p.ln() + acc)
+        .sum()
 }
 
 /// Per-joint softmax of one column of logits (generation, no loss).
