@@ -17,6 +17,8 @@ pub mod control_demo;
 pub mod dataset;
 pub mod eval;
 pub mod figures;
+pub mod human;
+pub mod observer;
 pub mod pca;
 pub mod plot;
 pub mod primitives;
