@@ -2,7 +2,7 @@
 //! primitives A, B, C.
 //!
 //! Architecture (paper, section on the evaluation): 12 joint angles -> 150 tanh -> 15 tanh ->
-//! one sigmoid per class; the class of a posture is the argmax of the outputs [D]. Inputs are
+//! one sigmoid per class; the class of a posture is the argmax of the outputs \[D\]. Inputs are
 //! standardised with the training rows' per-joint mean and standard deviation (floored at
 //! [`ObserverConfig::min_input_sd_rad`]). Training is full-batch Adam on the binary
 //! cross-entropy of the sigmoid outputs against one-hot targets, on the primitives' rows plus
@@ -525,9 +525,49 @@ fn sigmoid(z: f64) -> f64 {
 /// `out[j] = act(b[j] + w[j,:] . x)` for a row-major `out.len() x x.len()` matrix `w`.
 fn dense(w: &[f64], b: &[f64], x: &[f64], out: &mut [f64], tanh: bool) {
     for ((o, wr), &bj) in out.iter_mut().zip(w.chunks_exact(x.len())).zip(b) {
-        let s = bj + wr.iter().zip(x).map(|(a, c)| a * c).sum::<f64>();
-        *o = if tanh { s.tanh() } else { s };
+        let s = bj + dot(wr, x);
+        *o = if tanh { tanh_fast(s) } else { s };
     }
+}
+
+/// `tanh(s) = (e^{2s} - 1) / (e^{2s} + 1)` with one `exp` (libm's `tanh` costs about three);
+/// absolute error about 1e-16, saturated to +-1 beyond |s| = 20 where tanh rounds to +-1.
+fn tanh_fast(s: f64) -> f64 {
+    if s.abs() > 20.0 {
+        return s.signum();
+    }
+    let e = (2.0 * s).exp();
+    (e - 1.0) / (e + 1.0)
+}
+
+/// `y += a x` (indexed over equal-length slices, which the test profile's opt-level 1
+/// vectorises, unlike nested `zip`s).
+#[allow(clippy::needless_range_loop)]
+fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    let n = y.len();
+    let x = &x[..n];
+    for i in 0..n {
+        y[i] += a * x[i];
+    }
+}
+
+/// `a . b` with four independent accumulators (not latency-bound like a single running sum).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        s[0] += x[0] * y[0];
+        s[1] += x[1] * y[1];
+        s[2] += x[2] * y[2];
+        s[3] += x[3] * y[3];
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
 /// Glorot/Xavier-uniform matrix `rows x cols`.
@@ -890,10 +930,8 @@ impl Observer {
                 .zip(gw3.chunks_exact_mut(h2).zip(gb3.iter_mut()))
             {
                 *gb += dk;
-                for (((g, &a), d), &w) in gw3r.iter_mut().zip(a2).zip(d2.iter_mut()).zip(w3r) {
-                    *g += dk * a;
-                    *d += w * dk;
-                }
+                axpy(gw3r, dk, a2);
+                axpy(d2, dk, w3r);
             }
             for (d, &a) in d2.iter_mut().zip(a2) {
                 *d *= 1.0 - a * a;
@@ -907,10 +945,8 @@ impl Observer {
                 .zip(gw2.chunks_exact_mut(h1).zip(gb2.iter_mut()))
             {
                 *gb += dk;
-                for (((g, &a), d), &w) in gw2r.iter_mut().zip(a1).zip(d1.iter_mut()).zip(w2r) {
-                    *g += dk * a;
-                    *d += w * dk;
-                }
+                axpy(gw2r, dk, a1);
+                axpy(d1, dk, w2r);
             }
             let x = &batch.x[r * n_in..(r + 1) * n_in];
             for ((d, &a), (gw1r, gb)) in d1
@@ -920,9 +956,7 @@ impl Observer {
             {
                 *d *= 1.0 - a * a;
                 *gb += *d;
-                for (g, &xi) in gw1r.iter_mut().zip(x) {
-                    *g += *d * xi;
-                }
+                axpy(gw1r, *d, x);
             }
         }
         loss * inv_n

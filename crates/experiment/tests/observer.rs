@@ -68,16 +68,17 @@ fn gradient_matches_central_differences_for_every_group() {
     for (g, name) in PARAMETER_GROUPS.iter().enumerate() {
         let n = obs.parameters()[g].len();
         assert_eq!(grad[g].len(), n, "{name}");
-        let mut fd = vec![0.0; n];
-        for i in 0..n {
-            let orig = obs.parameters()[g][i];
-            obs.parameters_mut()[g][i] = orig + h;
-            let lp = obs.loss_and_grad(&thetas, &classes).unwrap().0;
-            obs.parameters_mut()[g][i] = orig - h;
-            let lm = obs.loss_and_grad(&thetas, &classes).unwrap().0;
-            obs.parameters_mut()[g][i] = orig;
-            fd[i] = (lp - lm) / (2.0 * h);
-        }
+        let fd: Vec<f64> = (0..n)
+            .map(|i| {
+                let orig = obs.parameters()[g][i];
+                obs.parameters_mut()[g][i] = orig + h;
+                let lp = obs.loss_and_grad(&thetas, &classes).unwrap().0;
+                obs.parameters_mut()[g][i] = orig - h;
+                let lm = obs.loss_and_grad(&thetas, &classes).unwrap().0;
+                obs.parameters_mut()[g][i] = orig;
+                (lp - lm) / (2.0 * h)
+            })
+            .collect();
         let diff: f64 = grad[g]
             .iter()
             .zip(&fd)
@@ -166,14 +167,14 @@ fn same_seed_same_weights_other_seed_other_weights() {
     };
     let (a, ra) = Observer::train(primitives(), &cfg).unwrap();
     let (b, rb) = Observer::train(primitives(), &cfg).unwrap();
-    for g in 0..6 {
+    for (g, name) in PARAMETER_GROUPS.iter().enumerate() {
         let bits = |o: &Observer| {
             o.parameters()[g]
                 .iter()
                 .map(|x| x.to_bits())
                 .collect::<Vec<_>>()
         };
-        assert_eq!(bits(&a), bits(&b), "{}", PARAMETER_GROUPS[g]);
+        assert_eq!(bits(&a), bits(&b), "{name}");
     }
     assert_eq!(ra.final_loss.to_bits(), rb.final_loss.to_bits());
     let (c, _) = Observer::train(primitives(), &ObserverConfig { seed: 2, ..cfg }).unwrap();
@@ -318,14 +319,14 @@ fn save_load_round_trip_is_exact() {
     assert_eq!(v["version"], 1);
     let back = Observer::load(&path).unwrap();
     assert_eq!(&back, &trained().0);
-    for g in 0..6 {
+    for (g, name) in PARAMETER_GROUPS.iter().enumerate() {
         let bits = |o: &Observer| {
             o.parameters()[g]
                 .iter()
                 .map(|x| x.to_bits())
                 .collect::<Vec<_>>()
         };
-        assert_eq!(bits(&back), bits(&trained().0));
+        assert_eq!(bits(&back), bits(&trained().0), "{name}");
     }
     let row = primitives().sequences[1].row(7);
     assert_eq!(
