@@ -328,17 +328,21 @@ pub struct Observer {
     input_mean: Vec<f64>,
     /// Per-joint divisor of the centred input (floored standard deviation), rad.
     input_scale: Vec<f64>,
-    /// Hidden widths.
+    /// Width of the first tanh layer.
     hidden1: usize,
+    /// Width of the second tanh layer.
     hidden2: usize,
-    /// Layer 1: `h1 = tanh(w1 x + b1)`, `w1` is `hidden1 x inputs`.
+    /// Layer 1 weights of `h1 = tanh(w1 x + b1)`, `hidden1 x inputs` row-major.
     w1: Vec<f64>,
+    /// Layer 1 biases.
     b1: Vec<f64>,
-    /// Layer 2: `h2 = tanh(w2 h1 + b2)`, `w2` is `hidden2 x hidden1`.
+    /// Layer 2 weights of `h2 = tanh(w2 h1 + b2)`, `hidden2 x hidden1` row-major.
     w2: Vec<f64>,
+    /// Layer 2 biases.
     b2: Vec<f64>,
-    /// Output: `y = sigmoid(w3 h2 + b3)`, `w3` is `classes x hidden2`.
+    /// Output weights of `y = sigmoid(w3 h2 + b3)`, `classes x hidden2` row-major.
     w3: Vec<f64>,
+    /// Output biases.
     b3: Vec<f64>,
     /// The settings it was trained with.
     config: ObserverConfig,
@@ -485,11 +489,17 @@ impl Batch {
 
 /// Activations and gradients of one full batch, allocated once per training run.
 struct Workspace {
+    /// `rows x hidden1` outputs of layer 1.
     a1: Vec<f64>,
+    /// `rows x hidden2` outputs of layer 2.
     a2: Vec<f64>,
+    /// `rows x classes` loss gradient at the output logits.
     d3: Vec<f64>,
+    /// `rows x hidden2` loss gradient at the layer-2 pre-activations.
     d2: Vec<f64>,
+    /// `rows x hidden1` loss gradient at the layer-1 pre-activations.
     d1: Vec<f64>,
+    /// Gradient per parameter group, order of [`PARAMETER_GROUPS`].
     grad: [Vec<f64>; 6],
 }
 
@@ -540,8 +550,7 @@ fn tanh_fast(s: f64) -> f64 {
     (e - 1.0) / (e + 1.0)
 }
 
-/// `y += a x` (indexed over equal-length slices, which the test profile's opt-level 1
-/// vectorises, unlike nested `zip`s).
+/// `y += a x` over equal-length slices (the re-slice lets the bounds checks be hoisted).
 #[allow(clippy::needless_range_loop)]
 fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
     let n = y.len();
