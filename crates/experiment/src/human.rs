@@ -1,2 +1,718 @@
 //! The simulated human of spec section 8: holds both wrists and leads the robot toward a
 //! target primitive.
+//!
+//! Two clocks (documentation: `docs/human.md`):
+//!
+//! - **network rate** ([`Human::observe`], 4 Hz): the human locks its phase to the robot. The
+//!   measured arm posture is projected onto primitive h (a closed polyline of T steps): the
+//!   nearest step, favouring continuity with the phase the human predicted, refined to a
+//!   fractional phase on the two adjacent segments. Before re-locking, the human compares the
+//!   posture with the one it predicted (previous lock advanced at `steps_per_s`): a small
+//!   mismatch means the robot already moves as wanted, and the human relaxes (dead band).
+//! - **servo rate** ([`Human::act`], 1 kHz): the wanted phase is the lock plus the trial's phase
+//!   lead, advancing at `steps_per_s`; the wanted wrist positions are the forward kinematics of
+//!   h at that phase (torso/head from the plant). Per wrist a spring-damper force
+//!   `F = K (p_wanted - p) - D v`, scaled by the grip ramp and the relax factor, plus tremor,
+//!   clipped to `max_force`, is pushed as an [`ExtForce`] (tau_human = J^T F).
+
+use std::f64::consts::PI;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+use torobo_model::nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
+use torobo_model::{
+    forward_kinematics, point_jacobian, Data, ExtForce, FrameId, Model, ModelError, Plant,
+};
+
+/// Learned arm joints (6 per arm: left 0..6, right 6..12).
+pub const N_ARM: usize = 12;
+/// Number of trials per pair (spec 9, Table II).
+pub const N_TRIALS: usize = 3;
+/// Damping lambda^2 of the least-squares wrench of the skill term (units of J J^T).
+const DLS_LAMBDA2: f64 = 1e-3;
+/// Floor of the expected RMS joint motion between two observations in the dead band, rad.
+const MIN_EXPECTED_MOTION: f64 = 0.005;
+/// The two wrist frames the human holds (left, right).
+pub const WRIST_FRAMES: [&str; 2] = ["left_arm/flange", "right_arm/flange"];
+
+/// Parameters of the simulated human (spec section 8). Every key is optional in a file; the
+/// defaults and their reasons are in `docs/human.md`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HumanConfig {
+    /// Wrist spring stiffness K before the trial gain, N/m (60).
+    pub stiffness: f64,
+    /// Wrist damping D, N s/m (6).
+    pub damping: f64,
+    /// Largest force magnitude per hand, N (6); tremor included.
+    pub max_force: f64,
+    /// Joint-space stiffness of the human's skill, per arm joint 1..6 (both arms), N m/rad
+    /// ([18, 18, 7.5, 7.5, 2.25, 2.25] = 15 x the controller's tau_th per rad): the human
+    /// shapes its wrist wrench so that J^T W approximates `K_q (theta_wanted - theta) - D_q v`.
+    pub joint_stiffness: [f64; 6],
+    /// Joint-space damping of the skill, per arm joint 1..6, N m s/rad ([1, 1, 0.4, 0.4, 0.1, 0.1]).
+    pub joint_damping: [f64; 6],
+    /// Grip stiffness toward the wanted wrist orientation before the trial gain, N m/rad (2);
+    /// 0 makes a pure-force human.
+    pub rot_stiffness: f64,
+    /// Grip rotational damping, N m s/rad (0.1).
+    pub rot_damping: f64,
+    /// Largest couple magnitude per hand, N m (1.5).
+    pub max_torque: f64,
+    /// Dead band: RMS joint mismatch between the measured posture and the one the human
+    /// predicted, as a fraction of the RMS motion h makes over that interval, below which the
+    /// human relaxes fully (0.25).
+    pub dead_band: f64,
+    /// Width of the smooth transition above `dead_band` to full effort (0.5).
+    pub dead_band_width: f64,
+    /// Phase lead over the locked phase in trials 1, 2, 3, steps of the primitive ([1, 2, 3]).
+    pub phase_lead_steps: [f64; N_TRIALS],
+    /// Stiffness multiplier in trials 1, 2, 3 ([1, 1.15, 1.3]).
+    pub stiffness_gain: [f64; N_TRIALS],
+    /// Continuity weight of the phase search, rad^2 per step^2 (2e-5): the cost of a candidate
+    /// step is its mean squared joint error plus this times its squared circular distance to
+    /// the predicted phase.
+    pub continuity_weight: f64,
+    /// Tempo at which the wanted phase advances, steps/s (4: the network rate).
+    pub steps_per_s: f64,
+    /// Tremor standard deviation per force axis, N (0.3).
+    pub tremor_sd: f64,
+    /// Cut-off of the first-order filter that band-limits the tremor, Hz (8).
+    pub tremor_cutoff_hz: f64,
+    /// Grip ramp at the start of the trial (raised cosine), s (0.5).
+    pub grip_ramp_s: f64,
+}
+
+impl Default for HumanConfig {
+    fn default() -> Self {
+        HumanConfig {
+            stiffness: 60.0,
+            damping: 6.0,
+            max_force: 6.0,
+            joint_stiffness: [18.0, 18.0, 7.5, 7.5, 2.25, 2.25],
+            joint_damping: [1.0, 1.0, 0.4, 0.4, 0.1, 0.1],
+            rot_stiffness: 2.0,
+            rot_damping: 0.1,
+            max_torque: 1.5,
+            dead_band: 0.25,
+            dead_band_width: 0.5,
+            phase_lead_steps: [1.0, 2.0, 3.0],
+            stiffness_gain: [1.0, 1.15, 1.3],
+            continuity_weight: 2e-5,
+            steps_per_s: 4.0,
+            tremor_sd: 0.3,
+            tremor_cutoff_hz: 8.0,
+            grip_ramp_s: 0.5,
+        }
+    }
+}
+
+/// Errors of the simulated human.
+#[derive(Debug, thiserror::Error)]
+pub enum HumanError {
+    /// A configuration value is out of range.
+    #[error("human config: `{key}` = {value} is invalid: expected {expected}")]
+    Config {
+        /// The key (with index for arrays).
+        key: String,
+        /// The offending value.
+        value: f64,
+        /// The accepted range.
+        expected: &'static str,
+    },
+    /// A configuration file could not be parsed.
+    #[error("human config {origin}: {message}")]
+    Parse {
+        /// File name or other origin.
+        origin: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// The target is not a whole number (>= 2) of 12-joint rows.
+    #[error("human target: {len} values is not a whole number (>= 2) of {N_ARM}-joint rows")]
+    TargetShape {
+        /// Number of values given.
+        len: usize,
+    },
+    /// The target holds a non-finite value.
+    #[error("human target: step {step}, joint {joint} is {value} (not finite)")]
+    TargetNonFinite {
+        /// Row.
+        step: usize,
+        /// Column.
+        joint: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The trial index is not in 1..=3.
+    #[error("human: trial {0} is not in 1..={N_TRIALS}")]
+    Trial(usize),
+    /// The robot model has fewer joints than the 12 arm joints.
+    #[error("human: robot model has {0} joints, need at least {N_ARM}")]
+    Joints(usize),
+    /// A wrist frame is missing from the robot model.
+    #[error("human: wrist frame: {0}")]
+    Frame(#[from] ModelError),
+}
+
+fn check(
+    key: impl Into<String>,
+    value: f64,
+    ok: bool,
+    expected: &'static str,
+) -> Result<(), HumanError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(HumanError::Config {
+            key: key.into(),
+            value,
+            expected,
+        })
+    }
+}
+
+impl HumanConfig {
+    /// Check every value; the error names the key and the value.
+    pub fn validate(&self) -> Result<(), HumanError> {
+        let s = self;
+        check(
+            "stiffness",
+            s.stiffness,
+            s.stiffness > 0.0 && s.stiffness <= 1e4,
+            "a finite value in (0, 1e4] N/m",
+        )?;
+        check(
+            "damping",
+            s.damping,
+            (0.0..=1e3).contains(&s.damping),
+            "a finite value in [0, 1e3] N s/m",
+        )?;
+        check(
+            "max_force",
+            s.max_force,
+            s.max_force > 0.0 && s.max_force <= 100.0,
+            "a finite value in (0, 100] N",
+        )?;
+        for (i, &x) in s.joint_stiffness.iter().enumerate() {
+            check(
+                format!("joint_stiffness[{i}]"),
+                x,
+                (0.0..=1e3).contains(&x),
+                "a finite value in [0, 1e3] N m/rad",
+            )?;
+        }
+        for (i, &x) in s.joint_damping.iter().enumerate() {
+            check(
+                format!("joint_damping[{i}]"),
+                x,
+                (0.0..=1e2).contains(&x),
+                "a finite value in [0, 1e2] N m s/rad",
+            )?;
+        }
+        check(
+            "rot_stiffness",
+            s.rot_stiffness,
+            (0.0..=1e3).contains(&s.rot_stiffness),
+            "a finite value in [0, 1e3] N m/rad",
+        )?;
+        check(
+            "rot_damping",
+            s.rot_damping,
+            (0.0..=1e2).contains(&s.rot_damping),
+            "a finite value in [0, 1e2] N m s/rad",
+        )?;
+        check(
+            "max_torque",
+            s.max_torque,
+            s.max_torque > 0.0 && s.max_torque <= 100.0,
+            "a finite value in (0, 100] N m",
+        )?;
+        check(
+            "dead_band",
+            s.dead_band,
+            (0.0..=10.0).contains(&s.dead_band),
+            "a finite value in [0, 10]",
+        )?;
+        check(
+            "dead_band_width",
+            s.dead_band_width,
+            s.dead_band_width > 0.0 && s.dead_band_width <= 10.0,
+            "a finite value in (0, 10]",
+        )?;
+        for (i, &x) in s.phase_lead_steps.iter().enumerate() {
+            check(
+                format!("phase_lead_steps[{i}]"),
+                x,
+                (0.0..=45.0).contains(&x),
+                "a finite value in [0, 45] steps",
+            )?;
+        }
+        for (i, &x) in s.stiffness_gain.iter().enumerate() {
+            check(
+                format!("stiffness_gain[{i}]"),
+                x,
+                x > 0.0 && x <= 10.0,
+                "a finite value in (0, 10]",
+            )?;
+        }
+        check(
+            "continuity_weight",
+            s.continuity_weight,
+            (0.0..=1.0).contains(&s.continuity_weight),
+            "a finite value in [0, 1] rad^2/step^2",
+        )?;
+        check(
+            "steps_per_s",
+            s.steps_per_s,
+            s.steps_per_s > 0.0 && s.steps_per_s <= 100.0,
+            "a finite value in (0, 100] steps/s",
+        )?;
+        check(
+            "tremor_sd",
+            s.tremor_sd,
+            (0.0..=10.0).contains(&s.tremor_sd),
+            "a finite value in [0, 10] N",
+        )?;
+        check(
+            "tremor_cutoff_hz",
+            s.tremor_cutoff_hz,
+            s.tremor_cutoff_hz > 0.0 && s.tremor_cutoff_hz <= 500.0,
+            "a finite value in (0, 500] Hz",
+        )?;
+        check(
+            "grip_ramp_s",
+            s.grip_ramp_s,
+            (0.0..=60.0).contains(&s.grip_ramp_s),
+            "a finite value in [0, 60] s",
+        )?;
+        Ok(())
+    }
+
+    /// Parse a TOML table (every key optional) and validate it; `origin` names the file.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<HumanConfig, HumanError> {
+        let cfg: HumanConfig = toml::from_str(text).map_err(|e| HumanError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// Smooth step 0 -> 1 over x in [0, 1] (3x^2 - 2x^3), clamped outside.
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// The simulated human holding both wrists (spec section 8). Allocation-free after [`Human::new`].
+#[derive(Clone, Debug)]
+pub struct Human {
+    cfg: HumanConfig,
+    /// Primitive h, T x 12 row-major, rad.
+    target: Vec<f64>,
+    steps: usize,
+    /// Trial index, 1..=3.
+    trial: usize,
+    /// Phase lead of this trial, steps.
+    lead: f64,
+    /// Wrist stiffness of this trial, N/m.
+    k: f64,
+    frames: [FrameId; 2],
+    data: Data,
+    /// Wanted full posture (arm from h, torso/head from the plant), rad.
+    q_w: Vec<f64>,
+    /// Wanted arm posture at the current phase, rad.
+    wanted: [f64; N_ARM],
+    rng: ChaCha8Rng,
+    /// Tremor state per hand, N.
+    tremor: [Vector3<f64>; 2],
+    /// AR(1) coefficient of the tremor filter at the last dt.
+    tremor_a: f64,
+    tremor_dt: f64,
+    /// Human clock, s.
+    clock: f64,
+    locked: bool,
+    /// Robot phase at the last lock, steps.
+    lock: f64,
+    /// Clock at the last lock, s.
+    t_lock: f64,
+    /// Relax factor ramp (from, to) over one network period after the last lock.
+    relax_from: f64,
+    relax_to: f64,
+    /// Last RMS joint mismatch at an observation, rad.
+    mismatch: f64,
+    last_force: [f64; 2],
+    last_vec: [Vector3<f64>; 2],
+    last_torque: [Vector3<f64>; 2],
+}
+
+impl Human {
+    /// `target`: primitive h, T x 12 row-major (rad); `trial`: 1..=3; `seed`: tremor.
+    pub fn new(
+        cfg: &HumanConfig,
+        model: &Model,
+        target: &[f64],
+        trial: usize,
+        seed: u64,
+    ) -> Result<Human, HumanError> {
+        cfg.validate()?;
+        if !(1..=N_TRIALS).contains(&trial) {
+            return Err(HumanError::Trial(trial));
+        }
+        if !target.len().is_multiple_of(N_ARM) || target.len() < 2 * N_ARM {
+            return Err(HumanError::TargetShape { len: target.len() });
+        }
+        if let Some(i) = target.iter().position(|x| !x.is_finite()) {
+            return Err(HumanError::TargetNonFinite {
+                step: i / N_ARM,
+                joint: i % N_ARM,
+                value: target[i],
+            });
+        }
+        if model.nq() < N_ARM {
+            return Err(HumanError::Joints(model.nq()));
+        }
+        let frames = [model.frame(WRIST_FRAMES[0])?, model.frame(WRIST_FRAMES[1])?];
+        let mut h = Human {
+            cfg: cfg.clone(),
+            target: target.to_vec(),
+            steps: target.len() / N_ARM,
+            trial,
+            lead: cfg.phase_lead_steps[trial - 1],
+            k: cfg.stiffness * cfg.stiffness_gain[trial - 1],
+            frames,
+            data: Data::new(model),
+            q_w: vec![0.0; model.nq()],
+            wanted: [0.0; N_ARM],
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            tremor: [Vector3::zeros(); 2],
+            tremor_a: 0.0,
+            tremor_dt: f64::NAN,
+            clock: 0.0,
+            locked: false,
+            lock: 0.0,
+            t_lock: 0.0,
+            relax_from: 0.0,
+            relax_to: 0.0,
+            mismatch: f64::NAN,
+            last_force: [0.0; 2],
+            last_vec: [Vector3::zeros(); 2],
+            last_torque: [Vector3::zeros(); 2],
+        };
+        h.wanted.copy_from_slice(&h.target[..N_ARM]);
+        // Start the tremor in its stationary distribution.
+        let sd = h.cfg.tremor_sd;
+        for hand in 0..2 {
+            for a in 0..3 {
+                let z: f64 = h.rng.sample(StandardNormal);
+                h.tremor[hand][a] = sd * z;
+            }
+        }
+        Ok(h)
+    }
+
+    /// Steps of the primitive (T).
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Phase lead of this trial, steps.
+    pub fn lead(&self) -> f64 {
+        self.lead
+    }
+
+    /// Wrist stiffness of this trial (stiffness x stiffness_gain), N/m.
+    pub fn stiffness(&self) -> f64 {
+        self.k
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &HumanConfig {
+        &self.cfg
+    }
+
+    /// The human's clock, s (advanced by [`Human::act`]).
+    pub fn time(&self) -> f64 {
+        self.clock
+    }
+
+    /// The robot's phase as the human estimates it now (last lock advanced at the tempo), steps.
+    pub fn robot_phase(&self) -> f64 {
+        self.wrap(self.lock + (self.clock - self.t_lock) * self.cfg.steps_per_s)
+    }
+
+    /// Current wanted phase (robot phase + lead, in [0, T)), steps.
+    pub fn phase(&self) -> f64 {
+        self.wrap(self.robot_phase() + self.lead)
+    }
+
+    /// Wanted arm posture (12, rad) at the phase of the last [`Human::observe`] or [`Human::act`].
+    pub fn wanted(&self) -> &[f64] {
+        &self.wanted
+    }
+
+    /// Magnitudes of the last forces applied (left, right), N.
+    pub fn last_force(&self) -> [f64; 2] {
+        self.last_force
+    }
+
+    /// The last forces applied (left, right), world axes, N.
+    pub fn last_force_vectors(&self) -> [Vector3<f64>; 2] {
+        self.last_vec
+    }
+
+    /// The last couples applied (left, right), world axes, N m.
+    pub fn last_torque_vectors(&self) -> [Vector3<f64>; 2] {
+        self.last_torque
+    }
+
+    /// Grip strength now, 0..1 (raised-cosine ramp over `grip_ramp_s`).
+    pub fn grip(&self) -> f64 {
+        if self.cfg.grip_ramp_s <= 0.0 {
+            return 1.0;
+        }
+        let u = (self.clock / self.cfg.grip_ramp_s).clamp(0.0, 1.0);
+        0.5 * (1.0 - (PI * u).cos())
+    }
+
+    /// Effort factor now, 0..1 (0 inside the dead band); 0 before the first observation.
+    pub fn relax(&self) -> f64 {
+        let period = 1.0 / self.cfg.steps_per_s;
+        let u = ((self.clock - self.t_lock) / period).clamp(0.0, 1.0);
+        self.relax_from + (self.relax_to - self.relax_from) * u
+    }
+
+    /// RMS joint mismatch between the last observation and the posture predicted for it, as a
+    /// fraction of the motion h was expected to make (NaN before the second observation).
+    pub fn mismatch(&self) -> f64 {
+        self.mismatch
+    }
+
+    fn wrap(&self, x: f64) -> f64 {
+        let t = self.steps as f64;
+        let y = x.rem_euclid(t);
+        if y >= t {
+            0.0
+        } else {
+            y
+        }
+    }
+
+    /// Row `i` (mod T) of the target.
+    fn row(&self, i: usize) -> &[f64] {
+        let i = i % self.steps;
+        &self.target[i * N_ARM..(i + 1) * N_ARM]
+    }
+
+    /// Mean squared joint error between `theta` and primitive h at fractional `phase`.
+    fn mse_at(&self, theta: &[f64], phase: f64) -> f64 {
+        let p = self.wrap(phase);
+        let i = p.floor() as usize;
+        let f = p - i as f64;
+        let (a, b) = (self.row(i), self.row(i + 1));
+        (0..N_ARM)
+            .map(|j| (theta[j] - (a[j] + f * (b[j] - a[j]))).powi(2))
+            .sum::<f64>()
+            / N_ARM as f64
+    }
+
+    /// Joint `j` of primitive h at fractional `phase`.
+    fn sample(&self, phase: f64, j: usize) -> f64 {
+        let p = self.wrap(phase);
+        let i = p.floor() as usize;
+        let f = p - i as f64;
+        let (a, b) = (self.row(i)[j], self.row(i + 1)[j]);
+        a + f * (b - a)
+    }
+
+    /// Writes primitive h at `phase` into `self.wanted`.
+    fn set_wanted(&mut self, phase: f64) {
+        let p = self.wrap(phase);
+        let i = p.floor() as usize;
+        let f = p - i as f64;
+        let (i0, i1) = (i % self.steps, (i + 1) % self.steps);
+        for j in 0..N_ARM {
+            let a = self.target[i0 * N_ARM + j];
+            let b = self.target[i1 * N_ARM + j];
+            self.wanted[j] = a + f * (b - a);
+        }
+    }
+
+    /// Circular distance between two phases, steps.
+    fn circ(&self, a: f64, b: f64) -> f64 {
+        let t = self.steps as f64;
+        let d = (a - b).rem_euclid(t);
+        d.min(t - d)
+    }
+
+    /// Once per network step (4 Hz), with the 12 measured arm angles: locks the phase.
+    ///
+    /// An observation with fewer than 12 values or a non-finite one is ignored (the human keeps
+    /// its phase).
+    pub fn observe(&mut self, theta_hat: &[f64]) {
+        if theta_hat.len() < N_ARM || theta_hat[..N_ARM].iter().any(|x| !x.is_finite()) {
+            return;
+        }
+        let theta = &theta_hat[..N_ARM];
+        let predicted = if self.locked {
+            let p = self.robot_phase();
+            // Mismatch relative to the motion h was expected to make since the last lock.
+            let step = (0..N_ARM)
+                .map(|j| (self.sample(p, j) - self.sample(self.lock, j)).powi(2))
+                .sum::<f64>()
+                / N_ARM as f64;
+            let expected = step.sqrt().max(MIN_EXPECTED_MOTION);
+            self.mismatch = self.mse_at(theta, p).sqrt() / expected;
+            self.relax_from = self.relax();
+            self.relax_to =
+                smoothstep((self.mismatch - self.cfg.dead_band) / self.cfg.dead_band_width);
+            Some(p)
+        } else {
+            // First contact: the human does not know yet whether the robot cooperates; the
+            // grip ramp makes the start smooth.
+            self.relax_from = 1.0;
+            self.relax_to = 1.0;
+            None
+        };
+        // Projection of theta onto every segment (k, k+1) of the closed polyline h; cost =
+        // mean squared joint error + continuity penalty to the predicted phase.
+        let w = self.cfg.continuity_weight;
+        let (mut best_c, mut phase) = (f64::INFINITY, 0.0);
+        for k in 0..self.steps {
+            let (a, b) = (self.row(k), self.row(k + 1));
+            let (mut num, mut den) = (0.0, 0.0);
+            for j in 0..N_ARM {
+                let d = b[j] - a[j];
+                num += (theta[j] - a[j]) * d;
+                den += d * d;
+            }
+            let s = if den > 0.0 {
+                (num / den).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let cand = self.wrap(k as f64 + s);
+            let c = self.mse_at(theta, cand)
+                + predicted.map_or(0.0, |p| w * self.circ(cand, p).powi(2));
+            if c < best_c {
+                best_c = c;
+                phase = cand;
+            }
+        }
+        self.lock = phase;
+        self.t_lock = self.clock;
+        self.locked = true;
+        self.set_wanted(phase + self.lead);
+    }
+
+    /// Before every servo tick: pushes this tick's wrist wrenches (advances the human's clock by
+    /// `plant.config().dt`).
+    ///
+    /// The plant must be built on the model given to [`Human::new`]. Before the first
+    /// [`Human::observe`] the human only holds on (tremor, no spring).
+    pub fn act(&mut self, plant: &mut Plant, wrenches: &mut Vec<ExtForce>) {
+        let dt = plant.config().dt;
+        self.advance_tremor(dt);
+        let phase = self.phase();
+        self.set_wanted(phase);
+        let gain = self.grip();
+        let relax = if self.locked { self.relax() } else { 0.0 };
+        let q = plant.q();
+        if q.len() == self.q_w.len() {
+            let model = plant.model();
+            self.q_w[..N_ARM].copy_from_slice(&self.wanted);
+            self.q_w[N_ARM..].copy_from_slice(&q[N_ARM..]);
+            forward_kinematics(model, &mut self.data, &self.q_w);
+            let zero = Vector3::zeros();
+            let pose_w = [
+                self.data.frame_se3(model, self.frames[0]),
+                self.data.frame_se3(model, self.frames[1]),
+            ];
+            let v = plant.v();
+            let k_rot = self.cfg.rot_stiffness * self.cfg.stiffness_gain[self.trial - 1];
+            for (hand, pose_want) in pose_w.iter().enumerate() {
+                let frame = self.frames[hand];
+                let jac = point_jacobian(model, &mut self.data, q, frame, &zero);
+                let (mut vel, mut omega) = (Vector3::zeros(), Vector3::zeros());
+                for (c, &vc) in v.iter().enumerate() {
+                    for r in 0..3 {
+                        vel[r] += jac[(r, c)] * vc;
+                        omega[r] += jac[(r + 3, c)] * vc;
+                    }
+                }
+                let gk = self.cfg.stiffness_gain[self.trial - 1];
+                // Skill: the wrench W with J_arm^T W = K_q (theta_w - theta) - D_q v (damped
+                // least squares over the arm's 6 x 6 Jacobian).
+                let mut jm = Matrix6::zeros();
+                let mut tau = Vector6::zeros();
+                for c in 0..6 {
+                    let j = hand * 6 + c;
+                    for r in 0..6 {
+                        jm[(r, c)] = jac[(r, j)];
+                    }
+                    tau[c] = gk * self.cfg.joint_stiffness[c] * (self.wanted[j] - q[j])
+                        - self.cfg.joint_damping[c] * v[j];
+                }
+                let pose = self.data.frame_se3(model, frame);
+                let a = jm * jm.transpose() + Matrix6::identity() * DLS_LAMBDA2;
+                let w_skill = a
+                    .cholesky()
+                    .map_or(Vector6::zeros(), |ch| ch.solve(&(jm * tau)));
+                // Spring-damper toward the wanted wrist position (tau_human = J^T F).
+                let spring = (pose_want.trans - pose.trans) * self.k - vel * self.cfg.damping;
+                // Grip couple toward the wanted orientation: log(R_w R^T) as a rotation vector.
+                let r_err = Rotation3::from_matrix_unchecked(pose_want.rot * pose.rot.transpose());
+                let couple = r_err.scaled_axis() * k_rot - omega * self.cfg.rot_damping;
+                let mut f = (spring + w_skill.fixed_rows::<3>(0)) * relax + self.tremor[hand];
+                let mut t = (couple + w_skill.fixed_rows::<3>(3)) * relax;
+                f *= gain;
+                t *= gain;
+                // One factor for both parts keeps the direction of J^T W.
+                let (nf, nt) = (f.norm(), t.norm());
+                let mut scale: f64 = 1.0;
+                if nf > self.cfg.max_force {
+                    scale = scale.min(self.cfg.max_force / nf);
+                }
+                if nt > self.cfg.max_torque {
+                    scale = scale.min(self.cfg.max_torque / nt);
+                }
+                f *= scale;
+                t *= scale;
+                self.last_vec[hand] = f;
+                self.last_torque[hand] = t;
+                self.last_force[hand] = f.norm();
+                wrenches.push(ExtForce {
+                    frame,
+                    point: zero,
+                    force: f,
+                    torque: t,
+                });
+            }
+        } else {
+            self.last_vec = [Vector3::zeros(); 2];
+            self.last_torque = [Vector3::zeros(); 2];
+            self.last_force = [0.0; 2];
+        }
+        self.clock += dt;
+    }
+
+    /// One step of the first-order (AR(1)) tremor filter; stationary sd = `tremor_sd`.
+    fn advance_tremor(&mut self, dt: f64) {
+        if dt != self.tremor_dt {
+            self.tremor_dt = dt;
+            self.tremor_a = (-2.0 * PI * self.cfg.tremor_cutoff_hz * dt).exp();
+        }
+        let a = self.tremor_a;
+        let b = self.cfg.tremor_sd * (1.0 - a * a).sqrt();
+        for hand in 0..2 {
+            for ax in 0..3 {
+                let z: f64 = self.rng.sample(StandardNormal);
+                self.tremor[hand][ax] = a * self.tremor[hand][ax] + b * z;
+            }
+        }
+    }
+}
