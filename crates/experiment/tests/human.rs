@@ -433,6 +433,20 @@ fn closed_loop(
     seconds: f64,
     trial: usize,
 ) -> (f64, f64, f64) {
+    closed_loop_net(cfg, label, push, teach, false, seconds, trial)
+}
+
+/// As [`closed_loop`]; with `cooperate` theta_net plays h from step 0 at 4 Hz (the robot
+/// already moves as the human wants) instead of being held at step 0.
+fn closed_loop_net(
+    cfg: &HumanConfig,
+    label: &str,
+    push: bool,
+    teach: bool,
+    cooperate: bool,
+    seconds: f64,
+    trial: usize,
+) -> (f64, f64, f64) {
     let target = primitive(label);
     let model = Model::torobo();
     let mut q0 = [0.0; N_JOINTS];
@@ -457,6 +471,9 @@ fn closed_loop(
     let (mut progress, mut effort, mut dist) = (0.0, 0.0, 0.0);
     let mut prev = 0.0;
     for n in 0..net_steps {
+        if cooperate {
+            net.copy_from_slice(row(&target, n % 90));
+        }
         let theta: [f64; N_ARM] = std::array::from_fn(|j| lp.input().theta_hat[j]);
         h.observe(&theta);
         let lock = h.robot_phase();
@@ -521,6 +538,12 @@ fn closed_loop_table() {
                 let mode = if teach { "M_teach" } else { "M_inter" };
                 println!("| {mode} | {label} | {trial} | {p:.2} | {e:.2} | {d:.3} |");
             }
+        }
+    }
+    for label in ["A", "B", "C"] {
+        for push in [false, true] {
+            let (p, e, d) = closed_loop_net(&cfg, label, push, false, true, 8.0, 2);
+            println!("| cooperative | {label} | push {push} | {p:.2} | {e:.2} | {d:.3} |");
         }
     }
 }
