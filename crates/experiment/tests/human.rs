@@ -1,5 +1,8 @@
 //! The simulated human of spec section 8 (`experiment::human`).
 
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
 use experiment::control_demo::ControlLoop;
 use experiment::dataset::Dataset;
 use experiment::human::{Human, HumanConfig, HumanError, N_ARM};
@@ -7,6 +10,30 @@ use hybrid_ctrl::{ControllerConfig, N_JOINTS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use torobo_model::{ExtForce, Model, Plant, PlantConfig};
+
+/// Counts the allocations of the current thread while `COUNTING` is set (other test threads
+/// are not counted).
+struct CountingAlloc;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if COUNTING.with(|c| c.get()) {
+            COUNT.with(|n| n.set(n.get() + 1));
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 fn primitive(label: &str) -> Vec<f64> {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../datasets/primitives");
@@ -226,6 +253,31 @@ fn phase_locks_to_the_posture_plus_lead() {
         .collect();
     h.observe(&half);
     assert!((h.robot_phase() - 40.5).abs() < 1e-9, "{}", h.robot_phase());
+}
+
+#[test]
+fn observe_and_act_do_not_allocate() {
+    let model = Model::torobo();
+    let target = primitive("C");
+    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+    plant.reset(&full(row(&target, 3))).unwrap();
+    let mut h = Human::new(&HumanConfig::default(), &model, &target, 2, 8).unwrap();
+    let mut w = Vec::with_capacity(4);
+    let mut theta = [0.0; N_ARM];
+    COUNTING.with(|c| c.set(true));
+    for tick in 0..2000 {
+        if tick % 250 == 0 {
+            theta.copy_from_slice(&plant.sensed().0[..N_ARM]);
+            h.observe(&theta);
+        }
+        w.clear();
+        h.act(&mut plant, &mut w);
+        plant.step(&w).unwrap();
+    }
+    COUNTING.with(|c| c.set(false));
+    let n = COUNT.with(|n| n.get());
+    assert!(h.last_force()[0] > 0.0);
+    assert_eq!(n, 0, "allocations in 2000 ticks");
 }
 
 #[test]
