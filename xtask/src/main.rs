@@ -19,7 +19,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// The main job on built-in defaults: train the three profiles, then Figs. 4-7.
+    /// The main job on built-in defaults: train the three profiles, then Figs. 4-8 and Tables II-III.
     Reproduce {
         /// Epochs per profile (paper: 50,000).
         #[arg(long)]
@@ -106,6 +106,30 @@ enum Cmd {
         /// Network steps per run (4 Hz).
         #[arg(long, default_value_t = 300)]
         steps: usize,
+    },
+    /// The 54-trial interaction protocol with the simulated human (Tables II and III, Fig. 8).
+    Protocol {
+        /// Where the training runs are.
+        #[arg(long, default_value = "runs")]
+        runs: PathBuf,
+        /// The primitives (observer training, playback, the human's targets).
+        #[arg(long, default_value = "datasets/primitives")]
+        dataset: PathBuf,
+        /// The run directory of the results.
+        #[arg(long, default_value = "runs/protocol")]
+        out: PathBuf,
+        /// Where Fig. 8 goes.
+        #[arg(long, default_value = "docs/figures")]
+        figures: PathBuf,
+        /// TOML config (keys of `ProtocolConfig`; missing keys keep the defaults).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Base seed (overrides the config).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Network steps per trial (overrides the config).
+        #[arg(long)]
+        steps: Option<usize>,
     },
     /// Fig. 7: the right elbow under the hybrid controller, congruent and incongruent push.
     ControlDemo {
@@ -270,6 +294,24 @@ fn run(cli: Cli) -> Res {
             let r = experiment::simulate::run_simulation(&runs, &dataset, &out, seeds, steps)?;
             println!("{r}");
         }
+        Cmd::Protocol {
+            runs,
+            dataset,
+            out,
+            figures,
+            config,
+            seed,
+            steps,
+        } => {
+            let mut cfg = match config {
+                Some(p) => experiment::protocol::ProtocolConfig::from_toml_file(&p)?,
+                None => experiment::protocol::ProtocolConfig::default(),
+            };
+            cfg.seed = seed.unwrap_or(cfg.seed);
+            cfg.steps = steps.unwrap_or(cfg.steps);
+            let r = experiment::protocol::run_protocol(&runs, &dataset, &out, &figures, &cfg)?;
+            println!("{}\nwrote {}", r.markdown, r.out.display());
+        }
         Cmd::ControlDemo { out, seed } => {
             let r = experiment::control_demo::run_control_demo(&out, seed)?;
             println!("{r:?}");
@@ -304,6 +346,14 @@ fn run(cli: Cli) -> Res {
             println!("{s}");
             let c = experiment::control_demo::run_control_demo(&figures, 1)?;
             println!("{c:?}");
+            let p = experiment::protocol::run_protocol(
+                &runs,
+                std::path::Path::new("datasets/primitives"),
+                &runs.join("protocol"),
+                &figures,
+                &experiment::protocol::ProtocolConfig::default(),
+            )?;
+            println!("{}", p.markdown);
         }
     }
     Ok(())

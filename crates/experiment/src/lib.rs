@@ -8,6 +8,9 @@
 //! - [`pca`]: standardised two-component PCA;
 //! - [`run`]: run directories with `manifest.json` and atomic CSV/JSON writes;
 //! - [`train`]: training jobs of the three profiles (run directory, log, checkpoints, resume);
+//! - [`observer`]: the regression observer (posture -> primitive class);
+//! - [`human`]: the simulated human who leads the robot toward a target primitive;
+//! - [`protocol`]: the 54-trial interaction protocol, Tables II and III, Fig. 8;
 //! - [`atomic`]: the atomic file write (temporary file in the same directory, then rename).
 //!
 //! Documentation: `docs/datasets.md` and `docs/figures.md`.
@@ -22,6 +25,7 @@ pub mod observer;
 pub mod pca;
 pub mod plot;
 pub mod primitives;
+pub mod protocol;
 pub mod run;
 pub mod simulate;
 pub mod train;

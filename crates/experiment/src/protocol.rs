@@ -1,0 +1,841 @@
+//! The interaction protocol of the paper (spec sections 8 and 9, Tables II and III, Fig. 8): for
+//! each cognitive profile, each of the 6 pairings of the robot's intention `i` with the human's
+//! target `h != i`, and trials 1 to 3, one trial of 300 network steps in closed loop:
+//!
+//! ```text
+//! every 250 ms   Regressor.step(theta_hat)                   -> theta_net (12 arm joints)
+//!                Human.observe(theta_hat)                    (phase lock)
+//! every 10 ms    ControlLoop.period(theta_net)               hybrid controller, M_inter
+//! every 1 ms     Human.act -> wrist wrenches; planner, servo, physics, sensors
+//! ```
+//!
+//! plus a "Simulation" trial per pairing with no human, the target primitive played back as the
+//! regressor's evidence. The regression observer classifies `theta_net` and the measured
+//! posture `theta_hat` at every network step: `p(I)` and `p(B)` are the fractions of steps
+//! classified as the human's target; `E_t` is the summed `|tau_ext_hat|` over the 12 arm joints.
+//!
+//! Documentation: `docs/protocol.md`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use hybrid_ctrl::{ControllerConfig, JointMode, N_HELD, N_JOINTS, N_LEARNED};
+use indicatif::{ProgressBar, ProgressStyle};
+use mtrnn_cells::model_file::Model;
+use mtrnn_cells::regressor::{Regressor, RegressorConfig};
+use serde::{Deserialize, Serialize};
+use torobo_model::PlantConfig;
+
+use crate::control_demo::ControlLoop;
+use crate::dataset::Dataset;
+use crate::figures::load_run_model;
+use crate::human::{Human, HumanConfig};
+use crate::observer::{Observer, ObserverConfig};
+use crate::pca::Pca;
+use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS};
+use crate::run::RunDir;
+use crate::train::{JobError, PROFILES};
+
+/// The pairings (robot intention, human target) in the paper's order.
+pub const PAIRINGS: [(&str, &str); 6] = [
+    ("A", "B"),
+    ("A", "C"),
+    ("B", "A"),
+    ("B", "C"),
+    ("C", "A"),
+    ("C", "B"),
+];
+
+/// Display names of the profiles in tables.
+const PROFILE_NAMES: [&str; 3] = ["rigid", "moderate", "flexible"];
+
+/// The paper's Table II, p(I) and p(B): rows Simulation, Trial 1-3; columns rigid, moderate,
+/// flexible (spec section 9).
+pub const PAPER_TABLE2: [[(f64, f64); 3]; 4] = [
+    [(0.466, 0.467), (0.761, 0.759), (0.843, 0.841)],
+    [(0.122, 0.365), (0.562, 0.588), (0.245, 0.393)],
+    [(0.274, 0.476), (0.705, 0.686), (0.394, 0.451)],
+    [(0.302, 0.498), (0.590, 0.619), (0.405, 0.501)],
+];
+
+/// The paper's Table III grand means of the per-trial mean effort, N m (rigid, moderate,
+/// flexible).
+pub const PAPER_EFFORT: [f64; 3] = [1.84, 1.83, 1.97];
+
+/// Settings of the protocol; every field has a documented default.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProtocolConfig {
+    /// Network steps per trial (paper: 300).
+    pub steps: usize,
+    /// Trials per pairing and profile (paper: 3).
+    pub trials: usize,
+    /// Base seed; trial seeds derive from it, the profile, the pairing and the trial.
+    pub seed: u64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Error regression (the intention and seed are set per trial).
+    pub regressor: RegressorConfig,
+    /// The hybrid controller (M_inter).
+    pub controller: ControllerConfig,
+    /// The plant (the seed is set per trial).
+    pub plant: PlantConfig,
+    /// The simulated human.
+    pub human: HumanConfig,
+    /// The regression observer.
+    pub observer: ObserverConfig,
+}
+
+impl Default for ProtocolConfig {
+    fn default() -> Self {
+        Self {
+            steps: 300,
+            trials: 3,
+            seed: 1,
+            threads: 2,
+            regressor: RegressorConfig::default(),
+            controller: ControllerConfig::default(),
+            plant: PlantConfig::default(),
+            human: HumanConfig::default(),
+            observer: ObserverConfig::default(),
+        }
+    }
+}
+
+impl ProtocolConfig {
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> Result<(), JobError> {
+        let bad =
+            |key: &str, why: String| Err(JobError::Other(format!("protocol config: {key}: {why}")));
+        if self.steps == 0 || self.steps > 100_000 {
+            return bad("steps", format!("{} must be in 1..=100000", self.steps));
+        }
+        if self.trials == 0 || self.trials > 3 {
+            return bad("trials", format!("{} must be in 1..=3", self.trials));
+        }
+        if self.threads == 0 || self.threads > 64 {
+            return bad("threads", format!("{} must be in 1..=64", self.threads));
+        }
+        self.controller
+            .validate()
+            .map_err(|e| JobError::Other(format!("protocol config: controller: {e}")))?;
+        self.human
+            .validate()
+            .map_err(|e| JobError::Other(format!("protocol config: human: {e}")))?;
+        self.observer
+            .validate()
+            .map_err(|e| JobError::Other(format!("protocol config: observer: {e}")))?;
+        let rate = self.controller.tick_rate_hz / NETWORK_HZ;
+        if (rate - rate.round()).abs() > 1e-9 || rate < 1.0 {
+            return bad(
+                "controller.tick_rate_hz",
+                format!(
+                    "{} must be a whole multiple of the network rate {NETWORK_HZ} Hz",
+                    self.controller.tick_rate_hz
+                ),
+            );
+        }
+        let period = self.plant.dt * self.plant.controller_ticks as f64;
+        if (period * self.controller.tick_rate_hz - 1.0).abs() > 1e-6 {
+            return bad(
+                "plant.controller_ticks",
+                format!(
+                    "{} ticks of {} s do not make one period of the controller's {} Hz",
+                    self.plant.controller_ticks, self.plant.dt, self.controller.tick_rate_hz
+                ),
+            );
+        }
+        Ok(())
+    }
+
+    /// Reads a TOML file of these keys (missing keys keep the defaults).
+    pub fn from_toml_file(path: &Path) -> Result<Self, JobError> {
+        let text = std::fs::read_to_string(path).map_err(|e| JobError::Config {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let cfg: Self = toml::from_str(&text).map_err(|e| JobError::Config {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        cfg.validate().map_err(|e| JobError::Config {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Ok(cfg)
+    }
+}
+
+/// Network rate, Hz (spec section 6).
+pub const NETWORK_HZ: f64 = 4.0;
+
+/// Who drives the regressor's evidence in a trial.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TrialKind {
+    /// The simulated human leads toward the target; the evidence is the measured posture.
+    Human,
+    /// No human; the target primitive is played back as the evidence (Table II "Simulation").
+    Playback,
+}
+
+/// One network step of a trial.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepRecord {
+    /// Network output for the next step, rad (12).
+    pub theta_net: [f64; N_LEARNED],
+    /// Measured arm posture the step started from, rad (12).
+    pub theta_hat: [f64; N_LEARNED],
+    /// Observer class of `theta_net`.
+    pub class_net: usize,
+    /// Observer class of `theta_hat`.
+    pub class_hat: usize,
+    /// `E_t`: sum over the 12 arm joints of `|tau_ext_hat|` at the step, N m.
+    pub effort: f64,
+    /// Arm joints in the compliant scheme at the step.
+    pub compliant: usize,
+    /// Mean summed force magnitude of the human's two hands over the step, N.
+    pub human_force: f64,
+    /// Whether the window was regressed at this step.
+    pub regressed: bool,
+}
+
+/// One trial: its identity and its steps.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrialTrace {
+    /// Profile index into [`PROFILES`].
+    pub profile: usize,
+    /// Pairing index into [`PAIRINGS`].
+    pub pairing: usize,
+    /// Trial index 1..=3, or 0 for the playback simulation.
+    pub trial: usize,
+    /// The trial's seed.
+    pub seed: u64,
+    /// The steps.
+    pub steps: Vec<StepRecord>,
+}
+
+/// Summary numbers of one trial.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TrialSummary {
+    /// p(I): fraction of steps whose `theta_net` is classified as the target.
+    pub p_i: f64,
+    /// p(B): fraction of steps whose `theta_hat` is classified as the target.
+    pub p_b: f64,
+    /// Mean of `E_t` over the steps, N m.
+    pub effort_mean: f64,
+    /// Standard deviation of `E_t` over the steps, N m.
+    pub effort_sd: f64,
+    /// Mean share of arm joints in the compliant scheme.
+    pub compliant_share: f64,
+}
+
+impl TrialTrace {
+    /// The trial's p(I), p(B) and effort statistics for the target class `target`.
+    pub fn summary(&self, target: usize) -> TrialSummary {
+        let n = self.steps.len().max(1) as f64;
+        let frac =
+            |f: &dyn Fn(&StepRecord) -> bool| self.steps.iter().filter(|s| f(s)).count() as f64 / n;
+        let mean = self.steps.iter().map(|s| s.effort).sum::<f64>() / n;
+        let var = self
+            .steps
+            .iter()
+            .map(|s| (s.effort - mean).powi(2))
+            .sum::<f64>()
+            / n;
+        TrialSummary {
+            p_i: frac(&|s| s.class_net == target),
+            p_b: frac(&|s| s.class_hat == target),
+            effort_mean: mean,
+            effort_sd: var.sqrt(),
+            compliant_share: self.steps.iter().map(|s| s.compliant as f64).sum::<f64>()
+                / (n * N_LEARNED as f64),
+        }
+    }
+}
+
+/// The seed of a trial: distinct for every (base seed, profile, pairing, trial).
+pub fn trial_seed(base: u64, profile: usize, pairing: usize, trial: usize) -> u64 {
+    base.wrapping_mul(1_000_003)
+        .wrapping_add((profile * 100 + pairing * 10 + trial) as u64)
+}
+
+/// The robot's start posture: the intention's first posture on the arms, the controller's held
+/// reference on the torso and head.
+fn start_posture(first: &[f64], held: &[f64; N_HELD]) -> [f64; N_JOINTS] {
+    let mut q = [0.0; N_JOINTS];
+    q[..N_LEARNED].copy_from_slice(&first[..N_LEARNED]);
+    q[N_LEARNED..].copy_from_slice(held);
+    q
+}
+
+fn other(e: impl std::fmt::Display) -> JobError {
+    JobError::Other(e.to_string())
+}
+
+/// Runs one trial of `cfg.steps` network steps. `primitives[k]` is primitive `k` (`T x 12`,
+/// rad, in the observer's label order); the robot intends `intention` (an index into the
+/// model's sequences) and the human (or the playback) targets `primitives[target]`.
+#[allow(clippy::too_many_arguments)]
+pub fn run_trial(
+    model: &Model,
+    observer: &Observer,
+    primitives: &[Vec<f64>],
+    intention: usize,
+    target: usize,
+    kind: TrialKind,
+    trial: usize,
+    seed: u64,
+    cfg: &ProtocolConfig,
+) -> Result<Vec<StepRecord>, JobError> {
+    let j = N_LEARNED;
+    let prim_t = &primitives[target];
+    let t_len = prim_t.len() / j;
+    if t_len == 0 || prim_t.len() != t_len * j {
+        return Err(other(format!(
+            "target primitive of {} values is not a whole number of {j}-joint postures",
+            prim_t.len()
+        )));
+    }
+    let label = &model.labels[intention];
+    let own = observer
+        .labels()
+        .iter()
+        .position(|l| l == label)
+        .ok_or_else(|| other(format!("observer has no class '{label}'")))?;
+    let q0 = start_posture(&primitives[own][..j], &cfg.controller.held_reference);
+    let plant_cfg = PlantConfig {
+        seed,
+        ..cfg.plant.clone()
+    };
+    let mut lp = ControlLoop::new(plant_cfg, cfg.controller.clone(), &q0).map_err(other)?;
+    let mut net = [0.0; N_LEARNED];
+    net.copy_from_slice(&q0[..N_LEARNED]);
+    for _ in 0..cfg.controller.calibration_ticks {
+        lp.period(&net, |_, _| {}).map_err(other)?;
+    }
+    let mut reg = Regressor::new(
+        &model.net,
+        &model.a,
+        RegressorConfig {
+            intention,
+            seed,
+            ..cfg.regressor.clone()
+        },
+    )
+    .map_err(other)?;
+    let mut human = match kind {
+        TrialKind::Human => Some(
+            Human::new(&cfg.human, lp.plant.model(), prim_t, trial.max(1), seed).map_err(other)?,
+        ),
+        TrialKind::Playback => None,
+    };
+    let periods = (cfg.controller.tick_rate_hz / NETWORK_HZ).round() as usize;
+    let mut steps = Vec::with_capacity(cfg.steps);
+    let mut theta_hat = [0.0; N_LEARNED];
+    for n in 1..=cfg.steps {
+        theta_hat.copy_from_slice(&lp.input().theta_hat[..N_LEARNED]);
+        let evidence: &[f64] = match kind {
+            TrialKind::Human => &theta_hat,
+            TrialKind::Playback => {
+                let k = (n + t_len - 2) % t_len;
+                &prim_t[k * j..(k + 1) * j]
+            }
+        };
+        let out = reg.step(evidence).map_err(other)?;
+        net.copy_from_slice(&out.theta_net);
+        let regressed = out.regressed;
+        if let Some(h) = human.as_mut() {
+            h.observe(&theta_hat);
+        }
+        let mut force = 0.0;
+        let mut last = None;
+        for _ in 0..periods {
+            let o = lp
+                .period(&net, |plant, w| {
+                    if let Some(h) = human.as_mut() {
+                        h.act(plant, w);
+                    }
+                })
+                .map_err(other)?;
+            last = Some((
+                o.tau_ext_hat[..N_LEARNED]
+                    .iter()
+                    .map(|v| v.abs())
+                    .sum::<f64>(),
+                o.mode[..N_LEARNED]
+                    .iter()
+                    .filter(|&&m| m == JointMode::Compliant)
+                    .count(),
+            ));
+            if let Some(h) = human.as_ref() {
+                force += h.last_force().iter().sum::<f64>();
+            }
+        }
+        let (effort, compliant) = last.unwrap_or((0.0, 0));
+        steps.push(StepRecord {
+            theta_net: net,
+            theta_hat,
+            class_net: observer.classify(&net).map_err(other)?,
+            class_hat: observer.classify(&theta_hat).map_err(other)?,
+            effort,
+            compliant,
+            human_force: force / periods as f64,
+            regressed,
+        });
+    }
+    Ok(steps)
+}
+
+/// Outcome of [`run_protocol`].
+#[derive(Debug, Clone)]
+pub struct ProtocolReport {
+    /// The tables in markdown, side by side with the paper's numbers.
+    pub markdown: String,
+    /// The run directory.
+    pub out: PathBuf,
+}
+
+/// Mean over pairings of the summaries of (profile, trial); trial 0 is the simulation row.
+fn cell(traces: &[(TrialTrace, TrialSummary)], profile: usize, trial: usize) -> [f64; 4] {
+    let sel: Vec<&TrialSummary> = traces
+        .iter()
+        .filter(|(t, _)| t.profile == profile && t.trial == trial)
+        .map(|(_, s)| s)
+        .collect();
+    let n = sel.len().max(1) as f64;
+    [
+        sel.iter().map(|s| s.p_i).sum::<f64>() / n,
+        sel.iter().map(|s| s.p_b).sum::<f64>() / n,
+        sel.iter().map(|s| s.effort_mean).sum::<f64>() / n,
+        sel.iter().map(|s| s.effort_sd).sum::<f64>() / n,
+    ]
+}
+
+/// The protocol: trains the observer on `dataset`, loads `runs/train-{rigid,mod,flex}`, runs
+/// every (profile, pairing, trial) and the playback simulations, and writes into the run
+/// directory `out` (manifest, `observer.json`, `trials.csv`, `summary.csv`, `table2.csv`,
+/// `table3.csv`, `tables.md`) and Fig. 8 (`fig8_pca.{png,svg}`) with copies of the tables
+/// (`protocol_table2.csv`, `protocol_table3.csv`, `protocol_tables.md`) into `figures`.
+pub fn run_protocol(
+    runs: &Path,
+    dataset: &Path,
+    out: &Path,
+    figures: &Path,
+    cfg: &ProtocolConfig,
+) -> Result<ProtocolReport, JobError> {
+    cfg.validate()?;
+    let ds = Dataset::load(dataset)?;
+    let (observer, obs_report) = Observer::train(&ds, &cfg.observer).map_err(other)?;
+    let labels: Vec<String> = observer.labels().to_vec();
+    let primitives: Vec<Vec<f64>> = labels
+        .iter()
+        .map(|l| {
+            ds.sequence(l)
+                .map(|s| s.values().to_vec())
+                .ok_or_else(|| other(format!("{}: no sequence '{l}'", dataset.display())))
+        })
+        .collect::<Result<_, _>>()?;
+    let models: Vec<Model> = PROFILES
+        .iter()
+        .map(|(p, _)| load_run_model(&runs.join(format!("train-{p}"))))
+        .collect::<Result<_, _>>()?;
+    let index = |names: &[String], l: &str, what: &str| {
+        names
+            .iter()
+            .position(|n| n == l)
+            .ok_or_else(|| other(format!("{what} has no primitive '{l}'")))
+    };
+    // A protocol run is deterministic from its config: a new run replaces an old one.
+    if out.join(crate::run::MANIFEST_FILE).exists() {
+        std::fs::remove_file(out.join(crate::run::MANIFEST_FILE))
+            .map_err(|e| other(format!("{}: {e}", out.display())))?;
+    }
+    let config = serde_json::to_value(cfg).map_err(other)?;
+    let mut run = RunDir::create(out, config, cfg.seed)?;
+    observer.save(&run.file("observer.json")?).map_err(other)?;
+    run.write_json("observer_report.json", &obs_report)?;
+
+    // (profile, pairing, trial); trial 0 = playback simulation.
+    let jobs: Vec<(usize, usize, usize)> = (0..PROFILES.len())
+        .flat_map(|p| {
+            (0..PAIRINGS.len()).flat_map(move |k| (0..=cfg.trials).map(move |t| (p, k, t)))
+        })
+        .collect();
+    let bar = ProgressBar::new(jobs.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "protocol [{bar:40}] {pos}/{len} trials, {elapsed} (eta {eta})",
+        )
+        .map_err(other)?
+        .progress_chars("=> "),
+    );
+    let threads = cfg.threads.min(jobs.len());
+    let results: Vec<Result<Vec<TrialTrace>, JobError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|w| {
+                let (jobs, models, primitives, observer, labels, bar) =
+                    (&jobs, &models, &primitives, &observer, &labels, &bar);
+                scope.spawn(move || {
+                    jobs.iter()
+                        .skip(w)
+                        .step_by(threads)
+                        .map(|&(p, k, t)| {
+                            let (il, hl) = PAIRINGS[k];
+                            let intention = index(&models[p].labels, il, "model")?;
+                            let target = index(labels, hl, "observer")?;
+                            let kind = if t == 0 {
+                                TrialKind::Playback
+                            } else {
+                                TrialKind::Human
+                            };
+                            let seed = trial_seed(cfg.seed, p, k, t);
+                            let steps = run_trial(
+                                &models[p], observer, primitives, intention, target, kind, t, seed,
+                                cfg,
+                            )?;
+                            bar.inc(1);
+                            Ok(TrialTrace {
+                                profile: p,
+                                pairing: k,
+                                trial: t,
+                                seed,
+                                steps,
+                            })
+                        })
+                        .collect()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(other("protocol worker panicked")))
+            })
+            .collect()
+    });
+    bar.finish();
+    let mut traces = Vec::with_capacity(jobs.len());
+    for r in results {
+        traces.extend(r?);
+    }
+    traces.sort_by_key(|t| (t.profile, t.pairing, t.trial));
+    let summarised: Vec<(TrialTrace, TrialSummary)> = traces
+        .into_iter()
+        .map(|t| {
+            let target = index(&labels, PAIRINGS[t.pairing].1, "observer")?;
+            let s = t.summary(target);
+            Ok((t, s))
+        })
+        .collect::<Result<_, JobError>>()?;
+
+    write_trials_csv(&run, &summarised, &labels)?;
+    let md = tables(&run, &summarised, cfg, &obs_report.test_accuracy)?;
+    fig8(&summarised, &labels, cfg, figures)?;
+    run.write_bytes("tables.md", md.as_bytes())?;
+    for name in ["table2.csv", "table3.csv"] {
+        let bytes = std::fs::read(out.join(name))
+            .map_err(|e| other(format!("{}: {e}", out.join(name).display())))?;
+        let dst = figures.join(format!("protocol_{name}"));
+        crate::atomic::write_atomic(&dst, &bytes)
+            .map_err(|e| other(format!("{}: {e}", dst.display())))?;
+    }
+    let dst = figures.join("protocol_tables.md");
+    crate::atomic::write_atomic(&dst, md.as_bytes())
+        .map_err(|e| other(format!("{}: {e}", dst.display())))?;
+    run.finish()?;
+    Ok(ProtocolReport {
+        markdown: md,
+        out: out.to_path_buf(),
+    })
+}
+
+fn kind_name(trial: usize) -> String {
+    if trial == 0 {
+        "simulation".into()
+    } else {
+        format!("trial {trial}")
+    }
+}
+
+fn write_trials_csv(
+    run: &RunDir,
+    traces: &[(TrialTrace, TrialSummary)],
+    labels: &[String],
+) -> Result<(), JobError> {
+    let mut headers: Vec<String> = [
+        "profile",
+        "intention",
+        "target",
+        "trial",
+        "seed",
+        "step",
+        "class_net",
+        "class_hat",
+        "effort",
+        "compliant",
+        "human_force",
+        "regressed",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    headers.extend((0..N_LEARNED).map(|i| format!("theta_net_{i}")));
+    headers.extend((0..N_LEARNED).map(|i| format!("theta_hat_{i}")));
+    let h: Vec<&str> = headers.iter().map(String::as_str).collect();
+    run.write_csv(
+        "trials.csv",
+        &h,
+        traces.iter().flat_map(|(t, _)| {
+            t.steps.iter().enumerate().map(move |(n, s)| {
+                let mut row = vec![
+                    PROFILES[t.profile].0.to_string(),
+                    PAIRINGS[t.pairing].0.to_string(),
+                    PAIRINGS[t.pairing].1.to_string(),
+                    t.trial.to_string(),
+                    t.seed.to_string(),
+                    (n + 1).to_string(),
+                    labels[s.class_net].clone(),
+                    labels[s.class_hat].clone(),
+                    format!("{:.6}", s.effort),
+                    s.compliant.to_string(),
+                    format!("{:.6}", s.human_force),
+                    s.regressed.to_string(),
+                ];
+                row.extend(s.theta_net.iter().map(|v| format!("{v:.6}")));
+                row.extend(s.theta_hat.iter().map(|v| format!("{v:.6}")));
+                row
+            })
+        }),
+    )?;
+    run.write_csv(
+        "summary.csv",
+        &[
+            "profile",
+            "intention",
+            "target",
+            "trial",
+            "seed",
+            "p_i",
+            "p_b",
+            "effort_mean",
+            "effort_sd",
+            "compliant_share",
+        ],
+        traces.iter().map(|(t, s)| {
+            vec![
+                PROFILES[t.profile].0.to_string(),
+                PAIRINGS[t.pairing].0.to_string(),
+                PAIRINGS[t.pairing].1.to_string(),
+                t.trial.to_string(),
+                t.seed.to_string(),
+                s.p_i.to_string(),
+                s.p_b.to_string(),
+                s.effort_mean.to_string(),
+                s.effort_sd.to_string(),
+                s.compliant_share.to_string(),
+            ]
+        }),
+    )?;
+    Ok(())
+}
+
+/// Tables II and III (CSV and markdown, with the paper's numbers).
+fn tables(
+    run: &RunDir,
+    traces: &[(TrialTrace, TrialSummary)],
+    cfg: &ProtocolConfig,
+    observer_accuracy: &f64,
+) -> Result<String, JobError> {
+    let np = PROFILES.len();
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "Protocol: {} pairings x {np} profiles x {} trials x {} steps (seed {}), plus one \
+         playback simulation per pairing and profile. Observer test accuracy {:.1} %.\n",
+        PAIRINGS.len(),
+        cfg.trials,
+        cfg.steps,
+        cfg.seed,
+        100.0 * observer_accuracy
+    );
+    let _ = writeln!(
+        md,
+        "Table II: p(I) / p(B), mean over the {} pairings (paper in brackets).\n",
+        PAIRINGS.len()
+    );
+    let _ = writeln!(md, "| data | rigid | moderate | flexible |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    let mut rows2 = Vec::new();
+    for (t, paper) in PAPER_TABLE2.iter().enumerate().take(cfg.trials + 1) {
+        let name = if t == 0 {
+            "Simulation".into()
+        } else {
+            format!("Trial {t}")
+        };
+        let mut line = format!("| {name} |");
+        for (p, &(pi, pb)) in paper.iter().enumerate() {
+            let c = cell(traces, p, t);
+            let _ = write!(line, " {:.3} / {:.3} ({pi:.3} / {pb:.3}) |", c[0], c[1]);
+            rows2.push(vec![
+                kind_name(t),
+                PROFILES[p].0.to_string(),
+                c[0].to_string(),
+                c[1].to_string(),
+                pi.to_string(),
+                pb.to_string(),
+            ]);
+        }
+        let _ = writeln!(md, "{line}");
+    }
+    run.write_csv(
+        "table2.csv",
+        &["data", "profile", "p_i", "p_b", "paper_p_i", "paper_p_b"],
+        rows2,
+    )?;
+
+    let _ = writeln!(
+        md,
+        "\nTable III: effort E_t (sum of |tau_ext_hat| over the 12 arm joints, N m), mean +- sd \
+         over the {} steps of each trial.\n",
+        cfg.steps
+    );
+    let _ = writeln!(md, "| pairing | trial | rigid | moderate | flexible |");
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let mut rows3 = Vec::new();
+    let mut grand = [0.0; 3];
+    let mut n_cells = 0usize;
+    for (k, (i, h)) in PAIRINGS.iter().enumerate() {
+        for t in 1..=cfg.trials {
+            let mut line = format!("| {i}{h} | {t} |");
+            for (p, g) in grand.iter_mut().enumerate() {
+                let (_, s) = traces
+                    .iter()
+                    .find(|(x, _)| x.profile == p && x.pairing == k && x.trial == t)
+                    .ok_or_else(|| other("missing trial"))?;
+                let _ = write!(line, " {:.2} +- {:.2} |", s.effort_mean, s.effort_sd);
+                *g += s.effort_mean;
+                rows3.push(vec![
+                    format!("{i}{h}"),
+                    t.to_string(),
+                    PROFILES[p].0.to_string(),
+                    s.effort_mean.to_string(),
+                    s.effort_sd.to_string(),
+                ]);
+            }
+            n_cells += 1;
+            let _ = writeln!(md, "{line}");
+        }
+    }
+    let n = n_cells.max(1) as f64;
+    let _ = writeln!(
+        md,
+        "| grand mean | | {:.2} (paper {:.2}) | {:.2} (paper {:.2}) | {:.2} (paper {:.2}) |",
+        grand[0] / n,
+        PAPER_EFFORT[0],
+        grand[1] / n,
+        PAPER_EFFORT[1],
+        grand[2] / n,
+        PAPER_EFFORT[2]
+    );
+    let sim: Vec<f64> = (0..np).map(|p| cell(traces, p, 0)[2]).collect();
+    let _ = writeln!(
+        md,
+        "\nEffort floor without a human (playback simulation, mean E_t): rigid {:.3}, moderate \
+         {:.3}, flexible {:.3} N m.",
+        sim[0], sim[1], sim[2]
+    );
+    run.write_csv(
+        "table3.csv",
+        &["pairing", "trial", "profile", "effort_mean", "effort_sd"],
+        rows3,
+    )?;
+    Ok(md)
+}
+
+/// Fig. 8: PCA of theta_hat and theta_net over pairing B -> C, the last trial, per profile, the
+/// trajectories coloured by the observer's class.
+fn fig8(
+    traces: &[(TrialTrace, TrialSummary)],
+    labels: &[String],
+    cfg: &ProtocolConfig,
+    figures: &Path,
+) -> Result<(), JobError> {
+    let k = PAIRINGS
+        .iter()
+        .position(|&(i, h)| i == "B" && h == "C")
+        .unwrap_or(0);
+    let mut panels = Vec::new();
+    for (p, name) in PROFILE_NAMES.iter().enumerate() {
+        let (t, _) = traces
+            .iter()
+            .find(|(x, _)| x.profile == p && x.pairing == k && x.trial == cfg.trials)
+            .ok_or_else(|| other("fig8: missing trial"))?;
+        let mut data = Vec::with_capacity(2 * t.steps.len() * N_LEARNED);
+        for s in &t.steps {
+            data.extend_from_slice(&s.theta_hat);
+        }
+        for s in &t.steps {
+            data.extend_from_slice(&s.theta_net);
+        }
+        let rows = 2 * t.steps.len();
+        let pca = Pca::fit(&data, rows, N_LEARNED, 2).map_err(other)?;
+        let proj = pca.transform(&data).map_err(other)?;
+        for (half, what) in [(0usize, "theta_hat"), (1, "theta_net")] {
+            let n = t.steps.len();
+            let classes: Vec<usize> = t
+                .steps
+                .iter()
+                .map(|s| if half == 0 { s.class_hat } else { s.class_net })
+                .collect();
+            let pts: Vec<(f64, f64)> = (0..n)
+                .map(|i| (proj[2 * (half * n + i)], proj[2 * (half * n + i) + 1]))
+                .collect();
+            let mut series = Vec::new();
+            let mut shown = [false; 3];
+            let mut start = 0;
+            while start < n {
+                let c = classes[start];
+                let mut end = start + 1;
+                while end < n && classes[end] == c {
+                    end += 1;
+                }
+                // Segments overlap by one point so the trajectory stays connected.
+                let seg = pts[start..(end + 1).min(n)].to_vec();
+                let label = if c < 3 && !shown[c] {
+                    shown[c] = true;
+                    format!("class {}", labels[c])
+                } else {
+                    String::new()
+                };
+                let mut tr = Trajectory::new(label, seg).with_color(PRIMITIVE_COLORS[c % 3].1);
+                tr.point_size = 2;
+                tr.start_marker = start == 0;
+                tr.end_marker = end == n;
+                series.push(tr);
+                start = end;
+            }
+            panels.push(Panel::Scatter(ScatterChart {
+                title: format!("{name}: {what}"),
+                x_label: format!("PC1 ({:.0} %)", 100.0 * pca.explained_variance_ratio[0]),
+                y_label: format!("PC2 ({:.0} %)", 100.0 * pca.explained_variance_ratio[1]),
+                series,
+                legend: Legend::OutsideRight,
+                ..ScatterChart::default()
+            }));
+        }
+    }
+    std::fs::create_dir_all(figures).map_err(|e| other(format!("{}: {e}", figures.display())))?;
+    Figure::grid(
+        format!(
+            "Fig. 8: PCA of theta_hat and theta_net, intention B, human target C, trial {}",
+            cfg.trials
+        ),
+        PROFILE_NAMES.len(),
+        2,
+        panels,
+    )
+    .save(figures.join("fig8_pca"))
+    .map_err(other)?;
+    Ok(())
+}

@@ -1,0 +1,163 @@
+//! The trial loop of the protocol on a short trial: determinism, the human's effect on effort,
+//! the metrics, seeds and config errors.
+use experiment::dataset::Dataset;
+use experiment::observer::{Observer, ObserverConfig};
+use experiment::protocol::{run_trial, trial_seed, ProtocolConfig, TrialKind, TrialTrace};
+use mtrnn_cells::model_file::Model;
+use mtrnn_cells::{AVars, Network, NetworkConfig};
+use pvrnn_core::{rng_from_seed, SoftmaxCode};
+
+fn dataset() -> Dataset {
+    Dataset::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../datasets/primitives"
+    ))
+    .unwrap()
+}
+
+/// An untrained paper-sized network with three sequences: the loop, not the learning, is
+/// under test.
+fn model() -> Model {
+    let mut rng = rng_from_seed(3);
+    let net =
+        Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let mut a = AVars::zeros(&net.config, 3, 90);
+    a.init(&net.config, &mut rng);
+    Model {
+        net,
+        a,
+        labels: vec!["A".into(), "B".into(), "C".into()],
+    }
+}
+
+fn short_cfg() -> ProtocolConfig {
+    let mut cfg = ProtocolConfig {
+        steps: 24,
+        ..ProtocolConfig::default()
+    };
+    cfg.regressor.window = 8;
+    cfg.regressor.iterations = 4;
+    cfg
+}
+
+struct Setup {
+    model: Model,
+    observer: Observer,
+    prims: Vec<Vec<f64>>,
+}
+
+fn setup() -> Setup {
+    let ds = dataset();
+    let (observer, _) = Observer::train(&ds, &ObserverConfig::default()).unwrap();
+    let prims = observer
+        .labels()
+        .iter()
+        .map(|l| ds.sequence(l).unwrap().values().to_vec())
+        .collect();
+    Setup {
+        model: model(),
+        observer,
+        prims,
+    }
+}
+
+fn trial(s: &Setup, kind: TrialKind, seed: u64, cfg: &ProtocolConfig) -> TrialTrace {
+    // Intention B (model sequence 1), target C (observer class 2).
+    let steps = run_trial(&s.model, &s.observer, &s.prims, 1, 2, kind, 1, seed, cfg).unwrap();
+    TrialTrace {
+        profile: 0,
+        pairing: 3,
+        trial: 1,
+        seed,
+        steps,
+    }
+}
+
+#[test]
+fn trials_are_reproducible_and_the_human_costs_effort() {
+    let s = setup();
+    let cfg = short_cfg();
+    let a = trial(&s, TrialKind::Human, 7, &cfg);
+    let b = trial(&s, TrialKind::Human, 7, &cfg);
+    assert_eq!(a, b, "same seed, same trial");
+    assert_eq!(a.steps.len(), cfg.steps);
+    let c = trial(&s, TrialKind::Human, 8, &cfg);
+    assert_ne!(a, c, "another seed draws other noise");
+    let sim = trial(&s, TrialKind::Playback, 7, &cfg);
+    assert!(sim.steps.iter().all(|r| r.human_force == 0.0));
+    let force = a.steps.iter().map(|r| r.human_force).sum::<f64>() / a.steps.len() as f64;
+    assert!(force > 0.5, "the human pushes: mean force {force} N");
+    // The human's push shows in the external-torque estimate: the effort with the human
+    // exceeds the floor without one (model error and sensor noise only).
+    let (e_h, e_s) = (a.summary(2).effort_mean, sim.summary(2).effort_mean);
+    assert!(
+        e_h > 2.0 * e_s && e_h > 0.2,
+        "effort {e_h} with, {e_s} without the human"
+    );
+    // Regression starts once the window is full.
+    assert!(!a.steps[..cfg.regressor.window].iter().any(|r| r.regressed));
+    assert!(a.steps[cfg.regressor.window + 1..]
+        .iter()
+        .all(|r| r.regressed));
+    for r in &a.steps {
+        assert!(r.effort.is_finite() && r.effort >= 0.0);
+        assert!(r
+            .theta_net
+            .iter()
+            .chain(&r.theta_hat)
+            .all(|v| v.is_finite()));
+        assert!(r.class_net < 3 && r.class_hat < 3);
+    }
+}
+
+#[test]
+fn summary_counts_the_target_class() {
+    let s = setup();
+    let t = trial(&s, TrialKind::Playback, 1, &short_cfg());
+    let n = t.steps.len() as f64;
+    for target in 0..3 {
+        let sm = t.summary(target);
+        let pi = t.steps.iter().filter(|r| r.class_net == target).count() as f64 / n;
+        let pb = t.steps.iter().filter(|r| r.class_hat == target).count() as f64 / n;
+        assert_eq!((sm.p_i, sm.p_b), (pi, pb));
+    }
+    let total: f64 = (0..3).map(|c| t.summary(c).p_i).sum();
+    assert!((total - 1.0).abs() < 1e-12, "classes partition the steps");
+    let sm = t.summary(0);
+    assert!(sm.effort_sd >= 0.0 && (0.0..=1.0).contains(&sm.compliant_share));
+}
+
+#[test]
+fn trial_seeds_are_distinct() {
+    let mut seen = std::collections::HashSet::new();
+    for p in 0..3 {
+        for k in 0..6 {
+            for t in 0..=3 {
+                assert!(seen.insert(trial_seed(1, p, k, t)), "({p}, {k}, {t})");
+            }
+        }
+    }
+    assert_ne!(trial_seed(1, 0, 0, 1), trial_seed(2, 0, 0, 1));
+}
+
+#[test]
+fn config_errors_name_the_key() {
+    let bad = |f: &dyn Fn(&mut ProtocolConfig), key: &str| {
+        let mut c = ProtocolConfig::default();
+        f(&mut c);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains(key), "{e}");
+    };
+    bad(&|c| c.steps = 0, "steps");
+    bad(&|c| c.trials = 4, "trials");
+    bad(&|c| c.threads = 0, "threads");
+    bad(&|c| c.controller.tick_rate_hz = 90.0, "tick_rate_hz");
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("protocol.toml");
+    std::fs::write(&p, "steps = 10\nbogus = 1\n").unwrap();
+    let e = ProtocolConfig::from_toml_file(&p).unwrap_err().to_string();
+    assert!(e.contains("protocol.toml") && e.contains("bogus"), "{e}");
+    std::fs::write(&p, "steps = 10\ntrials = 2\n").unwrap();
+    let c = ProtocolConfig::from_toml_file(&p).unwrap();
+    assert_eq!((c.steps, c.trials), (10, 2));
+}
