@@ -161,3 +161,18 @@ fn config_errors_name_the_key() {
     let c = ProtocolConfig::from_toml_file(&p).unwrap();
     assert_eq!((c.steps, c.trials), (10, 2));
 }
+
+#[test]
+fn committed_sensitivity_configs_load() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/configs");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let c = ProtocolConfig::from_toml_file(&path).unwrap();
+            assert_ne!(c.human, experiment::human::HumanConfig::default(), "{path:?}");
+            n += 1;
+        }
+    }
+    assert_eq!(n, 3, "softer, soft, strong");
+}
