@@ -170,7 +170,11 @@ fn committed_sensitivity_configs_load() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let c = ProtocolConfig::from_toml_file(&path).unwrap();
-            assert_ne!(c.human, experiment::human::HumanConfig::default(), "{path:?}");
+            assert_ne!(
+                c.human,
+                experiment::human::HumanConfig::default(),
+                "{path:?}"
+            );
             n += 1;
         }
     }
