@@ -11,6 +11,7 @@
 //! - [`observer`]: the regression observer (posture -> primitive class);
 //! - [`human`]: the simulated human who leads the robot toward a target primitive;
 //! - [`protocol`]: the 54-trial interaction protocol, Tables II and III, Fig. 8;
+//! - [`parallel`]: a scoped worker pool over independent jobs, results in job order;
 //! - [`atomic`]: the atomic file write (temporary file in the same directory, then rename).
 //!
 //! Documentation: `docs/datasets.md` and `docs/figures.md`.
@@ -22,6 +23,7 @@ pub mod eval;
 pub mod figures;
 pub mod human;
 pub mod observer;
+pub mod parallel;
 pub mod pca;
 pub mod plot;
 pub mod primitives;

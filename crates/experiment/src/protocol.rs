@@ -31,6 +31,7 @@ use crate::dataset::Dataset;
 use crate::figures::load_run_model;
 use crate::human::{Human, HumanConfig};
 use crate::observer::{Observer, ObserverConfig};
+use crate::parallel::par_map;
 use crate::pca::Pca;
 use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS};
 use crate::run::RunDir;
@@ -469,57 +470,41 @@ pub fn run_protocol(
         .map_err(other)?
         .progress_chars("=> "),
     );
-    let threads = cfg.threads.min(jobs.len());
-    let results: Vec<Result<Vec<TrialTrace>, JobError>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|w| {
-                let (jobs, models, primitives, observer, labels, bar) =
-                    (&jobs, &models, &primitives, &observer, &labels, &bar);
-                scope.spawn(move || {
-                    jobs.iter()
-                        .skip(w)
-                        .step_by(threads)
-                        .map(|&(p, k, t)| {
-                            let (il, hl) = PAIRINGS[k];
-                            let intention = index(&models[p].labels, il, "model")?;
-                            let target = index(labels, hl, "observer")?;
-                            let kind = if t == 0 {
-                                TrialKind::Playback
-                            } else {
-                                TrialKind::Human
-                            };
-                            let seed = trial_seed(cfg.seed, p, k, t);
-                            let steps = run_trial(
-                                &models[p], observer, primitives, intention, target, kind, t, seed,
-                                cfg,
-                            )?;
-                            bar.inc(1);
-                            Ok(TrialTrace {
-                                profile: p,
-                                pairing: k,
-                                trial: t,
-                                seed,
-                                steps,
-                            })
-                        })
-                        .collect()
-                })
+    let traces = par_map(
+        &jobs,
+        cfg.threads,
+        |&(p, k, t)| {
+            let (il, hl) = PAIRINGS[k];
+            let intention = index(&models[p].labels, il, "model")?;
+            let target = index(&labels, hl, "observer")?;
+            let kind = if t == 0 {
+                TrialKind::Playback
+            } else {
+                TrialKind::Human
+            };
+            let seed = trial_seed(cfg.seed, p, k, t);
+            let steps = run_trial(
+                &models[p],
+                &observer,
+                &primitives,
+                intention,
+                target,
+                kind,
+                t,
+                seed,
+                cfg,
+            )?;
+            Ok(TrialTrace {
+                profile: p,
+                pairing: k,
+                trial: t,
+                seed,
+                steps,
             })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(other("protocol worker panicked")))
-            })
-            .collect()
-    });
+        },
+        || bar.inc(1),
+    )?;
     bar.finish();
-    let mut traces = Vec::with_capacity(jobs.len());
-    for r in results {
-        traces.extend(r?);
-    }
-    traces.sort_by_key(|t| (t.profile, t.pairing, t.trial));
     let summarised: Vec<(TrialTrace, TrialSummary)> = traces
         .into_iter()
         .map(|t| {

@@ -7,6 +7,7 @@
 
 use crate::dataset::Dataset;
 use crate::figures::load_run_model;
+use crate::parallel::par_map;
 use crate::pca::Pca;
 use crate::plot::{
     Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS, PROFILE_COLORS,
@@ -284,47 +285,26 @@ pub fn run_simulation_with(
     let jobs: Vec<(usize, usize, u64)> = (0..PROFILES.len())
         .flat_map(|p| (0..EVIDENCE.len()).flat_map(move |e| (0..seeds).map(move |s| (p, e, s))))
         .collect();
-    let threads = 2;
-    let results: Vec<Result<Vec<SimRun>, JobError>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|w| {
-                let (jobs, models, evidence, intentions) = (&jobs, &models, &evidence, &intentions);
-                scope.spawn(move || {
-                    jobs.iter()
-                        .skip(w)
-                        .step_by(threads)
-                        .map(|&(p, e, s)| {
-                            Ok(SimRun {
-                                profile: p,
-                                evidence: e,
-                                seed: s,
-                                trace: simulate_run(
-                                    &models[p],
-                                    intentions[p],
-                                    &evidence[e],
-                                    s,
-                                    steps,
-                                    regress_w.of_profile(p),
-                                )?,
-                            })
-                        })
-                        .collect()
-                })
+    let sims = par_map(
+        &jobs,
+        2,
+        |&(p, e, s)| {
+            Ok(SimRun {
+                profile: p,
+                evidence: e,
+                seed: s,
+                trace: simulate_run(
+                    &models[p],
+                    intentions[p],
+                    &evidence[e],
+                    s,
+                    steps,
+                    regress_w.of_profile(p),
+                )?,
             })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(other("simulation worker panicked")))
-            })
-            .collect()
-    });
-    let mut sims = Vec::with_capacity(jobs.len());
-    for r in results {
-        sims.extend(r?);
-    }
-    sims.sort_by_key(|r| (r.profile, r.evidence, r.seed));
+        },
+        || {},
+    )?;
 
     std::fs::create_dir_all(out).map_err(|e| other(format!("{}: {e}", out.display())))?;
     let mut headers: Vec<String> = ["profile", "evidence", "seed", "step", "loss"]
