@@ -273,9 +273,166 @@ fn other(e: impl std::fmt::Display) -> JobError {
     JobError::Other(e.to_string())
 }
 
-/// Runs one trial of `cfg.steps` network steps. `primitives[k]` is primitive `k` (`T x 12`,
-/// rad, in the observer's label order); the robot intends `intention` (an index into the
-/// model's sequences) and the human (or the playback) targets `primitives[target]`.
+/// One trial in progress: the closed loop of the module docs, one network step per
+/// [`Trial::step`]. Built once; stepping allocates nothing but the returned record.
+pub struct Trial<'a> {
+    lp: ControlLoop,
+    reg: Regressor,
+    human: Option<Human>,
+    observer: &'a Observer,
+    /// The target primitive, `T x 12`.
+    target: &'a [f64],
+    kind: TrialKind,
+    /// Controller periods per network step.
+    periods: usize,
+    /// Network steps taken.
+    n: usize,
+    theta_net: [f64; N_LEARNED],
+    theta_hat: [f64; N_LEARNED],
+}
+
+impl<'a> Trial<'a> {
+    /// A trial at its start: the robot at rest in its intention's first posture, the
+    /// controller calibrated. `primitives[k]` is primitive `k` (`T x 12`, rad, in the
+    /// observer's label order); the robot intends `intention` (an index into the model's
+    /// sequences) and the human (or the playback) targets `primitives[target]`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        model: &Model,
+        observer: &'a Observer,
+        primitives: &'a [Vec<f64>],
+        intention: usize,
+        target: usize,
+        kind: TrialKind,
+        trial: usize,
+        seed: u64,
+        cfg: &ProtocolConfig,
+    ) -> Result<Self, JobError> {
+        let j = N_LEARNED;
+        let prim_t = primitives
+            .get(target)
+            .ok_or_else(|| other(format!("no target primitive #{target}")))?;
+        let t_len = prim_t.len() / j;
+        if t_len == 0 || prim_t.len() != t_len * j {
+            return Err(other(format!(
+                "target primitive of {} values is not a whole number of {j}-joint postures",
+                prim_t.len()
+            )));
+        }
+        let label = model
+            .labels
+            .get(intention)
+            .ok_or_else(|| other(format!("model has no sequence #{intention}")))?;
+        let own = observer
+            .labels()
+            .iter()
+            .position(|l| l == label)
+            .ok_or_else(|| other(format!("observer has no class '{label}'")))?;
+        let q0 = start_posture(&primitives[own][..j], &cfg.controller.held_reference);
+        let plant_cfg = PlantConfig {
+            seed,
+            ..cfg.plant.clone()
+        };
+        let mut lp = ControlLoop::new(plant_cfg, cfg.controller.clone(), &q0).map_err(other)?;
+        let mut theta_net = [0.0; N_LEARNED];
+        theta_net.copy_from_slice(&q0[..N_LEARNED]);
+        for _ in 0..cfg.controller.calibration_ticks {
+            lp.period(&theta_net, |_, _| {}).map_err(other)?;
+        }
+        let reg = Regressor::new(
+            &model.net,
+            &model.a,
+            RegressorConfig {
+                intention,
+                seed,
+                ..cfg.regressor.clone()
+            },
+        )
+        .map_err(other)?;
+        let human = match kind {
+            TrialKind::Human => Some(
+                Human::new(&cfg.human, lp.plant.model(), prim_t, trial.max(1), seed)
+                    .map_err(other)?,
+            ),
+            TrialKind::Playback => None,
+        };
+        Ok(Self {
+            lp,
+            reg,
+            human,
+            observer,
+            target: prim_t,
+            kind,
+            periods: (cfg.controller.tick_rate_hz / NETWORK_HZ).round() as usize,
+            n: 0,
+            theta_net,
+            theta_hat: [0.0; N_LEARNED],
+        })
+    }
+
+    /// One network step: measure, regress and generate, then run the controller and the
+    /// plant (with the human) until the next network step.
+    pub fn step(&mut self) -> Result<StepRecord, JobError> {
+        let j = N_LEARNED;
+        self.n += 1;
+        self.theta_hat
+            .copy_from_slice(&self.lp.input().theta_hat[..N_LEARNED]);
+        let t_len = self.target.len() / j;
+        let evidence: &[f64] = match self.kind {
+            TrialKind::Human => &self.theta_hat,
+            TrialKind::Playback => {
+                let k = (self.n + t_len - 2) % t_len;
+                &self.target[k * j..(k + 1) * j]
+            }
+        };
+        let out = self.reg.step(evidence).map_err(other)?;
+        self.theta_net.copy_from_slice(&out.theta_net);
+        let regressed = out.regressed;
+        if let Some(h) = self.human.as_mut() {
+            h.observe(&self.theta_hat);
+        }
+        let (mut force, mut effort, mut compliant) = (0.0, 0.0, 0);
+        for _ in 0..self.periods {
+            let human = &mut self.human;
+            let o = self
+                .lp
+                .period(&self.theta_net, |plant, w| {
+                    if let Some(h) = human.as_mut() {
+                        h.act(plant, w);
+                    }
+                })
+                .map_err(other)?;
+            effort = o.tau_ext_hat[..N_LEARNED]
+                .iter()
+                .map(|v| v.abs())
+                .sum::<f64>();
+            compliant = o.mode[..N_LEARNED]
+                .iter()
+                .filter(|&&m| m == JointMode::Compliant)
+                .count();
+            if let Some(h) = self.human.as_ref() {
+                force += h.last_force().iter().sum::<f64>();
+            }
+        }
+        Ok(StepRecord {
+            theta_net: self.theta_net,
+            theta_hat: self.theta_hat,
+            class_net: self.observer.classify(&self.theta_net).map_err(other)?,
+            class_hat: self.observer.classify(&self.theta_hat).map_err(other)?,
+            effort,
+            compliant,
+            human_force: force / self.periods.max(1) as f64,
+            regressed,
+        })
+    }
+
+    /// Network steps taken.
+    pub fn steps_taken(&self) -> usize {
+        self.n
+    }
+}
+
+/// Runs one trial of `cfg.steps` network steps ([`Trial::new`], then [`Trial::step`]).
 #[allow(clippy::too_many_arguments)]
 pub fn run_trial(
     model: &Model,
@@ -288,103 +445,10 @@ pub fn run_trial(
     seed: u64,
     cfg: &ProtocolConfig,
 ) -> Result<Vec<StepRecord>, JobError> {
-    let j = N_LEARNED;
-    let prim_t = &primitives[target];
-    let t_len = prim_t.len() / j;
-    if t_len == 0 || prim_t.len() != t_len * j {
-        return Err(other(format!(
-            "target primitive of {} values is not a whole number of {j}-joint postures",
-            prim_t.len()
-        )));
-    }
-    let label = &model.labels[intention];
-    let own = observer
-        .labels()
-        .iter()
-        .position(|l| l == label)
-        .ok_or_else(|| other(format!("observer has no class '{label}'")))?;
-    let q0 = start_posture(&primitives[own][..j], &cfg.controller.held_reference);
-    let plant_cfg = PlantConfig {
-        seed,
-        ..cfg.plant.clone()
-    };
-    let mut lp = ControlLoop::new(plant_cfg, cfg.controller.clone(), &q0).map_err(other)?;
-    let mut net = [0.0; N_LEARNED];
-    net.copy_from_slice(&q0[..N_LEARNED]);
-    for _ in 0..cfg.controller.calibration_ticks {
-        lp.period(&net, |_, _| {}).map_err(other)?;
-    }
-    let mut reg = Regressor::new(
-        &model.net,
-        &model.a,
-        RegressorConfig {
-            intention,
-            seed,
-            ..cfg.regressor.clone()
-        },
-    )
-    .map_err(other)?;
-    let mut human = match kind {
-        TrialKind::Human => Some(
-            Human::new(&cfg.human, lp.plant.model(), prim_t, trial.max(1), seed).map_err(other)?,
-        ),
-        TrialKind::Playback => None,
-    };
-    let periods = (cfg.controller.tick_rate_hz / NETWORK_HZ).round() as usize;
-    let mut steps = Vec::with_capacity(cfg.steps);
-    let mut theta_hat = [0.0; N_LEARNED];
-    for n in 1..=cfg.steps {
-        theta_hat.copy_from_slice(&lp.input().theta_hat[..N_LEARNED]);
-        let evidence: &[f64] = match kind {
-            TrialKind::Human => &theta_hat,
-            TrialKind::Playback => {
-                let k = (n + t_len - 2) % t_len;
-                &prim_t[k * j..(k + 1) * j]
-            }
-        };
-        let out = reg.step(evidence).map_err(other)?;
-        net.copy_from_slice(&out.theta_net);
-        let regressed = out.regressed;
-        if let Some(h) = human.as_mut() {
-            h.observe(&theta_hat);
-        }
-        let mut force = 0.0;
-        let mut last = None;
-        for _ in 0..periods {
-            let o = lp
-                .period(&net, |plant, w| {
-                    if let Some(h) = human.as_mut() {
-                        h.act(plant, w);
-                    }
-                })
-                .map_err(other)?;
-            last = Some((
-                o.tau_ext_hat[..N_LEARNED]
-                    .iter()
-                    .map(|v| v.abs())
-                    .sum::<f64>(),
-                o.mode[..N_LEARNED]
-                    .iter()
-                    .filter(|&&m| m == JointMode::Compliant)
-                    .count(),
-            ));
-            if let Some(h) = human.as_ref() {
-                force += h.last_force().iter().sum::<f64>();
-            }
-        }
-        let (effort, compliant) = last.unwrap_or((0.0, 0));
-        steps.push(StepRecord {
-            theta_net: net,
-            theta_hat,
-            class_net: observer.classify(&net).map_err(other)?,
-            class_hat: observer.classify(&theta_hat).map_err(other)?,
-            effort,
-            compliant,
-            human_force: force / periods as f64,
-            regressed,
-        });
-    }
-    Ok(steps)
+    let mut t = Trial::new(
+        model, observer, primitives, intention, target, kind, trial, seed, cfg,
+    )?;
+    (0..cfg.steps).map(|_| t.step()).collect()
 }
 
 /// Outcome of [`run_protocol`].
