@@ -83,6 +83,10 @@ pub struct HumanConfig {
     pub tremor_cutoff_hz: f64,
     /// Grip ramp at the start of the trial (raised cosine), s (0.5).
     pub grip_ramp_s: f64,
+    /// Teacher (spec section 7, `docs/teaching.md`): the wanted phase advances with the human's
+    /// clock from step 0 at `steps_per_s` (plus the trial's lead) instead of locking to the
+    /// robot; [`Human::observe`] is ignored and the human never relaxes (false).
+    pub time_locked: bool,
 }
 
 impl Default for HumanConfig {
@@ -105,6 +109,7 @@ impl Default for HumanConfig {
             tremor_sd: 0.3,
             tremor_cutoff_hz: 8.0,
             grip_ramp_s: 0.5,
+            time_locked: false,
         }
     }
 }
@@ -481,6 +486,9 @@ impl Human {
 
     /// Effort factor now, 0..1 (0 inside the dead band); 0 before the first observation.
     pub fn relax(&self) -> f64 {
+        if self.cfg.time_locked {
+            return 1.0;
+        }
         let period = 1.0 / self.cfg.steps_per_s;
         let u = ((self.clock - self.t_lock) / period).clamp(0.0, 1.0);
         self.relax_from + (self.relax_to - self.relax_from) * u
@@ -552,9 +560,12 @@ impl Human {
     /// Once per network step (4 Hz), with the 12 measured arm angles: locks the phase.
     ///
     /// An observation with fewer than 12 values or a non-finite one is ignored (the human keeps
-    /// its phase).
+    /// its phase), and so is every observation of a `time_locked` human.
     pub fn observe(&mut self, theta_hat: &[f64]) {
-        if theta_hat.len() < N_ARM || theta_hat[..N_ARM].iter().any(|x| !x.is_finite()) {
+        if self.cfg.time_locked
+            || theta_hat.len() < N_ARM
+            || theta_hat[..N_ARM].iter().any(|x| !x.is_finite())
+        {
             return;
         }
         let theta = &theta_hat[..N_ARM];
@@ -613,14 +624,18 @@ impl Human {
     /// `plant.config().dt`).
     ///
     /// The plant must be built on the model given to [`Human::new`]. Before the first
-    /// [`Human::observe`] the human only holds on (tremor, no spring).
+    /// [`Human::observe`] the human only holds on (tremor, no spring), unless `time_locked`.
     pub fn act(&mut self, plant: &mut Plant, wrenches: &mut Vec<ExtForce>) {
         let dt = plant.config().dt;
         self.advance_tremor(dt);
         let phase = self.phase();
         self.set_wanted(phase);
         let gain = self.grip();
-        let relax = if self.locked { self.relax() } else { 0.0 };
+        let relax = if self.locked || self.cfg.time_locked {
+            self.relax()
+        } else {
+            0.0
+        };
         let q = plant.q();
         if q.len() == self.q_w.len() {
             let model = plant.model();
