@@ -40,6 +40,16 @@ enum Cmd {
         #[arg(long, default_value = "datasets/primitives")]
         out: PathBuf,
     },
+    /// Record A, B, C by kinesthetic teaching: a simulated demonstrator guides the compliant
+    /// robot (M_teach) along the designed primitives; the sensed angles are the data set.
+    Teach {
+        /// Output data-set directory.
+        #[arg(long, default_value = "datasets/taught")]
+        out: PathBuf,
+        /// TOML config (keys of `TeachConfig`; missing keys keep the defaults).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
     /// Train a cognitive profile (or all three in parallel with --all).
     Train(TrainArgs),
     /// Generate postures from a trained model with an intention.
@@ -293,6 +303,14 @@ fn run(cli: Cli) -> Res {
         } => {
             let r = experiment::simulate::run_simulation(&runs, &dataset, &out, seeds, steps)?;
             println!("{r}");
+        }
+        Cmd::Teach { out, config } => {
+            let cfg = match config {
+                Some(p) => experiment::teach::TeachConfig::from_toml_file(&p)?,
+                None => experiment::teach::TeachConfig::default(),
+            };
+            let r = experiment::teach::run_teach(&out, &cfg)?;
+            println!("{}\nwrote {}", r.markdown(), out.display());
         }
         Cmd::Protocol {
             runs,

@@ -11,8 +11,11 @@ use mtrnn_cells::{AVars, Network, NetworkConfig};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};
 
 fn bench(c: &mut Criterion) {
-    let ds = Dataset::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../datasets/primitives"))
-        .expect("committed data set loads");
+    let ds = Dataset::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../datasets/primitives"
+    ))
+    .expect("committed data set loads");
     let (observer, _) = Observer::train(&ds, &ObserverConfig::default()).expect("observer");
     let prims: Vec<Vec<f64>> = observer
         .labels()
@@ -30,8 +33,18 @@ fn bench(c: &mut Criterion) {
         labels: vec!["A".into(), "B".into(), "C".into()],
     };
     let cfg = ProtocolConfig::default();
-    let mut trial = Trial::new(&model, &observer, &prims, 1, 2, TrialKind::Human, 1, 1, &cfg)
-        .expect("trial");
+    let mut trial = Trial::new(
+        &model,
+        &observer,
+        &prims,
+        1,
+        2,
+        TrialKind::Human,
+        1,
+        1,
+        &cfg,
+    )
+    .expect("trial");
     for _ in 0..=cfg.regressor.window {
         trial.step().expect("step");
     }

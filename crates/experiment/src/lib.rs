@@ -29,6 +29,6 @@ pub mod plot;
 pub mod primitives;
 pub mod protocol;
 pub mod run;
-pub mod teach;
 pub mod simulate;
+pub mod teach;
 pub mod train;

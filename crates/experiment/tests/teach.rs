@@ -206,10 +206,22 @@ fn committed_taught_dataset_is_what_the_recording_makes() {
     let ds = Dataset::load(committed_dir()).unwrap_or_else(|e| panic!("{e}"));
     let cfg = TeachConfig::default();
     let (rec, _) = teach_primitives(&generate_primitives(cfg.designed_seed), &cfg).unwrap();
-    assert_eq!(
-        ds.sequences, rec.sequences,
-        "datasets/taught is stale: regenerate it (docs/teaching.md)"
-    );
+    // Equal up to the CSV's 1 micro-rad rounding (a rounding tie may fall either way).
+    assert_eq!(ds.sequences.len(), rec.sequences.len());
+    for (a, b) in ds.sequences.iter().zip(&rec.sequences) {
+        assert_eq!(a.label, b.label);
+        let worst = a
+            .values()
+            .iter()
+            .zip(b.values())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst <= 2e-6,
+            "datasets/taught/{}.csv is stale by {worst} rad: regenerate it (docs/teaching.md)",
+            a.label
+        );
+    }
     assert_eq!(ds.manifest, rec.manifest);
 }
 
