@@ -5,7 +5,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use experiment::dataset::Dataset;
 use experiment::observer::{Observer, ObserverConfig};
-use experiment::protocol::{ProtocolConfig, Trial, TrialKind};
+use experiment::protocol::{ProtocolConfig, Trial, TrialKind, TrialSpec};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::{AVars, Network, NetworkConfig};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};
@@ -33,18 +33,14 @@ fn bench(c: &mut Criterion) {
         labels: vec!["A".into(), "B".into(), "C".into()],
     };
     let cfg = ProtocolConfig::default();
-    let mut trial = Trial::new(
-        &model,
-        &observer,
-        &prims,
-        1,
-        2,
-        TrialKind::Human,
-        1,
-        1,
-        &cfg,
-    )
-    .expect("trial");
+    let spec = TrialSpec {
+        intention: 1,
+        target: 2,
+        kind: TrialKind::Human,
+        trial: 1,
+        seed: 1,
+    };
+    let mut trial = Trial::new(&model, &observer, &prims, spec, &cfg).expect("trial");
     for _ in 0..=cfg.regressor.window {
         trial.step().expect("step");
     }

@@ -273,6 +273,22 @@ fn other(e: impl std::fmt::Display) -> JobError {
     JobError::Other(e.to_string())
 }
 
+/// What a trial is: who intends what, who wants what, which trial, which seed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TrialSpec {
+    /// The robot's intention, an index into the model's sequences.
+    pub intention: usize,
+    /// The human's (or the playback's) target, an index into the primitives (the observer's
+    /// label order).
+    pub target: usize,
+    /// Human or playback.
+    pub kind: TrialKind,
+    /// Trial index 1..=3 (the human's learning schedule); 0 for the playback simulation.
+    pub trial: usize,
+    /// Seed of the plant's noise, the regressor's noise and the human's tremor.
+    pub seed: u64,
+}
+
 /// One trial in progress: the closed loop of the module docs, one network step per
 /// [`Trial::step`]. Built once; stepping allocates nothing but the returned record.
 pub struct Trial<'a> {
@@ -294,20 +310,21 @@ pub struct Trial<'a> {
 impl<'a> Trial<'a> {
     /// A trial at its start: the robot at rest in its intention's first posture, the
     /// controller calibrated. `primitives[k]` is primitive `k` (`T x 12`, rad, in the
-    /// observer's label order); the robot intends `intention` (an index into the model's
-    /// sequences) and the human (or the playback) targets `primitives[target]`.
-    #[allow(clippy::too_many_arguments)]
+    /// observer's label order).
     pub fn new(
         model: &Model,
         observer: &'a Observer,
         primitives: &'a [Vec<f64>],
-        intention: usize,
-        target: usize,
-        kind: TrialKind,
-        trial: usize,
-        seed: u64,
+        spec: TrialSpec,
         cfg: &ProtocolConfig,
     ) -> Result<Self, JobError> {
+        let TrialSpec {
+            intention,
+            target,
+            kind,
+            trial,
+            seed,
+        } = spec;
         let j = N_LEARNED;
         let prim_t = primitives
             .get(target)
@@ -433,21 +450,14 @@ impl<'a> Trial<'a> {
 }
 
 /// Runs one trial of `cfg.steps` network steps ([`Trial::new`], then [`Trial::step`]).
-#[allow(clippy::too_many_arguments)]
 pub fn run_trial(
     model: &Model,
     observer: &Observer,
     primitives: &[Vec<f64>],
-    intention: usize,
-    target: usize,
-    kind: TrialKind,
-    trial: usize,
-    seed: u64,
+    spec: TrialSpec,
     cfg: &ProtocolConfig,
 ) -> Result<Vec<StepRecord>, JobError> {
-    let mut t = Trial::new(
-        model, observer, primitives, intention, target, kind, trial, seed, cfg,
-    )?;
+    let mut t = Trial::new(model, observer, primitives, spec, cfg)?;
     (0..cfg.steps).map(|_| t.step()).collect()
 }
 
@@ -547,17 +557,14 @@ pub fn run_protocol(
                 TrialKind::Human
             };
             let seed = trial_seed(cfg.seed, p, k, t);
-            let steps = run_trial(
-                &models[p],
-                &observer,
-                &primitives,
+            let spec = TrialSpec {
                 intention,
                 target,
                 kind,
-                t,
+                trial: t,
                 seed,
-                cfg,
-            )?;
+            };
+            let steps = run_trial(&models[p], &observer, &primitives, spec, cfg)?;
             Ok(TrialTrace {
                 profile: p,
                 pairing: k,

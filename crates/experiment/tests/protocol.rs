@@ -2,7 +2,9 @@
 //! the metrics, seeds and config errors.
 use experiment::dataset::Dataset;
 use experiment::observer::{Observer, ObserverConfig};
-use experiment::protocol::{run_trial, trial_seed, ProtocolConfig, TrialKind, TrialTrace};
+use experiment::protocol::{
+    run_trial, trial_seed, ProtocolConfig, TrialKind, TrialSpec, TrialTrace,
+};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::{AVars, Network, NetworkConfig};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};
@@ -63,7 +65,14 @@ fn setup() -> Setup {
 
 fn trial(s: &Setup, kind: TrialKind, seed: u64, cfg: &ProtocolConfig) -> TrialTrace {
     // Intention B (model sequence 1), target C (observer class 2).
-    let steps = run_trial(&s.model, &s.observer, &s.prims, 1, 2, kind, 1, seed, cfg).unwrap();
+    let spec = TrialSpec {
+        intention: 1,
+        target: 2,
+        kind,
+        trial: 1,
+        seed,
+    };
+    let steps = run_trial(&s.model, &s.observer, &s.prims, spec, cfg).unwrap();
     TrialTrace {
         profile: 0,
         pairing: 3,
