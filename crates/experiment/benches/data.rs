@@ -1,10 +1,12 @@
-//! Data-layer costs: loading the committed primitives, a Fig. 6-sized PCA, rendering a figure.
+//! Data-layer costs: loading the committed primitives, a Fig. 6-sized PCA, rendering a figure,
+//! training the regression observer and classifying one posture with it.
 
 use std::hint::black_box;
 use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use experiment::dataset::Dataset;
+use experiment::observer::{Observer, ObserverConfig};
 use experiment::pca::pca2;
 use experiment::primitives::{dataset_figure, generate_primitives};
 
@@ -22,6 +24,19 @@ fn benches(c: &mut Criterion) {
         .collect();
     c.bench_function("pca2_270x10", |b| {
         b.iter(|| pca2(black_box(&data), 270, 10).expect("valid shape"))
+    });
+    let ds = Dataset::load(&dir).expect("committed data set loads");
+    let cfg = ObserverConfig::default();
+    let mut g = c.benchmark_group("observer");
+    g.sample_size(10);
+    g.bench_function("train", |b| {
+        b.iter(|| Observer::train(black_box(&ds), &cfg).expect("trains"))
+    });
+    g.finish();
+    let (obs, _) = Observer::train(&ds, &cfg).expect("trains");
+    let theta = ds.sequences[1].row(17).to_vec();
+    c.bench_function("observer_classify", |b| {
+        b.iter(|| obs.classify(black_box(&theta)).expect("valid posture"))
     });
     let fig = dataset_figure(&generate_primitives(1), "primitives");
     c.bench_function("render_primitives_svg", |b| {
