@@ -12,6 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
+use pvrnn_core::{Adam, AdamConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -40,13 +41,6 @@ pub const MAX_CLASSES: usize = 64;
 /// returned by [`Observer::loss_and_grad`]: `w1` is `hidden1 x inputs` row-major, `w2` is
 /// `hidden2 x hidden1`, `w3` is `classes x hidden2`; `b*` are the biases.
 pub const PARAMETER_GROUPS: [&str; 6] = ["w1", "b1", "w2", "b2", "w3", "b3"];
-
-/// Adam's first-moment decay.
-const ADAM_BETA1: f64 = 0.9;
-/// Adam's second-moment decay.
-const ADAM_BETA2: f64 = 0.999;
-/// Adam's denominator offset.
-const ADAM_EPS: f64 = 1e-8;
 
 /// Everything that can go wrong when training, using, saving or loading an observer.
 #[derive(Debug, thiserror::Error)]
@@ -668,9 +662,14 @@ impl Observer {
             .map(|s| cfg.train_noise_sd_rad / s)
             .collect();
         let mut ws = Workspace::new(&obs, rows);
-        let mut m = obs.parameters().map(|p| vec![0.0; p.len()]);
-        let mut v = m.clone();
-        let (mut b1t, mut b2t) = (1.0, 1.0);
+        let sizes = obs.parameters().map(|p| p.len());
+        let mut adam = Adam::<f64>::new(
+            AdamConfig {
+                alpha: cfg.learning_rate,
+                ..AdamConfig::default()
+            },
+            sizes.iter().sum(),
+        );
         for epoch in 1..=cfg.epochs {
             let (clean, noisy) = batch.x.split_at_mut(n_exact * n_in);
             for (i, x) in noisy.iter_mut().enumerate() {
@@ -681,21 +680,11 @@ impl Observer {
             if !loss.is_finite() {
                 return Err(ObserverError::Diverged { epoch, loss });
             }
-            b1t *= ADAM_BETA1;
-            b2t *= ADAM_BETA2;
-            let lr = cfg.learning_rate * (1.0 - b2t).sqrt() / (1.0 - b1t);
-            for (((p, g), m), v) in obs
-                .parameters_mut()
-                .into_iter()
-                .zip(&ws.grad)
-                .zip(&mut m)
-                .zip(&mut v)
-            {
-                for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                    *m = ADAM_BETA1 * *m + (1.0 - ADAM_BETA1) * g;
-                    *v = ADAM_BETA2 * *v + (1.0 - ADAM_BETA2) * g * g;
-                    *p -= lr * *m / (v.sqrt() + ADAM_EPS);
-                }
+            adam.begin_step();
+            let mut offset = 0;
+            for (p, g) in obs.parameters_mut().into_iter().zip(&ws.grad) {
+                adam.update(offset, p, g);
+                offset += p.len();
             }
         }
         let mut ws_exact = Workspace::new(&obs, n_exact);

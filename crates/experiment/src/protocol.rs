@@ -408,29 +408,27 @@ impl<'a> Trial<'a> {
         if let Some(h) = self.human.as_mut() {
             h.observe(&self.theta_hat);
         }
-        let (mut force, mut effort, mut compliant) = (0.0, 0.0, 0);
+        let mut force = 0.0;
         for _ in 0..self.periods {
             let human = &mut self.human;
-            let o = self
-                .lp
+            self.lp
                 .period(&self.theta_net, |plant, w| {
                     if let Some(h) = human.as_mut() {
                         h.act(plant, w);
                     }
                 })
                 .map_err(other)?;
-            effort = o.tau_ext_hat[..N_LEARNED]
-                .iter()
-                .map(|v| v.abs())
-                .sum::<f64>();
-            compliant = o.mode[..N_LEARNED]
-                .iter()
-                .filter(|&&m| m == JointMode::Compliant)
-                .count();
             if let Some(h) = self.human.as_ref() {
                 force += h.last_force().iter().sum::<f64>();
             }
         }
+        // E_t and the modes at the last controller tick of the step.
+        let o = self.lp.ctrl.output();
+        let effort = o.tau_ext_hat[..N_LEARNED].iter().map(|v| v.abs()).sum();
+        let compliant = o.mode[..N_LEARNED]
+            .iter()
+            .filter(|&&m| m == JointMode::Compliant)
+            .count();
         Ok(StepRecord {
             theta_net: self.theta_net,
             theta_hat: self.theta_hat,
@@ -586,7 +584,7 @@ pub fn run_protocol(
         .collect::<Result<_, JobError>>()?;
 
     write_trials_csv(&run, &summarised, &labels)?;
-    let md = tables(&run, &summarised, cfg, &obs_report.test_accuracy)?;
+    let md = tables(&run, &summarised, cfg, obs_report.test_accuracy)?;
     fig8(&summarised, &labels, cfg, figures)?;
     run.write_bytes("tables.md", md.as_bytes())?;
     for name in ["table2.csv", "table3.csv"] {
@@ -701,7 +699,7 @@ fn tables(
     run: &RunDir,
     traces: &[(TrialTrace, TrialSummary)],
     cfg: &ProtocolConfig,
-    observer_accuracy: &f64,
+    observer_accuracy: f64,
 ) -> Result<String, JobError> {
     let np = PROFILES.len();
     let mut md = String::new();

@@ -3,17 +3,9 @@
 use mtrnn_cells::{AVars, GradMode, Network, NetworkConfig, Workspace};
 use pvrnn_core::{rng_from_seed, Adam, AdamConfig, SoftmaxCode};
 
-fn thread_cpu_seconds() -> f64 {
-    let s = std::fs::read_to_string("/proc/thread-self/stat").unwrap_or_default();
-    let f: Vec<&str> = s
-        .rsplit(')')
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .collect();
-    let ticks: f64 = f.get(11).and_then(|v| v.parse().ok()).unwrap_or(0.0);
-    ticks / 100.0
-}
+#[path = "common/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::thread_cpu_seconds;
 
 fn main() {
     let n: usize = std::env::args()
