@@ -14,7 +14,8 @@
 //! - [`parallel`]: a scoped worker pool over independent jobs, results in job order;
 //! - [`atomic`]: the atomic file write (temporary file in the same directory, then rename).
 //!
-//! Documentation: `docs/datasets.md` and `docs/figures.md`.
+//! Documentation: `docs/datasets.md` and `docs/figures.md`. "spec section N" in these docs is
+//! section N of the repository's `docs/spec.md`.
 
 pub mod atomic;
 pub mod control_demo;

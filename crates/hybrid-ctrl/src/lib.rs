@@ -15,6 +15,9 @@
 //! 1 kHz plant, average tau_hat and tau_act of each servo tick over the period with a
 //! [`TorqueAverager`] (see docs/hybrid-ctrl.md, "Estimating tau_ext").
 //!
+//! "spec section N" and "spec N.M" (item M of section N) in these docs refer to the
+//! repository's `docs/spec.md`.
+//!
 //! ```
 //! use hybrid_ctrl::{spec_joint_limits, Controller, ControllerConfig, TickInput};
 //! let (lo, hi) = spec_joint_limits();

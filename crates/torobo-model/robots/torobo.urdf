@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
   Torobo (16 joints), authored for pvrnn-hri from public facts only; no vendor file is copied.
-  Spec: docs/spec.md section 1 of the project (shared/docs/spec.md). Tags: [P] paper, [R] NRL
+  Spec: docs/spec.md section 1 of this repository. Tags: [P] paper, [R] NRL
   (the paper's reference implementation), [F] public fact listed in spec section 1, [D] our
   decision, [T] tuned by us within the facts so that the vendor's validation targets of spec
   section 1 are met (see docs/torobo-model.md for the derivation and the measured errors).

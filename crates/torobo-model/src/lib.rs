@@ -5,6 +5,8 @@
 //! [`gravity`], [`mod@crba`], [`mod@aba`]); and the [`plant`] (physics, servo, planner, sensors).
 //! Vectors follow the spec's joint order: left arm 1-6, right arm 1-6, torso yaw, torso pitch,
 //! head pan, head tilt. See docs/torobo-model.md.
+//!
+//! "spec section N" in these docs is section N of the repository's `docs/spec.md`.
 
 #![allow(clippy::needless_range_loop)] // index loops read like the equations here
 
