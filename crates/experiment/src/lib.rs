@@ -17,6 +17,8 @@
 //! Documentation: `docs/datasets.md` and `docs/figures.md`. "spec section N" in these docs is
 //! section N of the repository's `docs/spec.md`.
 
+#![warn(missing_docs)]
+
 pub mod atomic;
 pub mod control_demo;
 pub mod dataset;

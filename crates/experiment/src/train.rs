@@ -99,7 +99,12 @@ pub enum JobError {
     File(#[from] ModelFileError),
     /// A config file is malformed or a value out of range.
     #[error("{path}: {message}")]
-    Config { path: PathBuf, message: String },
+    Config {
+        /// The config file.
+        path: PathBuf,
+        /// What went wrong: the read or parse error, or the value out of range.
+        message: String,
+    },
     /// Anything else, with its context.
     #[error("{0}")]
     Other(String),

@@ -31,6 +31,8 @@
 //! assert!((input.theta_hat[9] - 0.3).abs() < 1e-3);
 //! ```
 
+#![warn(missing_docs)]
+
 mod config;
 mod controller;
 mod error;

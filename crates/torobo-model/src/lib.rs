@@ -8,6 +8,7 @@
 //!
 //! "spec section N" in these docs is section N of the repository's `docs/spec.md`.
 
+#![warn(missing_docs)]
 #![allow(clippy::needless_range_loop)] // index loops read like the equations here
 
 pub mod aba;
