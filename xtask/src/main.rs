@@ -116,6 +116,16 @@ enum Cmd {
         /// Network steps per run (4 Hz).
         #[arg(long, default_value_t = 300)]
         steps: usize,
+        /// Regressor calls during which the intention's own recording is played back before
+        /// the evidence changes (docs/decisions.md).
+        #[arg(long, default_value_t = experiment::simulate::DEFAULT_PREROLL)]
+        preroll: usize,
+        /// Intentions: B (evidence A, B, C; Fig. 6) or all (the 6 pairs i != h, the Sim row).
+        #[arg(long, default_value = "B")]
+        intentions: experiment::simulate::Intentions,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
     },
     /// The 54-trial interaction protocol with the simulated human (Tables II and III, Fig. 8).
     Protocol {
@@ -300,8 +310,19 @@ fn run(cli: Cli) -> Res {
             out,
             seeds,
             steps,
+            preroll,
+            intentions,
+            threads,
         } => {
-            let r = experiment::simulate::run_simulation(&runs, &dataset, &out, seeds, steps)?;
+            let opts = experiment::simulate::SimOptions {
+                seeds,
+                steps,
+                preroll,
+                intentions,
+                threads,
+                ..Default::default()
+            };
+            let r = experiment::simulate::run_simulation_opts(&runs, &dataset, &out, &opts)?;
             println!("{r}");
         }
         Cmd::Teach { out, config } => {

@@ -85,6 +85,10 @@ pub struct ProtocolConfig {
     pub human: HumanConfig,
     /// The regression observer.
     pub observer: ObserverConfig,
+    /// Playback (Simulation row) trials: regressor calls during which the evidence is the
+    /// intention's own recording before the target's takes over ([D], `docs/decisions.md`;
+    /// [`crate::simulate::playback_posture`]). Must be smaller than `steps`.
+    pub playback_preroll: usize,
 }
 
 impl Default for ProtocolConfig {
@@ -99,6 +103,7 @@ impl Default for ProtocolConfig {
             plant: PlantConfig::default(),
             human: HumanConfig::default(),
             observer: ObserverConfig::default(),
+            playback_preroll: crate::simulate::DEFAULT_PREROLL,
         }
     }
 }
@@ -117,6 +122,8 @@ impl ProtocolConfig {
         if self.threads == 0 || self.threads > 64 {
             return bad("threads", format!("{} must be in 1..=64", self.threads));
         }
+        crate::simulate::validate_preroll("playback_preroll", self.playback_preroll, self.steps)
+            .map_err(|e| JobError::Other(format!("protocol config: {e}")))?;
         self.controller
             .validate()
             .map_err(|e| JobError::Other(format!("protocol config: controller: {e}")))?;
@@ -228,11 +235,30 @@ pub struct TrialSummary {
     pub effort_sd: f64,
     /// Mean share of arm joints in the compliant scheme.
     pub compliant_share: f64,
+    /// p(I) over the steps after the first `from` ([`TrialTrace::summary_from`]; a playback
+    /// trial's preroll), NaN if there are none.
+    pub p_i_after: f64,
+    /// p(B) over the steps after the first `from`, NaN if there are none.
+    pub p_b_after: f64,
 }
 
 impl TrialTrace {
     /// The trial's p(I), p(B) and effort statistics for the target class `target`.
     pub fn summary(&self, target: usize) -> TrialSummary {
+        self.summary_from(target, 0)
+    }
+
+    /// [`TrialTrace::summary`], with `p_i_after` and `p_b_after` counted over the steps after
+    /// the first `from` (the preroll of a playback trial).
+    pub fn summary_from(&self, target: usize, from: usize) -> TrialSummary {
+        let after = &self.steps[from.min(self.steps.len())..];
+        let frac_after = |f: &dyn Fn(&StepRecord) -> bool| {
+            if after.is_empty() {
+                f64::NAN
+            } else {
+                after.iter().filter(|s| f(s)).count() as f64 / after.len() as f64
+            }
+        };
         let n = self.steps.len().max(1) as f64;
         let frac =
             |f: &dyn Fn(&StepRecord) -> bool| self.steps.iter().filter(|s| f(s)).count() as f64 / n;
@@ -250,6 +276,8 @@ impl TrialTrace {
             effort_sd: var.sqrt(),
             compliant_share: self.steps.iter().map(|s| s.compliant as f64).sum::<f64>()
                 / (n * N_LEARNED as f64),
+            p_i_after: frac_after(&|s| s.class_net == target),
+            p_b_after: frac_after(&|s| s.class_hat == target),
         }
     }
 }
@@ -298,6 +326,10 @@ pub struct Trial<'a> {
     observer: &'a Observer,
     /// The target primitive, `T x 12`.
     target: &'a [f64],
+    /// The intention's own primitive, `T x 12` (played back during the preroll).
+    own: &'a [f64],
+    /// Playback calls of the intention's own primitive.
+    preroll: usize,
     kind: TrialKind,
     /// Controller periods per network step.
     periods: usize,
@@ -345,6 +377,12 @@ impl<'a> Trial<'a> {
             .iter()
             .position(|l| l == label)
             .ok_or_else(|| other(format!("observer has no class '{label}'")))?;
+        if !primitives[own].len().is_multiple_of(j) || primitives[own].len() < j {
+            return Err(other(format!(
+                "primitive '{label}' of {} values is not a whole number of {j}-joint postures",
+                primitives[own].len()
+            )));
+        }
         let q0 = start_posture(&primitives[own][..j], &cfg.controller.held_reference);
         let plant_cfg = PlantConfig {
             seed,
@@ -379,6 +417,8 @@ impl<'a> Trial<'a> {
             human,
             observer,
             target: prim_t,
+            own: &primitives[own],
+            preroll: cfg.playback_preroll,
             kind,
             periods: (cfg.controller.tick_rate_hz / NETWORK_HZ).round() as usize,
             n: 0,
@@ -394,12 +434,10 @@ impl<'a> Trial<'a> {
         self.n += 1;
         self.theta_hat
             .copy_from_slice(&self.lp.input().theta_hat[..N_LEARNED]);
-        let t_len = self.target.len() / j;
         let evidence: &[f64] = match self.kind {
             TrialKind::Human => &self.theta_hat,
             TrialKind::Playback => {
-                let k = (self.n + t_len - 2) % t_len;
-                &self.target[k * j..(k + 1) * j]
+                crate::simulate::playback_posture(self.n, self.own, self.target, self.preroll, j)
             }
         };
         let out = self.reg.step(evidence).map_err(other)?;
@@ -578,7 +616,12 @@ pub fn run_protocol(
         .into_iter()
         .map(|t| {
             let target = index(&labels, PAIRINGS[t.pairing].1, "observer")?;
-            let s = t.summary(target);
+            let from = if t.trial == 0 {
+                cfg.playback_preroll
+            } else {
+                0
+            };
+            let s = t.summary_from(target, from);
             Ok((t, s))
         })
         .collect::<Result<_, JobError>>()?;
@@ -675,6 +718,8 @@ fn write_trials_csv(
             "effort_mean",
             "effort_sd",
             "compliant_share",
+            "p_i_after",
+            "p_b_after",
         ],
         traces.iter().map(|(t, s)| {
             vec![
@@ -688,6 +733,8 @@ fn write_trials_csv(
                 s.effort_mean.to_string(),
                 s.effort_sd.to_string(),
                 s.compliant_share.to_string(),
+                s.p_i_after.to_string(),
+                s.p_b_after.to_string(),
             ]
         }),
     )?;
@@ -742,6 +789,30 @@ fn tables(
         }
         let _ = writeln!(md, "{line}");
     }
+    let after: Vec<String> = (0..np)
+        .map(|p| {
+            let sel: Vec<&TrialSummary> = traces
+                .iter()
+                .filter(|(t, _)| t.profile == p && t.trial == 0)
+                .map(|(_, s)| s)
+                .collect();
+            let n = sel.len().max(1) as f64;
+            format!(
+                "{} {:.3} / {:.3}",
+                PROFILE_NAMES[p],
+                sel.iter().map(|s| s.p_i_after).sum::<f64>() / n,
+                sel.iter().map(|s| s.p_b_after).sum::<f64>() / n
+            )
+        })
+        .collect();
+    let _ = writeln!(
+        md,
+        "\nSimulation row: the evidence is the intention's own recording for the first {} \
+         calls (playback_preroll), then the target's. p(I) / p(B) over the steps after the \
+         preroll: {}.",
+        cfg.playback_preroll,
+        after.join(", ")
+    );
     run.write_csv(
         "table2.csv",
         &["data", "profile", "p_i", "p_b", "paper_p_i", "paper_p_b"],

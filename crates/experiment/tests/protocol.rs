@@ -166,9 +166,65 @@ fn config_errors_name_the_key() {
     std::fs::write(&p, "steps = 10\nbogus = 1\n").unwrap();
     let e = ProtocolConfig::from_toml_file(&p).unwrap_err().to_string();
     assert!(e.contains("protocol.toml") && e.contains("bogus"), "{e}");
-    std::fs::write(&p, "steps = 10\ntrials = 2\n").unwrap();
+    std::fs::write(&p, "steps = 30\ntrials = 2\n").unwrap();
     let c = ProtocolConfig::from_toml_file(&p).unwrap();
-    assert_eq!((c.steps, c.trials), (10, 2));
+    assert_eq!((c.steps, c.trials), (30, 2));
+    // the preroll must leave steps to measure
+    bad(&|c| c.playback_preroll = c.steps, "playback_preroll");
+    std::fs::write(&p, "steps = 30\nplayback_preroll = 40\n").unwrap();
+    let e = ProtocolConfig::from_toml_file(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("protocol.toml") && e.contains("playback_preroll = 40"),
+        "{e}"
+    );
+    std::fs::write(&p, "playback_preroll = 0\n").unwrap();
+    assert_eq!(
+        ProtocolConfig::from_toml_file(&p).unwrap().playback_preroll,
+        0
+    );
+}
+
+#[test]
+fn playback_follows_the_intention_during_the_preroll() {
+    let s = setup();
+    let mut cfg = short_cfg();
+    cfg.playback_preroll = 12;
+    // Intention B (model sequence 1, observer class 1), target C; against a playback of B itself.
+    let spec = |target| TrialSpec {
+        intention: 1,
+        target,
+        kind: TrialKind::Playback,
+        trial: 0,
+        seed: 5,
+    };
+    let pre = run_trial(&s.model, &s.observer, &s.prims, spec(2), &cfg).unwrap();
+    let own = run_trial(&s.model, &s.observer, &s.prims, spec(1), &cfg).unwrap();
+    let p = cfg.playback_preroll;
+    assert_eq!(
+        pre[..p],
+        own[..p],
+        "the first calls see the intention's recording"
+    );
+    assert_ne!(pre[p..], own[p..], "then the target's");
+    cfg.playback_preroll = 0;
+    let now = run_trial(&s.model, &s.observer, &s.prims, spec(2), &cfg).unwrap();
+    assert_ne!(
+        now[..p],
+        own[..p],
+        "no preroll: the target from the first call"
+    );
+    // p(I) after the preroll counts the steps after it only
+    let t = TrialTrace {
+        profile: 0,
+        pairing: 3,
+        trial: 0,
+        seed: 5,
+        steps: pre,
+    };
+    let sm = t.summary_from(2, p);
+    let after = t.steps[p..].iter().filter(|r| r.class_net == 2).count() as f64;
+    assert_eq!(sm.p_i_after, after / (cfg.steps - p) as f64);
+    assert_eq!(sm.p_i, t.summary(2).p_i);
 }
 
 #[test]
@@ -177,7 +233,8 @@ fn committed_sensitivity_configs_load() {
     let mut n = 0;
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if name.starts_with("human-") && name.ends_with(".toml") {
             let c = ProtocolConfig::from_toml_file(&path).unwrap();
             assert_ne!(
                 c.human,
@@ -188,4 +245,15 @@ fn committed_sensitivity_configs_load() {
         }
     }
     assert_eq!(n, 3, "softer, soft, strong");
+}
+
+#[test]
+fn committed_preroll_config_loads() {
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/configs/protocol-preroll-0.toml"
+    );
+    let c = ProtocolConfig::from_toml_file(std::path::Path::new(p)).unwrap();
+    assert_eq!(c.playback_preroll, 0);
+    assert_eq!(ProtocolConfig::default().playback_preroll, 20);
 }

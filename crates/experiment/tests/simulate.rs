@@ -1,8 +1,15 @@
 //! The simulation study on a briefly trained model, and the nearest-primitive classifier.
 
 use experiment::dataset::Dataset;
-use experiment::simulate::{nearest_primitive, run_simulation, EVIDENCE};
+use experiment::simulate::{
+    nearest_primitive, run_simulation, run_simulation_opts, simulate_run_cfg, Intentions,
+    SimOptions, EVIDENCE,
+};
 use experiment::train::{run_training, TrainFile, TrainJob};
+use mtrnn_cells::model_file::Model;
+use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::{AVars, Network, NetworkConfig};
+use pvrnn_core::{rng_from_seed, SoftmaxCode};
 use std::path::PathBuf;
 
 fn dataset() -> PathBuf {
@@ -61,14 +68,76 @@ fn short_simulation_writes_csv_table_and_figure() {
     let csv = std::fs::read_to_string(out.join("simulation.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 1 + 3 * 3 * 40);
-    assert_eq!(lines[0].split(',').count(), 5 + 12 + 10);
+    assert_eq!(lines[0].split(',').count(), 5 + 12 + 10 + 1);
     let tr = std::fs::read_to_string(out.join("transitions.csv")).unwrap();
     assert_eq!(tr.lines().count(), 1 + 9);
+    let row = std::fs::read_to_string(out.join("sim_row.csv")).unwrap();
+    assert_eq!(row.lines().count(), 1 + 3, "{row}");
+    assert!(report.contains("Sim row"), "{report}");
+    // all 6 pairs with a preroll of 10
+    let opts = SimOptions {
+        seeds: 1,
+        steps: 40,
+        preroll: 10,
+        intentions: Intentions::All,
+        ..SimOptions::default()
+    };
+    let out_all = tmp.path().join("out-all");
+    run_simulation_opts(&runs, &dataset(), &out_all, &opts).unwrap();
+    let tr = std::fs::read_to_string(out_all.join("transitions.csv")).unwrap();
+    assert_eq!(tr.lines().count(), 1 + 3 * 6);
+    assert!(
+        tr.lines()
+            .skip(1)
+            .all(|l| l.split(',').nth(9) == Some("10")),
+        "{tr}"
+    );
     for f in ["fig6_pca.png", "fig6_pca.svg"] {
         assert!(std::fs::metadata(out.join(f)).unwrap().len() > 1000, "{f}");
     }
     // a missing model is an error naming its file
     std::fs::remove_file(runs.join("train-flex/model.bin")).unwrap();
-    let e = run_simulation(&runs, &dataset(), &out, 1, 5).unwrap_err();
+    let e = run_simulation(&runs, &dataset(), &out, 1, 25).unwrap_err();
     assert!(e.to_string().contains("train-flex"), "{e}");
+}
+
+/// An untrained paper-sized network with three sequences (the playback, not the learning, is
+/// under test).
+fn untrained() -> Model {
+    let mut rng = rng_from_seed(3);
+    let net =
+        Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let mut a = AVars::zeros(&net.config, 3, 90);
+    a.init(&net.config, &mut rng);
+    Model {
+        net,
+        a,
+        labels: vec!["A".into(), "B".into(), "C".into()],
+    }
+}
+
+#[test]
+fn with_a_preroll_the_run_follows_the_intention_until_the_evidence_changes() {
+    let ds = Dataset::load(dataset()).unwrap();
+    let (b, c) = (
+        ds.sequence("B").unwrap().values().to_vec(),
+        ds.sequence("C").unwrap().values().to_vec(),
+    );
+    let model = untrained();
+    let cfg = RegressorConfig {
+        window: 6,
+        iterations: 3,
+        intention: 1,
+        seed: 4,
+        ..RegressorConfig::default()
+    };
+    let p = 9;
+    let pre = simulate_run_cfg(&model, &b, &c, p, 16, &cfg).unwrap();
+    let own = simulate_run_cfg(&model, &b, &b, 0, 16, &cfg).unwrap();
+    let other = simulate_run_cfg(&model, &c, &c, 0, 16, &cfg).unwrap();
+    // the first P calls saw the intention's recording: identical to playing B throughout
+    assert_eq!(pre.theta[..p * 12], own.theta[..p * 12]);
+    assert_ne!(pre.theta[..p * 12], other.theta[..p * 12]);
+    // afterwards the evidence is C's and the runs part
+    assert_ne!(pre.theta[p * 12..], own.theta[p * 12..]);
 }
