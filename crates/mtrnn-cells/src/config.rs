@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 /// One MTRNN layer (spec section 3). Layers are listed bottom (Low) first.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LayerConfig {
     /// Deterministic units `d_k`.
     pub d: usize,
@@ -15,11 +16,49 @@ pub struct LayerConfig {
     pub w: f64,
 }
 
-/// The whole network: its layers, bottom first. The output size comes from the softmax code.
+/// Where the prior `p(z_t | d_{t-1})` of the KL term takes its `d_{t-1}` (a model variant,
+/// docs/fidelity.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PriorMode {
+    /// The paper's Eqs. 4-5: prior and posterior on the same `d_{t-1}`, the posterior path.
+    #[default]
+    SamePath,
+    /// NRL's `pvrnn`: the prior on a second chain from the zero state driven by prior samples
+    /// (free-running), the KL between the two chains' distributions at each step.
+    FreeRunning,
+}
+
+/// How the training gradient is computed (a model variant, docs/fidelity.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GradientMode {
+    /// The exact gradient of the chosen model's loss (checked against finite differences).
+    #[default]
+    Exact,
+    /// NRL's hand-written BPTT with its two deviations: the prior heads' gradient pushed into
+    /// the posterior chain, and the inter-layer gradient through the receiving layer's own
+    /// matrix (the paper's models were trained so).
+    Nrl,
+}
+
+/// The whole network: its layers, bottom first, and the model variant. The output size comes
+/// from the softmax code.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct NetworkConfig {
     /// Layers, bottom (Low, reads out to the joints) first.
     pub layers: Vec<LayerConfig>,
+    /// Where the KL's prior is computed.
+    pub prior: PriorMode,
+    /// How the training gradient is computed.
+    pub gradient: GradientMode,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        Self::paper(0.001)
+    }
 }
 
 /// A configuration value out of range; names the key.
@@ -52,6 +91,8 @@ impl NetworkConfig {
                     w,
                 },
             ],
+            prior: PriorMode::SamePath,
+            gradient: GradientMode::Exact,
         }
     }
 

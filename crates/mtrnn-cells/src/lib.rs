@@ -11,7 +11,7 @@ pub mod regressor;
 pub mod train;
 pub mod workspace;
 
-pub use config::{ConfigError, LayerConfig, NetworkConfig};
+pub use config::{ConfigError, GradientMode, LayerConfig, NetworkConfig, PriorMode};
 pub use generate::{generate_with_intention, GenState, Generated, Generator, Source};
 pub use network::{AVars, Network};
 pub use regressor::{RegressError, Regressor, RegressorConfig, StepOutput};

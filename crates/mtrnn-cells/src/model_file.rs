@@ -17,8 +17,11 @@ pub const MODEL_MAGIC: &[u8; 8] = b"PVRNNMDL";
 /// Magic bytes of a trainer checkpoint.
 pub const CHECKPOINT_MAGIC: &[u8; 8] = b"PVRNNCKP";
 /// Container and payload version of model files and checkpoints; bumped on any change of
-/// the payload's fields (docs/model-files.md, "Versioning").
-pub const FORMAT_VERSION: u32 = 1;
+/// the payload's fields (docs/model-files.md, "Versioning"). Version 2 added the model
+/// variant (`prior`, `gradient`) to the network configuration.
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest version [`load_model`] still reads (version 1: same-path, exact models).
+pub const OLDEST_MODEL_VERSION: u32 = 1;
 /// Scalar type of the stored parameters.
 pub const SCALAR: &str = "f32";
 /// Cap on the bytes the decoder may claim for strings and byte buffers (1 GiB), so a crafted
@@ -347,8 +350,17 @@ fn decode_file<S: DeserializeOwned>(
     magic: &[u8; 8],
     kind: &'static str,
 ) -> Result<S, ModelFileError> {
+    decode_versioned(path, magic, kind, FORMAT_VERSION)
+}
+
+fn decode_versioned<S: DeserializeOwned>(
+    path: &Path,
+    magic: &[u8; 8],
+    kind: &'static str,
+    version: u32,
+) -> Result<S, ModelFileError> {
     let bytes = fileio::read_file(path)?;
-    let payload = fileio::check_header(path, &bytes, magic, kind, FORMAT_VERSION)?;
+    let payload = fileio::check_header(path, &bytes, magic, kind, version)?;
     let (value, used) =
         bincode::serde::decode_from_slice(payload, bincode_config()).map_err(|source| {
             ModelFileError::Decode {
@@ -389,12 +401,62 @@ pub fn save_model(
     encode_file(path, MODEL_MAGIC, "PV-RNN model", &record)
 }
 
-/// Loads and checks a model written by [`save_model`]; every inconsistency is an error naming
-/// the file.
+/// The payload of a version-1 model file: the configuration had no model variant.
+#[derive(Deserialize)]
+struct ModelRecordV1 {
+    config: NetworkConfigV1,
+    code: SoftmaxCode,
+    scalar: String,
+    params: Vec<f32>,
+    a_seqs: u64,
+    a_steps: u64,
+    a_data: Vec<f32>,
+    labels: Vec<String>,
+}
+
+#[derive(Deserialize)]
+struct NetworkConfigV1 {
+    layers: Vec<crate::config::LayerConfig>,
+}
+
+impl From<ModelRecordV1> for ModelRecord {
+    fn from(r: ModelRecordV1) -> Self {
+        Self {
+            config: NetworkConfig {
+                layers: r.config.layers,
+                ..NetworkConfig::paper(0.0)
+            },
+            code: r.code,
+            scalar: r.scalar,
+            params: r.params,
+            a_seqs: r.a_seqs,
+            a_steps: r.a_steps,
+            a_data: r.a_data,
+            labels: r.labels,
+        }
+    }
+}
+
+/// Loads and checks a model written by [`save_model`] (or a version-1 file, read as a
+/// same-path, exact model); every inconsistency is an error naming the file.
 pub fn load_model(path: impl AsRef<Path>) -> Result<Model, ModelFileError> {
     let path = path.as_ref();
-    let record: ModelRecord = decode_file(path, MODEL_MAGIC, "PV-RNN model")?;
+    let record: ModelRecord = match file_version(path)? {
+        Some(v) if v == OLDEST_MODEL_VERSION && v != FORMAT_VERSION => {
+            decode_versioned::<ModelRecordV1>(path, MODEL_MAGIC, "PV-RNN model", v)?.into()
+        }
+        _ => decode_file(path, MODEL_MAGIC, "PV-RNN model")?,
+    };
     record.into_model(path)
+}
+
+/// The version field of a file's header, `None` when the file is too short to have one (the
+/// full check then reports it).
+fn file_version(path: &Path) -> Result<Option<u32>, ModelFileError> {
+    let bytes = fileio::read_file(path)?;
+    Ok(bytes
+        .get(8..12)
+        .map(|b| u32::from_le_bytes(b.try_into().unwrap())))
 }
 
 /// Saves any serialisable trainer state to `path` atomically (magic `PVRNNCKP`).

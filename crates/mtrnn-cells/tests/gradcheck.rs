@@ -156,6 +156,7 @@ fn layer(d: usize, z: usize, tau: f64, w: f64) -> LayerConfig {
 fn every_parameter_two_layers_several_sequences_w_positive() {
     let cfg = NetworkConfig {
         layers: vec![layer(6, 2, 2.0, 0.3), layer(4, 1, 5.0, 0.7)],
+        ..Default::default()
     };
     let worst = check(cfg, small_code(), 3, 8, None, 11);
     assert!(worst < 1e-6);
@@ -169,6 +170,7 @@ fn every_parameter_three_layers() {
             layer(4, 1, 4.0, 0.5),
             layer(3, 2, 9.0, 1.0),
         ],
+        ..Default::default()
     };
     let worst = check(cfg, small_code(), 2, 7, None, 12);
     assert!(worst < 1e-6);
@@ -178,6 +180,7 @@ fn every_parameter_three_layers() {
 fn one_layer_one_sequence() {
     let cfg = NetworkConfig {
         layers: vec![layer(5, 3, 1.0, 0.05)],
+        ..Default::default()
     };
     check(cfg, small_code(), 1, 6, None, 13);
 }
@@ -193,5 +196,33 @@ fn paper_configuration_sampled_parameters() {
         Some(6),
         14,
     );
+    assert!(worst < 1e-6);
+}
+
+#[test]
+fn free_running_prior_exact_gradient_two_layers() {
+    // NRL's model (a second, free-running prior chain) with the exact gradient of its loss:
+    // BPTT through both chains.
+    let cfg = NetworkConfig {
+        layers: vec![layer(6, 2, 2.0, 0.3), layer(4, 1, 5.0, 0.7)],
+        prior: mtrnn_cells::PriorMode::FreeRunning,
+        gradient: mtrnn_cells::GradientMode::Exact,
+    };
+    let worst = check(cfg, small_code(), 3, 8, None, 21);
+    assert!(worst < 1e-6);
+}
+
+#[test]
+fn free_running_prior_exact_gradient_three_layers() {
+    let cfg = NetworkConfig {
+        layers: vec![
+            layer(5, 2, 2.0, 0.2),
+            layer(4, 1, 4.0, 0.5),
+            layer(3, 2, 9.0, 1.0),
+        ],
+        prior: mtrnn_cells::PriorMode::FreeRunning,
+        gradient: mtrnn_cells::GradientMode::Exact,
+    };
+    let worst = check(cfg, small_code(), 2, 7, None, 22);
     assert!(worst < 1e-6);
 }

@@ -28,6 +28,7 @@ fn small_config() -> NetworkConfig {
                 w: 0.000_123_4,
             },
         ],
+        ..Default::default()
     }
 }
 
@@ -101,10 +102,10 @@ fn round_trip_is_bit_exact_and_layout_is_documented() {
     assert_eq!(m.a.layout, a.layout);
     assert_eq!(bits(&m.a.data), bits(&a.data));
     assert_eq!(m.labels, labels);
-    // Header: magic, version 1 (LE), payload length (LE), then a bincode payload of the record.
+    // Header: magic, version 2 (LE), payload length (LE), then a bincode payload of the record.
     let bytes = std::fs::read(&p).unwrap();
     assert_eq!(&bytes[..8], b"PVRNNMDL");
-    assert_eq!(u32::from_le_bytes(bytes[8..12].try_into().unwrap()), 1);
+    assert_eq!(u32::from_le_bytes(bytes[8..12].try_into().unwrap()), 2);
     let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
     assert_eq!(len, bytes.len() - HEADER_LEN);
     let (r, used): (ModelRecord, usize) =
@@ -202,13 +203,37 @@ fn wrong_version_is_rejected() {
     let (net, a, labels) = small_model(3, 4);
     save_model(&p, &net, &a, &labels).unwrap();
     let mut bytes = std::fs::read(&p).unwrap();
-    bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
+    bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
     std::fs::write(&p, &bytes).unwrap();
     let e = load_err(&p);
     assert!(
-        e.ends_with("format version 2, this build reads version 1"),
+        e.ends_with("format version 3, this build reads version 2"),
         "{e}"
     );
+}
+
+#[test]
+fn version_1_files_load_as_same_path_exact_models() {
+    let (_dir, p) = tmp();
+    let (net, a, labels) = small_model(3, 4);
+    save_model(&p, &net, &a, &labels).unwrap();
+    let bytes = std::fs::read(&p).unwrap();
+    // A version-1 payload is the version-2 one without the two variant fields (one byte each,
+    // the enum tags, after the layers of the configuration).
+    let cfg_len = bincode::serde::encode_to_vec(&net.config.layers, bincode::config::standard())
+        .unwrap()
+        .len();
+    let mut v1 = bytes[HEADER_LEN..HEADER_LEN + cfg_len].to_vec();
+    assert_eq!(
+        &bytes[HEADER_LEN + cfg_len..HEADER_LEN + cfg_len + 2],
+        &[0, 0]
+    );
+    v1.extend_from_slice(&bytes[HEADER_LEN + cfg_len + 2..]);
+    write_raw(&p, MODEL_MAGIC, 1, &v1);
+    let m = load_model(&p).unwrap();
+    assert_eq!(m.net, net);
+    assert_eq!(m.net.config.prior, mtrnn_cells::PriorMode::SamePath);
+    assert_eq!(m.net.config.gradient, mtrnn_cells::GradientMode::Exact);
 }
 
 #[test]
@@ -412,7 +437,7 @@ fn checkpoint_round_trips_and_is_checked() {
     assert!(err(&c).contains("checksum mismatch"));
     let mut c = bytes.clone();
     c[8] = 9;
-    assert!(err(&c).ends_with("format version 9, this build reads version 1"));
+    assert!(err(&c).ends_with("format version 9, this build reads version 2"));
     // Another type behind a valid header.
     save_checkpoint(&p, &"just a string").unwrap();
     let e = load_checkpoint::<TrainerState>(&p).unwrap_err().to_string();
