@@ -14,6 +14,6 @@ pub mod workspace;
 pub use config::{ConfigError, GradientMode, LayerConfig, NetworkConfig, PriorMode};
 pub use generate::{generate_with_intention, GenState, Generated, Generator, Source};
 pub use network::{AVars, Network};
-pub use regressor::{RegressError, Regressor, RegressorConfig, StepOutput};
+pub use regressor::{ErPass, RegressError, Regressor, RegressorConfig, StepOutput};
 pub use train::{TrainConfig, TrainError, Trainer, TrainerState};
 pub use workspace::{GradMode, Workspace};

@@ -19,6 +19,7 @@
 use crate::config::ALayout;
 use crate::generate::{GenState, Generator, Source};
 use crate::network::{AVars, Network};
+use crate::workspace::{GradMode, Workspace};
 use pvrnn_core::loss::{neg_entropy, recon_batch, ReconScratch};
 use pvrnn_core::rng::{fill_normal, rng_from_seed, SeededRng};
 use pvrnn_core::softmax::{CodeError, EncodeStats};
@@ -44,6 +45,22 @@ pub struct RegressorConfig {
     pub posterior_steps: usize,
     /// Seed of the regressor's noise.
     pub seed: u64,
+    /// Which model the window is regressed with.
+    pub pass: ErPass,
+}
+
+/// The model of the window's forward and backward pass during error regression.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ErPass {
+    /// The spec's regression (section 4): the paper's equations (same-path prior) with the
+    /// exact gradient, whatever variant the model was trained with.
+    #[default]
+    Spec,
+    /// The model's own variant ([`crate::PriorMode`], [`crate::GradientMode`]): for a model
+    /// trained as NRL trains, NRL's regression (the KL against a free-running prior chain that
+    /// starts, like the posterior, from the window's start state; NRL's gradient).
+    Model,
 }
 
 impl Default for RegressorConfig {
@@ -61,6 +78,7 @@ impl Default for RegressorConfig {
             intention: 0,
             posterior_steps: 3,
             seed: 1,
+            pass: ErPass::Spec,
         }
     }
 }
@@ -175,6 +193,10 @@ pub struct Regressor {
     net: Network<f32>,
     a_train: AVars<f32>,
     pass: WindowPass,
+    /// The window as a one-sequence [`Workspace`] of the model's variant ([`ErPass::Model`]).
+    model_pass: Option<Workspace<f32>>,
+    /// Targets of one window step, `n_out` (scratch of [`ErPass::Model`]).
+    y_step: Vec<f32>,
     /// `sum y log y` of every FIFO slot.
     y_log_y: Vec<f32>,
     /// Window a-variables, `W` slots per layer (column `t` = window step `t`).
@@ -201,7 +223,22 @@ pub struct Regressor {
     out: StepOutput,
 }
 
-fn copy_state(dst: &mut GenState<f32>, ws: &WindowPass, t: usize) {
+/// The states of a window pass after step `t` (0 = the window's start state).
+trait WindowStates {
+    fn h(&self, k: usize, t: usize) -> &[f32];
+    fn d(&self, k: usize, t: usize) -> &[f32];
+}
+
+impl WindowStates for Workspace<f32> {
+    fn h(&self, k: usize, t: usize) -> &[f32] {
+        Workspace::h(self, k, t)
+    }
+    fn d(&self, k: usize, t: usize) -> &[f32] {
+        Workspace::d(self, k, t)
+    }
+}
+
+fn copy_state(dst: &mut GenState<f32>, ws: &impl WindowStates, t: usize) {
     for k in 0..dst.h.len() {
         dst.h[k].copy_from_slice(ws.h(k, t));
         dst.d[k].copy_from_slice(ws.d(k, t));
@@ -252,6 +289,7 @@ impl Regressor {
         net.config.layers.iter_mut().for_each(|l| l.w = config.w);
         let w = config.window;
         let pass = WindowPass::new(&net, w);
+        let model_pass = (config.pass == ErPass::Model).then(|| Workspace::new(&net, 1, w));
         let a_win = AVars::zeros(&net.config, 1, w);
         let na = a_win.data.len();
         let gen = Generator::new(&net);
@@ -279,6 +317,8 @@ impl Regressor {
             config,
             a_train: a_train.clone(),
             pass,
+            model_pass,
+            y_step: vec![0.0; n_out],
             y_log_y: vec![0.0; w],
             a_win,
             a_grad: vec![0.0; na],
@@ -424,35 +464,12 @@ impl Regressor {
     /// Steps 3-5 of spec section 4 on the full window; leaves the best window-end state in
     /// `best_end`.
     fn regress(&mut self) {
-        let w = self.config.window;
-        self.pass.set_initial_state(&self.s0);
-        self.pass
-            .set_targets(&self.fifo, &self.y_log_y, self.fifo_head);
-        let mut best = f64::INFINITY;
-        let e_max = self.config.iterations;
-        for e in 0..e_max {
-            self.pass.sample_noise(&mut self.rng);
-            let loss = self.pass.forward(&self.net, &self.a_win);
-            if e == 0 {
-                self.out.first_loss = loss;
-            }
-            if e + 1 == e_max {
-                self.out.last_loss = loss;
-            }
-            if loss < best || e == 0 {
-                best = loss;
-                self.out.best_iteration = e;
-                self.a_best.copy_from_slice(&self.a_win.data);
-                copy_state(&mut self.best_end, &self.pass, w);
-                copy_state(&mut self.best_first, &self.pass, 1);
-                self.record_terms();
-            }
-            self.pass.backward(&self.net, &mut self.a_grad);
-            self.adam.begin_step();
-            self.adam.update(0, &mut self.a_win.data, &self.a_grad);
+        if self.model_pass.is_some() {
+            self.regress_model_pass();
+        } else {
+            self.regress_spec_pass();
         }
         self.out.regressed = true;
-        self.out.loss = best;
         // Slide (step 5): s0 <- best state after the first step, a_{1..W-1} <- best a_{2..W},
         // a_W <- 0, Adam moments shift with their slots.
         std::mem::swap(&mut self.s0, &mut self.best_first);
@@ -463,15 +480,94 @@ impl Regressor {
         slide(&mut self.adam.v, &a.layout, zs);
     }
 
+    /// The iterations of step 4 (spec section 4) with the spec's window pass.
+    fn regress_spec_pass(&mut self) {
+        let w = self.config.window;
+        self.pass.set_initial_state(&self.s0);
+        self.pass
+            .set_targets(&self.fifo, &self.y_log_y, self.fifo_head);
+        let mut best = f64::INFINITY;
+        let e_max = self.config.iterations;
+        for e in 0..e_max {
+            self.pass.sample_noise(&mut self.rng);
+            let loss = self.pass.forward(&self.net, &self.a_win);
+            self.track(e, loss, &mut best);
+            if loss < best || e == 0 {
+                best = loss;
+                self.a_best.copy_from_slice(&self.a_win.data);
+                copy_state(&mut self.best_end, &self.pass, w);
+                copy_state(&mut self.best_first, &self.pass, 1);
+                self.record_terms();
+            }
+            self.pass.backward(&self.net, &mut self.a_grad);
+            self.adam.begin_step();
+            self.adam.update(0, &mut self.a_win.data, &self.a_grad);
+        }
+        self.out.loss = best;
+    }
+
+    /// The iterations of step 4 with the model's own variant ([`ErPass::Model`]).
+    fn regress_model_pass(&mut self) {
+        let (w, n_out) = (self.config.window, self.net.layout.n_out);
+        let mut ws = self.model_pass.take().expect("model pass");
+        for t in 0..w {
+            let slot = (self.fifo_head + t) % w;
+            self.y_step
+                .copy_from_slice(&self.fifo[slot * n_out..(slot + 1) * n_out]);
+            ws.set_target(t, 0, &self.y_step);
+        }
+        for (k, h0) in self.s0.h.iter().enumerate() {
+            ws.set_initial_state(k, h0);
+        }
+        let mut best = f64::INFINITY;
+        let e_max = self.config.iterations;
+        for e in 0..e_max {
+            ws.sample_noise(&mut self.rng);
+            let loss = ws.forward(&self.net, &self.a_win);
+            self.track(e, loss, &mut best);
+            if loss < best || e == 0 {
+                best = loss;
+                self.a_best.copy_from_slice(&self.a_win.data);
+                copy_state(&mut self.best_end, &ws, w);
+                copy_state(&mut self.best_first, &ws, 1);
+                self.record_sums(ws.recon_sum(), ws.kl_sums());
+            }
+            ws.backward(&self.net, None, GradMode::AOnly, &mut [], &mut self.a_grad);
+            self.adam.begin_step();
+            self.adam.update(0, &mut self.a_win.data, &self.a_grad);
+        }
+        self.out.loss = best;
+        self.model_pass = Some(ws);
+    }
+
+    /// First, last and best-iteration bookkeeping of one iteration's loss.
+    fn track(&mut self, e: usize, loss: f64, best: &mut f64) {
+        if e == 0 {
+            self.out.first_loss = loss;
+        }
+        if e + 1 == self.config.iterations {
+            self.out.last_loss = loss;
+        }
+        if loss < *best || e == 0 {
+            self.out.best_iteration = e;
+        }
+    }
+
     /// Loss terms of the last forward pass (spec section 3).
     fn record_terms(&mut self) {
+        let (recon, kl) = (self.pass.recon_sum, std::mem::take(&mut self.pass.kl_sums));
+        self.record_sums(recon, &kl);
+        self.pass.kl_sums = kl;
+    }
+
+    /// Loss terms from a pass's reconstruction sum and unweighted KL sums per layer.
+    fn record_sums(&mut self, recon_sum: f64, kl_sums: &[f64]) {
         let z_total = self.net.config.z_total() as f64;
         for (k, l) in self.net.config.layers.iter().enumerate() {
-            let kl = self.pass.kl_sums[k];
-            self.out.kl[k] = kl;
-            self.out.kl_weighted[k] = l.w * kl / z_total;
+            self.out.kl[k] = kl_sums[k];
+            self.out.kl_weighted[k] = l.w * kl_sums[k] / z_total;
         }
-        self.out.recon = self.pass.recon_sum / self.net.code.n_joints() as f64;
+        self.out.recon = recon_sum / self.net.code.n_joints() as f64;
     }
 }
 
@@ -591,6 +687,15 @@ fn transpose(m: &[f32], rows: usize, cols: usize, out: &mut [f32]) {
         for r in 0..rows {
             out[c + r * cols] = m[r + c * rows];
         }
+    }
+}
+
+impl WindowStates for WindowPass {
+    fn h(&self, k: usize, t: usize) -> &[f32] {
+        WindowPass::h(self, k, t)
+    }
+    fn d(&self, k: usize, t: usize) -> &[f32] {
+        WindowPass::d(self, k, t)
     }
 }
 

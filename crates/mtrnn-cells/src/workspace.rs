@@ -315,6 +315,16 @@ impl<T: Real> Workspace<T> {
         }
     }
 
+    /// `sum_seq sum_t sum_j KL(y || x)` of the last forward pass (not divided by `J`).
+    pub fn recon_sum(&self) -> f64 {
+        self.recon_sum
+    }
+
+    /// The unweighted KL of each layer summed over sequences and steps, last forward pass.
+    pub fn kl_sums(&self) -> &[f64] {
+        &self.kl_sums
+    }
+
     /// The loss of the last forward pass (Eq. 9).
     pub fn loss(&self, net: &Network<T>) -> f64 {
         let z = net.config.z_total() as f64;

@@ -7,7 +7,8 @@ use std::cell::Cell;
 use std::sync::OnceLock;
 
 use mtrnn_cells::{
-    AVars, Network, NetworkConfig, RegressError, Regressor, RegressorConfig, TrainConfig, Trainer,
+    AVars, ErPass, Network, NetworkConfig, RegressError, Regressor, RegressorConfig, TrainConfig,
+    Trainer,
 };
 use pvrnn_core::{AdamConfig, SoftmaxCode};
 
@@ -305,6 +306,99 @@ fn steps_do_not_allocate() {
     reg.step(&p[0]).unwrap();
     COUNTING.with(|c| c.set(false));
     assert_eq!(ALLOCS.with(|a| a.get()), 0, "allocations inside step");
+    // The model's own pass (a one-sequence workspace of a free-running model) too.
+    let (net, a) = free_running(m);
+    let cfg = RegressorConfig {
+        pass: ErPass::Model,
+        ..Default::default()
+    };
+    let mut warm = Regressor::new(&net, &a, cfg.clone()).unwrap();
+    for call in 1..=22 {
+        warm.step(&p[call % STEPS]).unwrap();
+    }
+    let mut reg = Regressor::new(&net, &a, cfg).unwrap();
+    COUNTING.with(|c| c.set(true));
+    for call in 1..=25 {
+        reg.step(&p[call % STEPS]).unwrap();
+    }
+    COUNTING.with(|c| c.set(false));
+    assert_eq!(
+        ALLOCS.with(|a| a.get()),
+        0,
+        "allocations inside a model-pass step"
+    );
+}
+
+/// The shared model's parameters read as a free-running, NRL-gradient model.
+fn free_running(m: &Model) -> (Network<f32>, AVars<f32>) {
+    let mut net = m.net.clone();
+    net.config.prior = mtrnn_cells::PriorMode::FreeRunning;
+    net.config.gradient = mtrnn_cells::GradientMode::Nrl;
+    (net, m.a.clone())
+}
+
+#[test]
+fn model_pass_of_a_same_path_model_follows_the_spec_pass() {
+    // The one-sequence workspace and the specialised window pass compute the same equations
+    // (same noise draws); only the f32 summation order differs.
+    let m = model();
+    let mk = |pass| {
+        let cfg = RegressorConfig {
+            intention: 1,
+            seed: 5,
+            pass,
+            ..Default::default()
+        };
+        Regressor::new(&m.net, &m.a, cfg).unwrap()
+    };
+    let (mut spec, mut own) = (mk(ErPass::Spec), mk(ErPass::Model));
+    let mut worst = 0.0f64;
+    for call in 1..=26 {
+        let row = (call + STEPS - 2) % STEPS;
+        let a = spec.step(&m.prims[0][row]).unwrap().clone();
+        let b = own.step(&m.prims[0][row]).unwrap();
+        assert_eq!(a.regressed, b.regressed);
+        worst = worst.max(err(&a.theta_net, &b.theta_net));
+        if a.regressed {
+            assert!(
+                (a.loss - b.loss).abs() <= 1e-3 * a.loss.abs().max(1.0),
+                "{} vs {}",
+                a.loss,
+                b.loss
+            );
+        }
+    }
+    assert!(worst < 1e-3, "theta_net differs by {worst} rad");
+}
+
+#[test]
+fn model_pass_of_a_free_running_model_uses_its_prior_chain() {
+    // Same parameters, read as a free-running model: the KL is taken against the prior
+    // chain, so the regression's loss differs from the spec pass's.
+    let m = model();
+    let (net, a) = free_running(m);
+    let mk = |pass| {
+        let cfg = RegressorConfig {
+            intention: 1,
+            seed: 5,
+            pass,
+            w: 0.01,
+            ..Default::default()
+        };
+        Regressor::new(&net, &a, cfg).unwrap()
+    };
+    let (mut spec, mut own) = (mk(ErPass::Spec), mk(ErPass::Model));
+    let mut differ = false;
+    for call in 1..=24 {
+        let row = (call + STEPS - 2) % STEPS;
+        let a = spec.step(&m.prims[0][row]).unwrap().clone();
+        let b = own.step(&m.prims[0][row]).unwrap();
+        if a.regressed {
+            assert!(b.loss.is_finite());
+            differ |= (a.kl[0] - b.kl[0]).abs() > 1e-3 * a.kl[0].abs();
+        }
+    }
+    assert!(differ, "the free-running KL equals the same-path KL");
 }
 
 #[test]
