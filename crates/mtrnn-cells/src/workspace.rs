@@ -1,10 +1,11 @@
 //! The mutable workspace of a batch of `B` sequences of `T` steps: the forward pass (Eqs. 2-6
-//! and 9 of the paper) and backpropagation through time, for every model variant of
+//! and 10 of the paper, the loss of Eq. 8 with the KL of Eq. 9) and backpropagation through
+//! time, for every model variant of
 //! [`PriorMode`] x [`GradientMode`] (docs/fidelity.md).
 //!
 //! A *chain* is one recurrent rollout of all layers: the posterior chain (z from the posterior,
-//! Eq. 5, read out to the joints) and, for [`PriorMode::FreeRunning`], a second prior chain
-//! from the zero state with z drawn from the prior (Eq. 4), whose distributions the KL compares
+//! Eqs. 5-6, read out to the joints) and, for [`PriorMode::FreeRunning`], a second prior chain
+//! from the zero state with z drawn from the prior (Eqs. 3-4), whose distributions the KL compares
 //! with the posterior's. Both chains run through the same per-chain kernels
 //! (`chain_forward`, `chain_backward`).
 //!
@@ -33,11 +34,11 @@ struct LayerWs<T> {
     in_p: usize,
     /// Internal state `h`, `d x (T+1)B`; block 0 is the initial state.
     h: Vec<T>,
-    /// Layer output `d = tanh(h)` (Eq. 3), `d x (T+1)B`.
+    /// Layer output `d = tanh(h)` (Eq. 2), `d x (T+1)B`.
     d_out: Vec<T>,
     /// Layer input `[d_{t-1}; z_t; d_{t-1}^{k-1}; d_{t-1}^{k+1}]`, `in x TB`.
     x_in: Vec<T>,
-    /// `[mu_p; log sigma_p; mu_q; log sigma_q]` after activation, `4z x TB` (Eqs. 4-5).
+    /// `[mu_p; log sigma_p; mu_q; log sigma_q]` after activation, `4z x TB` (Eqs. 4 and 6).
     head: Vec<T>,
     /// Noise `eps`, `z x TB`.
     eps: Vec<T>,
@@ -118,7 +119,7 @@ pub struct Workspace<T> {
     y_log_y: Vec<T>,
     /// Output logits, `TB x n_out`.
     logits_t: Vec<T>,
-    /// Network output `x` (per-joint softmax, Eq. 6), `TB x n_out`.
+    /// Network output `x` (per-joint softmax, Eq. 10), `TB x n_out`.
     x_t: Vec<T>,
     /// dL/dlogits, `TB x n_out`.
     g_t: Vec<T>,
@@ -140,13 +141,13 @@ pub enum GradMode {
 
 /// Where a chain's z comes from in [`chain_forward`].
 enum ZFrom<'a, T> {
-    /// The posterior with adaptive variables (Eq. 5); the KL's prior from this chain's own
+    /// The posterior with adaptive variables (Eqs. 5-6); the KL's prior from this chain's own
     /// `d_{t-1}` (`None`) or from the free-running prior chain's heads.
     Posterior {
         a: &'a AVars<T>,
         prior_chain: Option<&'a [LayerWs<T>]>,
     },
-    /// The prior (Eq. 4): the free-running chain.
+    /// The prior (Eqs. 3-4): the free-running chain.
     Prior,
 }
 
@@ -325,7 +326,8 @@ impl<T: Real> Workspace<T> {
         &self.kl_sums
     }
 
-    /// The loss of the last forward pass (Eq. 9).
+    /// Eq. 8: the loss (the negative ELBO, normalised as in spec section 3) of the last
+    /// forward pass.
     pub fn loss(&self, net: &Network<T>) -> f64 {
         let z = net.config.z_total() as f64;
         let kl: f64 = self
@@ -354,13 +356,13 @@ impl<T: Real> Workspace<T> {
         )
     }
 
-    /// Forward pass with the stored noise; returns the loss (Eq. 9).
+    /// Eqs. 2-6 and 10: the forward pass with the stored noise; returns the loss of Eq. 8.
     pub fn forward(&mut self, net: &Network<T>, a: &AVars<T>) -> f64 {
         self.forward_w(net, a, None)
     }
 
-    /// Eqs. 2-6 and 9: the forward pass of every chain; `w` overrides the network's meta-priors
-    /// (error regression uses 1e-5). Returns the loss.
+    /// Eqs. 2-6 and 10: the forward pass of every chain; `w` overrides the network's
+    /// meta-priors (error regression uses 1e-5). Returns the loss of Eq. 8 (KL of Eq. 9).
     pub fn forward_w(&mut self, net: &Network<T>, a: &AVars<T>, w: Option<&[f64]>) -> f64 {
         assert_eq!(a.layout.steps, self.steps, "a-variables steps");
         assert_eq!(a.layout.seqs, self.seqs, "a-variables sequences");
@@ -401,7 +403,7 @@ impl<T: Real> Workspace<T> {
             steps,
             &mut self.kl_sums,
         );
-        // Eq. 6 for all steps at once, transposed: logits^T = D^T W_dx^T (+ b_x).
+        // Eq. 10 for all steps at once, transposed: logits^T = D^T W_dx^T (+ b_x).
         let tb = steps * bsz;
         let n_out = self.n_out;
         let d0 = self.layers[0].d;
@@ -445,7 +447,8 @@ impl<T: Real> Workspace<T> {
         }
     }
 
-    /// Backpropagation through time of the last forward pass (the gradient of Eq. 9, or
+    /// Eq. 7's gradient: backpropagation through time of the last forward pass (the gradient
+    /// of Eq. 8, or
     /// NRL's computation for [`GradientMode::Nrl`]). Overwrites `grad` (parameter layout;
     /// untouched in [`GradMode::AOnly`]) and `a_grad` (a-variable layout). `w` must be the
     /// same meta-priors the forward pass used (`None` for the network's).
@@ -597,8 +600,9 @@ impl<T: Real> Workspace<T> {
 /// Layers a workspace supports (a bound for the stack array of per-layer KL weights).
 pub const MAX_LAYERS: usize = 16;
 
-/// Eqs. 2-5 of one chain for all steps: heads from `d_{t-1}`, z by reparameterisation, the
-/// KL of Eq. 9 (posterior chain) summed per layer into `kl_sums`, then the leaky update of `h`.
+/// Eqs. 2-6 of one chain for all steps: heads from `d_{t-1}` (Eqs. 4, 6), z by
+/// reparameterisation (Eqs. 3, 5), the KL of Eq. 9 (posterior chain) summed per layer into
+/// `kl_sums`, then the leaky update of `h` (Eq. 2).
 fn chain_forward<T: Real>(
     layers: &mut [LayerWs<T>],
     net: &Network<T>,
@@ -709,7 +713,7 @@ fn chain_forward<T: Real>(
             let (h_old, h_new) = cur.h[t * n..(t + 2) * n].split_at_mut(n);
             let d_new = &mut cur.d_out[(t + 1) * n..(t + 2) * n];
             let pre = &cur.tmp[..d_p * bsz];
-            // Eq. 2 (leaky integration with 1/tau) and Eq. 3.
+            // Eq. 2: leaky integration with 1/tau, then d = tanh(h).
             for (((hn, dn), ho), pr) in h_new
                 .chunks_exact_mut(d)
                 .zip(d_new.chunks_exact_mut(d))
@@ -726,7 +730,7 @@ fn chain_forward<T: Real>(
     }
 }
 
-/// BPTT through one chain (Eqs. 2-5 backwards), leaving `dpre` and `dhead` of every step for
+/// BPTT through one chain (Eqs. 2-6 backwards), leaving `dpre` and `dhead` of every step for
 /// the weight gradients. `dd0` is the output's gradient into the Low layer (posterior chain).
 /// [`GradientMode::Nrl`] routes the inter-layer gradient as NRL does: into `d^{k-1}` through
 /// layer `k-1`'s own top-down matrix and into `d^{k+1}` through layer `k+1`'s own bottom-up
