@@ -284,4 +284,33 @@ mod tests {
         c.layers.clear();
         assert!(c.validate().is_err());
     }
+
+    #[test]
+    fn unknown_keys_are_errors_and_missing_keys_keep_defaults() {
+        let e = serde_json::from_str::<NetworkConfig>(
+            r#"{"prior": "free-running", "gradiant": "nrl"}"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("unknown field `gradiant`"), "{e}");
+        let e = serde_json::from_str::<NetworkConfig>(
+            r#"{"layers": [{"d": 4, "z": 1, "tau": 2.0, "w": 0.1, "tua": 3.0}]}"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("unknown field `tua`"), "{e}");
+        let c: NetworkConfig = serde_json::from_str(r#"{"gradient": "nrl"}"#).unwrap();
+        assert_eq!(c.layers, NetworkConfig::paper(0.001).layers);
+        assert_eq!(
+            (c.prior, c.gradient),
+            (PriorMode::SamePath, GradientMode::Nrl)
+        );
+        let e = serde_json::from_str::<NetworkConfig>(r#"{"prior": "free"}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("same-path") && e.contains("free-running"), "{e}");
+        let a: pvrnn_core::AdamConfig = serde_json::from_str(r#"{"eps": 1e-20}"#).unwrap();
+        assert_eq!((a.alpha, a.eps), (0.001, 1e-20));
+        assert!(serde_json::from_str::<pvrnn_core::AdamConfig>(r#"{"alpah": 0.1}"#).is_err());
+    }
 }

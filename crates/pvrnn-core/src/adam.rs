@@ -3,8 +3,10 @@
 use crate::Real;
 use serde::{Deserialize, Serialize};
 
-/// Adam hyper-parameters; the defaults are the spec's training settings.
+/// Adam hyper-parameters; the defaults are the spec's training settings. In a config file
+/// missing keys keep these defaults and unknown keys are errors.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct AdamConfig {
     /// Step size `alpha`.
     pub alpha: f64,
