@@ -151,6 +151,11 @@ enum Cmd {
         #[arg(long)]
         steps: Option<usize>,
     },
+    /// Sweeps: a grid of training and simulation configs run as jobs (docs/sweep.md).
+    Sweep {
+        #[command(subcommand)]
+        cmd: SweepCmd,
+    },
     /// Fig. 7: the right elbow under the hybrid controller, congruent and incongruent push.
     ControlDemo {
         /// Where figures go.
@@ -160,6 +165,109 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+}
+
+#[derive(Subcommand)]
+enum SweepCmd {
+    /// Run (or continue) the jobs of a grid: train each training config once, then the
+    /// simulation study of every cell; finished jobs are skipped. Summarises at the end.
+    Run {
+        /// The grid file (docs/sweep.md).
+        #[arg(long)]
+        grid: PathBuf,
+        /// Jobs at a time (default: SLURM_CPUS_PER_TASK, else all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Output directory (default: runs/sweeps/<grid file stem>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run shard I of N (0-based), e.g. 0/4: a stable partition of the trainings.
+        #[arg(long)]
+        shard: Option<String>,
+    },
+    /// Write per_seed.csv, summary.csv, summary.md and compliance_vs_w.{png,svg} of a sweep
+    /// directory (missing jobs are listed).
+    Summarize {
+        /// The sweep's output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Counts of done, running, failed and missing jobs per stage.
+    Status {
+        /// The sweep's output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn sweep(cmd: SweepCmd) -> Res {
+    use experiment::sweep::{jobs, run_grid, summarize, Grid, RunOptions};
+    match cmd {
+        SweepCmd::Run {
+            grid,
+            jobs: k,
+            out,
+            shard,
+        } => {
+            let g = Grid::load(&grid)?;
+            let out = out.unwrap_or_else(|| {
+                let stem = grid
+                    .file_stem()
+                    .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
+                PathBuf::from("runs/sweeps").join(stem)
+            });
+            let mut opts = RunOptions::new(&out);
+            if let Some(k) = k {
+                opts.jobs = k;
+            }
+            if let Some(s) = shard {
+                opts.shard = jobs::parse_shard(&s)?;
+            }
+            println!(
+                "{}: {} jobs, {} trainings; shard {}/{}, {} at a time -> {}",
+                grid.display(),
+                g.cells.len(),
+                jobs::shard_train_ids(&g, (0, 1)).len(),
+                opts.shard.0,
+                opts.shard.1,
+                opts.jobs,
+                out.display()
+            );
+            let r = run_grid(&g, &opts)?;
+            println!(
+                "shard: {} trainings ({} trained, {} already done), {} jobs ({} run, {} already                  done, {} waiting for a training), {} failed, {:.1} s",
+                r.trainings,
+                r.trained,
+                r.train_skipped,
+                r.jobs,
+                r.simulated,
+                r.sim_skipped,
+                r.pending,
+                r.failed.len(),
+                r.wall_s
+            );
+            for (id, e) in &r.failed {
+                eprintln!("failed: {id}: {e}");
+            }
+            let s = summarize(&out)?;
+            println!("{}", s.markdown);
+            for f in &s.files {
+                println!("wrote {}", f.display());
+            }
+            if !r.failed.is_empty() {
+                return Err(format!("{} job(s) failed", r.failed.len()).into());
+            }
+        }
+        SweepCmd::Summarize { out } => {
+            let s = summarize(&out)?;
+            println!("{}", s.markdown);
+            for f in &s.files {
+                println!("wrote {}", f.display());
+            }
+        }
+        SweepCmd::Status { out } => println!("{}", jobs::status(&out)?),
+    }
+    Ok(())
 }
 
 #[derive(Args)]
@@ -351,6 +459,7 @@ fn run(cli: Cli) -> Res {
             let r = experiment::protocol::run_protocol(&runs, &dataset, &out, &figures, &cfg)?;
             println!("{}\nwrote {}", r.markdown, r.out.display());
         }
+        Cmd::Sweep { cmd } => sweep(cmd)?,
         Cmd::ControlDemo { out, seed } => {
             let r = experiment::control_demo::run_control_demo(&out, seed)?;
             println!("{r:?}");

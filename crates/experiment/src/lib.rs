@@ -12,7 +12,9 @@
 //! - [`human`]: the simulated human who leads the robot toward a target primitive;
 //! - [`protocol`]: the 54-trial interaction protocol, Tables II and III, Fig. 8;
 //! - [`parallel`]: a scoped worker pool over independent jobs, results in job order;
-//! - [`atomic`]: the atomic file write (temporary file in the same directory, then rename).
+//! - [`atomic`]: the atomic file write (temporary file in the same directory, then rename);
+//! - [`stats`]: mean, sd, Student-t 95 % confidence intervals, medians;
+//! - [`sweep`]: grids of configs run as jobs with stable ids, summarised over seeds.
 //!
 //! Documentation: `docs/datasets.md` and `docs/figures.md`. "spec section N" in these docs is
 //! section N of the repository's `docs/spec.md`.
@@ -33,5 +35,7 @@ pub mod primitives;
 pub mod protocol;
 pub mod run;
 pub mod simulate;
+pub mod stats;
+pub mod sweep;
 pub mod teach;
 pub mod train;

@@ -11,7 +11,6 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use plotters::coord::ranged1d::ValueFormatter;
-use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
@@ -142,6 +141,8 @@ pub enum LineStyle {
     Solid,
     /// Dashes.
     Dashed,
+    /// No line: the markers (and band) only.
+    None,
 }
 
 /// Where a panel's legend goes.
@@ -180,6 +181,8 @@ pub struct Series {
     pub style: LineStyle,
     /// Stroke width, px.
     pub width: u32,
+    /// Radius (px) of a filled circle drawn at every point; `None` draws none.
+    pub marker: Option<u32>,
 }
 
 impl Series {
@@ -193,6 +196,7 @@ impl Series {
             color: None,
             style: LineStyle::Solid,
             width: 2,
+            marker: None,
         }
     }
 
@@ -225,6 +229,12 @@ impl Series {
         self.width = width;
         self
     }
+
+    /// Draws a filled circle of radius `r` px at every point.
+    pub fn with_marker(mut self, r: u32) -> Self {
+        self.marker = Some(r);
+        self
+    }
 }
 
 /// A line chart: several series against a common x axis.
@@ -240,6 +250,8 @@ pub struct LineChart {
     pub series: Vec<Series>,
     /// Logarithmic y axis.
     pub log_y: bool,
+    /// Logarithmic x axis (non-positive x values leave a gap).
+    pub log_x: bool,
     /// Fixed x range; `None` fits the data.
     pub x_range: Option<(f64, f64)>,
     /// Fixed y range; `None` fits the data (and bands) with a margin.
@@ -511,6 +523,14 @@ impl Figure {
                         )));
                     }
                 }
+                if let (true, Some((lo, _))) = (c.log_x, c.x_range) {
+                    if lo <= 0.0 {
+                        return Err(self.invalid(format!(
+                            "panel {p} ('{}'): log x range must be positive, got min {lo}",
+                            c.title
+                        )));
+                    }
+                }
             }
         }
         Ok(())
@@ -632,28 +652,44 @@ impl Figure {
             .margin_right(18)
             .x_label_area_size(if show_x { 52 } else { 8 })
             .y_label_area_size(78);
-        if c.log_y {
-            let chart = b
-                .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
-                .map_err(|e| self.draw_err(e))?;
-            self.line_body(chart, c, show_x, (y0, y1), legend_area)
-        } else {
-            let chart = b
-                .build_cartesian_2d(x0..x1, y0..y1)
-                .map_err(|e| self.draw_err(e))?;
-            self.line_body(chart, c, show_x, (y0, y1), legend_area)
+        match (c.log_x, c.log_y) {
+            (false, true) => {
+                let chart = b
+                    .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+                    .map_err(|e| self.draw_err(e))?;
+                self.line_body(chart, c, show_x, (y0, y1), legend_area)
+            }
+            (false, false) => {
+                let chart = b
+                    .build_cartesian_2d(x0..x1, y0..y1)
+                    .map_err(|e| self.draw_err(e))?;
+                self.line_body(chart, c, show_x, (y0, y1), legend_area)
+            }
+            (true, true) => {
+                let chart = b
+                    .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                    .map_err(|e| self.draw_err(e))?;
+                self.line_body(chart, c, show_x, (y0, y1), legend_area)
+            }
+            (true, false) => {
+                let chart = b
+                    .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+                    .map_err(|e| self.draw_err(e))?;
+                self.line_body(chart, c, show_x, (y0, y1), legend_area)
+            }
         }
     }
 
-    fn line_body<'a, DB: DrawingBackend + 'a, Y>(
+    fn line_body<'a, DB: DrawingBackend + 'a, X, Y>(
         &self,
-        mut chart: ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>,
+        mut chart: ChartContext<'a, DB, Cartesian2d<X, Y>>,
         c: &LineChart,
         show_x: bool,
         (y0, y1): (f64, f64),
         legend_area: Option<DrawingArea<DB, Shift>>,
     ) -> Result<(), PlotError>
     where
+        X: Ranged<ValueType = f64> + ValueFormatter<f64>,
         Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
     {
         let blank = |_: &f64| String::new();
@@ -669,8 +705,12 @@ impl Figure {
                 .axis_desc_style((FONT, AXIS_DESC_PX))
                 .y_desc(&c.y_label)
                 .light_line_style(BLACK.mix(0.04))
-                .bold_line_style(BLACK.mix(0.12))
-                .x_label_formatter(&x_fmt);
+                .bold_line_style(BLACK.mix(0.12));
+            if c.log_x {
+                mesh.x_label_formatter(&log_fmt);
+            } else {
+                mesh.x_label_formatter(&x_fmt);
+            }
             if c.log_y {
                 mesh.y_label_formatter(&log_fmt);
             } else {
@@ -684,6 +724,7 @@ impl Figure {
             mesh.draw().map_err(|e| self.draw_err(e))?;
         }
         let valid = |v: f64| v.is_finite() && (!c.log_y || v > 0.0);
+        let valid_x = |v: f64| v.is_finite() && (!c.log_x || v > 0.0);
         let clamp_y = |v: f64| v.clamp(y0, y1);
         for &(a, b) in &c.x_spans {
             if a.is_finite() && b.is_finite() {
@@ -703,7 +744,7 @@ impl Figure {
                 s.x.iter()
                     .zip(&s.y)
                     .zip(band)
-                    .filter(|((x, y), b)| x.is_finite() && y.is_finite() && b.is_finite())
+                    .filter(|((x, y), b)| valid_x(**x) && y.is_finite() && b.is_finite())
                     .map(|((&x, &y), &b)| (x, clamp_y(y - b.abs()), clamp_y(y + b.abs())))
                     .collect();
             if pts.len() < 2 {
@@ -724,9 +765,30 @@ impl Figure {
         for (k, s) in c.series.iter().enumerate() {
             let color = s.color.unwrap_or(PALETTE[k % PALETTE.len()]);
             let style = color.stroke_width(s.width.max(1));
-            let runs = finite_runs(&s.x, &s.y, valid);
+            let xs: Vec<f64> =
+                s.x.iter()
+                    .map(|&x| if valid_x(x) { x } else { f64::NAN })
+                    .collect();
+            let runs = finite_runs(&xs, &s.y, valid);
             let mut first = true;
             for run in runs {
+                if let Some(r) = s.marker {
+                    let anno = chart
+                        .draw_series(
+                            run.iter()
+                                .map(|&p| Circle::new(p, r.max(1), color.filled())),
+                        )
+                        .map_err(|e| self.draw_err(e))?;
+                    if first
+                        && s.style == LineStyle::None
+                        && !s.label.is_empty()
+                        && legend_area.is_none()
+                    {
+                        anno.label(&s.label).legend(move |(x, y)| {
+                            Circle::new((x + 11, y), r.max(1), color.filled())
+                        });
+                    }
+                }
                 let anno = match s.style {
                     LineStyle::Solid => chart
                         .draw_series(LineSeries::new(run, style))
@@ -734,6 +796,10 @@ impl Figure {
                     LineStyle::Dashed => chart
                         .draw_series(DashedLineSeries::new(run, 10, 6, style))
                         .map_err(|e| self.draw_err(e))?,
+                    LineStyle::None => {
+                        first = false;
+                        continue;
+                    }
                 };
                 if first && !s.label.is_empty() && legend_area.is_none() {
                     let dashed = s.style == LineStyle::Dashed;
@@ -765,7 +831,12 @@ impl Figure {
                 .filter(|(_, s)| !s.label.is_empty())
                 .map(|(k, s)| {
                     let color = s.color.unwrap_or(PALETTE[k % PALETTE.len()]);
-                    (s.label.clone(), LegendMark::Line(color, s.width.max(1)))
+                    let mark = if s.style == LineStyle::None {
+                        LegendMark::Dot(color)
+                    } else {
+                        LegendMark::Line(color, s.width.max(1))
+                    };
+                    (s.label.clone(), mark)
                 })
                 .collect();
             self.draw_outside_legend(&la, &items)?;
@@ -999,9 +1070,21 @@ fn min_max(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
         })
 }
 
-/// The data's x extent (exact), `(0, 1)` without data.
+/// The data's x extent (exact; on a log axis the positive values with a multiplicative 5 %
+/// margin), `(0, 1)` without data.
 fn line_x_range(c: &LineChart) -> (f64, f64) {
-    match min_max(c.series.iter().flat_map(|s| s.x.iter().copied())) {
+    let xs = c.series.iter().flat_map(|s| s.x.iter().copied());
+    if c.log_x {
+        return match min_max(xs.filter(|v| *v > 0.0)) {
+            None => (0.1, 10.0),
+            Some((a, b)) if a == b => (a / 10.0, b * 10.0),
+            Some((a, b)) => {
+                let pad = (b / a).log10() * 0.05;
+                (a / 10f64.powf(pad), b * 10f64.powf(pad))
+            }
+        };
+    }
+    match min_max(xs) {
         None => (0.0, 1.0),
         Some((a, b)) if a == b => (a - 0.5, b + 0.5),
         Some(r) => r,

@@ -14,6 +14,9 @@ use std::time::Instant;
 /// The paper's three profiles (spec section 3): the meta-prior `w` of both layers.
 pub const PROFILES: [(&str, f64); 3] = [("rigid", 0.01), ("mod", 0.001), ("flex", 0.0001)];
 
+/// The profile name of a job that keeps the `w` of its config's layers (sweeps over `w`).
+pub const CONFIGURED_W: &str = "custom";
+
 /// The meta-prior of a profile name (`rigid`, `mod`/`moderate`, `flex`/`flexible`).
 pub fn profile_w(name: &str) -> Option<f64> {
     match name {
@@ -241,16 +244,20 @@ pub fn read_log(path: &Path) -> Result<Vec<LogRow>, JobError> {
 }
 
 /// Runs (or resumes) one training job to the end, or to `stop_after` epochs.
+/// The profile [`CONFIGURED_W`] keeps the `w` of the config's layers; any other profile name
+/// sets both layers' `w` to the profile's ([`profile_w`]).
 pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
-    let w = profile_w(&job.profile).ok_or_else(|| {
-        JobError::Other(format!(
-            "unknown profile '{}': expected rigid, mod or flex",
-            job.profile
-        ))
-    })?;
     let mut cfg = job.config.clone();
-    for l in &mut cfg.network.layers {
-        l.w = w;
+    if job.profile != CONFIGURED_W {
+        let w = profile_w(&job.profile).ok_or_else(|| {
+            JobError::Other(format!(
+                "unknown profile '{}': expected rigid, mod, flex or {CONFIGURED_W}",
+                job.profile
+            ))
+        })?;
+        for l in &mut cfg.network.layers {
+            l.w = w;
+        }
     }
     let ds = Dataset::load(&job.dataset)?;
     let code = code_for(&ds, cfg.dsoft_deg, cfg.sigma)?;
