@@ -235,7 +235,9 @@ fn sweep(cmd: SweepCmd) -> Res {
             );
             let r = run_grid(&g, &opts)?;
             println!(
-                "shard: {} trainings ({} trained, {} already done), {} jobs ({} run, {} already                  done, {} waiting for a training), {} failed, {:.1} s",
+                "shard: {} trainings ({} trained, {} already \
+                 done), {} jobs ({} run, {} already \
+                 done, {} waiting for a training), {} failed, {:.1} s",
                 r.trainings,
                 r.trained,
                 r.train_skipped,

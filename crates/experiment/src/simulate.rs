@@ -185,6 +185,7 @@ pub const MAX_PREROLL: usize = 100_000;
 #[serde(rename_all = "lowercase")]
 pub enum Intentions {
     /// Intention B against evidence A, B and C (the paper's Fig. 6 and the study so far).
+    #[serde(alias = "B")]
     B,
     /// All 6 ordered pairs (i, h), i != h, of A, B, C (the "Sim row" of Table II).
     All,

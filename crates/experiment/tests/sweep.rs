@@ -147,3 +147,19 @@ dataset = "/nonexistent/data set"
     let idx = SweepIndex::load(&out).unwrap();
     assert_eq!(idx.jobs.len(), 5);
 }
+
+#[test]
+fn committed_grids_parse() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/configs");
+    let n = |name: &str| Grid::load(&dir.join(name)).unwrap().cells.len();
+    assert_eq!(n("sweep-smoke.toml"), 3 * 2 * 2);
+    assert_eq!(n("sweep-seeds.toml"), 3 * 10 * 3);
+    assert_eq!(n("sweep-w.toml"), 7 * 10);
+    // the w sweep shares its trainings at the profiles' w with the seed study
+    let seeds = Grid::load(&dir.join("sweep-seeds.toml")).unwrap();
+    let w = Grid::load(&dir.join("sweep-w.toml")).unwrap();
+    let ids = |g: &Grid| -> std::collections::HashSet<String> {
+        g.cells.iter().map(|c| c.train_id()).collect()
+    };
+    assert_eq!(ids(&seeds).intersection(&ids(&w)).count(), 3 * 10);
+}

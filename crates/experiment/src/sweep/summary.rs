@@ -490,10 +490,7 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
         })
     };
     let fig = Figure::grid(
-        format!(
-            "Compliance against the training w: mean and 95 % CI over training seeds ({})",
-            index.grid
-        ),
+        "Compliance against the training w: mean and 95 % CI over training seeds",
         3,
         1,
         vec![
