@@ -251,7 +251,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
     if job.profile != CONFIGURED_W {
         let w = profile_w(&job.profile).ok_or_else(|| {
             JobError::Other(format!(
-                "unknown profile '{}': expected rigid, mod, flex or {CONFIGURED_W}",
+                "unknown profile '{}': expected rigid, mod or flex",
                 job.profile
             ))
         })?;

@@ -163,3 +163,54 @@ fn committed_grids_parse() {
     };
     assert_eq!(ids(&seeds).intersection(&ids(&w)).count(), 3 * 10);
 }
+
+#[test]
+fn a_sweep_can_add_the_protocols_simulation_row() {
+    let tmp = tempfile::tempdir().unwrap();
+    let grid_path = tmp.path().join("protocol.toml");
+    std::fs::write(
+        &grid_path,
+        format!(
+            r#"
+[base]
+dataset = "{}"
+profile = "flex"
+[base.train.train]
+epochs = 20
+log_every = 10
+checkpoint_every = 10
+[base.simulate]
+steps = 20
+preroll = 8
+seeds = 1
+protocol_seeds = 1
+[base.simulate.regressor]
+window = 6
+iterations = 3
+"#,
+            dataset().display()
+        ),
+    )
+    .unwrap();
+    let grid = Grid::load(&grid_path).unwrap();
+    let out = tmp.path().join("out");
+    let mut opts = RunOptions::new(&out);
+    opts.progress = false;
+    let r = run_grid(&grid, &opts).unwrap();
+    assert!(r.failed.is_empty(), "{:?}", r.failed);
+    let res: experiment::sweep::jobs::SimResults = serde_json::from_str(
+        &std::fs::read_to_string(sim_dir(&out, &grid.cells[0].job_id()).join("results.json"))
+            .unwrap(),
+    )
+    .unwrap();
+    let p = res.protocol.expect("protocol row");
+    assert_eq!((p.seeds, p.pairs.len()), (1, 6));
+    for v in [p.p_i, p.p_b, p.p_i_after, p.p_b_after] {
+        assert!((0.0..=1.0).contains(&v), "{p:?}");
+    }
+    summarize(&out).unwrap();
+    let per_seed = std::fs::read_to_string(out.join("per_seed.csv")).unwrap();
+    assert!(per_seed.lines().next().unwrap().ends_with("protocol_p_b_after"));
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("protocol p(I) / p(B) after"), "{summary}");
+}

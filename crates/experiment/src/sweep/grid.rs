@@ -63,6 +63,11 @@ pub struct SimulateConfig {
     pub intentions: Intentions,
     /// Error regression (the intention and seed are set per run).
     pub regressor: RegressorConfig,
+    /// Playback trials per pairing of the protocol's Simulation row (the plant, the hybrid
+    /// controller and the observer in the loop, `experiment::protocol` defaults otherwise, the
+    /// same steps, preroll and regression); 0 (default) runs none. Trial seeds derive from
+    /// `seed_base + k`.
+    pub protocol_seeds: u64,
 }
 
 impl Default for SimulateConfig {
@@ -74,6 +79,7 @@ impl Default for SimulateConfig {
             seed_base: 0,
             intentions: Intentions::All,
             regressor: RegressorConfig::default(),
+            protocol_seeds: 0,
         }
     }
 }
@@ -91,6 +97,12 @@ impl SimulateConfig {
             return Err(format!(
                 "simulate.seeds = {}: must be in 1..=10000",
                 self.seeds
+            ));
+        }
+        if self.protocol_seeds > 1000 {
+            return Err(format!(
+                "simulate.protocol_seeds = {}: must be in 0..=1000",
+                self.protocol_seeds
             ));
         }
         validate_preroll("simulate.preroll", self.preroll, self.steps)

@@ -277,6 +277,146 @@ pub struct SimResults {
     pub runs: Vec<RunRecord>,
     /// The training's last log row.
     pub train_final: Option<LogRow>,
+    /// The protocol's Simulation row, when `simulate.protocol_seeds > 0`.
+    #[serde(default)]
+    pub protocol: Option<ProtocolRow>,
+}
+
+/// One pairing of the protocol's Simulation row (means over the trial seeds).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProtocolPair {
+    /// The robot's intention.
+    pub intention: String,
+    /// The played-back target.
+    pub target: String,
+    /// p(I): fraction of steps whose `theta_net` the observer classes as the target.
+    pub p_i: f64,
+    /// p(B): the same for the measured posture `theta_hat`.
+    pub p_b: f64,
+    /// p(I) over the steps after the preroll.
+    pub p_i_after: f64,
+    /// p(B) over the steps after the preroll.
+    pub p_b_after: f64,
+}
+
+/// The protocol's Simulation row of one model: playback trials through the plant and the
+/// hybrid controller, classified by the regression observer (`docs/protocol.md`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProtocolRow {
+    /// Trial seeds per pairing.
+    pub seeds: u64,
+    /// Mean over the 6 pairings and the seeds of p(I).
+    pub p_i: f64,
+    /// Mean of p(B).
+    pub p_b: f64,
+    /// Mean of p(I) after the preroll.
+    pub p_i_after: f64,
+    /// Mean of p(B) after the preroll.
+    pub p_b_after: f64,
+    /// Per pairing, in the protocol's order.
+    pub pairs: Vec<ProtocolPair>,
+}
+
+/// The protocol's Simulation row of `model` (see [`ProtocolRow`]) with the cell's steps,
+/// preroll and regression.
+fn protocol_row(
+    cell: &Cell,
+    model: &mtrnn_cells::model_file::Model,
+    threads: usize,
+) -> Result<ProtocolRow, String> {
+    use crate::observer::{Observer, ObserverConfig};
+    use crate::protocol::{
+        run_trial, trial_seed, ProtocolConfig, TrialKind, TrialSpec, TrialTrace, PAIRINGS,
+    };
+    let s = &cell.simulate;
+    let cfg = ProtocolConfig {
+        steps: s.steps,
+        playback_preroll: s.preroll,
+        regressor: s.regressor.clone(),
+        threads: threads.max(1),
+        ..ProtocolConfig::default()
+    };
+    cfg.validate().map_err(|e| e.to_string())?;
+    let ds = crate::dataset::Dataset::load(&cell.dataset).map_err(|e| e.to_string())?;
+    let (observer, _) =
+        Observer::train(&ds, &ObserverConfig::default()).map_err(|e| e.to_string())?;
+    let labels = observer.labels().to_vec();
+    let prims: Vec<Vec<f64>> = labels
+        .iter()
+        .map(|l| {
+            ds.sequence(l)
+                .map(|q| q.values().to_vec())
+                .ok_or_else(|| format!("{}: no sequence '{l}'", cell.dataset))
+        })
+        .collect::<Result<_, _>>()?;
+    let pos = |names: &[String], l: &str, what: &str| {
+        names
+            .iter()
+            .position(|n| n == l)
+            .ok_or_else(|| format!("{what} has no primitive '{l}'"))
+    };
+    let trials: Vec<(usize, u64)> = (0..PAIRINGS.len())
+        .flat_map(|k| (0..s.protocol_seeds).map(move |j| (k, s.seed_base + j)))
+        .collect();
+    let sums = par_map(
+        &trials,
+        threads.max(1),
+        |&(k, seed)| {
+            let (il, hl) = PAIRINGS[k];
+            let intention =
+                pos(&model.labels, il, "model").map_err(crate::train::JobError::Other)?;
+            let target = pos(&labels, hl, "observer").map_err(crate::train::JobError::Other)?;
+            let seed = trial_seed(seed, 0, k, 0);
+            let spec = TrialSpec {
+                intention,
+                target,
+                kind: TrialKind::Playback,
+                trial: 0,
+                seed,
+            };
+            let steps = run_trial(model, &observer, &prims, spec, &cfg)?;
+            let t = TrialTrace {
+                profile: 0,
+                pairing: k,
+                trial: 0,
+                seed,
+                steps,
+            };
+            Ok((k, t.summary_from(target, s.preroll)))
+        },
+        || {},
+    )
+    .map_err(|e| e.to_string())?;
+    let mean = |v: &[f64]| crate::stats::mean(v);
+    let pairs: Vec<ProtocolPair> = (0..PAIRINGS.len())
+        .map(|k| {
+            let sel: Vec<_> = sums
+                .iter()
+                .filter(|(x, _)| *x == k)
+                .map(|(_, s)| s)
+                .collect();
+            let m = |f: &dyn Fn(&crate::protocol::TrialSummary) -> f64| {
+                mean(&sel.iter().map(|s| f(s)).collect::<Vec<_>>())
+            };
+            ProtocolPair {
+                intention: PAIRINGS[k].0.to_string(),
+                target: PAIRINGS[k].1.to_string(),
+                p_i: m(&|s| s.p_i),
+                p_b: m(&|s| s.p_b),
+                p_i_after: m(&|s| s.p_i_after),
+                p_b_after: m(&|s| s.p_b_after),
+            }
+        })
+        .collect();
+    let m = |f: &dyn Fn(&ProtocolPair) -> f64| mean(&pairs.iter().map(f).collect::<Vec<_>>());
+    Ok(ProtocolRow {
+        seeds: s.protocol_seeds,
+        p_i: m(&|p| p.p_i),
+        p_b: m(&|p| p.p_b),
+        p_i_after: m(&|p| p.p_i_after),
+        p_b_after: m(&|p| p.p_b_after),
+        pairs,
+    })
 }
 
 /// What a shard did.
@@ -517,6 +657,11 @@ fn simulate_cell(cell: &Cell, tdir: &Path, dir: &Path, threads: usize) -> Result
     let train_final = read_log(&run.join("log.csv"))
         .ok()
         .and_then(|l| l.last().cloned());
+    let protocol = if s.protocol_seeds > 0 {
+        Some(protocol_row(cell, &model, threads)?)
+    } else {
+        None
+    };
     let results = SimResults {
         job_id: cell.job_id(),
         train_id: cell.train_id(),
@@ -531,6 +676,7 @@ fn simulate_cell(cell: &Cell, tdir: &Path, dir: &Path, threads: usize) -> Result
         pairs: res,
         runs,
         train_final,
+        protocol,
     };
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
     write_csv_table(

@@ -121,6 +121,20 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
     }
     let keys = &index.keys;
     let mut files = Vec::new();
+    let has_protocol = jobs
+        .iter()
+        .any(|j| j.res.as_ref().is_some_and(|r| r.protocol.is_some()));
+    const PROTOCOL: [&str; 4] = [
+        "protocol_p_i",
+        "protocol_p_b",
+        "protocol_p_i_after",
+        "protocol_p_b_after",
+    ];
+    let protocol_vals = |r: &SimResults| -> [f64; 4] {
+        r.protocol
+            .as_ref()
+            .map_or([f64::NAN; 4], |p| [p.p_i, p.p_b, p.p_i_after, p.p_b_after])
+    };
 
     // per_seed.csv
     let mut header: Vec<String> = ["job_id", "train_id", "status"]
@@ -151,6 +165,9 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
             header.push(format!("{l}_{s}"));
         }
     }
+    if has_protocol {
+        header.extend(PROTOCOL.iter().map(|s| s.to_string()));
+    }
     let rows: Vec<Vec<String>> = jobs
         .iter()
         .map(|j| {
@@ -164,7 +181,10 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
             row.push(e.train_seed.to_string());
             row.push(e.preroll.to_string());
             match &j.res {
-                None => row.extend(std::iter::repeat_n(String::new(), 8 + 4 * pairs.len())),
+                None => row.extend(std::iter::repeat_n(
+                    String::new(),
+                    8 + 4 * pairs.len() + if has_protocol { 4 } else { 0 },
+                )),
                 Some(r) => {
                     let other: Vec<_> = r
                         .runs
@@ -201,6 +221,9 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
                             }
                         }
                     }
+                    if has_protocol {
+                        row.extend(protocol_vals(r).iter().map(|&v| f(v)));
+                    }
                 }
             }
             row
@@ -232,6 +255,7 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
         p_i_after: Summary,
         latency: Summary,
         pairs: Vec<(usize, usize, f64)>,
+        protocol: [Summary; 4],
     }
     let summary_rows: Vec<Row> = groups
         .iter()
@@ -277,6 +301,7 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
                 p_i_after: Summary::of(&vals(&|r| r.p_i_after)),
                 latency: Summary::of(&lat),
                 pairs: pair_stats,
+                protocol: [0, 1, 2, 3].map(|k| Summary::of(&vals(&|r| protocol_vals(r)[k]))),
             }
         })
         .collect();
@@ -295,6 +320,13 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
             header.push(format!("{l}_{s}"));
         }
     }
+    if has_protocol {
+        for m in PROTOCOL {
+            for s in ["mean", "sd", "ci_lo", "ci_hi"] {
+                header.push(format!("{m}_{s}"));
+            }
+        }
+    }
     let rows: Vec<Vec<String>> = summary_rows
         .iter()
         .map(|r| {
@@ -307,6 +339,11 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
             }
             for &(k, n, l) in &r.pairs {
                 row.extend([k.to_string(), n.to_string(), f(l)]);
+            }
+            if has_protocol {
+                for s in &r.protocol {
+                    row.extend([f(s.mean), f(s.sd), f(s.ci_lo()), f(s.ci_hi())]);
+                }
             }
             row
         })
@@ -347,7 +384,9 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
          the job's median over its switched runs of the switch step minus the preroll. Mean +- sd \
          [Student-t 95 % CI] over the training seeds (n). Pairs: k/n training seeds whose \
          error-regression seeds matched the evidence in the majority (median latency of the \
-         switched runs). Paper Sim row: rigid 0.466, moderate 0.761, flexible 0.843.\n"
+         switched runs). Protocol (when run): the protocol's Simulation row with the plant, the \
+         controller and the observer (p(I) / p(B) after the preroll). Paper Sim row: rigid \
+         0.466, moderate 0.761, flexible 0.843.\n"
     );
     let mut line = String::from("|");
     for k in &gkeys {
@@ -357,8 +396,15 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
     for (i, h) in &pairs {
         let _ = write!(line, " {i}{h} |");
     }
+    if has_protocol {
+        let _ = write!(line, " protocol p(I) / p(B) after |");
+    }
     let _ = writeln!(md, "{line}");
-    let _ = writeln!(md, "|{}", "---|".repeat(gkeys.len() + 5 + pairs.len()));
+    let _ = writeln!(
+        md,
+        "|{}",
+        "---|".repeat(gkeys.len() + 5 + pairs.len() + usize::from(has_protocol))
+    );
     let cell = |s: &Summary, prec: usize| {
         if s.n == 0 {
             "-".to_string()
@@ -400,6 +446,14 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
                 format!(" ({l})")
             };
             let _ = write!(line, " {k}/{n}{lat} |");
+        }
+        if has_protocol {
+            let _ = write!(
+                line,
+                " {} / {} |",
+                cell(&r.protocol[2], 3),
+                cell(&r.protocol[3], 3)
+            );
         }
         let _ = writeln!(md, "{line}");
     }
@@ -489,6 +543,13 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
             ..LineChart::default()
         })
     };
+    // latencies are >= 0: the axis starts at 0 (a CI band below it is clipped)
+    let top = summary_rows
+        .iter()
+        .map(|r| r.latency.mean + r.latency.ci_half.max(0.0))
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    let latency_range = (top > 0.0).then_some((0.0, top * 1.05));
     let fig = Figure::grid(
         "Compliance against the training w: mean and 95 % CI over training seeds",
         3,
@@ -513,7 +574,7 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
                 "steps after the preroll",
                 series(&|r| r.latency),
                 false,
-                None,
+                latency_range,
             ),
         ],
     )
