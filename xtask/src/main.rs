@@ -184,6 +184,9 @@ enum SweepCmd {
         /// Run shard I of N (0-based), e.g. 0/4: a stable partition of the trainings.
         #[arg(long)]
         shard: Option<String>,
+        /// Print the jobs and trainings (per shard) and what is already done; run nothing.
+        #[arg(long)]
+        dry_run: bool,
     },
     /// Write per_seed.csv, summary.csv, summary.md and compliance_vs_w.{png,svg} of a sweep
     /// directory (missing jobs are listed).
@@ -208,6 +211,7 @@ fn sweep(cmd: SweepCmd) -> Res {
             jobs: k,
             out,
             shard,
+            dry_run,
         } => {
             let g = Grid::load(&grid)?;
             let out = out.unwrap_or_else(|| {
@@ -233,6 +237,41 @@ fn sweep(cmd: SweepCmd) -> Res {
                 opts.jobs,
                 out.display()
             );
+            if dry_run {
+                let ids = jobs::shard_train_ids(&g, opts.shard);
+                let cells: Vec<_> = g
+                    .cells
+                    .iter()
+                    .filter(|c| ids.binary_search(&c.train_id()).is_ok())
+                    .collect();
+                let done = |d: std::path::PathBuf| {
+                    jobs::read_manifest(&d).is_some_and(|m| m.status == jobs::JobStatus::Done)
+                };
+                let t_done = ids
+                    .iter()
+                    .filter(|id| done(jobs::train_dir(&out, id)))
+                    .count();
+                let s_done = cells
+                    .iter()
+                    .filter(|c| done(jobs::sim_dir(&out, &c.job_id())))
+                    .count();
+                println!(
+                    "dry run: this shard has {} trainings ({t_done} done) and {} jobs ({s_done} \
+                     done); grid keys {:?}",
+                    ids.len(),
+                    cells.len(),
+                    g.keys()
+                );
+                for c in cells {
+                    let v: Vec<String> = g
+                        .keys()
+                        .iter()
+                        .map(|k| format!("{k}={}", c.value_of(k)))
+                        .collect();
+                    println!("{} train {} {}", c.job_id(), c.train_id(), v.join(" "));
+                }
+                return Ok(());
+            }
             let r = run_grid(&g, &opts)?;
             println!(
                 "shard: {} trainings ({} trained, {} already \
