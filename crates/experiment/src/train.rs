@@ -283,7 +283,11 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
     let (run, mut log, mut elapsed0) = if job.resume && ck_path.exists() {
         let run = RunDir::open(&job.out)?;
         let ck: Checkpoint = load_checkpoint(&ck_path)?;
-        if ck.profile != job.profile {
+        // A profile's checkpoint continues under `custom` with the same w (a sweep adopting
+        // a profile run), and vice versa is refused: the custom w is not recorded.
+        let same_w = profile_w(&ck.profile)
+            .is_some_and(|w| cfg.network.layers.iter().all(|l| l.w == w));
+        if ck.profile != job.profile && !(job.profile == CONFIGURED_W && same_w) {
             return Err(JobError::Other(format!(
                 "{}: checkpoint is of profile '{}', not '{}'",
                 ck_path.display(),

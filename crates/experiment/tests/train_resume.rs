@@ -100,3 +100,20 @@ fn eval_dump_has_noise_terms_and_gradients() {
     let e = experiment::eval::eval_dump(&tmp.path().join("nope.bin"), &ds, 7, &out).unwrap_err();
     assert!(e.to_string().contains("nope.bin"), "{e}");
 }
+
+#[test]
+fn a_profile_run_resumes_as_custom_only_with_the_same_w() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut j = job("rigid", tmp.path().join("r"), 200);
+    j.stop_after = Some(100);
+    assert!(!run_training(j).unwrap().finished);
+    let custom = |w: f64| {
+        let mut j = job(experiment::train::CONFIGURED_W, tmp.path().join("r"), 200);
+        j.config.network.layers.iter_mut().for_each(|l| l.w = w);
+        j.resume = true;
+        j
+    };
+    let e = run_training(custom(0.02)).unwrap_err().to_string();
+    assert!(e.contains("checkpoint is of profile 'rigid', not 'custom'"), "{e}");
+    assert!(run_training(custom(0.01)).unwrap().finished);
+}
