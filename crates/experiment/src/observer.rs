@@ -666,7 +666,9 @@ impl Observer {
         let mut adam = Adam::<f64>::new(
             AdamConfig {
                 alpha: cfg.learning_rate,
-                ..AdamConfig::default()
+                beta1: 0.9,
+                beta2: 0.999,
+                eps: 1e-8,
             },
             sizes.iter().sum(),
         );

@@ -33,7 +33,9 @@ pub fn profile_w(name: &str) -> Option<f64> {
 pub struct TrainFile {
     /// Training settings.
     pub train: TrainConfig,
-    /// Network layers (their `w` is replaced by the profile's).
+    /// Network layers (their `w` is replaced by the profile's) and the model variant; the
+    /// default is the paper's network as NRL computes it ([`NetworkConfig::nrl`],
+    /// docs/decisions.md).
     pub network: NetworkConfig,
     /// Spacing of the softmax code's reference points, degrees (spec: 10).
     pub dsoft_deg: f64,
@@ -45,7 +47,7 @@ impl Default for TrainFile {
     fn default() -> Self {
         Self {
             train: TrainConfig::default(),
-            network: NetworkConfig::paper(0.001),
+            network: NetworkConfig::default(),
             dsoft_deg: 10.0,
             sigma: 0.2,
         }
@@ -107,6 +109,16 @@ pub enum JobError {
         path: PathBuf,
         /// What went wrong: the read or parse error, or the value out of range.
         message: String,
+    },
+    /// A model does not fit a data set (other joints, order or limits).
+    #[error("{}: does not fit the data set {}: {reason}", .model.display(), .dataset.display())]
+    Mismatch {
+        /// The model file.
+        model: PathBuf,
+        /// The data-set directory.
+        dataset: PathBuf,
+        /// The first difference.
+        reason: String,
     },
     /// Anything else, with its context.
     #[error("{0}")]
@@ -285,8 +297,8 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
         let ck: Checkpoint = load_checkpoint(&ck_path)?;
         // A profile's checkpoint continues under `custom` with the same w (a sweep adopting
         // a profile run), and vice versa is refused: the custom w is not recorded.
-        let same_w = profile_w(&ck.profile)
-            .is_some_and(|w| cfg.network.layers.iter().all(|l| l.w == w));
+        let same_w =
+            profile_w(&ck.profile).is_some_and(|w| cfg.network.layers.iter().all(|l| l.w == w));
         if ck.profile != job.profile && !(job.profile == CONFIGURED_W && same_w) {
             return Err(JobError::Other(format!(
                 "{}: checkpoint is of profile '{}', not '{}'",

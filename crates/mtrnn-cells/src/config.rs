@@ -55,9 +55,12 @@ pub struct NetworkConfig {
     pub gradient: GradientMode,
 }
 
+/// The study's default ([`NetworkConfig::nrl`] with the moderate profile's `w`): the paper's
+/// network as NRL computes it (docs/decisions.md). Missing keys of a `[network]` table take
+/// their values from here.
 impl Default for NetworkConfig {
     fn default() -> Self {
-        Self::paper(0.001)
+        Self::nrl(0.001)
     }
 }
 
@@ -74,7 +77,8 @@ pub struct ConfigError {
 }
 
 impl NetworkConfig {
-    /// The paper's network: Low 40 d / 4 z / tau 2, High 10 d / 1 z / tau 10, with meta-prior `w`.
+    /// The paper's network: Low 40 d / 4 z / tau 2, High 10 d / 1 z / tau 10, with meta-prior
+    /// `w`, computed by the paper's equations (same-path prior, exact gradient).
     pub fn paper(w: f64) -> Self {
         Self {
             layers: vec![
@@ -93,6 +97,16 @@ impl NetworkConfig {
             ],
             prior: PriorMode::SamePath,
             gradient: GradientMode::Exact,
+        }
+    }
+
+    /// The paper's network as NRL's `pvrnn` computes it: [`NetworkConfig::paper`] with the
+    /// free-running prior and NRL's gradient (docs/model.md).
+    pub fn nrl(w: f64) -> Self {
+        Self {
+            prior: PriorMode::FreeRunning,
+            gradient: GradientMode::Nrl,
+            ..Self::paper(w)
         }
     }
 
@@ -299,18 +313,18 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("unknown field `tua`"), "{e}");
-        let c: NetworkConfig = serde_json::from_str(r#"{"gradient": "nrl"}"#).unwrap();
+        let c: NetworkConfig = serde_json::from_str(r#"{"gradient": "exact"}"#).unwrap();
         assert_eq!(c.layers, NetworkConfig::paper(0.001).layers);
         assert_eq!(
             (c.prior, c.gradient),
-            (PriorMode::SamePath, GradientMode::Nrl)
+            (PriorMode::FreeRunning, GradientMode::Exact)
         );
         let e = serde_json::from_str::<NetworkConfig>(r#"{"prior": "free"}"#)
             .unwrap_err()
             .to_string();
         assert!(e.contains("same-path") && e.contains("free-running"), "{e}");
-        let a: pvrnn_core::AdamConfig = serde_json::from_str(r#"{"eps": 1e-20}"#).unwrap();
-        assert_eq!((a.alpha, a.eps), (0.001, 1e-20));
+        let a: pvrnn_core::AdamConfig = serde_json::from_str(r#"{"alpha": 0.01}"#).unwrap();
+        assert_eq!((a.alpha, a.eps), (0.01, 1e-20));
         assert!(serde_json::from_str::<pvrnn_core::AdamConfig>(r#"{"alpah": 0.1}"#).is_err());
     }
 }

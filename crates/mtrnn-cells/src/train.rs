@@ -18,7 +18,7 @@ pub struct TrainConfig {
     pub epochs: u64,
     /// Seed of initialisation and noise.
     pub seed: u64,
-    /// Adam settings (alpha 0.001, beta1 0.9, beta2 0.999, eps 1e-8).
+    /// Adam settings (NRL's: alpha 0.001, beta1 0.9, beta2 0.999, eps 1e-20).
     pub adam: AdamConfig,
     /// A log row every this many epochs (NRL: 100).
     pub log_every: u64,

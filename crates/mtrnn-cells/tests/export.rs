@@ -17,7 +17,7 @@ fn config() -> NetworkConfig {
     let l = |d, z, tau: f64, w: f64| LayerConfig { d, z, tau, w };
     NetworkConfig {
         layers: vec![l(5, 2, 2.0, 0.001), l(4, 3, 5.5, 0.01), l(3, 1, 10.0, 1e-4)],
-        ..Default::default()
+        ..NetworkConfig::paper(0.0)
     }
 }
 

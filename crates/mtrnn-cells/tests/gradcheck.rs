@@ -156,7 +156,7 @@ fn layer(d: usize, z: usize, tau: f64, w: f64) -> LayerConfig {
 fn every_parameter_two_layers_several_sequences_w_positive() {
     let cfg = NetworkConfig {
         layers: vec![layer(6, 2, 2.0, 0.3), layer(4, 1, 5.0, 0.7)],
-        ..Default::default()
+        ..NetworkConfig::paper(0.0)
     };
     let worst = check(cfg, small_code(), 3, 8, None, 11);
     assert!(worst < 1e-6);
@@ -170,7 +170,7 @@ fn every_parameter_three_layers() {
             layer(4, 1, 4.0, 0.5),
             layer(3, 2, 9.0, 1.0),
         ],
-        ..Default::default()
+        ..NetworkConfig::paper(0.0)
     };
     let worst = check(cfg, small_code(), 2, 7, None, 12);
     assert!(worst < 1e-6);
@@ -180,7 +180,7 @@ fn every_parameter_three_layers() {
 fn one_layer_one_sequence() {
     let cfg = NetworkConfig {
         layers: vec![layer(5, 3, 1.0, 0.05)],
-        ..Default::default()
+        ..NetworkConfig::paper(0.0)
     };
     check(cfg, small_code(), 1, 6, None, 13);
 }

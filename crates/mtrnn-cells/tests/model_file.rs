@@ -28,7 +28,7 @@ fn small_config() -> NetworkConfig {
                 w: 0.000_123_4,
             },
         ],
-        ..Default::default()
+        ..NetworkConfig::paper(0.0)
     }
 }
 

@@ -27,7 +27,7 @@ fn setup(seed: u64, b: usize, t: usize) -> Case {
                 w: 0.02,
             },
         ],
-        ..Default::default()
+        ..NetworkConfig::paper(0.0)
     };
     let net = Network::<f64>::new(cfg, SoftmaxCode::torobo(), &mut rng).unwrap();
     let mut a = AVars::zeros(&net.config, b, t);

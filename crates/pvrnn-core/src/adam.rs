@@ -3,8 +3,9 @@
 use crate::Real;
 use serde::{Deserialize, Serialize};
 
-/// Adam hyper-parameters; the defaults are the spec's training settings. In a config file
-/// missing keys keep these defaults and unknown keys are errors.
+/// Adam hyper-parameters; the defaults are the spec's training settings (NRL's: alpha 0.001,
+/// beta1 0.9, beta2 0.999, epsilon 1e-20). In a config file missing keys keep these defaults
+/// and unknown keys are errors.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AdamConfig {
@@ -24,7 +25,7 @@ impl Default for AdamConfig {
             alpha: 0.001,
             beta1: 0.9,
             beta2: 0.999,
-            eps: 1e-8,
+            eps: 1e-20,
         }
     }
 }
