@@ -492,3 +492,104 @@ fn ten_epochs_of_nrl_training_match_nrl() {
         }
     }
 }
+
+/// Copies NRL's `[T, z]` rows of an a-variable tensor (one window) into a one-sequence
+/// a-variable block of layer `k`, row `row` (0 = a_mu, 1 = a_sigma).
+fn window_a_into(a: &mut AVars<f64>, k: usize, row: usize, src: &[f64]) {
+    let z = a.layout.offsets.get(k + 1).unwrap_or(&a.layout.len) - a.layout.offsets[k];
+    let z = z / (2 * a.layout.steps);
+    let off = a.layout.offsets[k];
+    for t in 0..a.layout.steps {
+        a.data[off + t * 2 * z + row * z..off + t * 2 * z + (row + 1) * z]
+            .copy_from_slice(&src[t * z..(t + 1) * z]);
+    }
+}
+
+#[test]
+fn error_regression_window_matches_nrl() {
+    // NRL's on-line error regression (paper_f64, after 10 training epochs): 28 iterations of
+    // the window's forward, backward and Adam on its a-variables, regression w = 1e-5.
+    let fx = fixture("paper_f64");
+    let mut net = fx.network("adam10", GradientMode::Nrl);
+    net.config.layers.iter_mut().for_each(|l| l.w = 1e-5);
+    let steps = 20;
+    let mut ws = Workspace::new(&net, 1, steps);
+    let y = fx.npy("er/Y.npy");
+    let n = y.shape[1];
+    for t in 0..steps {
+        ws.set_target(t, 0, &y.data[t * n..(t + 1) * n]);
+    }
+    for k in 0..fx.d.len() {
+        ws.set_initial_state(k, &fx.npy(&format!("er/iter1/L{k}.h0.npy")).data);
+    }
+    let mut a = AVars::<f64>::zeros(&net.config, 1, steps);
+    let mut ga = vec![0.0; a.data.len()];
+    let losses = fx.npy("er/iter_loss.npy");
+    let eps = fx.npy("er/iter_eps.npy");
+    let width = eps.shape[2];
+    let layers: Vec<[Npy; 4]> = (0..fx.d.len())
+        .map(|k| {
+            [
+                "iter_a_mu",
+                "iter_a_sigma",
+                "iter_grad_a_mu",
+                "iter_grad_a_sigma",
+            ]
+            .map(|n| fx.npy(&format!("er/L{k}.{n}.npy")))
+        })
+        .collect();
+    let mut adam = Adam::new(
+        AdamConfig {
+            alpha: 0.1,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-20,
+        },
+        a.data.len(),
+    );
+    let (mut worst_loss, mut worst_grad, mut worst_a) = (0.0f64, 0.0f64, 0.0f64);
+    for it in 0..losses.shape[0] {
+        // The a-variables NRL used in this iteration, against the ones Adam gave here.
+        let mut want_a = AVars::<f64>::zeros(&net.config, 1, steps);
+        for (k, l) in layers.iter().enumerate() {
+            let z = fx.z[k];
+            for row in 0..2 {
+                let src = &l[row].data[it * steps * z..(it + 1) * steps * z];
+                window_a_into(&mut want_a, k, row, src);
+            }
+        }
+        worst_a = worst_a.max(rel_err(&a.data, &want_a.data));
+        let mut off = 0;
+        for (k, &z) in fx.z.iter().enumerate() {
+            for t in 0..steps {
+                let src = &eps.data[(it * steps + t) * width..];
+                ws.prior_eps_mut(k).unwrap()[t * z..(t + 1) * z]
+                    .copy_from_slice(&src[off..off + z]);
+                ws.eps_mut(k)[t * z..(t + 1) * z].copy_from_slice(&src[off + z..off + 2 * z]);
+            }
+            off += 2 * z;
+        }
+        let loss = ws.forward(&net, &want_a);
+        let want = losses.data[it * 3];
+        worst_loss = worst_loss.max((loss - want).abs() / want);
+        ws.backward(&net, None, GradMode::AOnly, &mut [], &mut ga);
+        let mut want_g = AVars::<f64>::zeros(&net.config, 1, steps);
+        for (k, l) in layers.iter().enumerate() {
+            let z = fx.z[k];
+            for row in 0..2 {
+                let src = &l[2 + row].data[it * steps * z..(it + 1) * steps * z];
+                window_a_into(&mut want_g, k, row, src);
+            }
+        }
+        worst_grad = worst_grad.max(rel_err(&ga, &want_g.data));
+        a.data.copy_from_slice(&want_a.data);
+        adam.begin_step();
+        adam.update(0, &mut a.data, &ga);
+    }
+    eprintln!(
+        "ER window: loss {worst_loss:e}, a-gradient {worst_grad:e}, a after Adam {worst_a:e}"
+    );
+    assert!(worst_loss < 1e-10, "loss: {worst_loss:e}");
+    assert!(worst_grad < 1e-9, "a-gradient: {worst_grad:e}");
+    assert!(worst_a < 1e-9, "a after Adam: {worst_a:e}");
+}
