@@ -24,6 +24,10 @@ enum Cmd {
         /// Epochs per profile (paper: 50,000).
         #[arg(long)]
         epochs: Option<u64>,
+        /// Training seed of the three profiles (default: the study's representative seed,
+        /// docs/fidelity.md).
+        #[arg(long, default_value_t = experiment::train::STUDY_SEED)]
+        seed: u64,
         /// Where runs go.
         #[arg(long, default_value = "runs")]
         runs: PathBuf,
@@ -507,6 +511,7 @@ fn run(cli: Cli) -> Res {
         }
         Cmd::Reproduce {
             epochs,
+            seed,
             runs,
             figures,
         } => {
@@ -515,7 +520,7 @@ fn run(cli: Cli) -> Res {
                 all: true,
                 config: None,
                 epochs,
-                seed: None,
+                seed: Some(seed),
                 checkpoint_every: None,
                 log_every: None,
                 dataset: "datasets/primitives".into(),

@@ -14,6 +14,11 @@ use std::time::Instant;
 /// The paper's three profiles (spec section 3): the meta-prior `w` of both layers.
 pub const PROFILES: [(&str, f64); 3] = [("rigid", 0.01), ("mod", 0.001), ("flex", 0.0001)];
 
+/// The training seed of `cargo xtask reproduce`: the study's representative seed, the one
+/// whose Sim row over the three profiles is nearest the mean over the ten training seeds of
+/// the default study (docs/fidelity.md).
+pub const STUDY_SEED: u64 = 1;
+
 /// The profile name of a job that keeps the `w` of its config's layers (sweeps over `w`).
 pub const CONFIGURED_W: &str = "custom";
 
@@ -119,6 +124,38 @@ pub enum JobError {
         dataset: PathBuf,
         /// The first difference.
         reason: String,
+    },
+    /// The loss became NaN or infinite: training stopped at once.
+    #[error("{}: training diverged at epoch {epoch}: {term} is {value} (loss {loss}); {}; \
+             lower train.adam.alpha or check the data",
+        .dir.display(),
+        match .last_checkpoint {
+            Some(e) => format!("the last finite checkpoint (epoch {e}) is kept in checkpoint.bin"),
+            None => "no checkpoint was written".to_owned(),
+        })]
+    Diverged {
+        /// The run directory.
+        dir: PathBuf,
+        /// The epoch whose loss is not finite (1-based).
+        epoch: u64,
+        /// The first non-finite term (`recon`, `kl_<layer>`, `parameters`, or `loss`).
+        term: String,
+        /// Its value.
+        value: f64,
+        /// The total loss.
+        loss: f64,
+        /// The epoch of the checkpoint on disk, if any.
+        last_checkpoint: Option<u64>,
+    },
+    /// `--resume` with a configuration that differs from the run's.
+    #[error("{}: cannot resume: the configuration differs from the run's ({}): {}; start a new \
+             run with another --out, or resume with the run's configuration",
+        .dir.display(), crate::run::MANIFEST_FILE, .differences.join("; "))]
+    ResumeMismatch {
+        /// The run directory.
+        dir: PathBuf,
+        /// Each difference as `key: run's value -> this call's value`.
+        differences: Vec<String>,
     },
     /// Anything else, with its context.
     #[error("{0}")]
@@ -255,7 +292,94 @@ pub fn read_log(path: &Path) -> Result<Vec<LogRow>, JobError> {
     Ok(rows)
 }
 
+/// The keys (dotted paths) where two JSON configurations differ, each as
+/// `key: old -> new`; numbers are equal within 1e-12 relative (JSON round trips).
+fn config_differences(old: &serde_json::Value, new: &serde_json::Value, key: &str) -> Vec<String> {
+    use serde_json::Value;
+    let sub = |k: &str| {
+        if key.is_empty() {
+            k.to_owned()
+        } else {
+            format!("{key}.{k}")
+        }
+    };
+    match (old, new) {
+        (Value::Object(a), Value::Object(b)) => {
+            let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            keys.into_iter()
+                .flat_map(|k| {
+                    let none = Value::Null;
+                    match (a.get(k), b.get(k)) {
+                        (Some(x), Some(y)) => config_differences(x, y, &sub(k)),
+                        (x, y) => vec![format!(
+                            "{}: {} -> {}",
+                            sub(k),
+                            x.unwrap_or(&none),
+                            y.unwrap_or(&none)
+                        )],
+                    }
+                })
+                .collect()
+        }
+        (Value::Array(a), Value::Array(b)) if a.len() == b.len() => a
+            .iter()
+            .zip(b)
+            .enumerate()
+            .flat_map(|(i, (x, y))| config_differences(x, y, &format!("{key}[{i}]")))
+            .collect(),
+        (Value::Number(a), Value::Number(b)) => {
+            let (x, y) = (a.as_f64().unwrap_or(f64::NAN), b.as_f64().unwrap_or(f64::NAN));
+            if a == b || (x - y).abs() <= 1e-12 * x.abs().max(y.abs()) {
+                Vec::new()
+            } else {
+                vec![format!("{key}: {a} -> {b}")]
+            }
+        }
+        (a, b) if a == b => Vec::new(),
+        (a, b) => vec![format!("{key}: {a} -> {b}")],
+    }
+}
+
+/// Environment variable: the longest wall time between two checkpoints, seconds (default
+/// [`CHECKPOINT_SECONDS`]); an interrupted run loses at most this much work.
+pub const CHECKPOINT_SECONDS_ENV: &str = "PVRNN_CHECKPOINT_SECONDS";
+
+/// The default longest wall time between two checkpoints, seconds.
+pub const CHECKPOINT_SECONDS: f64 = 30.0;
+
+fn checkpoint_interval() -> std::time::Duration {
+    let secs = std::env::var(CHECKPOINT_SECONDS_ENV)
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|v| v.is_finite() && *v >= 0.0)
+        .unwrap_or(CHECKPOINT_SECONDS);
+    std::time::Duration::from_secs_f64(secs.min(1e9))
+}
+
+/// The first non-finite loss term of an epoch, with its value.
+fn non_finite_term(t: &pvrnn_core::LossTerms) -> (String, f64) {
+    if !t.recon.is_finite() {
+        return ("recon".into(), t.recon);
+    }
+    for (k, v) in t.kl.iter().enumerate() {
+        if !v.is_finite() {
+            return (format!("kl_{k}"), *v);
+        }
+    }
+    ("loss".into(), t.total)
+}
+
 /// Runs (or resumes) one training job to the end, or to `stop_after` epochs.
+///
+/// Robustness (docs/reliability.md): the run directory is locked for the job's life
+/// ([`crate::run::RunLock`]) and temporary files of an interrupted write are removed; a resume
+/// whose configuration differs from the run's is refused, except for `train.epochs`, whose
+/// change is recorded in the manifest; `--resume` on a run interrupted before its first
+/// checkpoint starts it again; a checkpoint is written at least every
+/// [`CHECKPOINT_SECONDS`] of wall time; the first non-finite loss stops the job
+/// ([`JobError::Diverged`]) and keeps the last finite checkpoint.
 /// The profile [`CONFIGURED_W`] keeps the `w` of the config's layers; any other profile name
 /// sets both layers' `w` to the profile's ([`profile_w`]).
 pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
@@ -292,8 +416,32 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
         "config": cfg,
         "labels": labels,
     });
+    std::fs::create_dir_all(&job.out).map_err(|source| RunError::Io {
+        path: job.out.clone(),
+        source,
+    })?;
+    let _lock = crate::run::RunLock::acquire(&job.out)?;
+    crate::run::clean_temporaries(&job.out)?;
+    let manifest_path = job.out.join(crate::run::MANIFEST_FILE);
+    if job.resume && !ck_path.exists() && manifest_path.exists() {
+        // Interrupted before its first checkpoint: nothing to continue, start again.
+        if RunDir::is_finished(&job.out) {
+            return Err(JobError::Other(format!(
+                "{}: the run is finished but has no checkpoint.bin; cannot resume it (choose \
+                 another --out to train again)",
+                job.out.display()
+            )));
+        }
+        for f in [crate::run::MANIFEST_FILE, "log.csv"] {
+            let p = job.out.join(f);
+            if p.exists() {
+                std::fs::remove_file(&p).map_err(|source| RunError::Io { path: p, source })?;
+            }
+        }
+    }
+    let mut last_checkpoint: Option<u64> = None;
     let (run, mut log, mut elapsed0) = if job.resume && ck_path.exists() {
-        let run = RunDir::open(&job.out)?;
+        let mut run = RunDir::open(&job.out)?;
         let ck: Checkpoint = load_checkpoint(&ck_path)?;
         // A profile's checkpoint continues under `custom` with the same w (a sweep adopting
         // a profile run), and vice versa is refused: the custom w is not recorded.
@@ -307,7 +455,38 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
                 job.profile
             )));
         }
+        // The whole resolved configuration must be the run's (the profile is checked above);
+        // only more or fewer epochs are accepted, and recorded.
+        let mut recorded = run.manifest().config.clone();
+        let mut now = config_json.clone();
+        for v in [&mut recorded, &mut now] {
+            if let Some(o) = v.as_object_mut() {
+                o.remove("profile");
+            }
+        }
+        let diffs = config_differences(&recorded, &now, "");
+        let (epochs_changes, others): (Vec<String>, Vec<String>) = diffs
+            .into_iter()
+            .partition(|d| d.starts_with("config.train.epochs:"));
+        if !others.is_empty() {
+            return Err(JobError::ResumeMismatch {
+                dir: job.out.clone(),
+                differences: others,
+            });
+        }
+        last_checkpoint = Some(ck.state.epoch);
+        let ck_epoch = ck.state.epoch;
         trainer.restore(ck.state)?;
+        if let Some(d) = epochs_changes.first() {
+            let mut new_config = config_json.clone();
+            if let (Some(n), Some(o)) = (
+                new_config.as_object_mut(),
+                run.manifest().config.get("profile"),
+            ) {
+                n.insert("profile".into(), o.clone());
+            }
+            run.record_change(new_config, &format!("resumed at epoch {ck_epoch} with {d}"))?;
+        }
         (run, ck.log, ck.elapsed_s)
     } else {
         if job.out.join("manifest.json").exists() {
@@ -326,15 +505,28 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
     pb.set_length(cfg.train.epochs);
     pb.set_position(trainer.epoch);
     let start = Instant::now();
+    let interval = checkpoint_interval();
+    let mut last_save = Instant::now();
     let mut done_here = 0u64;
     let eval_seed = cfg.train.seed ^ 0x005E_ED0F_E7A1_u64;
     while trainer.epoch < cfg.train.epochs {
         if job.stop_after.is_some_and(|n| done_here >= n) {
             break;
         }
-        trainer.epoch();
+        let loss = trainer.epoch();
         done_here += 1;
         let e = trainer.epoch;
+        if !loss.is_finite() {
+            let (term, value) = non_finite_term(&trainer.terms());
+            return Err(JobError::Diverged {
+                dir: job.out.clone(),
+                epoch: e,
+                term,
+                value,
+                loss,
+                last_checkpoint,
+            });
+        }
         if e % cfg.train.log_every == 0 || e == cfg.train.epochs {
             let t = trainer.terms();
             let row = LogRow {
@@ -349,7 +541,26 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
             pb.set_message(format!("loss {:.4} gen {:.2e}", row.loss, row.gen_mse));
             log.push(row);
         }
-        if e % cfg.train.checkpoint_every == 0 || e == cfg.train.epochs {
+        if e % cfg.train.checkpoint_every == 0
+            || e == cfg.train.epochs
+            || last_save.elapsed() >= interval
+        {
+            if let Some(bad) = trainer
+                .net
+                .params
+                .iter()
+                .chain(&trainer.a.data)
+                .find(|v| !v.is_finite())
+            {
+                return Err(JobError::Diverged {
+                    dir: job.out.clone(),
+                    epoch: e,
+                    term: "parameters".into(),
+                    value: f64::from(*bad),
+                    loss,
+                    last_checkpoint,
+                });
+            }
             let ck = Checkpoint {
                 profile: job.profile.clone(),
                 state: trainer.state(),
@@ -358,6 +569,8 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
             };
             save_checkpoint(&ck_path, &ck)?;
             write_log(&run, layers, &log)?;
+            last_checkpoint = Some(e);
+            last_save = Instant::now();
         }
         pb.set_position(e);
     }
