@@ -38,15 +38,15 @@ pub(crate) fn make_readable(path: &Path) -> io::Result<()> {
     Ok(())
 }
 
-/// Writes `bytes` to `path` atomically (temporary file in the same directory, fsync, rename).
-/// The parent directory must exist.
+/// Writes `bytes` to `path` atomically (temporary file in the same directory, fsync, rename,
+/// fsync of the directory). The parent directory must exist.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     let mut tmp = temp_beside(path, ".tmp")?;
     tmp.write_all(bytes)?;
     tmp.as_file().sync_all()?;
     make_readable(tmp.path())?;
     tmp.persist(path).map_err(|e| e.error)?;
-    Ok(())
+    pvrnn_core::fileio::sync_dir(&parent_dir(path))
 }
 
 #[cfg(test)]

@@ -333,6 +333,7 @@ impl Manifest {
             return Err(bad("no `[[sequences]]`".into()));
         }
         let mut files = HashSet::new();
+        let mut labels: std::collections::HashMap<&str, &str> = std::collections::HashMap::new();
         for (i, s) in self.sequences.iter().enumerate() {
             let p = Path::new(&s.file);
             let plain = !s.file.trim().is_empty()
@@ -353,6 +354,13 @@ impl Manifest {
                 return Err(bad(format!(
                     "sequences[{i}] ({}): `label` is empty",
                     s.file
+                )));
+            }
+            if let Some(first) = labels.insert(s.label.as_str(), s.file.as_str()) {
+                return Err(bad(format!(
+                    "sequences[{i}]: label '{}' is used by both '{first}' and '{}' (one sequence \
+                     per primitive label; docs/datasets.md)",
+                    s.label, s.file
                 )));
             }
         }

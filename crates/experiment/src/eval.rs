@@ -25,6 +25,7 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
     let other = |e: String| JobError::Other(e);
     let m = load_model(model)?;
     let ds = Dataset::load(dataset)?;
+    crate::figures::check_model_fits(&m, model, &ds, dataset)?;
     let (net, a) = (&m.net, &m.a);
     let (seqs, steps) = (a.layout.seqs, a.layout.steps);
     if ds.steps() != steps {

@@ -20,6 +20,88 @@ pub fn load_run_model(dir: &Path) -> Result<Model, JobError> {
     load_model(dir.join("model.bin")).map_err(other)
 }
 
+/// Limits closer than this (rad) count as equal (they are copied from the manifest, so in
+/// practice they are equal to the bit).
+const LIMIT_TOLERANCE: f64 = 1e-9;
+
+/// Checks that `model` (read from `model_path`) fits the data set `ds` (loaded from
+/// `ds_path`): the same joints in the same order with the same limits, hence the same softmax
+/// units per joint. The model's joint table is its softmax code, stored in the model file.
+/// Every place where a model meets a data set (eval, simulate, figures, protocol, sweeps)
+/// calls this first; the error names both files and the first joint that differs.
+pub fn check_model_fits(
+    model: &Model,
+    model_path: &Path,
+    ds: &Dataset,
+    ds_path: &Path,
+) -> Result<(), JobError> {
+    let mismatch = |reason: String| JobError::Mismatch {
+        model: model_path.to_path_buf(),
+        dataset: ds_path.to_path_buf(),
+        reason,
+    };
+    let mj = model.net.code.joints();
+    let dj = &ds.manifest.joints;
+    for i in 0..mj.len().max(dj.len()) {
+        match (mj.get(i), dj.get(i)) {
+            (Some(m), Some(d)) if m.name != d.name => {
+                return Err(mismatch(format!(
+                    "joint {} is '{}' in the model, '{}' in the data set",
+                    i + 1,
+                    m.name,
+                    d.name
+                )))
+            }
+            (Some(m), Some(d)) => {
+                if (m.min - d.min_rad).abs() > LIMIT_TOLERANCE
+                    || (m.max - d.max_rad).abs() > LIMIT_TOLERANCE
+                {
+                    return Err(mismatch(format!(
+                        "joint {} ({}) has limits [{}, {}] rad in the model, [{}, {}] rad in the \
+                         data set",
+                        i + 1,
+                        m.name,
+                        m.min,
+                        m.max,
+                        d.min_rad,
+                        d.max_rad
+                    )));
+                }
+            }
+            (Some(m), None) => {
+                return Err(mismatch(format!(
+                    "the model has {} joints, the data set {}; the first missing from the data \
+                     set is joint {} ({})",
+                    mj.len(),
+                    dj.len(),
+                    i + 1,
+                    m.name
+                )))
+            }
+            (None, Some(d)) => {
+                return Err(mismatch(format!(
+                    "the model has {} joints, the data set {}; the first missing from the model \
+                     is joint {} ({})",
+                    mj.len(),
+                    dj.len(),
+                    i + 1,
+                    d.name
+                )))
+            }
+            (None, None) => unreachable!("i < max(len)"),
+        }
+    }
+    if let Some(l) = model.labels.iter().find(|l| ds.sequence(l).is_none()) {
+        return Err(mismatch(format!(
+            "the model was trained on a primitive '{l}' the data set does not have (model: \
+             {:?}, data set: {:?})",
+            model.labels,
+            ds.labels()
+        )));
+    }
+    Ok(())
+}
+
 /// Per-step MSE (rad^2, mean over joints) of generation with each training sequence's
 /// intention against the recorded sequence, for `seeds` noise seeds: one row per
 /// (sequence, seed), `steps` values each.
@@ -68,6 +150,11 @@ fn curve(log: &[LogRow], f: impl Fn(&LogRow) -> f64) -> (Vec<f64>, Vec<f64>) {
 /// Writes Fig. 4 and Fig. 5 (PNG, SVG, CSV) from `runs/train-{rigid,mod,flex}` into `out`;
 /// returns a plain-text report of the numbers behind them.
 pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, JobError> {
+    if seeds == 0 {
+        return Err(other(
+            "figures: --seeds 0: Fig. 5 needs at least one noise seed (the paper: 10)",
+        ));
+    }
     let mut report = String::new();
     let mut panels: Vec<Vec<Series>> = vec![Vec::new(), Vec::new(), Vec::new()];
     let mut fig5 = Vec::new();
@@ -98,6 +185,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, J
             .as_str()
             .unwrap_or("datasets/primitives");
         let ds = Dataset::load(ds_dir)?;
+        check_model_fits(&model, &dir.join("model.bin"), &ds, Path::new(ds_dir))?;
         let recorded: Vec<Vec<f64>> = model
             .labels
             .iter()
@@ -192,6 +280,12 @@ pub fn generate_csv(
     seed: u64,
     out: &Path,
 ) -> Result<(), JobError> {
+    if steps == 0 {
+        return Err(other(format!(
+            "generate: --steps 0: nothing to generate (give at least 1 step; {} is not written)",
+            out.display()
+        )));
+    }
     let m = load_model(model).map_err(other)?;
     let b = m.labels.iter().position(|l| l == label).ok_or_else(|| {
         other(format!(

@@ -28,7 +28,7 @@ use torobo_model::PlantConfig;
 
 use crate::control_demo::ControlLoop;
 use crate::dataset::Dataset;
-use crate::figures::load_run_model;
+use crate::figures::{check_model_fits, load_run_model};
 use crate::human::{Human, HumanConfig};
 use crate::observer::{Observer, ObserverConfig};
 use crate::parallel::par_map;
@@ -550,6 +550,9 @@ pub fn run_protocol(
         .iter()
         .map(|(p, _)| load_run_model(&runs.join(format!("train-{p}"))))
         .collect::<Result<_, _>>()?;
+    for (m, (p, _)) in models.iter().zip(PROFILES) {
+        check_model_fits(m, &runs.join(format!("train-{p}/model.bin")), &ds, dataset)?;
+    }
     let index = |names: &[String], l: &str, what: &str| {
         names
             .iter()

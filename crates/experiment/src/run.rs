@@ -59,6 +59,135 @@ pub enum RunError {
         /// The name given.
         name: String,
     },
+    /// Another live process holds the run directory's lock.
+    #[error("{}: the run directory is in use by process {pid} on {host} (lock file {LOCK_FILE}); \
+             wait for it to finish or choose another directory (a lock left by a dead process \
+             is removed automatically)", .path.display())]
+    Locked {
+        /// The run directory.
+        path: PathBuf,
+        /// The process that holds the lock.
+        pid: u32,
+        /// Its host.
+        host: String,
+    },
+}
+
+/// File name of a run directory's advisory lock ([`RunLock`]).
+pub const LOCK_FILE: &str = "run.lock";
+
+/// An advisory lock on a run directory, held for the life of a job: the file [`LOCK_FILE`]
+/// holding the owner's pid and host, created exclusively and removed on drop. A lock whose
+/// process no longer exists on this host (killed, crashed) is stale and is taken over.
+#[derive(Debug)]
+pub struct RunLock {
+    path: PathBuf,
+}
+
+/// Whether process `pid` exists on this host (`/proc/<pid>`; assumed alive where `/proc` is
+/// unavailable).
+fn process_alive(pid: u32) -> bool {
+    let proc = Path::new("/proc");
+    !proc.join("self").exists() || proc.join(pid.to_string()).exists()
+}
+
+impl RunLock {
+    /// Takes the lock of `dir` (created if needed); fails with [`RunError::Locked`] if a live
+    /// process holds it.
+    pub fn acquire(dir: impl AsRef<Path>) -> Result<Self, RunError> {
+        use std::io::Write as _;
+        let dir = dir.as_ref();
+        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        let path = dir.join(LOCK_FILE);
+        let me = std::process::id();
+        let host = hostname();
+        for _ in 0..3 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    f.write_all(format!("{me}\n{host}\n").as_bytes())
+                        .and_then(|()| f.sync_all())
+                        .map_err(io_err(&path))?;
+                    return Ok(Self { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let text = std::fs::read_to_string(&path).unwrap_or_default();
+                    let mut lines = text.lines();
+                    let pid = lines.next().and_then(|l| l.trim().parse::<u32>().ok());
+                    let owner_host = lines.next().unwrap_or("").trim().to_owned();
+                    let young = std::fs::metadata(&path)
+                        .and_then(|m| m.modified())
+                        .ok()
+                        .and_then(|t| t.elapsed().ok())
+                        .is_some_and(|age| age.as_secs() < 5);
+                    let live = match pid {
+                        Some(pid) => owner_host != host || process_alive(pid),
+                        // being written right now by another process, or garbage
+                        None => young,
+                    };
+                    if live {
+                        return Err(RunError::Locked {
+                            path: dir.to_path_buf(),
+                            pid: pid.unwrap_or(0),
+                            host: if owner_host.is_empty() {
+                                "unknown host".into()
+                            } else {
+                                owner_host
+                            },
+                        });
+                    }
+                    // stale: its process is gone
+                    match std::fs::remove_file(&path) {
+                        Ok(()) => {}
+                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                        Err(e) => return Err(io_err(&path)(e)),
+                    }
+                }
+                Err(e) => return Err(io_err(&path)(e)),
+            }
+        }
+        Err(RunError::Io {
+            path,
+            source: std::io::Error::other("could not take the lock (contended)"),
+        })
+    }
+
+    /// The lock file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Removes the temporary files an interrupted atomic write leaves in `dir` (hidden files whose
+/// name ends in `.tmp`, e.g. `.checkpoint.bin.<pid>.tmp`); returns the paths removed. Call it
+/// only while holding the directory's [`RunLock`], so no live writer owns them.
+pub fn clean_temporaries(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
+    let mut removed = Vec::new();
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(removed),
+        Err(e) => return Err(io_err(dir)(e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(io_err(dir))?;
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with('.') && name.ends_with(".tmp") && entry.path().is_file() {
+            let p = entry.path();
+            std::fs::remove_file(&p).map_err(io_err(&p))?;
+            removed.push(p);
+        }
+    }
+    Ok(removed)
 }
 
 /// Whether a run has finished.
@@ -94,6 +223,9 @@ pub struct RunManifest {
     pub start_time: String,
     /// End time, RFC 3339 UTC, once finished.
     pub end_time: Option<String>,
+    /// Changes of the configuration accepted on resume (e.g. more epochs), oldest first.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub changes: Vec<String>,
 }
 
 /// A run directory with its manifest.
@@ -135,6 +267,7 @@ impl RunDir {
             command: std::env::args().collect(),
             start_time: rfc3339_utc(SystemTime::now()),
             end_time: None,
+            changes: Vec::new(),
         };
         let run = Self { path, manifest };
         run.write_manifest()?;
@@ -215,6 +348,20 @@ impl RunDir {
         let p = self.file(name)?;
         write_csv_table(&p, headers, rows)?;
         Ok(p)
+    }
+
+    /// Replaces the recorded configuration with `config` and appends `change` (what changed,
+    /// with the time) to the manifest's `changes`; rewrites the manifest.
+    pub fn record_change(
+        &mut self,
+        config: serde_json::Value,
+        change: &str,
+    ) -> Result<(), RunError> {
+        self.manifest.config = config;
+        self.manifest
+            .changes
+            .push(format!("{}: {change}", rfc3339_utc(SystemTime::now())));
+        self.write_manifest()
     }
 
     /// Marks the run finished: sets the end time and rewrites the manifest.

@@ -8,7 +8,7 @@
 //! Documentation: `docs/simulation.md`.
 
 use crate::dataset::Dataset;
-use crate::figures::load_run_model;
+use crate::figures::{check_model_fits, load_run_model};
 use crate::parallel::par_map;
 use crate::pca::Pca;
 use crate::plot::{
@@ -653,6 +653,9 @@ pub fn run_simulation_opts(
         .iter()
         .map(|(p, _)| load_run_model(&runs.join(format!("train-{p}"))))
         .collect::<Result<_, _>>()?;
+    for (m, (p, _)) in models.iter().zip(PROFILES) {
+        check_model_fits(m, &runs.join(format!("train-{p}/model.bin")), &ds, dataset)?;
+    }
     let j = models[0].net.code.n_joints();
     let dh = models[0].net.config.layers.last().map_or(0, |l| l.d);
     for (m, (p, _)) in models.iter().zip(PROFILES) {

@@ -456,3 +456,28 @@ fn writing_rejects_bad_in_memory_data_and_writes_nothing() {
     assert!(Sequence::new("A", "A.csv", 12, vec![0.0; 13]).is_err());
     assert!(!out.exists());
 }
+
+#[test]
+fn duplicate_labels_are_rejected_naming_both_files() {
+    // Issue 13, item 1: two sequences labelled `A` used to train on the first file twice.
+    let (dir, _) = valid(3);
+    let mpath = dir.path().join("manifest.toml");
+    let orig = fs::read_to_string(&mpath).unwrap();
+    fs::write(&mpath, orig.replace("label = \"B\"", "label = \"A\"")).unwrap();
+    let e = Dataset::load(dir.path()).unwrap_err();
+    assert!(matches!(e, DatasetError::ManifestInvalid { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(msg.starts_with(&mpath.display().to_string()), "{msg}");
+    assert!(
+        msg.contains("label 'A' is used by both 'A.csv' and 'B.csv'"),
+        "{msg}"
+    );
+    // The in-memory check refuses it too (nothing is written).
+    let seqs = ["A", "A"]
+        .iter()
+        .zip(["A.csv", "B.csv"])
+        .map(|(l, f)| Sequence::new(*l, f, 12, vec![0.1; 36]).unwrap())
+        .collect();
+    let e = Dataset::new(manifest(&[("A.csv", "A"), ("B.csv", "A")]), seqs).unwrap_err();
+    assert!(e.to_string().contains("is used by both"), "{e}");
+}

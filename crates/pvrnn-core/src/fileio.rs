@@ -129,8 +129,35 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>, FileError> {
     })
 }
 
+/// Flushes a directory's entries to disk (after a rename into it), so a power cut cannot lose a
+/// file reported written. A no-op where directories cannot be opened or synced (not Unix, or a
+/// file system that refuses `fsync` on a directory).
+pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        match std::fs::File::open(dir).and_then(|d| d.sync_all()) {
+            Ok(()) => Ok(()),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::InvalidInput | std::io::ErrorKind::Unsupported
+                ) =>
+            {
+                Ok(())
+            }
+            Err(e) => Err(e),
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = dir;
+        Ok(())
+    }
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same directory, synced, then
-/// renamed over the target. A crash leaves either the old file or the new one, never a mix.
+/// renamed over the target, then the directory synced. A crash leaves either the old file or
+/// the new one, never a mix, and a returned `Ok` survives a power cut.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
     let io = |source| FileError::Io {
         path: path.to_path_buf(),
@@ -150,7 +177,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, path)?;
+        sync_dir(&dir)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);

@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use super::grid::{Cell, Grid};
 use super::SweepError;
-use crate::figures::load_run_model;
+use crate::figures::{check_model_fits, load_run_model};
 use crate::parallel::par_map;
 use crate::run::{git_state, hostname, rfc3339_utc, write_csv_table, write_json_atomic};
 use crate::simulate::{
@@ -626,6 +626,14 @@ fn run_records(sims: &[SimRun], recorded: &[Vec<f64>], preroll: usize) -> Vec<Ru
 fn simulate_cell(cell: &Cell, tdir: &Path, dir: &Path, threads: usize) -> Result<(), String> {
     let run = tdir.join("run");
     let model = load_run_model(&run).map_err(|e| e.to_string())?;
+    let ds = crate::dataset::Dataset::load(&cell.dataset).map_err(|e| e.to_string())?;
+    check_model_fits(
+        &model,
+        &run.join("model.bin"),
+        &ds,
+        Path::new(&cell.dataset),
+    )
+    .map_err(|e| e.to_string())?;
     let recorded = recordings(&model, Path::new(&cell.dataset)).map_err(|e| e.to_string())?;
     let s = &cell.simulate;
     let pairs = s.intentions.pairs();
