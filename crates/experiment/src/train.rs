@@ -330,7 +330,10 @@ fn config_differences(old: &serde_json::Value, new: &serde_json::Value, key: &st
             .flat_map(|(i, (x, y))| config_differences(x, y, &format!("{key}[{i}]")))
             .collect(),
         (Value::Number(a), Value::Number(b)) => {
-            let (x, y) = (a.as_f64().unwrap_or(f64::NAN), b.as_f64().unwrap_or(f64::NAN));
+            let (x, y) = (
+                a.as_f64().unwrap_or(f64::NAN),
+                b.as_f64().unwrap_or(f64::NAN),
+            );
             if a == b || (x - y).abs() <= 1e-12 * x.abs().max(y.abs()) {
                 Vec::new()
             } else {
