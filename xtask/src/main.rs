@@ -539,7 +539,20 @@ fn run(cli: Cli) -> Res {
             )?;
             println!("{s}");
             let c = experiment::control_demo::run_control_demo(&figures, 1)?;
-            println!("{c:?}");
+            println!("Fig. 7 (the right elbow under the hybrid controller):\n");
+            println!("| push | compliant share | max deviation held (rad) | switches | torque estimate RMS (N m) | figure |");
+            println!("|---|---|---|---|---|---|");
+            for s in &c {
+                println!(
+                    "| {:?} | {:.2} | {:.3} | {} | {:.3} | {} |",
+                    s.interaction,
+                    s.compliant_share,
+                    s.max_deviation_held,
+                    s.switches_held,
+                    s.estimate_rms_error_held,
+                    s.png.display()
+                );
+            }
             let p = experiment::protocol::run_protocol(
                 &runs,
                 std::path::Path::new("datasets/primitives"),
