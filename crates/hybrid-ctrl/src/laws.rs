@@ -2,9 +2,13 @@
 
 use std::f64::consts::PI;
 
-/// Symmetric clip to [-m, m] (the saturations f, s and sat_delta of spec section 5); m >= 0.
+/// Symmetric clip to [-m, m] (the saturations f, s and sat_delta of spec section 5).
+///
+/// Never panics: a negative or NaN bound `m` acts as 0 (the most conservative saturation), an
+/// infinite `m` does not clip, and a NaN `x` stays NaN.
 #[inline]
 pub fn clip(x: f64, m: f64) -> f64 {
+    let m = if m >= 0.0 { m } else { 0.0 };
     x.clamp(-m, m)
 }
 
@@ -32,7 +36,7 @@ pub fn compliant_scheme(theta_hat: f64, tau_ext: f64, eta_p: f64, u_int: f64) ->
 }
 
 /// Soft impedance (spec 5.5): theta_com = theta_ext + eta_n s(theta_net - theta_hat), s = clip to
-/// +-s_max.
+/// +-s_max. Never panics; a negative or NaN `s_max` acts as 0 ([`clip`]).
 #[inline]
 pub fn soft_impedance(
     theta_ext: f64,
@@ -49,8 +53,15 @@ pub fn soft_impedance(
 ///
 /// With theta_hat inside [lo - delta, hi + delta] the correction is at most delta and the
 /// target inside the limits; further outside, the limits win (the target is the nearer limit).
+///
+/// Never panics: with invalid limits (`lo > hi` or a NaN bound) no target is safe and the result
+/// is `theta_hat` (hold the sensed posture); a negative or NaN `delta` acts as 0 ([`clip`]).
 #[inline]
 pub fn safe_target(theta_hat: f64, theta_scheme: f64, delta: f64, lo: f64, hi: f64) -> f64 {
+    // `lo <= hi` is false for lo > hi and for a NaN bound
+    if lo.is_nan() || hi.is_nan() || lo > hi {
+        return theta_hat;
+    }
     let goal = theta_scheme.clamp(lo, hi);
     (theta_hat + clip(goal - theta_hat, delta)).clamp(lo, hi)
 }
@@ -58,6 +69,23 @@ pub fn safe_target(theta_hat: f64, theta_scheme: f64, delta: f64, lo: f64, hi: f
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bad_bounds_never_panic() {
+        // Issue 13, item 11: these used to panic inside f64::clamp.
+        assert_eq!(clip(1.0, f64::NAN), 0.0);
+        assert_eq!(clip(-1.0, -2.0), 0.0);
+        assert_eq!(clip(5.0, f64::INFINITY), 5.0);
+        assert!(clip(f64::NAN, 1.0).is_nan());
+        assert_eq!(soft_impedance(0.5, 1.0, 0.0, 0.3, -1.0), 0.5);
+        assert_eq!(soft_impedance(0.5, 1.0, 0.0, 0.3, f64::NAN), 0.5);
+        assert_eq!(safe_target(0.2, 1.0, 0.1, 1.0, -1.0), 0.2);
+        assert_eq!(safe_target(0.2, 1.0, 0.1, f64::NAN, 1.0), 0.2);
+        assert_eq!(safe_target(0.2, 1.0, 0.1, -1.0, f64::NAN), 0.2);
+        assert_eq!(safe_target(0.2, 1.0, f64::NAN, -1.0, 1.0), 0.2);
+        assert_eq!(safe_target(0.2, 1.0, -0.5, -1.0, 1.0), 0.2);
+        assert_eq!(safe_target(0.2, 1.0, 0.1, -1.0, 1.0), 0.30000000000000004);
+    }
 
     #[test]
     fn cosine_gain_ends_and_midpoint() {

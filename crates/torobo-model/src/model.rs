@@ -71,6 +71,10 @@ struct ArmatureFile {
     armature: HashMap<String, f64>,
 }
 
+/// The largest relative perturbation [`Model::perturbed`] applies (larger values are clamped
+/// to it): factors stay in (0.5, 1.5), so the perturbed model is physical.
+pub const MAX_PERTURBATION: f64 = 0.5;
+
 impl Model {
     /// The bundled 16-joint Torobo (URDF and armature compiled in; works from any cwd). Parsed
     /// once per process; later calls clone it.
@@ -248,10 +252,18 @@ impl Model {
     /// rotational inertia about its centre of mass, and each armature, are scaled by independent
     /// factors `1 + U(-rel, rel)` drawn from a ChaCha8 generator seeded with `seed`
     /// (the controller's imperfect model, spec section 6).
+    ///
+    /// Never panics and never gives a physically impossible model: `|rel|` is clamped to
+    /// [`MAX_PERTURBATION`] (a NaN `rel` counts as 0), so every factor lies in (0.5, 1.5) and
+    /// masses, inertias and armatures stay positive.
     pub fn perturbed(&self, rel: f64, seed: u64) -> Model {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut m = self.clone();
-        let rel = rel.abs();
+        let rel = if rel.is_nan() {
+            0.0
+        } else {
+            rel.abs().min(MAX_PERTURBATION)
+        };
         let draw = |rng: &mut ChaCha8Rng| {
             if rel > 0.0 {
                 1.0 + rng.random_range(-rel..rel)

@@ -358,3 +358,54 @@ fn servo_gains_follow_the_effective_inertia() {
         assert!(meff <= m[(j, j)] + 1e-15);
     }
 }
+
+#[test]
+fn perturbed_models_are_physical_for_any_relative_size() {
+    // Issue 13, item 11: perturbed(inf, _) panicked, perturbed(2.0, _) gave negative masses.
+    let m = Model::torobo();
+    for rel in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 2.0, -7.0, 1e300] {
+        let p = m.perturbed(rel, 3);
+        for j in 0..p.nq() {
+            let (a, b) = (p.body_mass(j), m.body_mass(j));
+            assert!(a > 0.0 && a.is_finite(), "rel {rel}: body {j} mass {a}");
+            assert!(
+                a >= 0.5 * b && a <= 1.5 * b,
+                "rel {rel}: body {j} mass {a} vs {b}"
+            );
+        }
+        let mut d = torobo_model::Data::new(&p);
+        let mass = torobo_model::crba(&p, &mut d, &held_posture()).clone();
+        assert!(
+            mass.cholesky().is_some(),
+            "rel {rel}: mass matrix not positive definite"
+        );
+    }
+    assert_eq!(m.perturbed(f64::NAN, 3).total_mass(), m.total_mass());
+    // the valid range is unchanged
+    assert_eq!(
+        m.perturbed(0.03, 3).total_mass(),
+        m.perturbed(-0.03, 3).total_mass()
+    );
+}
+
+#[test]
+fn a_huge_push_is_reported_as_velocity_limit_excess() {
+    // Issue 13, item 11: a 1e6 N wrench reached 890x the velocity limit without a word.
+    let mut plant = Plant::torobo();
+    let q0 = held_posture();
+    plant.reset(&q0).unwrap();
+    run(&mut plant, &q0, 100, &[]);
+    assert_eq!(
+        plant.velocity_excess().ticks,
+        0,
+        "normal holding is within the limits"
+    );
+    let flange = plant.model().frame("left_arm/flange").unwrap();
+    let f = ExtForce::at_point(flange, V3::zeros(), V3::new(1e6, 0.0, 0.0));
+    let _ = (0..50).try_for_each(|_| plant.step(&[f]));
+    let x = plant.velocity_excess();
+    assert!(x.ticks > 0 && x.worst_ratio > 1.0, "{x:?}");
+    assert!(x.worst_joint < 6, "a left-arm joint: {x:?}");
+    plant.reset(&q0).unwrap();
+    assert_eq!(plant.velocity_excess(), Default::default());
+}

@@ -76,7 +76,8 @@ impl Default for PlantConfig {
 }
 
 impl PlantConfig {
-    fn validate(&self, n: usize) -> Result<(), PlantError> {
+    /// Checks every value for a robot of `n` joints (the Torobo: 16); the error names the key.
+    pub fn validate(&self, n: usize) -> Result<(), PlantError> {
         let bad = |m: String| Err(PlantError::Config(m));
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return bad(format!("dt must be > 0, got {}", self.dt));
@@ -134,6 +135,20 @@ pub struct Plant {
     tau_m: Vec<f64>,
     tau_s: Vec<f64>,
     ticks: u64,
+    over_speed: VelocityExcess,
+}
+
+/// How far the plant's joints have exceeded their velocity limits (`Model::v_max`) since the
+/// last reset: the plant does not cap velocities (that would change the physics), it reports
+/// them ([`Plant::velocity_excess`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct VelocityExcess {
+    /// Ticks in which at least one joint was faster than its limit.
+    pub ticks: u64,
+    /// The largest `|v| / v_max` seen (0 if never over).
+    pub worst_ratio: f64,
+    /// The joint (q index) of `worst_ratio`.
+    pub worst_joint: usize,
 }
 
 impl Plant {
@@ -158,6 +173,7 @@ impl Plant {
             tau_m: vec![0.0; n],
             tau_s: vec![0.0; n],
             ticks: 0,
+            over_speed: VelocityExcess::default(),
             model,
             ctrl_model,
             cfg,
@@ -212,6 +228,7 @@ impl Plant {
         self.tau_s.copy_from_slice(&self.tau_m);
         self.sensors.read_torques(&self.tau_s);
         self.ticks = 0;
+        self.over_speed = VelocityExcess::default();
         Ok(())
     }
 
@@ -289,6 +306,18 @@ impl Plant {
                 index,
             });
         }
+        let mut over = false;
+        for (j, (v, vm)) in self.v.iter().zip(self.model.v_max()).enumerate() {
+            if *vm > 0.0 && v.abs() > *vm {
+                over = true;
+                let r = v.abs() / vm;
+                if r > self.over_speed.worst_ratio {
+                    self.over_speed.worst_ratio = r;
+                    self.over_speed.worst_joint = j;
+                }
+            }
+        }
+        self.over_speed.ticks += u64::from(over);
         self.sensors.read_encoders(&self.q);
         self.sensors.read_torques(&self.tau_s);
         self.ticks += 1;
@@ -327,6 +356,10 @@ impl Plant {
     /// Ticks since the last reset.
     pub fn ticks(&self) -> u64 {
         self.ticks
+    }
+    /// Velocity-limit excess since the last reset (see [`VelocityExcess`]).
+    pub fn velocity_excess(&self) -> VelocityExcess {
+        self.over_speed
     }
     /// Motor torques of the last tick, N m.
     pub fn motor_torque(&self) -> &[f64] {
