@@ -40,9 +40,13 @@ enum Cmd {
         /// Seed of the jitter.
         #[arg(long, default_value_t = experiment::primitives::DEFAULT_SEED)]
         seed: u64,
-        /// Output directory.
-        #[arg(long, default_value = "datasets/primitives")]
-        out: PathBuf,
+        /// Output directory (default: datasets/primitives).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Where the figure of the primitives goes (`primitives.{png,svg}`); by default
+        /// docs/figures when --out is not given, and no figure when it is.
+        #[arg(long)]
+        figures: Option<PathBuf>,
     },
     /// Record A, B, C by kinesthetic teaching: a simulated demonstrator guides the compliant
     /// robot (M_teach) along the designed primitives; the sensed angles are the data set.
@@ -426,12 +430,23 @@ fn train(a: &TrainArgs) -> Res {
 
 fn run(cli: Cli) -> Res {
     match cli.cmd {
-        Cmd::MakePrimitives { seed, out } => {
+        Cmd::MakePrimitives { seed, out, figures } => {
+            let figures = match (&out, figures) {
+                (_, Some(f)) => Some(f),
+                (None, None) => Some(PathBuf::from("docs/figures")),
+                (Some(_), None) => None,
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from("datasets/primitives"));
             let ds = experiment::primitives::generate_primitives(seed);
             experiment::dataset::write_dataset(&out, &ds)?;
-            let fig = experiment::primitives::dataset_figure(&ds, "Reference primitives A, B, C");
-            let saved = fig.save(PathBuf::from("docs/figures/primitives"))?;
-            println!("wrote {} and {}", out.display(), saved.png.display());
+            println!("wrote {}", out.display());
+            if let Some(dir) = figures {
+                let fig =
+                    experiment::primitives::dataset_figure(&ds, "Reference primitives A, B, C");
+                std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+                let saved = fig.save(dir.join("primitives"))?;
+                println!("wrote {}", saved.png.display());
+            }
         }
         Cmd::Train(a) => train(&a)?,
         Cmd::Generate {

@@ -17,6 +17,11 @@ use crate::atomic::write_atomic;
 /// File name of the manifest inside a data-set directory.
 pub const MANIFEST_FILE: &str = "manifest.toml";
 
+/// The fewest steps a sequence may have: generation with an intention and error regression
+/// start with 3 posterior steps (spec section 3), so shorter sequences could train but not be
+/// used by the study.
+pub const MIN_STEPS: usize = 3;
+
 /// Names of the 12 learned joints, in the network's order (spec section 1: left arm 1-6, then
 /// right arm 1-6).
 pub const LEARNED_JOINT_NAMES: [&str; 12] = [
@@ -222,6 +227,24 @@ pub enum DatasetError {
         reference: PathBuf,
         /// The first sequence's number of steps.
         expected: usize,
+    },
+    /// The sequences are shorter than [`MIN_STEPS`].
+    #[error("{}: {steps} step(s); a sequence needs at least {min} steps", .path.display())]
+    TooShort {
+        /// The first sequence's file.
+        path: PathBuf,
+        /// Its number of steps.
+        steps: usize,
+        /// [`MIN_STEPS`].
+        min: usize,
+    },
+    /// A file is too large to read within the memory limit ([`crate::memory`]).
+    #[error("{}: {source}", .path.display())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The estimate and the limit.
+        source: crate::memory::MemoryError,
     },
     /// An in-memory data set is inconsistent (checked before writing).
     #[error("{}: {reason}", .path.display())]
@@ -504,6 +527,13 @@ impl Dataset {
             }
             sequences.push(seq);
         }
+        if let Some((path, steps)) = first.filter(|(_, steps)| *steps < MIN_STEPS) {
+            return Err(DatasetError::TooShort {
+                path,
+                steps,
+                min: MIN_STEPS,
+            });
+        }
         Ok(Self {
             manifest,
             sequences,
@@ -633,6 +663,20 @@ impl Dataset {
 /// Parses one sequence CSV against the manifest's joints; returns row-major values in the
 /// manifest's joint order (the file's columns may be in any order).
 fn read_sequence_csv(path: &Path, joints: &[JointSpec]) -> Result<Vec<f64>, DatasetError> {
+    let len = std::fs::metadata(path)
+        .map_err(|source| DatasetError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?
+        .len();
+    crate::memory::check(
+        || format!("reading a CSV of {len} bytes"),
+        crate::memory::csv_bytes(len),
+    )
+    .map_err(|source| DatasetError::TooLarge {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let bytes = std::fs::read(path).map_err(|source| DatasetError::Io {
         path: path.to_path_buf(),
         source,
@@ -654,6 +698,17 @@ fn read_sequence_csv(path: &Path, joints: &[JointSpec]) -> Result<Vec<f64>, Data
             line: e.position().map_or(0, |p| p.line()),
             message: e.to_string(),
         })?;
+        // A field holding a line break is a quote that was never closed: the reader ran on to
+        // the end of the file. Report where it opened, not the rest of the file.
+        if rec.iter().any(|f| f.contains(['\n', '\r'])) {
+            return Err(DatasetError::Csv {
+                path: path.to_path_buf(),
+                line: rec.position().map_or(0, |p| p.line()),
+                message: "unclosed quote: a '\"' opens a field that is never closed (joint \
+                          angles are plain numbers, without quotes)"
+                    .into(),
+            });
+        }
         records.push(rec);
     }
     let Some((header, rows)) = records.split_first() else {
@@ -700,7 +755,18 @@ fn read_sequence_csv(path: &Path, joints: &[JointSpec]) -> Result<Vec<f64>, Data
         });
     }
     let nj = joints.len();
-    let mut values = vec![0.0; rows.len() * nj];
+    let mut values = Vec::new();
+    values
+        .try_reserve_exact(rows.len() * nj)
+        .map_err(|_| DatasetError::TooLarge {
+            path: path.to_path_buf(),
+            source: crate::memory::MemoryError {
+                what: format!("{} rows of {nj} joints", rows.len()),
+                bytes: (rows.len() * nj * 8) as f64,
+                limit: crate::memory::memory_limit() as f64,
+            },
+        })?;
+    values.resize(rows.len() * nj, 0.0);
     for (k, rec) in rows.iter().enumerate() {
         let line = rec.position().map_or(k as u64 + 2, |p| p.line());
         let is_last = k + 1 == rows.len();

@@ -35,6 +35,22 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
             ds.steps()
         )));
     }
+    crate::memory::check(
+        || {
+            format!(
+                "eval {}: {seqs} sequences x {steps} steps, {} output units",
+                model.display(),
+                net.code.n_units()
+            )
+        },
+        crate::memory::training_bytes(
+            &net.config,
+            net.code.n_units() as f64,
+            seqs,
+            steps,
+            net.code.n_joints(),
+        ),
+    )?;
     let mut ws = Workspace::new(net, seqs, steps);
     let j = net.code.n_joints();
     let mut y = vec![0.0f32; net.code.n_units()];

@@ -177,13 +177,18 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, J
             );
         }
         let model = load_run_model(&dir)?;
+        let mpath = dir.join(crate::run::MANIFEST_FILE);
         let manifest: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join("manifest.json")).map_err(other)?,
+            &std::fs::read_to_string(&mpath)
+                .map_err(|e| other(format!("{}: {e}", mpath.display())))?,
         )
-        .map_err(other)?;
-        let ds_dir = manifest["config"]["dataset"]
-            .as_str()
-            .unwrap_or("datasets/primitives");
+        .map_err(|e| other(format!("{}: malformed run manifest: {e}", mpath.display())))?;
+        let ds_dir = manifest["config"]["dataset"].as_str().ok_or_else(|| {
+            other(format!(
+                "{}: no `config.dataset` (the data set the model was trained on)",
+                mpath.display()
+            ))
+        })?;
         let ds = Dataset::load(ds_dir)?;
         check_model_fits(&model, &dir.join("model.bin"), &ds, Path::new(ds_dir))?;
         let recorded: Vec<Vec<f64>> = model
@@ -294,6 +299,10 @@ pub fn generate_csv(
             m.labels
         ))
     })?;
+    crate::memory::check(
+        || format!("generate {}: {steps} steps", out.display()),
+        crate::memory::generation_bytes(&m.net.config, m.net.code.n_joints(), steps),
+    )?;
     let mut rng = substream(seed, b as u64);
     let g = generate_with_intention(&m.net, &m.a, b, steps, 3, &mut rng);
     let names: Vec<&str> = m

@@ -13,6 +13,7 @@
 //! - [`protocol`]: the 54-trial interaction protocol, Tables II and III, Fig. 8;
 //! - [`parallel`]: a scoped worker pool over independent jobs, results in job order;
 //! - [`atomic`]: the atomic file write (temporary file in the same directory, then rename);
+//! - [`memory`]: memory estimates checked against a limit before allocating;
 //! - [`stats`]: mean, sd, Student-t 95 % confidence intervals, medians;
 //! - [`sweep`]: grids of configs run as jobs with stable ids, summarised over seeds.
 //!
@@ -27,6 +28,7 @@ pub mod dataset;
 pub mod eval;
 pub mod figures;
 pub mod human;
+pub mod memory;
 pub mod observer;
 pub mod parallel;
 pub mod pca;

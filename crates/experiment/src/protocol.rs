@@ -133,6 +133,9 @@ impl ProtocolConfig {
         self.observer
             .validate()
             .map_err(|e| JobError::Other(format!("protocol config: observer: {e}")))?;
+        self.plant
+            .validate(torobo_model::Model::torobo().nq())
+            .map_err(|e| JobError::Other(format!("protocol config: plant: {e}")))?;
         let rate = self.controller.tick_rate_hz / NETWORK_HZ;
         if (rate - rate.round()).abs() > 1e-9 || rate < 1.0 {
             return bad(

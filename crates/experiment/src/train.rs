@@ -157,6 +157,9 @@ pub enum JobError {
         /// Each difference as `key: run's value -> this call's value`.
         differences: Vec<String>,
     },
+    /// The job would need more memory than the limit ([`crate::memory`]).
+    #[error(transparent)]
+    Memory(#[from] crate::memory::MemoryError),
     /// Anything else, with its context.
     #[error("{0}")]
     Other(String),
@@ -399,6 +402,34 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
         }
     }
     let ds = Dataset::load(&job.dataset)?;
+    cfg.train.validate().map_err(TrainError::Config)?;
+    cfg.network
+        .validate()
+        .map_err(|e| TrainError::Config(e.to_string()))?;
+    if cfg.dsoft_deg.is_finite() && cfg.dsoft_deg > 0.0 {
+        let units = crate::memory::softmax_units(&ds.joint_limits(), cfg.dsoft_deg.to_radians());
+        let widths: Vec<usize> = cfg.network.layers.iter().map(|l| l.d).collect();
+        crate::memory::check(
+            || {
+                format!(
+                    "training {}: {} sequences x {} steps, {units} softmax units (dsoft_deg {} \
+                     over the joint limits of {}), layer widths d = {widths:?}",
+                    job.out.display(),
+                    ds.sequences.len(),
+                    ds.steps(),
+                    cfg.dsoft_deg,
+                    job.dataset.display()
+                )
+            },
+            crate::memory::training_bytes(
+                &cfg.network,
+                units,
+                ds.sequences.len(),
+                ds.steps(),
+                ds.n_joints(),
+            ),
+        )?;
+    }
     let code = code_for(&ds, cfg.dsoft_deg, cfg.sigma)?;
     let labels: Vec<String> = ds.labels().iter().map(|s| s.to_string()).collect();
     let postures: Vec<Vec<f64>> = labels

@@ -84,13 +84,14 @@ fn round_trip_is_exact() {
 
 #[test]
 fn columns_in_any_order_are_mapped_to_manifest_order() {
-    let (dir, _) = valid(2);
+    let (dir, _) = valid(3);
     let mut names: Vec<&str> = LEARNED_JOINT_NAMES.to_vec();
     names.reverse();
     let vals: Vec<String> = (0..12).map(|i| format!("{}", 0.1 * i as f64)).collect();
     let text = format!(
-        "{}\n{}\n{}\n",
+        "{}\n{}\n{}\n{}\n",
         names.join(","),
+        vals.join(","),
         vals.join(","),
         vals.join(",")
     );
@@ -313,8 +314,14 @@ fn trailing_garbage_line() {
 
 #[test]
 fn trailing_blank_lines_and_crlf_are_accepted() {
-    let (dir, _) = valid(2);
-    let text = format!("{}\r\n{}\r\n{}\r\n\r\n\n", header(), row(0.2), row(0.2));
+    let (dir, _) = valid(3);
+    let text = format!(
+        "{}\r\n{}\r\n{}\r\n{}\r\n\r\n\n",
+        header(),
+        row(0.2),
+        row(0.2),
+        row(0.2)
+    );
     fs::write(dir.path().join("A.csv"), text).unwrap();
     let ds = Dataset::load(dir.path()).unwrap();
     assert_eq!(ds.sequence("A").unwrap().row(1), &[0.2; 12]);
@@ -480,4 +487,49 @@ fn duplicate_labels_are_rejected_naming_both_files() {
         .collect();
     let e = Dataset::new(manifest(&[("A.csv", "A"), ("B.csv", "A")]), seqs).unwrap_err();
     assert!(e.to_string().contains("is used by both"), "{e}");
+}
+
+#[test]
+fn an_unclosed_quote_names_its_line_not_the_rest_of_the_file() {
+    // Issue 13, item 15: used to be "trailing garbage" quoting the rest of the file.
+    let (dir, _) = valid(3);
+    let mut bad = vec!["0.1".to_string(); 12];
+    bad[3] = "\"0.1".into();
+    let text = format!(
+        "{}\n{}\n{}\n{}\n",
+        header(),
+        row(0.1),
+        bad.join(","),
+        row(0.1)
+    );
+    let (e, msg) = load_err_with_a(dir.path(), &text);
+    assert!(matches!(e, DatasetError::Csv { line: 3, .. }), "{msg}");
+    assert!(
+        msg.starts_with(&format!("{}: line 3: unclosed quote", a_path(dir.path()))),
+        "{msg}"
+    );
+    assert!(
+        !msg.contains("trailing garbage") && msg.len() < 300,
+        "{msg}"
+    );
+}
+
+#[test]
+fn sequences_shorter_than_the_minimum_are_refused_at_load_time() {
+    // Issue 13, item 17: sequences of 1 or 2 steps trained but failed later in simulate.
+    for steps in [1, 2] {
+        let (dir, _) = valid(steps);
+        let e = Dataset::load(dir.path()).unwrap_err();
+        assert!(matches!(e, DatasetError::TooShort { .. }), "{e}");
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "{}: {steps} step(s); a sequence needs at least {} steps",
+                a_path(dir.path()),
+                experiment::dataset::MIN_STEPS
+            )
+        );
+    }
+    let (dir, _) = valid(experiment::dataset::MIN_STEPS);
+    Dataset::load(dir.path()).unwrap();
 }

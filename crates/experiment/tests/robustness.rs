@@ -82,7 +82,8 @@ fn resume_with_a_changed_configuration_is_refused_and_epochs_are_recorded() {
     let manifest_before = fs::read(out.join("manifest.json")).unwrap();
     let ck_before = fs::read(out.join("checkpoint.bin")).unwrap();
     let other_copy = copy_primitives(&tmp.path().join("copy"), |m| m);
-    let changed: Vec<(&str, Box<dyn Fn(&mut TrainJob)>)> = vec![
+    type Change = Box<dyn Fn(&mut TrainJob)>;
+    let changed: Vec<(&str, Change)> = vec![
         (
             "config.train.seed: 1 -> 2",
             Box::new(|j| j.config.train.seed = 2),
@@ -355,4 +356,59 @@ fn figures_with_zero_seeds_is_an_error() {
         .to_string();
     assert!(e.contains("--seeds 0"), "{e}");
     assert!(!tmp.path().join("f").exists());
+}
+
+#[test]
+fn a_bad_plant_table_in_the_protocol_config_names_the_file() {
+    // Item 16: used to surface during the first trial as "control demo: plant: ..." without
+    // the file.
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("p.toml");
+    for (text, key) in [
+        (
+            "[plant]\nviscous = [0.1, 0.2]\n",
+            "viscous: expected 16 values, got 2",
+        ),
+        (
+            "[plant]\nservo_damping = -1.0\n",
+            "servo_damping must be > 0",
+        ),
+        ("[plant]\nmodel_perturbation = 2.0\n", "model_perturbation"),
+    ] {
+        fs::write(&p, text).unwrap();
+        let e = experiment::protocol::ProtocolConfig::from_toml_file(&p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with(&p.display().to_string()), "{e}");
+        assert!(e.contains("plant: ") && e.contains(key), "{e}");
+        assert!(!e.contains("control demo"), "{e}");
+    }
+}
+
+#[test]
+fn figures_name_the_run_manifest_and_do_not_fall_back_to_another_data_set() {
+    // Item 13.
+    let tmp = tempfile::tempdir().unwrap();
+    let runs = tmp.path().join("runs");
+    let mut j = job(runs.join("train-rigid"), 3);
+    j.profile = "rigid".into();
+    assert!(run_training(j).unwrap().finished);
+    let mpath = runs.join("train-rigid/manifest.json");
+    let text = fs::read_to_string(&mpath).unwrap();
+    let mut m: serde_json::Value = serde_json::from_str(&text).unwrap();
+    m["config"].as_object_mut().unwrap().remove("dataset");
+    fs::write(&mpath, serde_json::to_string(&m).unwrap()).unwrap();
+    let out = tmp.path().join("fig");
+    let e = experiment::figures::training_figures(&runs, &out, 1)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&mpath.display().to_string()) && e.contains("config.dataset"),
+        "{e}"
+    );
+    fs::remove_file(&mpath).unwrap();
+    let e = experiment::figures::training_figures(&runs, &out, 1)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(&mpath.display().to_string()), "{e}");
 }

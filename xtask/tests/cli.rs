@@ -1,0 +1,403 @@
+//! Issue 13: the command-line cases, run on the built binary in temporary directories. Each
+//! asserts the exit code (2 usage, 1 error, never 0 on failure, never a panic's 101), that the
+//! message names the file and the problem, and that no existing file changed.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn primitives() -> PathBuf {
+    repo().join("datasets/primitives")
+}
+
+/// Runs `xtask args` in `cwd`.
+fn xtask(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run xtask")
+}
+
+/// Asserts a failure with exit code `code` whose stderr holds every one of `needles`.
+fn fails(out: &Output, code: i32, needles: &[&str]) -> String {
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(code), "stderr: {err}");
+    assert!(!err.contains("panicked"), "a panic: {err}");
+    for n in needles {
+        assert!(err.contains(n), "stderr lacks '{n}': {err}");
+    }
+    err
+}
+
+fn ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "exit {:?}: {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn copy_primitives(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
+    fs::create_dir_all(dir).unwrap();
+    for f in ["A.csv", "B.csv", "C.csv"] {
+        fs::copy(primitives().join(f), dir.join(f)).unwrap();
+    }
+    let m = fs::read_to_string(primitives().join("manifest.toml")).unwrap();
+    fs::write(dir.join("manifest.toml"), edit(m)).unwrap();
+    dir.to_path_buf()
+}
+
+/// Trains a 3-epoch `mod` model into `runs/train-mod` and returns its model path.
+fn tiny_model(tmp: &Path) -> PathBuf {
+    let runs = tmp.join("runs");
+    let p = primitives();
+    ok(&xtask(
+        tmp,
+        &[
+            "train",
+            "--profile",
+            "mod",
+            "--epochs",
+            "3",
+            "--log-every",
+            "1",
+            "--dataset",
+            p.to_str().unwrap(),
+            "--runs",
+            runs.to_str().unwrap(),
+        ],
+    ));
+    runs.join("train-mod/model.bin")
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    fails(
+        &xtask(tmp.path(), &["train", "--profile", "soft"]),
+        2,
+        &["soft"],
+    );
+    fails(
+        &xtask(tmp.path(), &["generate", "--steps", "1e8"]),
+        2,
+        &["1e8"],
+    );
+    fails(&xtask(tmp.path(), &["no-such-command"]), 2, &[]);
+    assert_eq!(fs::read_dir(tmp.path()).unwrap().count(), 0, "wrote files");
+}
+
+#[test]
+fn model_and_data_set_that_do_not_fit() {
+    // Items 2 and 10: other order, other joint count; an error naming both, never a panic.
+    let tmp = tempfile::tempdir().unwrap();
+    let model = tiny_model(tmp.path());
+    let m = model.to_str().unwrap();
+    let swapped = copy_primitives(&tmp.path().join("swapped"), |m| {
+        m.replacen("left_arm/joint_3", "TMP", 1)
+            .replacen("left_arm/joint_5", "left_arm/joint_3", 1)
+            .replacen("TMP", "left_arm/joint_5", 1)
+    });
+    let out = tmp.path().join("eval.safetensors");
+    let o = xtask(
+        tmp.path(),
+        &[
+            "eval",
+            "--model",
+            m,
+            "--dataset",
+            swapped.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    fails(
+        &o,
+        1,
+        &[
+            m,
+            swapped.to_str().unwrap(),
+            "joint 3 is 'left_arm/joint_3' in the model",
+        ],
+    );
+    assert!(!out.exists());
+    // a 6-joint data set
+    let six = tmp.path().join("six");
+    fs::create_dir_all(&six).unwrap();
+    for f in ["A.csv", "B.csv", "C.csv"] {
+        let t = fs::read_to_string(primitives().join(f)).unwrap();
+        let cut: Vec<String> = t
+            .lines()
+            .map(|l| l.split(',').take(6).collect::<Vec<_>>().join(","))
+            .collect();
+        fs::write(six.join(f), cut.join("\n") + "\n").unwrap();
+    }
+    let mani = fs::read_to_string(primitives().join("manifest.toml")).unwrap();
+    let cut = mani
+        .find("[[joints]]\nname = \"right_arm/joint_1\"")
+        .unwrap();
+    let seq = mani.find("[[sequences]]").unwrap();
+    fs::write(
+        six.join("manifest.toml"),
+        format!("{}{}", &mani[..cut], &mani[seq..]),
+    )
+    .unwrap();
+    let o = xtask(
+        tmp.path(),
+        &[
+            "eval",
+            "--model",
+            m,
+            "--dataset",
+            six.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    fails(&o, 1, &["the model has 12 joints, the data set 6"]);
+    assert!(!out.exists());
+    // the simulation study on it
+    let o = xtask(
+        tmp.path(),
+        &[
+            "simulate",
+            "--runs",
+            tmp.path().join("runs").to_str().unwrap(),
+            "--dataset",
+            six.to_str().unwrap(),
+            "--out",
+            tmp.path().join("sim").to_str().unwrap(),
+            "--seeds",
+            "1",
+        ],
+    );
+    assert_ne!(o.status.code(), Some(0));
+    assert_ne!(o.status.code(), Some(101));
+}
+
+#[test]
+fn figures_with_zero_seeds_and_generate_with_zero_steps_are_errors() {
+    // Items 10 and 14.
+    let tmp = tempfile::tempdir().unwrap();
+    let f = tmp.path().join("fig");
+    fails(
+        &xtask(
+            tmp.path(),
+            &["figures", "--seeds", "0", "--out", f.to_str().unwrap()],
+        ),
+        1,
+        &["--seeds 0"],
+    );
+    assert!(!f.exists());
+    let model = tiny_model(tmp.path());
+    let out = tmp.path().join("gen.csv");
+    fails(
+        &xtask(
+            tmp.path(),
+            &[
+                "generate",
+                "--model",
+                model.to_str().unwrap(),
+                "--steps",
+                "0",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ),
+        1,
+        &["--steps 0"],
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn duplicate_labels_and_a_changed_resume_are_refused() {
+    // Items 1 and 4.
+    let tmp = tempfile::tempdir().unwrap();
+    let dup = copy_primitives(&tmp.path().join("dup"), |m| {
+        m.replace("label = \"B\"", "label = \"A\"")
+    });
+    let runs = tmp.path().join("runs");
+    let o = xtask(
+        tmp.path(),
+        &[
+            "train",
+            "--profile",
+            "mod",
+            "--epochs",
+            "3",
+            "--dataset",
+            dup.to_str().unwrap(),
+            "--runs",
+            runs.to_str().unwrap(),
+        ],
+    );
+    fails(
+        &o,
+        1,
+        &[
+            "manifest.toml",
+            "label 'A' is used by both 'A.csv' and 'B.csv'",
+        ],
+    );
+    assert!(!runs.exists());
+    let model = tiny_model(tmp.path());
+    let dir = model.parent().unwrap();
+    let before = fs::read(dir.join("manifest.json")).unwrap();
+    let p = primitives();
+    let o = xtask(
+        tmp.path(),
+        &[
+            "train",
+            "--profile",
+            "mod",
+            "--epochs",
+            "3",
+            "--seed",
+            "9",
+            "--resume",
+            "--dataset",
+            p.to_str().unwrap(),
+            "--runs",
+            runs.to_str().unwrap(),
+        ],
+    );
+    fails(
+        &o,
+        1,
+        &[
+            dir.to_str().unwrap(),
+            "cannot resume",
+            "config.train.seed: 1 -> 9",
+        ],
+    );
+    assert_eq!(fs::read(dir.join("manifest.json")).unwrap(), before);
+}
+
+#[test]
+fn make_primitives_writes_figures_only_where_asked() {
+    // Item 12.
+    let tmp = tempfile::tempdir().unwrap();
+    ok(&xtask(tmp.path(), &["make-primitives", "--out", "ds"]));
+    assert!(tmp.path().join("ds/manifest.toml").exists());
+    assert!(!tmp.path().join("docs").exists(), "created ./docs");
+    ok(&xtask(
+        tmp.path(),
+        &["make-primitives", "--out", "ds2", "--figures", "figs"],
+    ));
+    assert!(tmp.path().join("figs/primitives.png").exists());
+    assert!(tmp.path().join("figs/primitives.svg").exists());
+}
+
+/// Runs `xtask args` in `cwd` with a 2 GiB memory limit.
+fn xtask_limited(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args)
+        .current_dir(cwd)
+        .env("PVRNN_MEMORY_LIMIT", "2G")
+        .output()
+        .expect("run xtask")
+}
+
+#[test]
+fn sizes_that_do_not_fit_in_memory_are_refused_with_the_estimate() {
+    // Item 9: these aborted the process (exit 134).
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let p = primitives();
+    let runs = t.join("runs");
+    let train = |config: &Path, dataset: &Path| {
+        xtask_limited(
+            t,
+            &[
+                "train",
+                "--profile",
+                "mod",
+                "--epochs",
+                "2",
+                "--config",
+                config.to_str().unwrap(),
+                "--dataset",
+                dataset.to_str().unwrap(),
+                "--runs",
+                runs.to_str().unwrap(),
+            ],
+        )
+    };
+    let wide = t.join("wide.toml");
+    fs::write(
+        &wide,
+        "[[network.layers]]\nd = 100000\nz = 4\ntau = 2.0\nw = 0.001\n\n\
+         [[network.layers]]\nd = 10\nz = 1\ntau = 10.0\nw = 0.001\n",
+    )
+    .unwrap();
+    fails(
+        &train(&wide, &p),
+        1,
+        &[
+            "needs about",
+            "above the memory limit of 2.0 GiB",
+            "PVRNN_MEMORY_LIMIT",
+        ],
+    );
+    let fine = t.join("fine.toml");
+    fs::write(&fine, "dsoft_deg = 1e-4\n").unwrap();
+    fails(&train(&fine, &p), 1, &["needs about", "dsoft_deg 0.0001"]);
+    let wide_limits = copy_primitives(&t.join("limits"), |m| {
+        m.replace("min_rad = -1.1344640137963142", "min_rad = -1e7")
+            .replace("max_rad = 4.276056667386108", "max_rad = 1e7")
+    });
+    let empty = t.join("empty.toml");
+    fs::write(&empty, "").unwrap();
+    fails(
+        &train(&empty, &wide_limits),
+        1,
+        &["needs about", "softmax units"],
+    );
+    // three long sequences: 200000 rows each
+    let long = t.join("long");
+    fs::create_dir_all(&long).unwrap();
+    fs::copy(p.join("manifest.toml"), long.join("manifest.toml")).unwrap();
+    for f in ["A.csv", "B.csv", "C.csv"] {
+        let text = fs::read_to_string(p.join(f)).unwrap();
+        let mut lines = text.lines();
+        let header = lines.next().unwrap();
+        let row = lines.next().unwrap();
+        let mut out = String::with_capacity(200_000 * (row.len() + 1) + header.len() + 1);
+        out.push_str(header);
+        out.push('\n');
+        for _ in 0..200_000 {
+            out.push_str(row);
+            out.push('\n');
+        }
+        fs::write(long.join(f), out).unwrap();
+    }
+    fails(&train(&empty, &long), 1, &["needs about", "200000 steps"]);
+    assert!(!runs.exists(), "a refused job wrote its run directory");
+    // generation of 10^8 steps
+    let model = tiny_model(t);
+    let out = t.join("gen.csv");
+    fails(
+        &xtask_limited(
+            t,
+            &[
+                "generate",
+                "--model",
+                model.to_str().unwrap(),
+                "--steps",
+                "100000000",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ),
+        1,
+        &["generate", "needs about"],
+    );
+    assert!(!out.exists());
+}
