@@ -20,7 +20,7 @@ fn manifest(n: usize) -> Manifest {
         sequences: (0..n)
             .map(|i| SequenceEntry {
                 file: format!("s{i}.csv"),
-                label: format!("L{}", i % 2),
+                label: format!("L{i}"),
             })
             .collect(),
     }
@@ -31,7 +31,7 @@ proptest! {
 
     #[test]
     fn any_in_limit_data_round_trips_exactly(
-        steps in 1usize..6,
+        steps in experiment::dataset::MIN_STEPS..6,
         n_seq in 1usize..4,
         unit in proptest::collection::vec(0.0f64..=1.0, 12 * 5 * 3),
     ) {
@@ -45,7 +45,7 @@ proptest! {
                         (j.min_rad + u * (j.max_rad - j.min_rad)).clamp(j.min_rad, j.max_rad)
                     })
                     .collect();
-                Sequence::new(format!("L{}", s % 2), format!("s{s}.csv"), 12, values).unwrap()
+                Sequence::new(format!("L{s}"), format!("s{s}.csv"), 12, values).unwrap()
             })
             .collect();
         let ds = Dataset::new(manifest(n_seq), sequences).unwrap();
