@@ -45,6 +45,17 @@ def fmt(s, digits=3):
     return f"{m:.{digits}f} ± {sd:.{digits}f} [{m - h:.{digits}f}, {m + h:.{digits}f}]"
 
 
+def paired(d, short=False):
+    """Mean, 95 % CI and t of paired differences over training seeds."""
+    ds = stats(d)
+    if ds is None or math.isnan(ds[1]):
+        return "-"
+    t = ds[0] / (ds[1] / math.sqrt(len(d))) if ds[1] > 0 else float("inf")
+    if short:
+        return f"{ds[0]:+.3f} (t = {t:.2f})"
+    return f"{ds[0]:+.3f} [{ds[0] - ds[2]:+.3f}, {ds[0] + ds[2]:+.3f}], t = {t:.2f}"
+
+
 def main(path, measure="p_i_after"):
     rows = [r for r in csv.DictReader(open(path)) if r["status"] == "done"]
     skip = {"job_id", "train_id", "status", "w", "train_seed", "preroll", "train.seed",
@@ -56,7 +67,7 @@ def main(path, measure="p_i_after"):
         g = tuple(r[k] for k in keys)
         groups[g][int(r["train_seed"])][prof] = r
     print("| " + " | ".join(keys) + " | rigid | moderate | flexible | r < m < f | rigid lowest "
-          "| flex - rigid (paired) | latency r / m / f |")
+          "| paired: f - r [95 % CI]; m - r; f - m | latency r / m / f |")
     print("|" + "---|" * (len(keys) + 7))
     for g in sorted(groups):
         seeds = groups[g]
@@ -67,13 +78,9 @@ def main(path, measure="p_i_after"):
         v = [[float(s[p][measure]) for p in PROFILES] for s in full]
         strict = sum(1 for r, m, f in v if r < m < f)
         lowest = sum(1 for r, m, f in v if r < m and r < f)
-        d = [f - r for r, _, f in v]
-        ds = stats(d)
-        if ds is None or math.isnan(ds[1]):
-            diff = "-"
-        else:
-            t = ds[0] / (ds[1] / math.sqrt(len(d))) if ds[1] > 0 else float("inf")
-            diff = f"{ds[0]:+.3f} [{ds[0] - ds[2]:+.3f}, {ds[0] + ds[2]:+.3f}], t = {t:.2f}"
+        diff = paired([f - r for r, _, f in v])
+        diff += "; m - r " + paired([m - r for r, m, _ in v], short=True)
+        diff += "; f - m " + paired([f - m for _, m, f in v], short=True)
         lat = []
         for p in PROFILES:
             xs = [float(s[p]["median_latency"]) for s in seeds.values()
@@ -101,4 +108,7 @@ def main(path, measure="p_i_after"):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:])
+    try:
+        main(*sys.argv[1:])
+    except BrokenPipeError:
+        pass

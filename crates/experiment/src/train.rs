@@ -17,7 +17,7 @@ pub const PROFILES: [(&str, f64); 3] = [("rigid", 0.01), ("mod", 0.001), ("flex"
 /// The training seed of `cargo xtask reproduce`: the study's representative seed, the one
 /// whose Sim row over the three profiles is nearest the mean over the ten training seeds of
 /// the default study (docs/fidelity.md).
-pub const STUDY_SEED: u64 = 1;
+pub const STUDY_SEED: u64 = 10;
 
 /// The profile name of a job that keeps the `w` of its config's layers (sweeps over `w`).
 pub const CONFIGURED_W: &str = "custom";
@@ -71,6 +71,44 @@ impl TrainFile {
             message: e.to_string(),
         })
     }
+}
+
+/// Refuses a config file for a profile job that sets a layer's `w`: the profile ([`PROFILES`])
+/// sets `w` for every layer, so the file's value would be silently replaced. The error names the
+/// file and each `network.layers[k].w` key. (A job of profile [`CONFIGURED_W`], as in sweeps,
+/// keeps the layers' `w` and does not call this.)
+pub fn refuse_profile_w(path: &Path) -> Result<(), JobError> {
+    let text = std::fs::read_to_string(path).map_err(|e| JobError::Config {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let value: toml::Value = toml::from_str(&text).map_err(|e| JobError::Config {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let keys: Vec<String> = value
+        .get("network")
+        .and_then(|n| n.get("layers"))
+        .and_then(|l| l.as_array())
+        .map(|layers| {
+            layers
+                .iter()
+                .enumerate()
+                .filter_map(|(k, l)| l.get("w").map(|w| format!("network.layers[{k}].w = {w}")))
+                .collect()
+        })
+        .unwrap_or_default();
+    if keys.is_empty() {
+        return Ok(());
+    }
+    Err(JobError::Config {
+        path: path.to_path_buf(),
+        message: format!(
+            "{} is set, but the profile sets w for every layer (rigid 0.01, mod 0.001, flex \
+             0.0001); remove it, or train other values of w with a sweep (docs/sweep.md)",
+            keys.join(", ")
+        ),
+    })
 }
 
 /// One training job.

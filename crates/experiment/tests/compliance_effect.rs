@@ -1,0 +1,106 @@
+//! The paper's headline behaviour on committed models of the default study: the meta-prior
+//! `w` shapes cognitive compliance. The three models (`tests/fixtures/models/`, training seed
+//! and provenance in their README) were trained by `cargo xtask train --all` with the study's
+//! default (the paper's network as NRL computes it); a change that erases the effect in error
+//! regression, or a default that no longer matches these models, fails here. The full
+//! measurement over training seeds is `docs/fidelity.md`.
+
+use experiment::simulate::{measure, nearest_primitive, simulate_run_cfg, EVIDENCE};
+use experiment::train::{TrainFile, PROFILES};
+use mtrnn_cells::model_file::{load_model, Model};
+use mtrnn_cells::regressor::RegressorConfig;
+use std::path::{Path, PathBuf};
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/models")
+}
+
+fn models() -> Vec<Model> {
+    PROFILES
+        .iter()
+        .map(|(p, _)| load_model(fixtures().join(format!("{p}.bin"))).unwrap())
+        .collect()
+}
+
+fn recordings(m: &Model) -> Vec<Vec<f64>> {
+    let ds = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets/primitives");
+    experiment::simulate::recordings(m, &ds).unwrap()
+}
+
+/// Steps per run, the preroll and the error-regression seeds of the check.
+const STEPS: usize = 120;
+const PREROLL: usize = 20;
+const ER_SEEDS: u64 = 2;
+
+/// Per profile: p(I) after the preroll (mean over the 6 pairs and the seeds) and the mean
+/// switch latency (a run that never switches counts as `STEPS - PREROLL`).
+fn compliance(models: &[Model]) -> Vec<(f64, f64)> {
+    models
+        .iter()
+        .map(|m| {
+            let rec = recordings(m);
+            let prims: Vec<&[f64]> = rec.iter().map(|r| r.as_slice()).collect();
+            let j = m.net.code.n_joints();
+            let (mut p_i, mut lat, mut n) = (0.0, 0.0, 0.0);
+            for i in 0..EVIDENCE.len() {
+                for h in (0..EVIDENCE.len()).filter(|&h| h != i) {
+                    for seed in 0..ER_SEEDS {
+                        let cfg = RegressorConfig {
+                            intention: i,
+                            seed,
+                            ..Default::default()
+                        };
+                        let tr =
+                            simulate_run_cfg(m, &rec[i], &rec[h], PREROLL, STEPS, &cfg).unwrap();
+                        let classes: Vec<usize> = tr
+                            .theta
+                            .chunks_exact(j)
+                            .map(|th| nearest_primitive(th, &prims))
+                            .collect();
+                        let r = measure(&classes, h, PREROLL);
+                        p_i += r.p_i_after;
+                        lat += r.latency.unwrap_or(STEPS - PREROLL) as f64;
+                        n += 1.0;
+                    }
+                }
+            }
+            (p_i / n, lat / n)
+        })
+        .collect()
+}
+
+#[test]
+fn committed_models_are_the_study_default() {
+    let want = TrainFile::default();
+    for (m, (p, w)) in models().iter().zip(PROFILES) {
+        let c = &m.net.config;
+        assert_eq!(
+            (c.prior, c.gradient),
+            (want.network.prior, want.network.gradient),
+            "{p}"
+        );
+        assert_eq!(c.layers.len(), want.network.layers.len(), "{p}");
+        assert!(c.layers.iter().all(|l| l.w == w), "{p}: w");
+        assert_eq!(m.labels, EVIDENCE, "{p}: labels");
+    }
+}
+
+#[test]
+fn the_rigid_agent_resists_a_change_of_primitive_more_than_the_flexible_one() {
+    let c = compliance(&models());
+    let [(rigid, rigid_lat), (moderate, _), (flex, flex_lat)] = [c[0], c[1], c[2]];
+    // Measured: p(I) 0.286 / 0.553 / 0.793, latency 72 / 45 / 22.5 steps.
+    eprintln!("p(I) after the preroll and mean latency: {c:?}");
+    assert!(
+        rigid + 0.2 < flex,
+        "p(I): rigid {rigid:.3} is not clearly below flexible {flex:.3}"
+    );
+    assert!(
+        rigid + 0.1 < moderate && moderate + 0.1 < flex,
+        "p(I) not in the paper's order: {rigid:.3} / {moderate:.3} / {flex:.3}"
+    );
+    assert!(
+        rigid_lat > flex_lat + 10.0,
+        "latency: rigid {rigid_lat:.1} steps is not clearly above flexible {flex_lat:.1}"
+    );
+}
