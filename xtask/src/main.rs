@@ -357,7 +357,11 @@ type Res = Result<(), Box<dyn std::error::Error>>;
 
 fn train(a: &TrainArgs) -> Res {
     let mut cfg = match &a.config {
-        Some(p) => TrainFile::load(p)?,
+        Some(p) => {
+            let cfg = TrainFile::load(p)?;
+            experiment::train::refuse_profile_w(p)?;
+            cfg
+        }
         None => TrainFile::default(),
     };
     if let Some(e) = a.epochs {

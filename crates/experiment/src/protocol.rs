@@ -169,6 +169,27 @@ impl ProtocolConfig {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        // The protocol sets these per trial: a value in the file would be silently replaced.
+        let raw: toml::Value = toml::from_str(&text).map_err(|e| JobError::Config {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        for (key, why) in [
+            (
+                "intention",
+                "each trial's intention is its pairing's (Table II)",
+            ),
+            ("seed", "trial seeds derive from the top-level `seed`"),
+        ] {
+            if raw.get("regressor").and_then(|r| r.get(key)).is_some() {
+                return Err(JobError::Config {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "regressor.{key} is set per trial by the protocol ({why}); remove it"
+                    ),
+                });
+            }
+        }
         cfg.validate().map_err(|e| JobError::Config {
             path: path.to_path_buf(),
             message: e.to_string(),

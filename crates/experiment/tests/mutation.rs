@@ -180,7 +180,13 @@ fn config_files() {
         fs::write(&p, b).unwrap();
         TrainFile::load(&p).is_ok()
     });
-    let protocol = toml::to_string(&experiment::protocol::ProtocolConfig::default()).unwrap();
+    let mut protocol =
+        toml::Value::try_from(experiment::protocol::ProtocolConfig::default()).unwrap();
+    // set per trial by the protocol, refused in a file
+    let reg = protocol["regressor"].as_table_mut().unwrap();
+    reg.remove("intention");
+    reg.remove("seed");
+    let protocol = toml::to_string(&protocol).unwrap();
     no_panics("protocol", protocol.as_bytes(), cases(300), true, |b| {
         fs::write(&p, b).unwrap();
         experiment::protocol::ProtocolConfig::from_toml_file(&p).is_ok()

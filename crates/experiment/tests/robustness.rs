@@ -412,3 +412,47 @@ fn figures_name_the_run_manifest_and_do_not_fall_back_to_another_data_set() {
         .to_string();
     assert!(e.contains(&mpath.display().to_string()), "{e}");
 }
+
+#[test]
+fn values_a_profile_or_the_protocol_would_replace_are_errors() {
+    // Item 3: a layer's w under a profile, regressor.intention/seed in a protocol config.
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("t.toml");
+    fs::write(
+        &p,
+        "[[network.layers]]\nd = 40\nz = 4\ntau = 2.0\nw = 0.005\n\n\
+         [[network.layers]]\nd = 10\nz = 1\ntau = 10.0\nw = 0.001\n",
+    )
+    .unwrap();
+    TrainFile::load(&p).unwrap();
+    let e = experiment::train::refuse_profile_w(&p)
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with(&p.display().to_string()), "{e}");
+    assert!(
+        e.contains("network.layers[0].w = 0.005, network.layers[1].w = 0.001 is set"),
+        "{e}"
+    );
+    fs::write(&p, "[train]\nepochs = 10\n").unwrap();
+    experiment::train::refuse_profile_w(&p).unwrap();
+    for key in ["intention = 1", "seed = 4"] {
+        fs::write(&p, format!("[regressor]\n{key}\n")).unwrap();
+        let e = experiment::protocol::ProtocolConfig::from_toml_file(&p)
+            .unwrap_err()
+            .to_string();
+        let k = key.split(' ').next().unwrap();
+        assert!(
+            e.starts_with(&p.display().to_string())
+                && e.contains(&format!("regressor.{k} is set per trial")),
+            "{e}"
+        );
+    }
+    fs::write(&p, "[regressor]\nwindow = 10\n").unwrap();
+    assert_eq!(
+        experiment::protocol::ProtocolConfig::from_toml_file(&p)
+            .unwrap()
+            .regressor
+            .window,
+        10
+    );
+}
