@@ -401,3 +401,61 @@ fn sizes_that_do_not_fit_in_memory_are_refused_with_the_estimate() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn huge_seed_counts_are_refused_with_the_estimate() {
+    // Item 9: simulate and figures keep per-seed results in memory.
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let p = primitives();
+    let runs = t.join("runs");
+    ok(&xtask(
+        t,
+        &[
+            "train",
+            "--all",
+            "--epochs",
+            "3",
+            "--dataset",
+            p.to_str().unwrap(),
+            "--runs",
+            runs.to_str().unwrap(),
+        ],
+    ));
+    let r = runs.to_str().unwrap();
+    let out = t.join("out");
+    let o = out.to_str().unwrap();
+    fails(
+        &xtask_limited(
+            t,
+            &[
+                "simulate",
+                "--runs",
+                r,
+                "--dataset",
+                p.to_str().unwrap(),
+                "--out",
+                o,
+                "--seeds",
+                "100000000",
+            ],
+        ),
+        1,
+        &[
+            "simulation: 3 profiles x 3 pairs x 100000000 seeds",
+            "needs about",
+        ],
+    );
+    fails(
+        &xtask_limited(
+            t,
+            &["figures", "--runs", r, "--out", o, "--seeds", "1000000000"],
+        ),
+        1,
+        &[
+            "figures: Fig. 5 of 3 primitives x 1000000000 seeds",
+            "needs about",
+        ],
+    );
+    assert!(!out.exists());
+}

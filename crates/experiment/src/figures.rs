@@ -202,6 +202,16 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, J
                 })
             })
             .collect::<Result<_, _>>()?;
+        crate::memory::check(
+            || {
+                format!(
+                    "figures: Fig. 5 of {} primitives x {seeds} seeds x {} steps",
+                    recorded.len(),
+                    model.a.layout.steps
+                )
+            },
+            recorded.len() as f64 * seeds as f64 * model.a.layout.steps as f64 * 8.0,
+        )?;
         let rows = generation_mse(&model, &recorded, seeds);
         let (mean, sd) = mean_sd(&rows);
         let overall = rows.iter().flatten().sum::<f64>() / (rows.len() * rows[0].len()) as f64;

@@ -671,6 +671,20 @@ pub fn run_simulation_opts(
         .map(|l| recorded(&models[0], &ds, dataset, l))
         .collect::<Result<_, _>>()?;
     let pairs = intentions.pairs();
+    crate::memory::check(
+        || {
+            format!(
+                "simulation: {} profiles x {} pairs x {seeds} seeds x {steps} steps",
+                PROFILES.len(),
+                pairs.len()
+            )
+        },
+        (PROFILES.len() * pairs.len()) as f64
+            * seeds as f64
+            * steps as f64
+            * (j + dh + 2) as f64
+            * 16.0,
+    )?;
     let specs: Vec<RunSpec> = (0..PROFILES.len())
         .flat_map(|p| {
             pairs.iter().flat_map(move |&(i, h)| {
