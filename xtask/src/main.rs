@@ -357,11 +357,7 @@ type Res = Result<(), Box<dyn std::error::Error>>;
 
 fn train(a: &TrainArgs) -> Res {
     let mut cfg = match &a.config {
-        Some(p) => {
-            let cfg = TrainFile::load(p)?;
-            experiment::train::refuse_profile_w(p)?;
-            cfg
-        }
+        Some(p) => TrainFile::load(p)?,
         None => TrainFile::default(),
     };
     if let Some(e) = a.epochs {
@@ -381,6 +377,14 @@ fn train(a: &TrainArgs) -> Res {
     } else {
         vec![a.profile.clone().expect("clap requires it")]
     };
+    if let Some(path) = &a.config {
+        for p in &profiles {
+            let w = experiment::train::profile_w(p).expect("a profile name");
+            for note in experiment::train::profile_w_overrides(path, w)? {
+                eprintln!("note: {p}: {note}");
+            }
+        }
+    }
     let mp = MultiProgress::new();
     let t0 = std::time::Instant::now();
     let results: Vec<_> = std::thread::scope(|s| {

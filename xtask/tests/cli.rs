@@ -459,3 +459,43 @@ fn huge_seed_counts_are_refused_with_the_estimate() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn a_layer_w_replaced_by_the_profile_is_reported() {
+    // Item 3: the profile's w replaces the config's, with a note on stderr.
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let cfg = t.join("layers.toml");
+    fs::write(
+        &cfg,
+        "[[network.layers]]\nd = 40\nz = 4\ntau = 2.0\nw = 0.005\n\n\
+         [[network.layers]]\nd = 10\nz = 1\ntau = 10.0\nw = 0.001\n",
+    )
+    .unwrap();
+    let p = primitives();
+    let runs = t.join("runs");
+    let o = xtask(
+        t,
+        &[
+            "train",
+            "--profile",
+            "mod",
+            "--epochs",
+            "2",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--dataset",
+            p.to_str().unwrap(),
+            "--runs",
+            runs.to_str().unwrap(),
+        ],
+    );
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("network.layers[0].w = 0.005 is replaced by the profile's w = 0.001"),
+        "{err}"
+    );
+    let m = fs::read_to_string(runs.join("train-mod/manifest.json")).unwrap();
+    assert!(m.contains("\"w\": 0.001") && !m.contains("0.005"), "{m}");
+}

@@ -73,11 +73,11 @@ impl TrainFile {
     }
 }
 
-/// Refuses a config file for a profile job that sets a layer's `w`: the profile ([`PROFILES`])
-/// sets `w` for every layer, so the file's value would be silently replaced. The error names the
-/// file and each `network.layers[k].w` key. (A job of profile [`CONFIGURED_W`], as in sweeps,
-/// keeps the layers' `w` and does not call this.)
-pub fn refuse_profile_w(path: &Path) -> Result<(), JobError> {
+/// The layer meta-priors of a config file that a profile of meta-prior `w` replaces: one note
+/// per `network.layers[k].w` that the file sets to another value (the profile sets `w` for
+/// every layer, [`PROFILES`]). The command line prints them, and the run's manifest records the
+/// `w` used; a job of profile [`CONFIGURED_W`] (sweeps) keeps the layers' `w` instead.
+pub fn profile_w_overrides(path: &Path, w: f64) -> Result<Vec<String>, JobError> {
     let text = std::fs::read_to_string(path).map_err(|e| JobError::Config {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -86,7 +86,7 @@ pub fn refuse_profile_w(path: &Path) -> Result<(), JobError> {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
-    let keys: Vec<String> = value
+    let notes = value
         .get("network")
         .and_then(|n| n.get("layers"))
         .and_then(|l| l.as_array())
@@ -94,21 +94,22 @@ pub fn refuse_profile_w(path: &Path) -> Result<(), JobError> {
             layers
                 .iter()
                 .enumerate()
-                .filter_map(|(k, l)| l.get("w").map(|w| format!("network.layers[{k}].w = {w}")))
+                .filter_map(|(k, l)| {
+                    let set = l
+                        .get("w")
+                        .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))?;
+                    (set != w).then(|| {
+                        format!(
+                            "{}: network.layers[{k}].w = {set} is replaced by the profile's w = \
+                             {w} (train other values of w with a sweep, docs/sweep.md)",
+                            path.display()
+                        )
+                    })
+                })
                 .collect()
         })
         .unwrap_or_default();
-    if keys.is_empty() {
-        return Ok(());
-    }
-    Err(JobError::Config {
-        path: path.to_path_buf(),
-        message: format!(
-            "{} is set, but the profile sets w for every layer (rigid 0.01, mod 0.001, flex \
-             0.0001); remove it, or train other values of w with a sweep (docs/sweep.md)",
-            keys.join(", ")
-        ),
-    })
+    Ok(notes)
 }
 
 /// One training job.

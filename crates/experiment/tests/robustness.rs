@@ -414,8 +414,9 @@ fn figures_name_the_run_manifest_and_do_not_fall_back_to_another_data_set() {
 }
 
 #[test]
-fn values_a_profile_or_the_protocol_would_replace_are_errors() {
-    // Item 3: a layer's w under a profile, regressor.intention/seed in a protocol config.
+fn values_a_profile_or_the_protocol_would_replace_are_reported() {
+    // Item 3: a layer's w under a profile is reported (printed by the command line; the
+    // manifest records the w used); regressor.intention/seed in a protocol config are errors.
     let tmp = tempfile::tempdir().unwrap();
     let p = tmp.path().join("t.toml");
     fs::write(
@@ -425,16 +426,18 @@ fn values_a_profile_or_the_protocol_would_replace_are_errors() {
     )
     .unwrap();
     TrainFile::load(&p).unwrap();
-    let e = experiment::train::refuse_profile_w(&p)
-        .unwrap_err()
-        .to_string();
-    assert!(e.starts_with(&p.display().to_string()), "{e}");
+    let notes = experiment::train::profile_w_overrides(&p, 0.001).unwrap();
+    assert_eq!(notes.len(), 1, "{notes:?}");
+    assert!(notes[0].starts_with(&p.display().to_string()), "{notes:?}");
     assert!(
-        e.contains("network.layers[0].w = 0.005, network.layers[1].w = 0.001 is set"),
-        "{e}"
+        notes[0].contains("network.layers[0].w = 0.005 is replaced by the profile's w = 0.001"),
+        "{notes:?}"
     );
+    let notes = experiment::train::profile_w_overrides(&p, 0.01).unwrap();
+    assert_eq!(notes.len(), 2, "{notes:?}");
     fs::write(&p, "[train]\nepochs = 10\n").unwrap();
-    experiment::train::refuse_profile_w(&p).unwrap();
+    let notes = experiment::train::profile_w_overrides(&p, 0.01).unwrap();
+    assert!(notes.is_empty(), "{notes:?}");
     for key in ["intention = 1", "seed = 4"] {
         fs::write(&p, format!("[regressor]\n{key}\n")).unwrap();
         let e = experiment::protocol::ProtocolConfig::from_toml_file(&p)
