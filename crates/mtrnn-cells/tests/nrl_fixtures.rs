@@ -553,8 +553,8 @@ fn error_regression_window_matches_nrl() {
         let mut want_a = AVars::<f64>::zeros(&net.config, 1, steps);
         for (k, l) in layers.iter().enumerate() {
             let z = fx.z[k];
-            for row in 0..2 {
-                let src = &l[row].data[it * steps * z..(it + 1) * steps * z];
+            for (row, m) in l[..2].iter().enumerate() {
+                let src = &m.data[it * steps * z..(it + 1) * steps * z];
                 window_a_into(&mut want_a, k, row, src);
             }
         }
@@ -576,8 +576,8 @@ fn error_regression_window_matches_nrl() {
         let mut want_g = AVars::<f64>::zeros(&net.config, 1, steps);
         for (k, l) in layers.iter().enumerate() {
             let z = fx.z[k];
-            for row in 0..2 {
-                let src = &l[2 + row].data[it * steps * z..(it + 1) * steps * z];
+            for (row, m) in l[2..].iter().enumerate() {
+                let src = &m.data[it * steps * z..(it + 1) * steps * z];
                 window_a_into(&mut want_g, k, row, src);
             }
         }
