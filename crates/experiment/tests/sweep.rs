@@ -210,7 +210,11 @@ iterations = 3
     }
     summarize(&out).unwrap();
     let per_seed = std::fs::read_to_string(out.join("per_seed.csv")).unwrap();
-    assert!(per_seed.lines().next().unwrap().ends_with("protocol_p_b_after"));
+    assert!(per_seed
+        .lines()
+        .next()
+        .unwrap()
+        .ends_with("protocol_p_b_after"));
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("protocol p(I) / p(B) after"), "{summary}");
 }

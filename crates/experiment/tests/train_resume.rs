@@ -114,6 +114,9 @@ fn a_profile_run_resumes_as_custom_only_with_the_same_w() {
         j
     };
     let e = run_training(custom(0.02)).unwrap_err().to_string();
-    assert!(e.contains("checkpoint is of profile 'rigid', not 'custom'"), "{e}");
+    assert!(
+        e.contains("checkpoint is of profile 'rigid', not 'custom'"),
+        "{e}"
+    );
     assert!(run_training(custom(0.01)).unwrap().finished);
 }
