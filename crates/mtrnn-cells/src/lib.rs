@@ -1,6 +1,7 @@
-//! PV-RNN built from MTRNN layers (spec section 3): an immutable [`Network`] (configuration,
-//! softmax code, parameters), the adaptive variables [`AVars`], and a preallocated
-//! [`Workspace`] running the forward pass along the posterior path and exact BPTT.
+//! PV-RNN built from MTRNN layers (spec section 3): an immutable [`Network`] (configuration
+//! with its model variant, softmax code, parameters), the adaptive variables [`AVars`], and a
+//! preallocated [`Workspace`] running the forward pass and BPTT of every variant
+//! (`docs/model.md`).
 
 pub mod config;
 pub mod export;
