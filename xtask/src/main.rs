@@ -186,7 +186,7 @@ enum SweepCmd {
         /// Jobs at a time (default: SLURM_CPUS_PER_TASK, else all cores).
         #[arg(long)]
         jobs: Option<usize>,
-        /// Output directory (default: runs/sweeps/<grid file stem>).
+        /// Output directory (default: `runs/sweeps/<grid file stem>`).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Run shard I of N (0-based), e.g. 0/4: a stable partition of the trainings.

@@ -86,7 +86,7 @@ pub struct ProtocolConfig {
     /// The regression observer.
     pub observer: ObserverConfig,
     /// Playback (Simulation row) trials: regressor calls during which the evidence is the
-    /// intention's own recording before the target's takes over ([D], `docs/decisions.md`;
+    /// intention's own recording before the target's takes over (\[D\], `docs/decisions.md`;
     /// [`crate::simulate::playback_posture`]). Must be smaller than `steps`.
     pub playback_preroll: usize,
 }

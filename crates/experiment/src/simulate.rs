@@ -171,7 +171,7 @@ impl RegressW {
     }
 }
 
-/// The default preroll of the simulation study and of the protocol's Simulation row [D]
+/// The default preroll of the simulation study and of the protocol's Simulation row \[D\]
 /// (`docs/decisions.md`): the evidence is the intention's own recording for the first 20
 /// regressor calls, so the first regression window holds the intention's postures and the
 /// evidence changes as regression starts.
