@@ -1,12 +1,18 @@
-//! `train_epoch`: one full-batch forward + backward + Adam step on the paper's configuration.
+//! `train_epoch`: one full-batch forward + backward + Adam step on the paper's configuration,
+//! with the paper's equations (`train_epoch`) and with NRL's computation, the study's default
+//! (`train_epoch_nrl`: two chains).
 use criterion::{criterion_group, criterion_main, Criterion};
 use mtrnn_cells::{AVars, GradMode, Network, NetworkConfig, Workspace};
 use pvrnn_core::{rng_from_seed, Adam, AdamConfig, SoftmaxCode};
 
 fn train_epoch(c: &mut Criterion) {
+    epoch(c, "train_epoch", NetworkConfig::paper(0.001));
+    epoch(c, "train_epoch_nrl", NetworkConfig::nrl(0.001));
+}
+
+fn epoch(c: &mut Criterion, name: &str, config: NetworkConfig) {
     let mut rng = rng_from_seed(1);
-    let mut net =
-        Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let mut net = Network::<f32>::new(config, SoftmaxCode::torobo(), &mut rng).unwrap();
     let (b, t) = (3, 90);
     let mut a = AVars::zeros(&net.config, b, t);
     a.init(&net.config, &mut rng);
@@ -30,7 +36,7 @@ fn train_epoch(c: &mut Criterion) {
     let mut ga = vec![0.0f32; a.data.len()];
     let mut adam_w = Adam::new(AdamConfig::default(), net.params.len());
     let mut adam_a = Adam::new(AdamConfig::default(), a.data.len());
-    c.bench_function("train_epoch", |bench| {
+    c.bench_function(name, |bench| {
         bench.iter(|| {
             ws.sample_noise(&mut rng);
             let l = ws.forward(&net, &a);
