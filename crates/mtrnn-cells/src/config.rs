@@ -116,6 +116,13 @@ impl NetworkConfig {
         if self.layers.is_empty() {
             return err("layers".into(), "[]".into(), "at least one layer is needed");
         }
+        if self.layers.len() > crate::workspace::MAX_LAYERS {
+            return err(
+                "layers".into(),
+                format!("{} layers", self.layers.len()),
+                "at most 16 layers (workspace::MAX_LAYERS)",
+            );
+        }
         for (k, l) in self.layers.iter().enumerate() {
             if l.d == 0 || l.d > 100_000 {
                 return err(
@@ -297,6 +304,8 @@ mod tests {
             .contains("layers[0].w = NaN"));
         c.layers.clear();
         assert!(c.validate().is_err());
+        c.layers = vec![NetworkConfig::paper(0.01).layers[0].clone(); 17];
+        assert!(c.validate().unwrap_err().to_string().contains("at most 16 layers"));
     }
 
     #[test]
