@@ -305,7 +305,11 @@ mod tests {
         c.layers.clear();
         assert!(c.validate().is_err());
         c.layers = vec![NetworkConfig::paper(0.01).layers[0].clone(); 17];
-        assert!(c.validate().unwrap_err().to_string().contains("at most 16 layers"));
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("at most 16 layers"));
     }
 
     #[test]
