@@ -561,7 +561,6 @@ impl<T: Real> Workspace<T> {
                         dst[..z2].copy_from_slice(&src[..z2]);
                         dst[z2..z4].iter_mut().for_each(|v| *v = T::zero());
                     }
-                    pl.dpre.iter_mut().for_each(|v| *v = T::zero());
                 }
             } else {
                 chain_backward(
@@ -588,10 +587,11 @@ impl<T: Real> Workspace<T> {
         }
         if mode == GradMode::All {
             for (k, l) in self.layers.iter().enumerate() {
-                weight_grads(l, net, k, tb, false, grad);
+                weight_grads(l, net, k, tb, false, false, grad);
             }
             for (k, l) in self.prior_layers.iter().enumerate() {
-                weight_grads(l, net, k, tb, true, grad);
+                // NRL's prior chain is not back-propagated: only its heads have a gradient.
+                weight_grads(l, net, k, tb, true, nrl, grad);
             }
         }
     }
@@ -898,33 +898,38 @@ fn chain_backward<T: Real>(
 }
 
 /// The weight and bias gradients of one layer of one chain from its `dpre` and `dhead`
-/// (overwriting `grad`, or adding to it with `accumulate`).
+/// (overwriting `grad`, or adding to it with `accumulate`); `heads_only` skips `W_in` and
+/// `b_h` (a chain that is not back-propagated).
+#[allow(clippy::too_many_arguments)]
 fn weight_grads<T: Real>(
     l: &LayerWs<T>,
     net: &Network<T>,
     k: usize,
     tb: usize,
     accumulate: bool,
+    heads_only: bool,
     grad: &mut [T],
 ) {
     let ll = &net.layout.layers[k];
     let (d, z4, in_dim) = (l.d, 4 * l.z, l.in_dim);
-    T::gemm(
-        &mut grad[ll.w_in..],
-        d,
-        in_dim,
-        &l.dpre,
-        d,
-        tb,
-        false,
-        &l.x_in,
-        in_dim,
-        tb,
-        true,
-        T::one(),
-        accumulate,
-    );
-    row_sums(&l.dpre, d, tb, accumulate, &mut grad[ll.b_h..ll.b_h + d]);
+    if !heads_only {
+        T::gemm(
+            &mut grad[ll.w_in..],
+            d,
+            in_dim,
+            &l.dpre,
+            d,
+            tb,
+            false,
+            &l.x_in,
+            in_dim,
+            tb,
+            true,
+            T::one(),
+            accumulate,
+        );
+        row_sums(&l.dpre, d, tb, accumulate, &mut grad[ll.b_h..ll.b_h + d]);
+    }
     T::gemm(
         &mut grad[ll.w_head..],
         z4,
