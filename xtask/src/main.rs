@@ -1,10 +1,13 @@
 //! `cargo xtask`: the command line of pvrnn-hri. Thin: parses, calls `experiment`, prints.
 
 use clap::{Args, Parser, Subcommand};
-use experiment::train::{progress_bar, run_training, TrainFile, TrainJob, PROFILES};
+use experiment::jobs::train::{progress_bar, run_training, TrainFile, TrainJob};
+use experiment::paper::PROFILES;
 use indicatif::MultiProgress;
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+mod sweep;
 
 #[derive(Parser)]
 #[command(
@@ -26,7 +29,7 @@ enum Cmd {
         epochs: Option<u64>,
         /// Training seed of the three profiles (default: the study's representative seed,
         /// docs/fidelity.md).
-        #[arg(long, default_value_t = experiment::train::STUDY_SEED)]
+        #[arg(long, default_value_t = experiment::paper::STUDY_SEED)]
         seed: u64,
         /// Where runs go.
         #[arg(long, default_value = "runs")]
@@ -38,7 +41,7 @@ enum Cmd {
     /// Write the designed reference primitives A, B, C as a data set.
     MakePrimitives {
         /// Seed of the jitter.
-        #[arg(long, default_value_t = experiment::primitives::DEFAULT_SEED)]
+        #[arg(long, default_value_t = experiment::data::primitives::DEFAULT_SEED)]
         seed: u64,
         /// Output directory (default: datasets/primitives).
         #[arg(long)]
@@ -126,11 +129,11 @@ enum Cmd {
         steps: usize,
         /// Regressor calls during which the intention's own recording is played back before
         /// the evidence changes (docs/decisions.md).
-        #[arg(long, default_value_t = experiment::simulate::DEFAULT_PREROLL)]
+        #[arg(long, default_value_t = experiment::studies::simulate::DEFAULT_PREROLL)]
         preroll: usize,
         /// Intentions: B (evidence A, B, C; Fig. 6) or all (the 6 pairs i != h, the Sim row).
         #[arg(long, default_value = "B")]
-        intentions: experiment::simulate::Intentions,
+        intentions: experiment::studies::simulate::Intentions,
         /// Worker threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
@@ -162,7 +165,7 @@ enum Cmd {
     /// Sweeps: a grid of training and simulation configs run as jobs (docs/sweep.md).
     Sweep {
         #[command(subcommand)]
-        cmd: SweepCmd,
+        cmd: sweep::SweepCmd,
     },
     /// Fig. 7: the right elbow under the hybrid controller, congruent and incongruent push.
     ControlDemo {
@@ -173,150 +176,6 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
-}
-
-#[derive(Subcommand)]
-enum SweepCmd {
-    /// Run (or continue) the jobs of a grid: train each training config once, then the
-    /// simulation study of every cell; finished jobs are skipped. Summarises at the end.
-    Run {
-        /// The grid file (docs/sweep.md).
-        #[arg(long)]
-        grid: PathBuf,
-        /// Jobs at a time (default: SLURM_CPUS_PER_TASK, else all cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Output directory (default: `runs/sweeps/<grid file stem>`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Run shard I of N (0-based), e.g. 0/4: a stable partition of the trainings.
-        #[arg(long)]
-        shard: Option<String>,
-        /// Print the jobs and trainings (per shard) and what is already done; run nothing.
-        #[arg(long)]
-        dry_run: bool,
-    },
-    /// Write per_seed.csv, summary.csv, summary.md and compliance_vs_w.{png,svg} of a sweep
-    /// directory (missing jobs are listed).
-    Summarize {
-        /// The sweep's output directory.
-        #[arg(long)]
-        out: PathBuf,
-    },
-    /// Counts of done, running, failed and missing jobs per stage.
-    Status {
-        /// The sweep's output directory.
-        #[arg(long)]
-        out: PathBuf,
-    },
-}
-
-fn sweep(cmd: SweepCmd) -> Res {
-    use experiment::sweep::{jobs, run_grid, summarize, Grid, RunOptions};
-    match cmd {
-        SweepCmd::Run {
-            grid,
-            jobs: k,
-            out,
-            shard,
-            dry_run,
-        } => {
-            let g = Grid::load(&grid)?;
-            let out = out.unwrap_or_else(|| {
-                let stem = grid
-                    .file_stem()
-                    .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
-                PathBuf::from("runs/sweeps").join(stem)
-            });
-            let mut opts = RunOptions::new(&out);
-            if let Some(k) = k {
-                opts.jobs = k;
-            }
-            if let Some(s) = shard {
-                opts.shard = jobs::parse_shard(&s)?;
-            }
-            println!(
-                "{}: {} jobs, {} trainings; shard {}/{}, {} at a time -> {}",
-                grid.display(),
-                g.cells.len(),
-                jobs::shard_train_ids(&g, (0, 1)).len(),
-                opts.shard.0,
-                opts.shard.1,
-                opts.jobs,
-                out.display()
-            );
-            if dry_run {
-                let ids = jobs::shard_train_ids(&g, opts.shard);
-                let cells: Vec<_> = g
-                    .cells
-                    .iter()
-                    .filter(|c| ids.binary_search(&c.train_id()).is_ok())
-                    .collect();
-                let done = |d: std::path::PathBuf| {
-                    jobs::read_manifest(&d).is_some_and(|m| m.status == jobs::JobStatus::Done)
-                };
-                let t_done = ids
-                    .iter()
-                    .filter(|id| done(jobs::train_dir(&out, id)))
-                    .count();
-                let s_done = cells
-                    .iter()
-                    .filter(|c| done(jobs::sim_dir(&out, &c.job_id())))
-                    .count();
-                println!(
-                    "dry run: this shard has {} trainings ({t_done} done) and {} jobs ({s_done} \
-                     done); grid keys {:?}",
-                    ids.len(),
-                    cells.len(),
-                    g.keys()
-                );
-                for c in cells {
-                    let v: Vec<String> = g
-                        .keys()
-                        .iter()
-                        .map(|k| format!("{k}={}", c.value_of(k)))
-                        .collect();
-                    println!("{} train {} {}", c.job_id(), c.train_id(), v.join(" "));
-                }
-                return Ok(());
-            }
-            let r = run_grid(&g, &opts)?;
-            println!(
-                "shard: {} trainings ({} trained, {} already \
-                 done), {} jobs ({} run, {} already \
-                 done, {} waiting for a training), {} failed, {:.1} s",
-                r.trainings,
-                r.trained,
-                r.train_skipped,
-                r.jobs,
-                r.simulated,
-                r.sim_skipped,
-                r.pending,
-                r.failed.len(),
-                r.wall_s
-            );
-            for (id, e) in &r.failed {
-                eprintln!("failed: {id}: {e}");
-            }
-            let s = summarize(&out)?;
-            println!("{}", s.markdown);
-            for f in &s.files {
-                println!("wrote {}", f.display());
-            }
-            if !r.failed.is_empty() {
-                return Err(format!("{} job(s) failed", r.failed.len()).into());
-            }
-        }
-        SweepCmd::Summarize { out } => {
-            let s = summarize(&out)?;
-            println!("{}", s.markdown);
-            for f in &s.files {
-                println!("wrote {}", f.display());
-            }
-        }
-        SweepCmd::Status { out } => println!("{}", jobs::status(&out)?),
-    }
-    Ok(())
 }
 
 #[derive(Args)]
@@ -379,8 +238,8 @@ fn train(a: &TrainArgs) -> Res {
     };
     if let Some(path) = &a.config {
         for p in &profiles {
-            let w = experiment::train::profile_w(p).expect("a profile name");
-            for note in experiment::train::profile_w_overrides(path, w)? {
+            let w = experiment::paper::profile_w(p).expect("a profile name");
+            for note in experiment::jobs::train::profile_w_overrides(path, w)? {
                 eprintln!("note: {p}: {note}");
             }
         }
@@ -445,12 +304,12 @@ fn run(cli: Cli) -> Res {
                 (Some(_), None) => None,
             };
             let out = out.unwrap_or_else(|| PathBuf::from("datasets/primitives"));
-            let ds = experiment::primitives::generate_primitives(seed);
-            experiment::dataset::write_dataset(&out, &ds)?;
+            let ds = experiment::data::primitives::generate_primitives(seed);
+            experiment::data::dataset::write_dataset(&out, &ds)?;
             println!("wrote {}", out.display());
             if let Some(dir) = figures {
                 let fig =
-                    experiment::primitives::dataset_figure(&ds, "Reference primitives A, B, C");
+                    experiment::data::primitives::dataset_figure(&ds, "Reference primitives A, B, C");
                 std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
                 let saved = fig.save(dir.join("primitives"))?;
                 println!("wrote {}", saved.png.display());
@@ -464,7 +323,7 @@ fn run(cli: Cli) -> Res {
             seed,
             out,
         } => {
-            experiment::figures::generate_csv(&model, &intention, steps, seed, &out)?;
+            experiment::studies::figures::generate_csv(&model, &intention, steps, seed, &out)?;
             println!("wrote {}", out.display());
         }
         Cmd::Eval {
@@ -473,11 +332,11 @@ fn run(cli: Cli) -> Res {
             seed,
             out,
         } => {
-            let loss = experiment::eval::eval_dump(&model, &dataset, seed, &out)?;
+            let loss = experiment::jobs::eval::eval_dump(&model, &dataset, seed, &out)?;
             println!("loss {loss:.6e}; wrote {}", out.display());
         }
         Cmd::Figures { runs, out, seeds } => {
-            let r = experiment::figures::training_figures(&runs, &out, seeds)?;
+            let r = experiment::studies::figures::training_figures(&runs, &out, seeds)?;
             println!("{r}");
         }
         Cmd::Simulate {
@@ -490,7 +349,7 @@ fn run(cli: Cli) -> Res {
             intentions,
             threads,
         } => {
-            let opts = experiment::simulate::SimOptions {
+            let opts = experiment::studies::simulate::SimOptions {
                 seeds,
                 steps,
                 preroll,
@@ -498,15 +357,15 @@ fn run(cli: Cli) -> Res {
                 threads,
                 ..Default::default()
             };
-            let r = experiment::simulate::run_simulation_opts(&runs, &dataset, &out, &opts)?;
+            let r = experiment::studies::simulate::run_simulation_opts(&runs, &dataset, &out, &opts)?;
             println!("{r}");
         }
         Cmd::Teach { out, config } => {
             let cfg = match config {
-                Some(p) => experiment::teach::TeachConfig::from_toml_file(&p)?,
-                None => experiment::teach::TeachConfig::default(),
+                Some(p) => experiment::jobs::teach::TeachConfig::from_toml_file(&p)?,
+                None => experiment::jobs::teach::TeachConfig::default(),
             };
-            let r = experiment::teach::run_teach(&out, &cfg)?;
+            let r = experiment::jobs::teach::run_teach(&out, &cfg)?;
             println!("{}\nwrote {}", r.markdown(), out.display());
         }
         Cmd::Protocol {
@@ -519,17 +378,17 @@ fn run(cli: Cli) -> Res {
             steps,
         } => {
             let mut cfg = match config {
-                Some(p) => experiment::protocol::ProtocolConfig::from_toml_file(&p)?,
-                None => experiment::protocol::ProtocolConfig::default(),
+                Some(p) => experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)?,
+                None => experiment::studies::protocol::ProtocolConfig::default(),
             };
             cfg.seed = seed.unwrap_or(cfg.seed);
             cfg.steps = steps.unwrap_or(cfg.steps);
-            let r = experiment::protocol::run_protocol(&runs, &dataset, &out, &figures, &cfg)?;
+            let r = experiment::studies::protocol::run_protocol(&runs, &dataset, &out, &figures, &cfg)?;
             println!("{}\nwrote {}", r.markdown, r.out.display());
         }
-        Cmd::Sweep { cmd } => sweep(cmd)?,
+        Cmd::Sweep { cmd } => sweep::sweep(cmd)?,
         Cmd::ControlDemo { out, seed } => {
-            let r = experiment::control_demo::run_control_demo(&out, seed)?;
+            let r = experiment::studies::control_demo::run_control_demo(&out, seed)?;
             println!("{r:?}");
         }
         Cmd::Reproduce {
@@ -551,9 +410,9 @@ fn run(cli: Cli) -> Res {
                 resume: true,
             };
             train(&a)?;
-            let r = experiment::figures::training_figures(&runs, &figures, 10)?;
+            let r = experiment::studies::figures::training_figures(&runs, &figures, 10)?;
             println!("{r}");
-            let s = experiment::simulate::run_simulation(
+            let s = experiment::studies::simulate::run_simulation(
                 &runs,
                 std::path::Path::new("datasets/primitives"),
                 &figures,
@@ -561,7 +420,7 @@ fn run(cli: Cli) -> Res {
                 300,
             )?;
             println!("{s}");
-            let c = experiment::control_demo::run_control_demo(&figures, 1)?;
+            let c = experiment::studies::control_demo::run_control_demo(&figures, 1)?;
             println!("Fig. 7 (the right elbow under the hybrid controller):\n");
             println!("| push | compliant share | max deviation held (rad) | switches | torque estimate RMS (N m) | figure |");
             println!("|---|---|---|---|---|---|");
@@ -576,12 +435,12 @@ fn run(cli: Cli) -> Res {
                     s.png.display()
                 );
             }
-            let p = experiment::protocol::run_protocol(
+            let p = experiment::studies::protocol::run_protocol(
                 &runs,
                 std::path::Path::new("datasets/primitives"),
                 &runs.join("protocol"),
                 &figures,
-                &experiment::protocol::ProtocolConfig::default(),
+                &experiment::studies::protocol::ProtocolConfig::default(),
             )?;
             println!("{}", p.markdown);
         }

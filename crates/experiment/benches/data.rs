@@ -5,10 +5,10 @@ use std::hint::black_box;
 use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use experiment::dataset::Dataset;
+use experiment::analysis::pca::pca2;
+use experiment::data::dataset::Dataset;
+use experiment::data::primitives::{dataset_figure, generate_primitives};
 use experiment::observer::{Observer, ObserverConfig};
-use experiment::pca::pca2;
-use experiment::primitives::{dataset_figure, generate_primitives};
 
 fn benches(c: &mut Criterion) {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../datasets/primitives");

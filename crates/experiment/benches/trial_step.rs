@@ -3,9 +3,9 @@
 //! servo and physics ticks with the human's wrenches, two observer calls. Paper-sized
 //! (untrained) network; the window is full before measuring.
 use criterion::{criterion_group, criterion_main, Criterion};
-use experiment::dataset::Dataset;
+use experiment::data::dataset::Dataset;
 use experiment::observer::{Observer, ObserverConfig};
-use experiment::protocol::{ProtocolConfig, Trial, TrialKind, TrialSpec};
+use experiment::studies::protocol::{ProtocolConfig, Trial, TrialKind, TrialSpec};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::{AVars, Network, NetworkConfig};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};

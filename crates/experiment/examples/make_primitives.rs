@@ -2,8 +2,8 @@
 //! `cargo run -p experiment --example make_primitives -- [SEED] [OUT_DIR] [FIGURE_STEM]`
 //! (defaults: 1, datasets/primitives, docs/figures/primitives).
 
-use experiment::dataset::{write_dataset, Dataset};
-use experiment::primitives::{dataset_figure, generate_primitives, DEFAULT_SEED};
+use experiment::data::dataset::{write_dataset, Dataset};
+use experiment::data::primitives::{dataset_figure, generate_primitives, DEFAULT_SEED};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);

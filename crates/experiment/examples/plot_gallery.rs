@@ -1,7 +1,7 @@
 //! Renders one example of each figure kind with synthetic data (the shapes of the paper's
 //! Figs. 4-7): `cargo run -p experiment --example plot_gallery -- OUT_DIR`.
 
-use experiment::pca::Pca;
+use experiment::analysis::pca::Pca;
 use experiment::plot::{
     named_color, steps, Figure, Legend, LineChart, Panel, ScatterChart, Series, Trajectory,
     PROFILE_COLORS as PROFILES,

@@ -3,7 +3,7 @@
 //! number, the regression meta-prior is each profile's training `w` or that number, and the
 //! outputs go to the second argument (default `target/simulate-w`).
 
-use experiment::simulate::{run_simulation, run_simulation_with, RegressW};
+use experiment::studies::simulate::{run_simulation, run_simulation_with, RegressW};
 use std::path::Path;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -1,20 +1,19 @@
-//! The study: data sets, the reference primitives, figures, PCA and run directories.
+//! The study: data sets, the simulated world, the regression observer, training jobs and the
+//! paper's studies, in rooms that depend one way (`docs/crates.md`):
 //!
-//! - [`dataset`]: the CSV + `manifest.toml` data-set format, loading with exact error locations,
-//!   atomic writing;
-//! - [`primitives`]: the three designed reference primitives A, B, C (spec section 7);
+//! - [`error`], [`paper`]: the crate's one error type; every constant the paper fixes;
+//! - [`io`]: the atomic write, run directories (manifest, lock), memory estimates;
+//! - [`analysis`]: PCA, statistics over seeds, the transition measures;
 //! - [`plot`]: declarative figures (line charts with bands, grids, scatter/trajectory plots,
 //!   stacked time series) rendered to PNG and SVG with an embedded font;
-//! - [`pca`]: standardised two-component PCA;
-//! - [`run`]: run directories with `manifest.json` and atomic CSV/JSON writes;
-//! - [`train`]: training jobs of the three profiles (run directory, log, checkpoints, resume);
+//! - [`data`]: the data-set format and the designed reference primitives A, B, C;
+//! - [`sim`]: the closed control loop (hybrid controller on the 1 kHz plant) and the simulated
+//!   human;
 //! - [`observer`]: the regression observer (posture -> primitive class);
-//! - [`human`]: the simulated human who leads the robot toward a target primitive;
-//! - [`protocol`]: the 54-trial interaction protocol, Tables II and III, Fig. 8;
-//! - [`parallel`]: a scoped worker pool over independent jobs, results in job order;
-//! - [`atomic`]: the atomic file write (temporary file in the same directory, then rename);
-//! - [`memory`]: memory estimates checked against a limit before allocating;
-//! - [`stats`]: mean, sd, Student-t 95 % confidence intervals, medians;
+//! - [`jobs`]: training the profiles, loading trained models, the evaluation dump, kinesthetic
+//!   teaching, the worker pool;
+//! - [`studies`]: Figs. 4-8 and Tables II-III: training figures, the simulation study, the
+//!   control demo, the 54-trial protocol, and `reproduce`;
 //! - [`sweep`]: grids of configs run as jobs with stable ids, summarised over seeds.
 //!
 //! Documentation: `docs/datasets.md` and `docs/figures.md`. "spec section N" in these docs is
@@ -22,22 +21,16 @@
 
 #![warn(missing_docs)]
 
-pub mod atomic;
-pub mod control_demo;
-pub mod dataset;
-pub mod eval;
-pub mod figures;
-pub mod human;
-pub mod memory;
+pub mod analysis;
+pub mod data;
+pub mod error;
+pub mod io;
+pub mod jobs;
 pub mod observer;
-pub mod parallel;
-pub mod pca;
+pub mod paper;
 pub mod plot;
-pub mod primitives;
-pub mod protocol;
-pub mod run;
-pub mod simulate;
-pub mod stats;
+pub mod sim;
+pub mod studies;
 pub mod sweep;
-pub mod teach;
-pub mod train;
+
+pub use error::{Error, Result};

@@ -2,7 +2,7 @@
 //! time (default 30 s), whatever `train.checkpoint_every` says, so an interrupted run loses at
 //! most that much work. Alone in its test binary: it sets the environment variable.
 
-use experiment::train::{run_training, TrainFile, TrainJob, CHECKPOINT_SECONDS_ENV};
+use experiment::jobs::train::{run_training, TrainFile, TrainJob, CHECKPOINT_SECONDS_ENV};
 use std::path::PathBuf;
 
 fn job(out: PathBuf) -> TrainJob {
@@ -35,7 +35,7 @@ fn an_interrupted_run_keeps_the_work_of_the_last_interval() {
         "no checkpoint after 7 epochs with a zero interval"
     );
     // the log on disk holds the rows of the work done (epoch 4)
-    let log = experiment::train::read_log(&out.join("log.csv")).unwrap();
+    let log = experiment::jobs::train::read_log(&out.join("log.csv")).unwrap();
     assert_eq!(log.iter().map(|r| r.epoch).collect::<Vec<_>>(), vec![4]);
     let mut j = job(out.clone());
     j.resume = true;

@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-use experiment::dataset::Dataset;
-use experiment::primitives::{generate_primitives, GENERATOR};
+use experiment::data::dataset::Dataset;
+use experiment::data::primitives::{generate_primitives, GENERATOR};
 
 fn committed_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../datasets/primitives")

@@ -5,8 +5,9 @@
 //! regression, or a default that no longer matches these models, fails here. The full
 //! measurement over training seeds is `docs/fidelity.md`.
 
-use experiment::simulate::{measure, nearest_primitive, simulate_run_cfg, EVIDENCE};
-use experiment::train::{TrainFile, PROFILES};
+use experiment::jobs::train::TrainFile;
+use experiment::paper::PROFILES;
+use experiment::studies::simulate::{measure, nearest_primitive, simulate_run_cfg, EVIDENCE};
 use mtrnn_cells::model_file::{load_model, Model};
 use mtrnn_cells::regressor::RegressorConfig;
 use std::path::{Path, PathBuf};
@@ -24,7 +25,7 @@ fn models() -> Vec<Model> {
 
 fn recordings(m: &Model) -> Vec<Vec<f64>> {
     let ds = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets/primitives");
-    experiment::simulate::recordings(m, &ds).unwrap()
+    experiment::studies::simulate::recordings(m, &ds).unwrap()
 }
 
 /// Steps per run, the preroll and the error-regression seeds of the check.

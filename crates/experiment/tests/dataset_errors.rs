@@ -3,7 +3,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use experiment::dataset::{
+use experiment::data::dataset::{
     torobo_arm_joints, write_dataset, Dataset, DatasetError, Manifest, Provenance, Sequence,
     SequenceEntry, LEARNED_JOINT_NAMES,
 };
@@ -526,10 +526,10 @@ fn sequences_shorter_than_the_minimum_are_refused_at_load_time() {
             format!(
                 "{}: {steps} step(s); a sequence needs at least {} steps",
                 a_path(dir.path()),
-                experiment::dataset::MIN_STEPS
+                experiment::data::dataset::MIN_STEPS
             )
         );
     }
-    let (dir, _) = valid(experiment::dataset::MIN_STEPS);
+    let (dir, _) = valid(experiment::data::dataset::MIN_STEPS);
     Dataset::load(dir.path()).unwrap();
 }

@@ -1,11 +1,11 @@
-//! The simulated human of spec section 8 (`experiment::human`).
+//! The simulated human of spec section 8 (`experiment::sim::human`).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use experiment::control_demo::ControlLoop;
-use experiment::dataset::Dataset;
-use experiment::human::{Human, HumanConfig, HumanError, N_ARM};
+use experiment::data::dataset::Dataset;
+use experiment::sim::control_loop::ControlLoop;
+use experiment::sim::human::{Human, HumanConfig, HumanError, N_ARM};
 use hybrid_ctrl::{ControllerConfig, N_JOINTS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

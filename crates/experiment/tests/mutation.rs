@@ -5,8 +5,8 @@
 //! abort. Seeded; `PVRNN_MUTATION_CASES=N` runs N cases per parser instead of the default (a
 //! longer run, docs/reliability.md), `PVRNN_MUTATION_SEED=S` another seed.
 
-use experiment::dataset::Dataset;
-use experiment::train::{run_training, LogRow, TrainFile, TrainJob};
+use experiment::data::dataset::Dataset;
+use experiment::jobs::train::{run_training, LogRow, TrainFile, TrainJob};
 use mtrnn_cells::TrainerState;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -181,7 +181,7 @@ fn config_files() {
         TrainFile::load(&p).is_ok()
     });
     let mut protocol =
-        toml::Value::try_from(experiment::protocol::ProtocolConfig::default()).unwrap();
+        toml::Value::try_from(experiment::studies::protocol::ProtocolConfig::default()).unwrap();
     // set per trial by the protocol, refused in a file
     let reg = protocol["regressor"].as_table_mut().unwrap();
     reg.remove("intention");
@@ -189,12 +189,12 @@ fn config_files() {
     let protocol = toml::to_string(&protocol).unwrap();
     no_panics("protocol", protocol.as_bytes(), cases(300), true, |b| {
         fs::write(&p, b).unwrap();
-        experiment::protocol::ProtocolConfig::from_toml_file(&p).is_ok()
+        experiment::studies::protocol::ProtocolConfig::from_toml_file(&p).is_ok()
     });
-    let teach = toml::to_string(&experiment::teach::TeachConfig::default()).unwrap();
+    let teach = toml::to_string(&experiment::jobs::teach::TeachConfig::default()).unwrap();
     no_panics("teach", teach.as_bytes(), cases(200), true, |b| {
         fs::write(&p, b).unwrap();
-        experiment::teach::TeachConfig::from_toml_file(&p).is_ok()
+        experiment::jobs::teach::TeachConfig::from_toml_file(&p).is_ok()
     });
     let ctrl = toml::to_string(&hybrid_ctrl::ControllerConfig::default()).unwrap();
     no_panics("controller", ctrl.as_bytes(), cases(200), true, |b| {
@@ -210,7 +210,7 @@ fn config_files() {
 }
 
 /// The checkpoint payload of a training job (the same fields, in order, as
-/// `experiment::train`'s private `Checkpoint`).
+/// `experiment::jobs::train`'s private `Checkpoint`).
 #[derive(Deserialize)]
 #[allow(dead_code)]
 struct Checkpoint {

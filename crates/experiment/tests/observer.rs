@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Instant;
 
-use experiment::dataset::Dataset;
+use experiment::data::dataset::Dataset;
 use experiment::observer::{
     Observer, ObserverConfig, ObserverError, ObserverReport, PARAMETER_GROUPS,
 };

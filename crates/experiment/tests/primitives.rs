@@ -1,7 +1,7 @@
 //! Properties of the designed reference primitives (spec section 7, docs/datasets.md).
 
-use experiment::dataset::{write_dataset, Dataset, Sequence};
-use experiment::primitives::{generate_primitives, primitive_designs, DEFAULT_SEED, STEPS};
+use experiment::data::dataset::{write_dataset, Dataset, Sequence};
+use experiment::data::primitives::{generate_primitives, primitive_designs, DEFAULT_SEED, STEPS};
 
 const SEEDS: std::ops::Range<u64> = 0..40;
 
@@ -45,7 +45,7 @@ fn shape_labels_and_provenance() {
     assert_eq!(ds.manifest.provenance.seed, 5);
     assert_eq!(
         ds.manifest.provenance.generator,
-        "experiment::primitives::generate_primitives"
+        "experiment::data::primitives::generate_primitives"
     );
     assert_eq!(ds.manifest.provenance.version, env!("CARGO_PKG_VERSION"));
     assert!(ds.validate().is_ok());

@@ -1,6 +1,6 @@
 //! Property tests: exact CSV round trip of any in-limit data; tick text close to its value.
 
-use experiment::dataset::{
+use experiment::data::dataset::{
     torobo_arm_joints, write_dataset, Dataset, Manifest, Provenance, Sequence, SequenceEntry,
 };
 use experiment::plot::format_tick;
@@ -31,7 +31,7 @@ proptest! {
 
     #[test]
     fn any_in_limit_data_round_trips_exactly(
-        steps in experiment::dataset::MIN_STEPS..6,
+        steps in experiment::data::dataset::MIN_STEPS..6,
         n_seq in 1usize..4,
         unit in proptest::collection::vec(0.0f64..=1.0, 12 * 5 * 3),
     ) {

@@ -1,8 +1,8 @@
 //! The trial loop of the protocol on a short trial: determinism, the human's effect on effort,
 //! the metrics, seeds and config errors.
-use experiment::dataset::Dataset;
+use experiment::data::dataset::Dataset;
 use experiment::observer::{Observer, ObserverConfig};
-use experiment::protocol::{
+use experiment::studies::protocol::{
     run_trial, trial_seed, ProtocolConfig, TrialKind, TrialSpec, TrialTrace,
 };
 use mtrnn_cells::model_file::Model;
@@ -238,7 +238,7 @@ fn committed_sensitivity_configs_load() {
             let c = ProtocolConfig::from_toml_file(&path).unwrap();
             assert_ne!(
                 c.human,
-                experiment::human::HumanConfig::default(),
+                experiment::sim::human::HumanConfig::default(),
                 "{path:?}"
             );
             n += 1;

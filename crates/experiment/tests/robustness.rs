@@ -2,9 +2,10 @@
 //! Library-level tests of the training job (resume, lock, temporaries, divergence) and of the
 //! model/data-set check; the command-line cases are in `xtask/tests/cli.rs`.
 
-use experiment::dataset::Dataset;
-use experiment::figures::check_model_fits;
-use experiment::train::{run_training, JobError, TrainFile, TrainJob};
+use experiment::data::dataset::Dataset;
+use experiment::jobs::models::check_model_fits;
+use experiment::jobs::train::{run_training, TrainFile, TrainJob};
+use experiment::Error;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -106,7 +107,7 @@ fn resume_with_a_changed_configuration_is_refused_and_epochs_are_recorded() {
         j.resume = true;
         change(&mut j);
         let e = run_training(j).unwrap_err();
-        assert!(matches!(e, JobError::ResumeMismatch { .. }), "{e}");
+        assert!(matches!(e, Error::ResumeMismatch { .. }), "{e}");
         let msg = e.to_string();
         assert!(msg.contains(&out.display().to_string()), "{msg}");
         assert!(msg.contains(want), "{msg} lacks {want}");
@@ -172,7 +173,7 @@ fn divergence_stops_at_the_first_non_finite_loss_and_keeps_the_last_checkpoint()
     j.config.train.checkpoint_every = 1;
     let e = run_training(j).unwrap_err();
     let msg = e.to_string();
-    let JobError::Diverged {
+    let Error::Diverged {
         epoch,
         last_checkpoint,
         ..
@@ -200,7 +201,7 @@ fn divergence_stops_at_the_first_non_finite_loss_and_keeps_the_last_checkpoint()
         j.resume = true;
         let e = run_training(j).unwrap_err();
         assert!(
-            matches!(e, JobError::Diverged { epoch: e2, .. } if e2 == epoch),
+            matches!(e, Error::Diverged { epoch: e2, .. } if e2 == epoch),
             "{e}"
         );
     }
@@ -212,8 +213,8 @@ fn a_run_directory_in_use_is_refused_and_a_stale_lock_is_taken_over() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("l");
     fs::create_dir_all(&out).unwrap();
-    let host = experiment::run::hostname();
-    let lock = out.join(experiment::run::LOCK_FILE);
+    let host = experiment::io::run::hostname();
+    let lock = out.join(experiment::io::run::LOCK_FILE);
     // held by a live process (this one)
     fs::write(&lock, format!("{}\n{host}\n", std::process::id())).unwrap();
     let e = run_training(job(out.clone(), 5)).unwrap_err();
@@ -328,17 +329,17 @@ fn a_model_and_a_data_set_that_do_not_fit_are_an_error_naming_both() {
         "{e}"
     );
     let dump = tmp.path().join("eval.safetensors");
-    let e = experiment::eval::eval_dump(&model_path, &six, 1, &dump).unwrap_err();
-    assert!(matches!(e, JobError::Mismatch { .. }), "{e}");
+    let e = experiment::jobs::eval::eval_dump(&model_path, &six, 1, &dump).unwrap_err();
+    assert!(matches!(e, Error::Mismatch { .. }), "{e}");
     assert!(!dump.exists());
-    let e = experiment::eval::eval_dump(&model_path, &swapped, 1, &dump).unwrap_err();
-    assert!(matches!(e, JobError::Mismatch { .. }), "{e}");
+    let e = experiment::jobs::eval::eval_dump(&model_path, &swapped, 1, &dump).unwrap_err();
+    assert!(matches!(e, Error::Mismatch { .. }), "{e}");
     // a 6-joint model on the 12-joint data
     let out6 = tmp.path().join("m6");
     let mut j = job(out6.clone(), 3);
     j.dataset = six.clone();
     assert!(run_training(j).unwrap().finished);
-    let e = experiment::eval::eval_dump(&out6.join("model.bin"), &primitives(), 1, &dump)
+    let e = experiment::jobs::eval::eval_dump(&out6.join("model.bin"), &primitives(), 1, &dump)
         .unwrap_err()
         .to_string();
     assert!(
@@ -351,7 +352,7 @@ fn a_model_and_a_data_set_that_do_not_fit_are_an_error_naming_both() {
 fn figures_with_zero_seeds_is_an_error() {
     // Item 10.
     let tmp = tempfile::tempdir().unwrap();
-    let e = experiment::figures::training_figures(tmp.path(), &tmp.path().join("f"), 0)
+    let e = experiment::studies::figures::training_figures(tmp.path(), &tmp.path().join("f"), 0)
         .unwrap_err()
         .to_string();
     assert!(e.contains("--seeds 0"), "{e}");
@@ -376,7 +377,7 @@ fn a_bad_plant_table_in_the_protocol_config_names_the_file() {
         ("[plant]\nmodel_perturbation = 2.0\n", "model_perturbation"),
     ] {
         fs::write(&p, text).unwrap();
-        let e = experiment::protocol::ProtocolConfig::from_toml_file(&p)
+        let e = experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)
             .unwrap_err()
             .to_string();
         assert!(e.starts_with(&p.display().to_string()), "{e}");
@@ -399,7 +400,7 @@ fn figures_name_the_run_manifest_and_do_not_fall_back_to_another_data_set() {
     m["config"].as_object_mut().unwrap().remove("dataset");
     fs::write(&mpath, serde_json::to_string(&m).unwrap()).unwrap();
     let out = tmp.path().join("fig");
-    let e = experiment::figures::training_figures(&runs, &out, 1)
+    let e = experiment::studies::figures::training_figures(&runs, &out, 1)
         .unwrap_err()
         .to_string();
     assert!(
@@ -407,7 +408,7 @@ fn figures_name_the_run_manifest_and_do_not_fall_back_to_another_data_set() {
         "{e}"
     );
     fs::remove_file(&mpath).unwrap();
-    let e = experiment::figures::training_figures(&runs, &out, 1)
+    let e = experiment::studies::figures::training_figures(&runs, &out, 1)
         .unwrap_err()
         .to_string();
     assert!(e.contains(&mpath.display().to_string()), "{e}");
@@ -426,21 +427,21 @@ fn values_a_profile_or_the_protocol_would_replace_are_reported() {
     )
     .unwrap();
     TrainFile::load(&p).unwrap();
-    let notes = experiment::train::profile_w_overrides(&p, 0.001).unwrap();
+    let notes = experiment::jobs::train::profile_w_overrides(&p, 0.001).unwrap();
     assert_eq!(notes.len(), 1, "{notes:?}");
     assert!(notes[0].starts_with(&p.display().to_string()), "{notes:?}");
     assert!(
         notes[0].contains("network.layers[0].w = 0.005 is replaced by the profile's w = 0.001"),
         "{notes:?}"
     );
-    let notes = experiment::train::profile_w_overrides(&p, 0.01).unwrap();
+    let notes = experiment::jobs::train::profile_w_overrides(&p, 0.01).unwrap();
     assert_eq!(notes.len(), 2, "{notes:?}");
     fs::write(&p, "[train]\nepochs = 10\n").unwrap();
-    let notes = experiment::train::profile_w_overrides(&p, 0.01).unwrap();
+    let notes = experiment::jobs::train::profile_w_overrides(&p, 0.01).unwrap();
     assert!(notes.is_empty(), "{notes:?}");
     for key in ["intention = 1", "seed = 4"] {
         fs::write(&p, format!("[regressor]\n{key}\n")).unwrap();
-        let e = experiment::protocol::ProtocolConfig::from_toml_file(&p)
+        let e = experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)
             .unwrap_err()
             .to_string();
         let k = key.split(' ').next().unwrap();
@@ -452,7 +453,7 @@ fn values_a_profile_or_the_protocol_would_replace_are_reported() {
     }
     fs::write(&p, "[regressor]\nwindow = 10\n").unwrap();
     assert_eq!(
-        experiment::protocol::ProtocolConfig::from_toml_file(&p)
+        experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)
             .unwrap()
             .regressor
             .window,

@@ -1,6 +1,6 @@
 //! Run directories: manifest, atomic JSON/CSV writes, finishing.
 
-use experiment::run::{write_csv_table, RunDir, RunError, RunStatus, MANIFEST_FILE};
+use experiment::io::run::{write_csv_table, RunDir, RunError, RunStatus, MANIFEST_FILE};
 use serde_json::json;
 
 #[test]

@@ -1,11 +1,11 @@
 //! The simulation study on a briefly trained model, and the nearest-primitive classifier.
 
-use experiment::dataset::Dataset;
-use experiment::simulate::{
+use experiment::data::dataset::Dataset;
+use experiment::jobs::train::{run_training, TrainFile, TrainJob};
+use experiment::studies::simulate::{
     nearest_primitive, run_simulation, run_simulation_opts, simulate_run_cfg, Intentions,
     SimOptions, EVIDENCE,
 };
-use experiment::train::{run_training, TrainFile, TrainJob};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::RegressorConfig;
 use mtrnn_cells::{AVars, Network, NetworkConfig};

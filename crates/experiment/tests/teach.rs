@@ -1,10 +1,10 @@
-//! Kinesthetic teaching of the primitives (spec section 7, `experiment::teach`).
+//! Kinesthetic teaching of the primitives (spec section 7, `experiment::jobs::teach`).
 
 use std::path::PathBuf;
 
-use experiment::dataset::{Dataset, Manifest};
-use experiment::primitives::generate_primitives;
-use experiment::teach::{
+use experiment::data::dataset::{Dataset, Manifest};
+use experiment::data::primitives::generate_primitives;
+use experiment::jobs::teach::{
     run_teach, teach_primitives, TeachConfig, TeachError, TeachReport, DEFAULT_SEED, GENERATOR,
     REPORT_FILE,
 };

@@ -1,7 +1,7 @@
 //! Training jobs: an interrupted run resumed from its checkpoint ends with exactly the
 //! parameters of an uninterrupted one; and the paper's training claims on a shortened run.
 
-use experiment::train::{read_log, run_training, TrainFile, TrainJob};
+use experiment::jobs::train::{read_log, run_training, TrainFile, TrainJob};
 use std::path::PathBuf;
 
 fn job(profile: &str, out: PathBuf, epochs: u64) -> TrainJob {
@@ -30,7 +30,7 @@ fn killed_run_resumes_bit_for_bit() {
     j.stop_after = Some(250);
     let cut = run_training(j).unwrap();
     assert!(!cut.finished);
-    assert!(!experiment::run::RunDir::is_finished(
+    assert!(!experiment::io::run::RunDir::is_finished(
         tmp.path().join("cut")
     ));
     let mut j = job("mod", tmp.path().join("cut"), 300);
@@ -48,7 +48,9 @@ fn killed_run_resumes_bit_for_bit() {
         );
     }
     assert!(tmp.path().join("cut/model.bin").exists());
-    assert!(experiment::run::RunDir::is_finished(tmp.path().join("cut")));
+    assert!(experiment::io::run::RunDir::is_finished(
+        tmp.path().join("cut")
+    ));
     // A second fresh run into the same directory is refused, naming it.
     let e = run_training(job("mod", tmp.path().join("full"), 300)).unwrap_err();
     assert!(e.to_string().contains("a run is already there"), "{e}");
@@ -82,7 +84,8 @@ fn eval_dump_has_noise_terms_and_gradients() {
     assert!(s.finished);
     let out = tmp.path().join("eval.safetensors");
     let ds = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../datasets/primitives");
-    let loss = experiment::eval::eval_dump(&tmp.path().join("r/model.bin"), &ds, 7, &out).unwrap();
+    let loss =
+        experiment::jobs::eval::eval_dump(&tmp.path().join("r/model.bin"), &ds, 7, &out).unwrap();
     let d = mtrnn_cells::export::read_eval_dump(&out).unwrap();
     let get = |n: &str| {
         d.tensors
@@ -97,7 +100,8 @@ fn eval_dump_has_noise_terms_and_gradients() {
         mtrnn_cells::export::TensorData::F64(v) => assert!((v[0] - loss).abs() < 1e-12),
         _ => panic!("loss.total should be f64"),
     }
-    let e = experiment::eval::eval_dump(&tmp.path().join("nope.bin"), &ds, 7, &out).unwrap_err();
+    let e =
+        experiment::jobs::eval::eval_dump(&tmp.path().join("nope.bin"), &ds, 7, &out).unwrap_err();
     assert!(e.to_string().contains("nope.bin"), "{e}");
 }
 
@@ -108,7 +112,11 @@ fn a_profile_run_resumes_as_custom_only_with_the_same_w() {
     j.stop_after = Some(100);
     assert!(!run_training(j).unwrap().finished);
     let custom = |w: f64| {
-        let mut j = job(experiment::train::CONFIGURED_W, tmp.path().join("r"), 200);
+        let mut j = job(
+            experiment::jobs::train::CONFIGURED_W,
+            tmp.path().join("r"),
+            200,
+        );
         j.config.network.layers.iter_mut().for_each(|l| l.w = w);
         j.resume = true;
         j

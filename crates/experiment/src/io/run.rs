@@ -11,7 +11,7 @@ use std::time::SystemTime;
 
 use serde::{Deserialize, Serialize};
 
-use crate::atomic::write_atomic;
+use crate::io::atomic::write_atomic;
 
 /// File name of a run's manifest.
 pub const MANIFEST_FILE: &str = "manifest.json";

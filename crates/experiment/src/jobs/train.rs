@@ -1,36 +1,20 @@
 //! Training jobs: the three cognitive profiles of the paper trained on a data set, with a run
 //! directory, a CSV log, checkpoints, exact resume and a progress bar (spec section 3).
 
-use crate::dataset::{Dataset, DatasetError};
-use crate::run::{RunDir, RunError};
+use crate::data::dataset::Dataset;
+use crate::error::Error;
+use crate::io::run::{RunDir, RunError};
+use crate::paper::profile_w;
 use indicatif::{ProgressBar, ProgressStyle};
-use mtrnn_cells::model_file::{load_checkpoint, save_checkpoint, ModelFileError};
+use mtrnn_cells::model_file::{load_checkpoint, save_checkpoint};
 use mtrnn_cells::{NetworkConfig, TrainConfig, TrainError, Trainer, TrainerState};
 use pvrnn_core::{JointSpec, SoftmaxCode};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The paper's three profiles (spec section 3): the meta-prior `w` of both layers.
-pub const PROFILES: [(&str, f64); 3] = [("rigid", 0.01), ("mod", 0.001), ("flex", 0.0001)];
-
-/// The training seed of `cargo xtask reproduce`: the study's representative seed, the one
-/// whose Sim row over the three profiles is nearest the mean over the ten training seeds of
-/// the default study (docs/fidelity.md).
-pub const STUDY_SEED: u64 = 10;
-
 /// The profile name of a job that keeps the `w` of its config's layers (sweeps over `w`).
 pub const CONFIGURED_W: &str = "custom";
-
-/// The meta-prior of a profile name (`rigid`, `mod`/`moderate`, `flex`/`flexible`).
-pub fn profile_w(name: &str) -> Option<f64> {
-    match name {
-        "rigid" => Some(0.01),
-        "mod" | "moderate" => Some(0.001),
-        "flex" | "flexible" => Some(0.0001),
-        _ => None,
-    }
-}
 
 /// Everything a training job reads from its TOML config; every key has the paper's default.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -61,12 +45,12 @@ impl Default for TrainFile {
 
 impl TrainFile {
     /// Reads a TOML config; missing keys keep their defaults, unknown keys are errors.
-    pub fn load(path: &Path) -> Result<Self, JobError> {
-        let text = std::fs::read_to_string(path).map_err(|e| JobError::Config {
+    pub fn load(path: &Path) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        toml::from_str(&text).map_err(|e| JobError::Config {
+        toml::from_str(&text).map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
         })
@@ -77,12 +61,12 @@ impl TrainFile {
 /// per `network.layers[k].w` that the file sets to another value (the profile sets `w` for
 /// every layer, [`PROFILES`]). The command line prints them, and the run's manifest records the
 /// `w` used; a job of profile [`CONFIGURED_W`] (sweeps) keeps the layers' `w` instead.
-pub fn profile_w_overrides(path: &Path, w: f64) -> Result<Vec<String>, JobError> {
-    let text = std::fs::read_to_string(path).map_err(|e| JobError::Config {
+pub fn profile_w_overrides(path: &Path, w: f64) -> Result<Vec<String>, Error> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
-    let value: toml::Value = toml::from_str(&text).map_err(|e| JobError::Config {
+    let value: toml::Value = toml::from_str(&text).map_err(|e| Error::Config {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
@@ -131,79 +115,6 @@ pub struct TrainJob {
     pub progress: Option<ProgressBar>,
 }
 
-/// Errors of a training job; each names the file or key.
-#[derive(Debug, thiserror::Error)]
-pub enum JobError {
-    /// The data set failed to load.
-    #[error(transparent)]
-    Dataset(#[from] DatasetError),
-    /// Training could not be set up.
-    #[error(transparent)]
-    Train(#[from] TrainError),
-    /// The run directory could not be written.
-    #[error(transparent)]
-    Run(#[from] RunError),
-    /// A checkpoint or model file failed.
-    #[error(transparent)]
-    File(#[from] ModelFileError),
-    /// A config file is malformed or a value out of range.
-    #[error("{path}: {message}")]
-    Config {
-        /// The config file.
-        path: PathBuf,
-        /// What went wrong: the read or parse error, or the value out of range.
-        message: String,
-    },
-    /// A model does not fit a data set (other joints, order or limits).
-    #[error("{}: does not fit the data set {}: {reason}", .model.display(), .dataset.display())]
-    Mismatch {
-        /// The model file.
-        model: PathBuf,
-        /// The data-set directory.
-        dataset: PathBuf,
-        /// The first difference.
-        reason: String,
-    },
-    /// The loss became NaN or infinite: training stopped at once.
-    #[error("{}: training diverged at epoch {epoch}: {term} is {value} (loss {loss}); {}; \
-             lower train.adam.alpha or check the data",
-        .dir.display(),
-        match .last_checkpoint {
-            Some(e) => format!("the last finite checkpoint (epoch {e}) is kept in checkpoint.bin"),
-            None => "no checkpoint was written".to_owned(),
-        })]
-    Diverged {
-        /// The run directory.
-        dir: PathBuf,
-        /// The epoch whose loss is not finite (1-based).
-        epoch: u64,
-        /// The first non-finite term (`recon`, `kl_<layer>`, `parameters`, or `loss`).
-        term: String,
-        /// Its value.
-        value: f64,
-        /// The total loss.
-        loss: f64,
-        /// The epoch of the checkpoint on disk, if any.
-        last_checkpoint: Option<u64>,
-    },
-    /// `--resume` with a configuration that differs from the run's.
-    #[error("{}: cannot resume: the configuration differs from the run's ({}): {}; start a new \
-             run with another --out, or resume with the run's configuration",
-        .dir.display(), crate::run::MANIFEST_FILE, .differences.join("; "))]
-    ResumeMismatch {
-        /// The run directory.
-        dir: PathBuf,
-        /// Each difference as `key: run's value -> this call's value`.
-        differences: Vec<String>,
-    },
-    /// The job would need more memory than the limit ([`crate::memory`]).
-    #[error(transparent)]
-    Memory(#[from] crate::memory::MemoryError),
-    /// Anything else, with its context.
-    #[error("{0}")]
-    Other(String),
-}
-
 /// One row of `log.csv`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LogRow {
@@ -248,7 +159,7 @@ pub struct TrainSummary {
 }
 
 /// The softmax code of a data set's joints.
-pub fn code_for(ds: &Dataset, dsoft_deg: f64, sigma: f64) -> Result<SoftmaxCode, JobError> {
+pub fn code_for(ds: &Dataset, dsoft_deg: f64, sigma: f64) -> Result<SoftmaxCode, Error> {
     let joints = ds
         .joint_names()
         .iter()
@@ -260,7 +171,7 @@ pub fn code_for(ds: &Dataset, dsoft_deg: f64, sigma: f64) -> Result<SoftmaxCode,
         })
         .collect();
     SoftmaxCode::new(joints, dsoft_deg.to_radians(), sigma)
-        .map_err(|e| JobError::Other(format!("softmax code: {e}")))
+        .map_err(|e| Error::Other(format!("softmax code: {e}")))
 }
 
 fn log_headers(layers: usize) -> Vec<String> {
@@ -285,7 +196,7 @@ fn log_cells(r: &LogRow) -> Vec<String> {
     c
 }
 
-fn write_log(run: &RunDir, layers: usize, log: &[LogRow]) -> Result<(), JobError> {
+fn write_log(run: &RunDir, layers: usize, log: &[LogRow]) -> Result<(), Error> {
     let h = log_headers(layers);
     let hr: Vec<&str> = h.iter().map(String::as_str).collect();
     run.write_csv("log.csv", &hr, log.iter().map(log_cells))?;
@@ -293,8 +204,8 @@ fn write_log(run: &RunDir, layers: usize, log: &[LogRow]) -> Result<(), JobError
 }
 
 /// Reads a `log.csv` written by a training job.
-pub fn read_log(path: &Path) -> Result<Vec<LogRow>, JobError> {
-    let err = |m: String| JobError::Other(format!("{}: {m}", path.display()));
+pub fn read_log(path: &Path) -> Result<Vec<LogRow>, Error> {
+    let err = |m: String| Error::Other(format!("{}: {m}", path.display()));
     let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines
@@ -419,19 +330,19 @@ fn non_finite_term(t: &pvrnn_core::LossTerms) -> (String, f64) {
 /// Runs (or resumes) one training job to the end, or to `stop_after` epochs.
 ///
 /// Robustness (docs/reliability.md): the run directory is locked for the job's life
-/// ([`crate::run::RunLock`]) and temporary files of an interrupted write are removed; a resume
+/// ([`crate::io::run::RunLock`]) and temporary files of an interrupted write are removed; a resume
 /// whose configuration differs from the run's is refused, except for `train.epochs`, whose
 /// change is recorded in the manifest; `--resume` on a run interrupted before its first
 /// checkpoint starts it again; a checkpoint is written at least every
 /// [`CHECKPOINT_SECONDS`] of wall time; the first non-finite loss stops the job
-/// ([`JobError::Diverged`]) and keeps the last finite checkpoint.
+/// ([`Error::Diverged`]) and keeps the last finite checkpoint.
 /// The profile [`CONFIGURED_W`] keeps the `w` of the config's layers; any other profile name
 /// sets both layers' `w` to the profile's ([`profile_w`]).
-pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
+pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
     let mut cfg = job.config.clone();
     if job.profile != CONFIGURED_W {
         let w = profile_w(&job.profile).ok_or_else(|| {
-            JobError::Other(format!(
+            Error::Other(format!(
                 "unknown profile '{}': expected rigid, mod or flex",
                 job.profile
             ))
@@ -446,9 +357,10 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
         .validate()
         .map_err(|e| TrainError::Config(e.to_string()))?;
     if cfg.dsoft_deg.is_finite() && cfg.dsoft_deg > 0.0 {
-        let units = crate::memory::softmax_units(&ds.joint_limits(), cfg.dsoft_deg.to_radians());
+        let units =
+            crate::io::memory::softmax_units(&ds.joint_limits(), cfg.dsoft_deg.to_radians());
         let widths: Vec<usize> = cfg.network.layers.iter().map(|l| l.d).collect();
-        crate::memory::check(
+        crate::io::memory::check(
             || {
                 format!(
                     "training {}: {} sequences x {} steps, {units} softmax units (dsoft_deg {} \
@@ -460,7 +372,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
                     job.dataset.display()
                 )
             },
-            crate::memory::training_bytes(
+            crate::io::memory::training_bytes(
                 &cfg.network,
                 units,
                 ds.sequences.len(),
@@ -493,19 +405,19 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
         path: job.out.clone(),
         source,
     })?;
-    let _lock = crate::run::RunLock::acquire(&job.out)?;
-    crate::run::clean_temporaries(&job.out)?;
-    let manifest_path = job.out.join(crate::run::MANIFEST_FILE);
+    let _lock = crate::io::run::RunLock::acquire(&job.out)?;
+    crate::io::run::clean_temporaries(&job.out)?;
+    let manifest_path = job.out.join(crate::io::run::MANIFEST_FILE);
     if job.resume && !ck_path.exists() && manifest_path.exists() {
         // Interrupted before its first checkpoint: nothing to continue, start again.
         if RunDir::is_finished(&job.out) {
-            return Err(JobError::Other(format!(
+            return Err(Error::Other(format!(
                 "{}: the run is finished but has no checkpoint.bin; cannot resume it (choose \
                  another --out to train again)",
                 job.out.display()
             )));
         }
-        for f in [crate::run::MANIFEST_FILE, "log.csv"] {
+        for f in [crate::io::run::MANIFEST_FILE, "log.csv"] {
             let p = job.out.join(f);
             if p.exists() {
                 std::fs::remove_file(&p).map_err(|source| RunError::Io { path: p, source })?;
@@ -521,7 +433,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
         let same_w =
             profile_w(&ck.profile).is_some_and(|w| cfg.network.layers.iter().all(|l| l.w == w));
         if ck.profile != job.profile && !(job.profile == CONFIGURED_W && same_w) {
-            return Err(JobError::Other(format!(
+            return Err(Error::Other(format!(
                 "{}: checkpoint is of profile '{}', not '{}'",
                 ck_path.display(),
                 ck.profile,
@@ -542,7 +454,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
             .into_iter()
             .partition(|d| d.starts_with("config.train.epochs:"));
         if !others.is_empty() {
-            return Err(JobError::ResumeMismatch {
+            return Err(Error::ResumeMismatch {
                 dir: job.out.clone(),
                 differences: others,
             });
@@ -563,7 +475,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
         (run, ck.log, ck.elapsed_s)
     } else {
         if job.out.join("manifest.json").exists() {
-            return Err(JobError::Other(format!(
+            return Err(Error::Other(format!(
                 "{}: a run is already there; pass --resume to continue it or choose another --out",
                 job.out.display()
             )));
@@ -591,7 +503,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
         let e = trainer.epoch;
         if !loss.is_finite() {
             let (term, value) = non_finite_term(&trainer.terms());
-            return Err(JobError::Diverged {
+            return Err(Error::Diverged {
                 dir: job.out.clone(),
                 epoch: e,
                 term,
@@ -625,7 +537,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, JobError> {
                 .chain(&trainer.a.data)
                 .find(|v| !v.is_finite())
             {
-                return Err(JobError::Diverged {
+                return Err(Error::Diverged {
                     dir: job.out.clone(),
                     epoch: e,
                     term: "parameters".into(),

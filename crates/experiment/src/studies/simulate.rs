@@ -7,15 +7,21 @@
 //!
 //! Documentation: `docs/simulation.md`.
 
-use crate::dataset::Dataset;
-use crate::figures::{check_model_fits, load_run_model};
-use crate::parallel::par_map;
-use crate::pca::Pca;
+use crate::analysis::pca::Pca;
+use crate::analysis::transitions::median;
+pub use crate::analysis::transitions::{
+    measure, nearest_primitive, tracking_mse, transition, RunMeasures, Transition, SWITCH_RUN,
+    TAIL_STEPS,
+};
+use crate::data::dataset::Dataset;
+use crate::error::Error;
+use crate::io::run::write_csv_table;
+use crate::jobs::models::{check_model_fits, load_run_model};
+use crate::jobs::pool::par_map;
+use crate::paper::PROFILES;
 use crate::plot::{
     Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS, PROFILE_COLORS,
 };
-use crate::run::write_csv_table;
-use crate::train::{JobError, PROFILES};
 use mtrnn_cells::generate_with_intention;
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::{Regressor, RegressorConfig};
@@ -28,15 +34,11 @@ use std::path::Path;
 pub const INTENTION: &str = "B";
 /// The evidence primitives played back, in order.
 pub const EVIDENCE: [&str; 3] = ["A", "B", "C"];
-/// Steps at the end of a run over which the posture class is taken (majority vote).
-pub const TAIL_STEPS: usize = 20;
-/// Consecutive steps of the evidence's class that count as a switch.
-pub const SWITCH_RUN: usize = 10;
 /// Generation steps of the left column of Fig. 6.
 pub const GENERATION_STEPS: usize = 90;
 
-fn other(e: impl std::fmt::Display) -> JobError {
-    JobError::Other(e.to_string())
+fn other(e: impl std::fmt::Display) -> Error {
+    Error::Other(e.to_string())
 }
 
 /// One simulated run: profile, evidence, seed and per-step outputs of the regressor.
@@ -63,90 +65,6 @@ pub struct Trace {
     pub theta: Vec<f64>,
     /// Window-end posterior `d` of the High layer, row-major `steps x d_high`.
     pub d_high: Vec<f64>,
-}
-
-/// Nearest-primitive classifier of a posture: for each primitive (row-major `T x J`), the minimum
-/// over its phases of the mean squared distance to `theta`; returns the argmin (first on a tie).
-pub fn nearest_primitive(theta: &[f64], primitives: &[&[f64]]) -> usize {
-    let j = theta.len();
-    let mut best = (0, f64::INFINITY);
-    for (p, prim) in primitives.iter().enumerate() {
-        let dist = prim
-            .chunks_exact(j)
-            .map(|row| {
-                row.iter()
-                    .zip(theta)
-                    .map(|(a, b)| (a - b).powi(2))
-                    .sum::<f64>()
-                    / j as f64
-            })
-            .fold(f64::INFINITY, f64::min);
-        if dist < best.1 {
-            best = (p, dist);
-        }
-    }
-    best.0
-}
-
-/// The outcome of one run against its evidence `target`, from the per-step classes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Transition {
-    /// Whether the class equals the target in the majority of the last [`TAIL_STEPS`] steps.
-    pub matched: bool,
-    /// The first step (1-based network step `n`) from which the class equals the target for
-    /// [`SWITCH_RUN`] consecutive steps; `None` if it never does.
-    pub switch_step: Option<usize>,
-}
-
-/// Evaluates per-step classes against `target` (see [`Transition`]).
-pub fn transition(classes: &[usize], target: usize) -> Transition {
-    let tail = &classes[classes.len().saturating_sub(TAIL_STEPS)..];
-    let hits = tail.iter().filter(|&&c| c == target).count();
-    let mut run = 0;
-    let mut switch_step = None;
-    for (t, &c) in classes.iter().enumerate() {
-        run = if c == target { run + 1 } else { 0 };
-        if run == SWITCH_RUN {
-            switch_step = Some(t + 2 - SWITCH_RUN);
-            break;
-        }
-    }
-    Transition {
-        matched: !tail.is_empty() && 2 * hits > tail.len(),
-        switch_step,
-    }
-}
-
-/// Mean over the last `tail` steps and the `j` joints of `(theta_net(n) - P[(n-1) % T])^2`: how
-/// well the output predicts the looped evidence `P` (`T x j`) played back as in [`simulate_run`].
-pub fn tracking_mse(theta: &[f64], evidence: &[f64], j: usize, tail: usize) -> f64 {
-    let steps = theta.len() / j;
-    let t_len = evidence.len() / j;
-    let from = steps.saturating_sub(tail);
-    let sum: f64 = (from..steps)
-        .map(|i| {
-            let k = i % t_len;
-            theta[i * j..(i + 1) * j]
-                .iter()
-                .zip(&evidence[k * j..(k + 1) * j])
-                .map(|(a, b)| (a - b).powi(2))
-                .sum::<f64>()
-        })
-        .sum();
-    sum / ((steps - from).max(1) * j) as f64
-}
-
-fn median(v: &mut [usize]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_unstable();
-    let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2] as f64
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) as f64 / 2.0
-    })
 }
 
 /// The meta-prior `w` of both layers during error regression.
@@ -265,7 +183,7 @@ pub fn validate_preroll(key: &str, preroll: usize, steps: usize) -> Result<(), S
 
 impl SimOptions {
     /// Checks every value; the error names the option.
-    pub fn validate(&self) -> Result<(), JobError> {
+    pub fn validate(&self) -> Result<(), Error> {
         if self.seeds == 0 || self.steps == 0 {
             return Err(other(format!(
                 "simulation: seeds = {}, steps = {}: both must be >= 1",
@@ -300,7 +218,7 @@ pub fn playback_posture<'a>(
     &src[k * j..(k + 1) * j]
 }
 
-fn check_recording(what: &str, p: &[f64], j: usize) -> Result<(), JobError> {
+fn check_recording(what: &str, p: &[f64], j: usize) -> Result<(), Error> {
     let t_len = p.len() / j.max(1);
     if j == 0 || t_len == 0 || p.len() != t_len * j {
         return Err(other(format!(
@@ -320,7 +238,7 @@ pub fn simulate_run(
     seed: u64,
     steps: usize,
     w: f64,
-) -> Result<Trace, JobError> {
+) -> Result<Trace, Error> {
     let cfg = RegressorConfig {
         intention,
         seed,
@@ -339,7 +257,7 @@ pub fn simulate_run_cfg(
     preroll: usize,
     steps: usize,
     cfg: &RegressorConfig,
-) -> Result<Trace, JobError> {
+) -> Result<Trace, Error> {
     let j = model.net.code.n_joints();
     check_recording("evidence", evidence, j)?;
     check_recording("the intention's recording", own, j)?;
@@ -361,42 +279,6 @@ pub fn simulate_run_cfg(
         theta,
         d_high,
     })
-}
-
-/// The measures of one run against its evidence class `target` with a preroll.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RunMeasures {
-    /// Fraction of all steps whose class is the target.
-    pub p_i: f64,
-    /// Fraction of the steps after the preroll (`n > preroll`) whose class is the target.
-    pub p_i_after: f64,
-    /// Majority of the last [`TAIL_STEPS`] steps classed as the target.
-    pub matched: bool,
-    /// The switch step `n` (1-based, absolute), searched from the first step after the preroll.
-    pub switch_step: Option<usize>,
-    /// Steps from the end of the preroll to the switch: `switch_step - preroll`.
-    pub latency: Option<usize>,
-}
-
-/// Evaluates per-step classes against `target` with a preroll: the transition
-/// ([`transition`]) of the steps after the preroll, p(I) over all steps and after the preroll.
-pub fn measure(classes: &[usize], target: usize, preroll: usize) -> RunMeasures {
-    let frac = |c: &[usize]| {
-        if c.is_empty() {
-            f64::NAN
-        } else {
-            c.iter().filter(|&&x| x == target).count() as f64 / c.len() as f64
-        }
-    };
-    let after = &classes[preroll.min(classes.len())..];
-    let tr = transition(after, target);
-    RunMeasures {
-        p_i: frac(classes),
-        p_i_after: frac(after),
-        matched: tr.matched,
-        switch_step: tr.switch_step.map(|s| s + preroll),
-        latency: tr.switch_step,
-    }
 }
 
 /// One simulated run to do: model (profile), pair and seed.
@@ -425,7 +307,7 @@ pub fn run_specs(
     preroll: usize,
     threads: usize,
     done: impl Fn() + Sync,
-) -> Result<Vec<SimRun>, JobError> {
+) -> Result<Vec<SimRun>, Error> {
     let intentions: Vec<Vec<usize>> = models
         .iter()
         .map(|m| {
@@ -571,7 +453,7 @@ pub fn sim_row(results: &[PairResult]) -> Option<(f64, f64)> {
     ))
 }
 
-fn recorded(model: &Model, ds: &Dataset, dir: &Path, label: &str) -> Result<Vec<f64>, JobError> {
+fn recorded(model: &Model, ds: &Dataset, dir: &Path, label: &str) -> Result<Vec<f64>, Error> {
     if !model.labels.iter().any(|l| l == label) {
         return Err(other(format!(
             "model has no primitive '{label}' (trained: {:?})",
@@ -584,7 +466,7 @@ fn recorded(model: &Model, ds: &Dataset, dir: &Path, label: &str) -> Result<Vec<
 }
 
 /// The recordings of [`EVIDENCE`] in `dataset` (checked against `model`'s labels).
-pub fn recordings(model: &Model, dataset: &Path) -> Result<Vec<Vec<f64>>, JobError> {
+pub fn recordings(model: &Model, dataset: &Path) -> Result<Vec<Vec<f64>>, Error> {
     let ds = Dataset::load(dataset)?;
     EVIDENCE
         .iter()
@@ -604,7 +486,7 @@ pub fn run_simulation(
     out: &Path,
     seeds: u64,
     steps: usize,
-) -> Result<String, JobError> {
+) -> Result<String, Error> {
     run_simulation_with(runs, dataset, out, seeds, steps, RegressW::Spec)
 }
 
@@ -616,7 +498,7 @@ pub fn run_simulation_with(
     seeds: u64,
     steps: usize,
     regress_w: RegressW,
-) -> Result<String, JobError> {
+) -> Result<String, Error> {
     run_simulation_opts(
         runs,
         dataset,
@@ -638,7 +520,7 @@ pub fn run_simulation_opts(
     dataset: &Path,
     out: &Path,
     opts: &SimOptions,
-) -> Result<String, JobError> {
+) -> Result<String, Error> {
     opts.validate()?;
     let SimOptions {
         seeds,
@@ -671,7 +553,7 @@ pub fn run_simulation_opts(
         .map(|l| recorded(&models[0], &ds, dataset, l))
         .collect::<Result<_, _>>()?;
     let pairs = intentions.pairs();
-    crate::memory::check(
+    crate::io::memory::check(
         || {
             format!(
                 "simulation: {} profiles x {} pairs x {seeds} seeds x {steps} steps",

@@ -1,7 +1,7 @@
 //! A fixed pool of scoped worker threads over a list of independent jobs (the trials of the
 //! simulation study and of the protocol).
 
-use crate::train::JobError;
+use crate::error::Error;
 
 /// Runs `f` on every job with `threads` workers (job `i` goes to worker `i % threads`) and
 /// returns the results in job order; the first error (in job order) wins. `done` is called
@@ -11,15 +11,15 @@ pub fn par_map<J, R, F>(
     threads: usize,
     f: F,
     done: impl Fn() + Sync,
-) -> Result<Vec<R>, JobError>
+) -> Result<Vec<R>, Error>
 where
     J: Sync,
     R: Send,
-    F: Fn(&J) -> Result<R, JobError> + Sync,
+    F: Fn(&J) -> Result<R, Error> + Sync,
 {
     let threads = threads.clamp(1, jobs.len().max(1));
     let (f, done) = (&f, &done);
-    let per_worker: Vec<Vec<(usize, Result<R, JobError>)>> = std::thread::scope(|scope| {
+    let per_worker: Vec<Vec<(usize, Result<R, Error>)>> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
             .map(|w| {
                 scope.spawn(move || {
@@ -39,12 +39,12 @@ where
             .enumerate()
             .map(|(w, h)| {
                 h.join().unwrap_or_else(|_| {
-                    vec![(w, Err(JobError::Other(format!("worker {w} panicked"))))]
+                    vec![(w, Err(Error::Other(format!("worker {w} panicked"))))]
                 })
             })
             .collect()
     });
-    let mut all: Vec<(usize, Result<R, JobError>)> = per_worker.into_iter().flatten().collect();
+    let mut all: Vec<(usize, Result<R, Error>)> = per_worker.into_iter().flatten().collect();
     all.sort_by_key(|(i, _)| *i);
     all.into_iter().map(|(_, r)| r).collect()
 }
@@ -76,7 +76,7 @@ mod tests {
             3,
             |&j| {
                 if j % 7 == 5 {
-                    Err(JobError::Other(format!("job {j} failed")))
+                    Err(Error::Other(format!("job {j} failed")))
                 } else {
                     Ok(j)
                 }

@@ -16,11 +16,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-use crate::dataset::{torobo_arm_joints, Dataset, Manifest, Provenance, Sequence, SequenceEntry};
+use crate::data::dataset::{
+    torobo_arm_joints, Dataset, Manifest, Provenance, Sequence, SequenceEntry,
+};
 use crate::plot::{Figure, Legend, LineChart, Panel, Series};
 
 /// Generator name recorded in the manifest.
-pub const GENERATOR: &str = "experiment::primitives::generate_primitives";
+pub const GENERATOR: &str = "experiment::data::primitives::generate_primitives";
 /// Steps per primitive (spec section 7).
 pub const STEPS: usize = 90;
 /// Sampling rate, Hz (spec section 7).

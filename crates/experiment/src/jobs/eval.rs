@@ -2,8 +2,8 @@
 //! whose noise, loss terms and every gradient are written to a safetensors file, so another
 //! implementation (NumPy, PyTorch) can be checked against this one number for number.
 
-use crate::dataset::Dataset;
-use crate::train::JobError;
+use crate::data::dataset::Dataset;
+use crate::error::Error;
 use mtrnn_cells::export::{avar_tensors, param_tensors, write_eval_dump, EvalTensor, TensorSpec};
 use mtrnn_cells::model_file::load_model;
 use mtrnn_cells::{GradMode, Workspace};
@@ -21,11 +21,11 @@ fn gather(spec: &TensorSpec, flat: &[f32]) -> Vec<f32> {
 /// Writes `out` (safetensors): `noise.layer{k}.eps` `[T, B, z_k]`, `loss.*` scalars (f64),
 /// `grad.<parameter tensor>` and `grad.a.layer{k}.a_mu|a_sigma` (names as in the model export).
 /// Returns the loss.
-pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<f64, JobError> {
-    let other = |e: String| JobError::Other(e);
+pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<f64, Error> {
+    let other = |e: String| Error::Other(e);
     let m = load_model(model)?;
     let ds = Dataset::load(dataset)?;
-    crate::figures::check_model_fits(&m, model, &ds, dataset)?;
+    crate::jobs::models::check_model_fits(&m, model, &ds, dataset)?;
     let (net, a) = (&m.net, &m.a);
     let (seqs, steps) = (a.layout.seqs, a.layout.steps);
     if ds.steps() != steps {
@@ -35,7 +35,7 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
             ds.steps()
         )));
     }
-    crate::memory::check(
+    crate::io::memory::check(
         || {
             format!(
                 "eval {}: {seqs} sequences x {steps} steps, {} output units",
@@ -43,7 +43,7 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
                 net.code.n_units()
             )
         },
-        crate::memory::training_bytes(
+        crate::io::memory::training_bytes(
             &net.config,
             net.code.n_units() as f64,
             seqs,

@@ -18,8 +18,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use crate::atomic::write_atomic;
-use crate::dataset::Dataset;
+use crate::data::dataset::Dataset;
+use crate::io::atomic::write_atomic;
 
 /// Value of the `format` key of a saved observer.
 pub const OBSERVER_FORMAT: &str = "pvrnn-hri observer";

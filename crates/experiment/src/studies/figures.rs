@@ -1,105 +1,21 @@
 //! The training figures of the paper: Fig. 4 (training curves of the three profiles) and
 //! Fig. 5 (per-step generation error against the recorded primitives), with their CSV data.
 
-use crate::dataset::Dataset;
+use crate::data::dataset::Dataset;
+use crate::error::Error;
+use crate::io::run::write_csv_table;
+use crate::jobs::models::{check_model_fits, load_run_model};
+use crate::jobs::train::{read_log, LogRow};
+use crate::paper::PROFILES;
 use crate::plot::{steps, Figure, Legend, LineChart, Panel, Series, PROFILE_COLORS};
-use crate::run::write_csv_table;
-use crate::train::{read_log, JobError, LogRow, PROFILES};
 use mtrnn_cells::generate_with_intention;
 use mtrnn_cells::model_file::{load_model, Model};
 use pvrnn_core::rng::substream;
 use std::fmt::Write as _;
 use std::path::Path;
 
-fn other(e: impl std::fmt::Display) -> JobError {
-    JobError::Other(e.to_string())
-}
-
-/// Loads the model of a run directory.
-pub fn load_run_model(dir: &Path) -> Result<Model, JobError> {
-    load_model(dir.join("model.bin")).map_err(other)
-}
-
-/// Limits closer than this (rad) count as equal (they are copied from the manifest, so in
-/// practice they are equal to the bit).
-const LIMIT_TOLERANCE: f64 = 1e-9;
-
-/// Checks that `model` (read from `model_path`) fits the data set `ds` (loaded from
-/// `ds_path`): the same joints in the same order with the same limits, hence the same softmax
-/// units per joint. The model's joint table is its softmax code, stored in the model file.
-/// Every place where a model meets a data set (eval, simulate, figures, protocol, sweeps)
-/// calls this first; the error names both files and the first joint that differs.
-pub fn check_model_fits(
-    model: &Model,
-    model_path: &Path,
-    ds: &Dataset,
-    ds_path: &Path,
-) -> Result<(), JobError> {
-    let mismatch = |reason: String| JobError::Mismatch {
-        model: model_path.to_path_buf(),
-        dataset: ds_path.to_path_buf(),
-        reason,
-    };
-    let mj = model.net.code.joints();
-    let dj = &ds.manifest.joints;
-    for i in 0..mj.len().max(dj.len()) {
-        match (mj.get(i), dj.get(i)) {
-            (Some(m), Some(d)) if m.name != d.name => {
-                return Err(mismatch(format!(
-                    "joint {} is '{}' in the model, '{}' in the data set",
-                    i + 1,
-                    m.name,
-                    d.name
-                )))
-            }
-            (Some(m), Some(d)) => {
-                if (m.min - d.min_rad).abs() > LIMIT_TOLERANCE
-                    || (m.max - d.max_rad).abs() > LIMIT_TOLERANCE
-                {
-                    return Err(mismatch(format!(
-                        "joint {} ({}) has limits [{}, {}] rad in the model, [{}, {}] rad in the \
-                         data set",
-                        i + 1,
-                        m.name,
-                        m.min,
-                        m.max,
-                        d.min_rad,
-                        d.max_rad
-                    )));
-                }
-            }
-            (Some(m), None) => {
-                return Err(mismatch(format!(
-                    "the model has {} joints, the data set {}; the first missing from the data \
-                     set is joint {} ({})",
-                    mj.len(),
-                    dj.len(),
-                    i + 1,
-                    m.name
-                )))
-            }
-            (None, Some(d)) => {
-                return Err(mismatch(format!(
-                    "the model has {} joints, the data set {}; the first missing from the model \
-                     is joint {} ({})",
-                    mj.len(),
-                    dj.len(),
-                    i + 1,
-                    d.name
-                )))
-            }
-            (None, None) => unreachable!("i < max(len)"),
-        }
-    }
-    if let Some(l) = model.labels.iter().find(|l| ds.sequence(l).is_none()) {
-        return Err(mismatch(format!(
-            "the model was trained on a primitive '{l}' the data set does not have (model: \
-             {:?}, data set: {:?})",
-            model.labels,
-            ds.labels()
-        )));
-    }
-    Ok(())
+fn other(e: impl std::fmt::Display) -> Error {
+    Error::Other(e.to_string())
 }
 
 /// Per-step MSE (rad^2, mean over joints) of generation with each training sequence's
@@ -149,7 +65,7 @@ fn curve(log: &[LogRow], f: impl Fn(&LogRow) -> f64) -> (Vec<f64>, Vec<f64>) {
 
 /// Writes Fig. 4 and Fig. 5 (PNG, SVG, CSV) from `runs/train-{rigid,mod,flex}` into `out`;
 /// returns a plain-text report of the numbers behind them.
-pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, JobError> {
+pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, Error> {
     if seeds == 0 {
         return Err(other(
             "figures: --seeds 0: Fig. 5 needs at least one noise seed (the paper: 10)",
@@ -177,7 +93,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, J
             );
         }
         let model = load_run_model(&dir)?;
-        let mpath = dir.join(crate::run::MANIFEST_FILE);
+        let mpath = dir.join(crate::io::run::MANIFEST_FILE);
         let manifest: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(&mpath)
                 .map_err(|e| other(format!("{}: {e}", mpath.display())))?,
@@ -202,7 +118,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, J
                 })
             })
             .collect::<Result<_, _>>()?;
-        crate::memory::check(
+        crate::io::memory::check(
             || {
                 format!(
                     "figures: Fig. 5 of {} primitives x {seeds} seeds x {} steps",
@@ -294,7 +210,7 @@ pub fn generate_csv(
     steps: usize,
     seed: u64,
     out: &Path,
-) -> Result<(), JobError> {
+) -> Result<(), Error> {
     if steps == 0 {
         return Err(other(format!(
             "generate: --steps 0: nothing to generate (give at least 1 step; {} is not written)",
@@ -309,9 +225,9 @@ pub fn generate_csv(
             m.labels
         ))
     })?;
-    crate::memory::check(
+    crate::io::memory::check(
         || format!("generate {}: {steps} steps", out.display()),
-        crate::memory::generation_bytes(&m.net.config, m.net.code.n_joints(), steps),
+        crate::io::memory::generation_bytes(&m.net.config, m.net.code.n_joints(), steps),
     )?;
     let mut rng = substream(seed, b as u64);
     let g = generate_with_intention(&m.net, &m.a, b, steps, 3, &mut rng);

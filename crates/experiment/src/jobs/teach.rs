@@ -1,6 +1,6 @@
 //! Kinesthetic teaching of the primitives (spec section 7; documentation `docs/teaching.md`).
 //!
-//! For each designed primitive (the output of [`crate::primitives::generate_primitives`]) a
+//! For each designed primitive (the output of [`crate::data::primitives::generate_primitives`]) a
 //! simulated demonstrator, the [`Human`] of spec section 8 in its `time_locked` teacher mode,
 //! holds both wrists and guides the robot, whose controller is in `M_teach` (compliant scheme only
 //! on all learned joints), along the designed motion at its own tempo. The robot starts at rest in
@@ -16,15 +16,15 @@ use hybrid_ctrl::{ControllerConfig, CtrlError, JointMode, RobotMode, N_JOINTS, N
 use serde::{Deserialize, Serialize};
 use torobo_model::{Model, Plant, PlantConfig, PlantError};
 
-use crate::atomic::write_atomic;
-use crate::control_demo::{ControlDemoError, ControlLoop};
-use crate::dataset::SequenceEntry;
-use crate::dataset::{write_dataset, Dataset, DatasetError, Manifest, Provenance, Sequence};
-use crate::human::{Human, HumanConfig, HumanError};
-use crate::primitives;
+use crate::data::dataset::SequenceEntry;
+use crate::data::dataset::{write_dataset, Dataset, DatasetError, Manifest, Provenance, Sequence};
+use crate::data::primitives;
+use crate::io::atomic::write_atomic;
+use crate::sim::control_loop::{ControlLoop, LoopError};
+use crate::sim::human::{Human, HumanConfig, HumanError};
 
 /// Generator name recorded in the manifest.
-pub const GENERATOR: &str = "experiment::teach::teach_primitives";
+pub const GENERATOR: &str = "experiment::jobs::teach::teach_primitives";
 /// Seed of the committed `datasets/taught`.
 pub const DEFAULT_SEED: u64 = 1;
 /// Name of the report written next to the data set by [`run_teach`].
@@ -139,7 +139,7 @@ pub enum TeachError {
         /// Primitive label.
         label: String,
         /// The cause.
-        source: ControlDemoError,
+        source: LoopError,
     },
     /// The recording is not a valid data set, or could not be written.
     #[error("teach: {0}")]

@@ -15,7 +15,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
-use crate::atomic::{temp_beside, write_atomic};
+use crate::io::atomic::{temp_beside, write_atomic};
 
 pub use plotters::style::RGBColor;
 
@@ -564,7 +564,7 @@ impl Figure {
         ensure_font()?;
         let png = stem.with_extension("png");
         let svg = stem.with_extension("svg");
-        let dir = crate::atomic::parent_dir(&png);
+        let dir = crate::io::atomic::parent_dir(&png);
         std::fs::create_dir_all(&dir).map_err(|source| PlotError::Io {
             path: dir.clone(),
             source,
@@ -575,7 +575,7 @@ impl Figure {
         };
         let tmp = temp_beside(&png, ".png").map_err(io(&png))?;
         self.render_png_to(tmp.path())?;
-        crate::atomic::make_readable(tmp.path()).map_err(io(&png))?;
+        crate::io::atomic::make_readable(tmp.path()).map_err(io(&png))?;
         tmp.persist(&png).map_err(|e| PlotError::Io {
             path: png.clone(),
             source: e.error,

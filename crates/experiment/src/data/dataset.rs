@@ -12,7 +12,7 @@ use std::path::{Component, Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::atomic::write_atomic;
+use crate::io::atomic::write_atomic;
 
 /// File name of the manifest inside a data-set directory.
 pub const MANIFEST_FILE: &str = "manifest.toml";
@@ -238,13 +238,13 @@ pub enum DatasetError {
         /// [`MIN_STEPS`].
         min: usize,
     },
-    /// A file is too large to read within the memory limit ([`crate::memory`]).
+    /// A file is too large to read within the memory limit ([`crate::io::memory`]).
     #[error("{}: {source}", .path.display())]
     TooLarge {
         /// The file.
         path: PathBuf,
         /// The estimate and the limit.
-        source: crate::memory::MemoryError,
+        source: crate::io::memory::MemoryError,
     },
     /// An in-memory data set is inconsistent (checked before writing).
     #[error("{}: {reason}", .path.display())]
@@ -260,7 +260,7 @@ pub enum DatasetError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Provenance {
-    /// The program that wrote them, e.g. `experiment::primitives::generate_primitives`.
+    /// The program that wrote them, e.g. `experiment::data::primitives::generate_primitives`.
     pub generator: String,
     /// The seed of its random number generator.
     pub seed: u64,
@@ -669,9 +669,9 @@ fn read_sequence_csv(path: &Path, joints: &[JointSpec]) -> Result<Vec<f64>, Data
             source,
         })?
         .len();
-    crate::memory::check(
+    crate::io::memory::check(
         || format!("reading a CSV of {len} bytes"),
-        crate::memory::csv_bytes(len),
+        crate::io::memory::csv_bytes(len),
     )
     .map_err(|source| DatasetError::TooLarge {
         path: path.to_path_buf(),
@@ -760,10 +760,10 @@ fn read_sequence_csv(path: &Path, joints: &[JointSpec]) -> Result<Vec<f64>, Data
         .try_reserve_exact(rows.len() * nj)
         .map_err(|_| DatasetError::TooLarge {
             path: path.to_path_buf(),
-            source: crate::memory::MemoryError {
+            source: crate::io::memory::MemoryError {
                 what: format!("{} rows of {nj} joints", rows.len()),
                 bytes: (rows.len() * nj * 8) as f64,
-                limit: crate::memory::memory_limit() as f64,
+                limit: crate::io::memory::memory_limit() as f64,
             },
         })?;
     values.resize(rows.len() * nj, 0.0);

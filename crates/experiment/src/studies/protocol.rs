@@ -26,42 +26,20 @@ use mtrnn_cells::regressor::{Regressor, RegressorConfig};
 use serde::{Deserialize, Serialize};
 use torobo_model::PlantConfig;
 
-use crate::control_demo::ControlLoop;
-use crate::dataset::Dataset;
-use crate::figures::{check_model_fits, load_run_model};
-use crate::human::{Human, HumanConfig};
+use crate::analysis::pca::Pca;
+use crate::data::dataset::Dataset;
+use crate::error::Error;
+use crate::io::run::RunDir;
+use crate::jobs::models::{check_model_fits, load_run_model};
+use crate::jobs::pool::par_map;
 use crate::observer::{Observer, ObserverConfig};
-use crate::parallel::par_map;
-use crate::pca::Pca;
+use crate::paper::PROFILES;
 use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS};
-use crate::run::RunDir;
-use crate::train::{JobError, PROFILES};
+use crate::sim::control_loop::ControlLoop;
+use crate::sim::human::{Human, HumanConfig};
 
-/// The pairings (robot intention, human target) in the paper's order.
-pub const PAIRINGS: [(&str, &str); 6] = [
-    ("A", "B"),
-    ("A", "C"),
-    ("B", "A"),
-    ("B", "C"),
-    ("C", "A"),
-    ("C", "B"),
-];
-
-/// Display names of the profiles in tables.
-const PROFILE_NAMES: [&str; 3] = ["rigid", "moderate", "flexible"];
-
-/// The paper's Table II, p(I) and p(B): rows Simulation, Trial 1-3; columns rigid, moderate,
-/// flexible (spec section 9).
-pub const PAPER_TABLE2: [[(f64, f64); 3]; 4] = [
-    [(0.466, 0.467), (0.761, 0.759), (0.843, 0.841)],
-    [(0.122, 0.365), (0.562, 0.588), (0.245, 0.393)],
-    [(0.274, 0.476), (0.705, 0.686), (0.394, 0.451)],
-    [(0.302, 0.498), (0.590, 0.619), (0.405, 0.501)],
-];
-
-/// The paper's Table III grand means of the per-trial mean effort, N m (rigid, moderate,
-/// flexible).
-pub const PAPER_EFFORT: [f64; 3] = [1.84, 1.83, 1.97];
+use crate::paper::PROFILE_NAMES;
+pub use crate::paper::{PAIRINGS, PAPER_EFFORT, PAPER_TABLE2};
 
 /// Settings of the protocol; every field has a documented default.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -87,7 +65,7 @@ pub struct ProtocolConfig {
     pub observer: ObserverConfig,
     /// Playback (Simulation row) trials: regressor calls during which the evidence is the
     /// intention's own recording before the target's takes over (\[D\], `docs/decisions.md`;
-    /// [`crate::simulate::playback_posture`]). Must be smaller than `steps`.
+    /// [`crate::studies::simulate::playback_posture`]). Must be smaller than `steps`.
     pub playback_preroll: usize,
 }
 
@@ -103,16 +81,16 @@ impl Default for ProtocolConfig {
             plant: PlantConfig::default(),
             human: HumanConfig::default(),
             observer: ObserverConfig::default(),
-            playback_preroll: crate::simulate::DEFAULT_PREROLL,
+            playback_preroll: crate::studies::simulate::DEFAULT_PREROLL,
         }
     }
 }
 
 impl ProtocolConfig {
     /// Checks every value; the error names the key.
-    pub fn validate(&self) -> Result<(), JobError> {
+    pub fn validate(&self) -> Result<(), Error> {
         let bad =
-            |key: &str, why: String| Err(JobError::Other(format!("protocol config: {key}: {why}")));
+            |key: &str, why: String| Err(Error::Other(format!("protocol config: {key}: {why}")));
         if self.steps == 0 || self.steps > 100_000 {
             return bad("steps", format!("{} must be in 1..=100000", self.steps));
         }
@@ -122,20 +100,24 @@ impl ProtocolConfig {
         if self.threads == 0 || self.threads > 64 {
             return bad("threads", format!("{} must be in 1..=64", self.threads));
         }
-        crate::simulate::validate_preroll("playback_preroll", self.playback_preroll, self.steps)
-            .map_err(|e| JobError::Other(format!("protocol config: {e}")))?;
+        crate::studies::simulate::validate_preroll(
+            "playback_preroll",
+            self.playback_preroll,
+            self.steps,
+        )
+        .map_err(|e| Error::Other(format!("protocol config: {e}")))?;
         self.controller
             .validate()
-            .map_err(|e| JobError::Other(format!("protocol config: controller: {e}")))?;
+            .map_err(|e| Error::Other(format!("protocol config: controller: {e}")))?;
         self.human
             .validate()
-            .map_err(|e| JobError::Other(format!("protocol config: human: {e}")))?;
+            .map_err(|e| Error::Other(format!("protocol config: human: {e}")))?;
         self.observer
             .validate()
-            .map_err(|e| JobError::Other(format!("protocol config: observer: {e}")))?;
+            .map_err(|e| Error::Other(format!("protocol config: observer: {e}")))?;
         self.plant
             .validate(torobo_model::Model::torobo().nq())
-            .map_err(|e| JobError::Other(format!("protocol config: plant: {e}")))?;
+            .map_err(|e| Error::Other(format!("protocol config: plant: {e}")))?;
         let rate = self.controller.tick_rate_hz / NETWORK_HZ;
         if (rate - rate.round()).abs() > 1e-9 || rate < 1.0 {
             return bad(
@@ -160,17 +142,17 @@ impl ProtocolConfig {
     }
 
     /// Reads a TOML file of these keys (missing keys keep the defaults).
-    pub fn from_toml_file(path: &Path) -> Result<Self, JobError> {
-        let text = std::fs::read_to_string(path).map_err(|e| JobError::Config {
+    pub fn from_toml_file(path: &Path) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        let cfg: Self = toml::from_str(&text).map_err(|e| JobError::Config {
+        let cfg: Self = toml::from_str(&text).map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
         // The protocol sets these per trial: a value in the file would be silently replaced.
-        let raw: toml::Value = toml::from_str(&text).map_err(|e| JobError::Config {
+        let raw: toml::Value = toml::from_str(&text).map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
@@ -182,7 +164,7 @@ impl ProtocolConfig {
             ("seed", "trial seeds derive from the top-level `seed`"),
         ] {
             if raw.get("regressor").and_then(|r| r.get(key)).is_some() {
-                return Err(JobError::Config {
+                return Err(Error::Config {
                     path: path.to_path_buf(),
                     message: format!(
                         "regressor.{key} is set per trial by the protocol ({why}); remove it"
@@ -190,7 +172,7 @@ impl ProtocolConfig {
                 });
             }
         }
-        cfg.validate().map_err(|e| JobError::Config {
+        cfg.validate().map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
@@ -198,8 +180,7 @@ impl ProtocolConfig {
     }
 }
 
-/// Network rate, Hz (spec section 6).
-pub const NETWORK_HZ: f64 = 4.0;
+pub use crate::paper::NETWORK_HZ;
 
 /// Who drives the regressor's evidence in a trial.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -321,8 +302,8 @@ fn start_posture(first: &[f64], held: &[f64; N_HELD]) -> [f64; N_JOINTS] {
     q
 }
 
-fn other(e: impl std::fmt::Display) -> JobError {
-    JobError::Other(e.to_string())
+fn other(e: impl std::fmt::Display) -> Error {
+    Error::Other(e.to_string())
 }
 
 /// What a trial is: who intends what, who wants what, which trial, which seed.
@@ -373,7 +354,7 @@ impl<'a> Trial<'a> {
         primitives: &'a [Vec<f64>],
         spec: TrialSpec,
         cfg: &ProtocolConfig,
-    ) -> Result<Self, JobError> {
+    ) -> Result<Self, Error> {
         let TrialSpec {
             intention,
             target,
@@ -453,16 +434,20 @@ impl<'a> Trial<'a> {
 
     /// One network step: measure, regress and generate, then run the controller and the
     /// plant (with the human) until the next network step.
-    pub fn step(&mut self) -> Result<StepRecord, JobError> {
+    pub fn step(&mut self) -> Result<StepRecord, Error> {
         let j = N_LEARNED;
         self.n += 1;
         self.theta_hat
             .copy_from_slice(&self.lp.input().theta_hat[..N_LEARNED]);
         let evidence: &[f64] = match self.kind {
             TrialKind::Human => &self.theta_hat,
-            TrialKind::Playback => {
-                crate::simulate::playback_posture(self.n, self.own, self.target, self.preroll, j)
-            }
+            TrialKind::Playback => crate::studies::simulate::playback_posture(
+                self.n,
+                self.own,
+                self.target,
+                self.preroll,
+                j,
+            ),
         };
         let out = self.reg.step(evidence).map_err(other)?;
         self.theta_net.copy_from_slice(&out.theta_net);
@@ -516,7 +501,7 @@ pub fn run_trial(
     primitives: &[Vec<f64>],
     spec: TrialSpec,
     cfg: &ProtocolConfig,
-) -> Result<Vec<StepRecord>, JobError> {
+) -> Result<Vec<StepRecord>, Error> {
     let mut t = Trial::new(model, observer, primitives, spec, cfg)?;
     (0..cfg.steps).map(|_| t.step()).collect()
 }
@@ -557,7 +542,7 @@ pub fn run_protocol(
     out: &Path,
     figures: &Path,
     cfg: &ProtocolConfig,
-) -> Result<ProtocolReport, JobError> {
+) -> Result<ProtocolReport, Error> {
     cfg.validate()?;
     let ds = Dataset::load(dataset)?;
     let (observer, obs_report) = Observer::train(&ds, &cfg.observer).map_err(other)?;
@@ -584,8 +569,8 @@ pub fn run_protocol(
             .ok_or_else(|| other(format!("{what} has no primitive '{l}'")))
     };
     // A protocol run is deterministic from its config: a new run replaces an old one.
-    if out.join(crate::run::MANIFEST_FILE).exists() {
-        std::fs::remove_file(out.join(crate::run::MANIFEST_FILE))
+    if out.join(crate::io::run::MANIFEST_FILE).exists() {
+        std::fs::remove_file(out.join(crate::io::run::MANIFEST_FILE))
             .map_err(|e| other(format!("{}: {e}", out.display())))?;
     }
     let config = serde_json::to_value(cfg).map_err(other)?;
@@ -651,7 +636,7 @@ pub fn run_protocol(
             let s = t.summary_from(target, from);
             Ok((t, s))
         })
-        .collect::<Result<_, JobError>>()?;
+        .collect::<Result<_, Error>>()?;
 
     write_trials_csv(&run, &summarised, &labels)?;
     let md = tables(&run, &summarised, cfg, obs_report.test_accuracy)?;
@@ -661,11 +646,11 @@ pub fn run_protocol(
         let bytes = std::fs::read(out.join(name))
             .map_err(|e| other(format!("{}: {e}", out.join(name).display())))?;
         let dst = figures.join(format!("protocol_{name}"));
-        crate::atomic::write_atomic(&dst, &bytes)
+        crate::io::atomic::write_atomic(&dst, &bytes)
             .map_err(|e| other(format!("{}: {e}", dst.display())))?;
     }
     let dst = figures.join("protocol_tables.md");
-    crate::atomic::write_atomic(&dst, md.as_bytes())
+    crate::io::atomic::write_atomic(&dst, md.as_bytes())
         .map_err(|e| other(format!("{}: {e}", dst.display())))?;
     run.finish()?;
     Ok(ProtocolReport {
@@ -686,7 +671,7 @@ fn write_trials_csv(
     run: &RunDir,
     traces: &[(TrialTrace, TrialSummary)],
     labels: &[String],
-) -> Result<(), JobError> {
+) -> Result<(), Error> {
     let mut headers: Vec<String> = [
         "profile",
         "intention",
@@ -774,7 +759,7 @@ fn tables(
     traces: &[(TrialTrace, TrialSummary)],
     cfg: &ProtocolConfig,
     observer_accuracy: f64,
-) -> Result<String, JobError> {
+) -> Result<String, Error> {
     let np = PROFILES.len();
     let mut md = String::new();
     let _ = writeln!(
@@ -912,7 +897,7 @@ fn fig8(
     labels: &[String],
     cfg: &ProtocolConfig,
     figures: &Path,
-) -> Result<(), JobError> {
+) -> Result<(), Error> {
     let k = PAIRINGS
         .iter()
         .position(|&(i, h)| i == "B" && h == "C")

@@ -1,0 +1,8 @@
+//! Jobs that produce artefacts: training runs of the profiles, loading and checking trained
+//! models, the evaluation dump, kinesthetic teaching, and the worker pool they run on.
+
+pub mod eval;
+pub mod models;
+pub mod pool;
+pub mod teach;
+pub mod train;

@@ -1,0 +1,49 @@
+//! Every constant the paper (Chame & Tani, ICRA 2020) fixes, once: the profiles, the rates, the
+//! protocol's pairings and the numbers of its Tables II and III.
+
+/// The paper's three profiles (spec section 3): the meta-prior `w` of both layers.
+pub const PROFILES: [(&str, f64); 3] = [("rigid", 0.01), ("mod", 0.001), ("flex", 0.0001)];
+
+/// The training seed of `cargo xtask reproduce`: the study's representative seed, the one
+/// whose Sim row over the three profiles is nearest the mean over the ten training seeds of
+/// the default study (docs/fidelity.md).
+pub const STUDY_SEED: u64 = 10;
+
+/// The meta-prior of a profile name (`rigid`, `mod`/`moderate`, `flex`/`flexible`).
+pub fn profile_w(name: &str) -> Option<f64> {
+    match name {
+        "rigid" => Some(0.01),
+        "mod" | "moderate" => Some(0.001),
+        "flex" | "flexible" => Some(0.0001),
+        _ => None,
+    }
+}
+
+/// The pairings (robot intention, human target) in the paper's order.
+pub const PAIRINGS: [(&str, &str); 6] = [
+    ("A", "B"),
+    ("A", "C"),
+    ("B", "A"),
+    ("B", "C"),
+    ("C", "A"),
+    ("C", "B"),
+];
+
+/// Display names of the profiles in tables.
+pub const PROFILE_NAMES: [&str; 3] = ["rigid", "moderate", "flexible"];
+
+/// The paper's Table II, p(I) and p(B): rows Simulation, Trial 1-3; columns rigid, moderate,
+/// flexible (spec section 9).
+pub const PAPER_TABLE2: [[(f64, f64); 3]; 4] = [
+    [(0.466, 0.467), (0.761, 0.759), (0.843, 0.841)],
+    [(0.122, 0.365), (0.562, 0.588), (0.245, 0.393)],
+    [(0.274, 0.476), (0.705, 0.686), (0.394, 0.451)],
+    [(0.302, 0.498), (0.590, 0.619), (0.405, 0.501)],
+];
+
+/// The paper's Table III grand means of the per-trial mean effort, N m (rigid, moderate,
+/// flexible).
+pub const PAPER_EFFORT: [f64; 3] = [1.84, 1.83, 1.97];
+
+/// The rate of the network block (generation and error regression), Hz (spec section 6).
+pub const NETWORK_HZ: f64 = 4.0;
