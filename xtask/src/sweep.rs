@@ -1,4 +1,4 @@
-//! `cargo xtask sweep`: run, summarise and inspect sweeps (docs/sweep.md).
+//! `cargo xtask sweep`: run, summarise and inspect sweeps (docs/sweeps.md).
 
 use clap::Subcommand;
 use std::path::PathBuf;
@@ -11,7 +11,7 @@ pub enum SweepCmd {
     /// Run (or continue) the jobs of a grid: train each training config once, then the
     /// simulation study of every cell; finished jobs are skipped. Summarises at the end.
     Run {
-        /// The grid file (docs/sweep.md).
+        /// The grid file (docs/sweeps.md).
         #[arg(long)]
         grid: PathBuf,
         /// Jobs at a time (default: SLURM_CPUS_PER_TASK, else all cores).
@@ -26,6 +26,9 @@ pub enum SweepCmd {
         /// Print the jobs and trainings (per shard) and what is already done; run nothing.
         #[arg(long)]
         dry_run: bool,
+        /// Do not summarise at the end (array tasks: the dependent merge job does it once).
+        #[arg(long)]
+        no_summary: bool,
     },
     /// Write per_seed.csv, summary.csv, summary.md and compliance_vs_w.{png,svg} of a sweep
     /// directory (missing jobs are listed).
@@ -37,8 +40,22 @@ pub enum SweepCmd {
     /// Counts of done, running, failed and missing jobs per stage.
     Status {
         /// The sweep's output directory.
+        #[arg(value_name = "DIR", required_unless_present = "out")]
+        dir: Option<PathBuf>,
+        /// The same, as an option.
+        #[arg(long, conflicts_with = "dir")]
+        out: Option<PathBuf>,
+    },
+    /// Merge a sweep directory into DIR/merged/: results.csv (one row per job and metric),
+    /// summary.csv and summary.md (per grid cell over training seeds: mean, sd, 95 % CI),
+    /// missing.csv and the figures. A partial directory merges; the missing jobs are listed.
+    Merge {
+        /// The sweep's output directory.
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+        /// Exit with an error if any job has no results.
         #[arg(long)]
-        out: PathBuf,
+        strict: bool,
     },
 }
 
@@ -52,6 +69,7 @@ pub fn sweep(cmd: SweepCmd) -> Res {
             out,
             shard,
             dry_run,
+            no_summary,
         } => {
             let g = Grid::load(&grid)?;
             let out = out.unwrap_or_else(|| {
@@ -130,10 +148,12 @@ pub fn sweep(cmd: SweepCmd) -> Res {
             for (id, e) in &r.failed {
                 eprintln!("failed: {id}: {e}");
             }
-            let s = summarize(&out)?;
-            println!("{}", s.markdown);
-            for f in &s.files {
-                println!("wrote {}", f.display());
+            if !no_summary {
+                let s = summarize(&out)?;
+                println!("{}", s.markdown);
+                for f in &s.files {
+                    println!("wrote {}", f.display());
+                }
             }
             if !r.failed.is_empty() {
                 return Err(format!("{} job(s) failed", r.failed.len()).into());
@@ -146,7 +166,45 @@ pub fn sweep(cmd: SweepCmd) -> Res {
                 println!("wrote {}", f.display());
             }
         }
-        SweepCmd::Status { out } => println!("{}", jobs::status(&out)?),
+        SweepCmd::Status { dir, out } => {
+            let dir = dir.or(out).ok_or("sweep status: give the directory")?;
+            println!("{}", jobs::status(&dir)?)
+        }
+        SweepCmd::Merge { dir, strict } => {
+            let r = experiment::sweep::merge(&dir)?;
+            println!("{}", r.markdown);
+            println!(
+                "{}: {} of {} jobs merged, {} rows",
+                dir.display(),
+                r.done,
+                r.jobs,
+                r.rows
+            );
+            for f in &r.files {
+                println!("wrote {}", f.display());
+            }
+            if !r.missing.is_empty() {
+                eprintln!("{} job(s) missing:", r.missing.len());
+                for m in &r.missing {
+                    let v: Vec<String> = m.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                    eprintln!(
+                        "  {} ({} {}{}) {}",
+                        m.job_id,
+                        m.stage,
+                        m.status,
+                        if m.error.is_empty() {
+                            String::new()
+                        } else {
+                            format!(": {}", m.error)
+                        },
+                        v.join(" ")
+                    );
+                }
+                if strict {
+                    return Err(format!("{} job(s) missing", r.missing.len()).into());
+                }
+            }
+        }
     }
     Ok(())
 }

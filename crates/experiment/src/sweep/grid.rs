@@ -38,14 +38,16 @@ use serde_json::Value as Json;
 use toml::Value;
 
 use super::SweepError;
-use crate::simulate::{validate_preroll, Intentions, DEFAULT_PREROLL};
-use crate::train::{profile_w, TrainFile};
+use crate::jobs::train::TrainFile;
+use crate::paper::profile_w;
+use crate::sim::human::HumanConfig;
+use crate::studies::simulate::{validate_preroll, Intentions, DEFAULT_PREROLL};
 
 /// The axis of the training seed: summaries group over every other axis.
 pub const SEED_AXIS: &str = "train.seed";
 
 /// The default data set of a sweep.
-pub const DEFAULT_DATASET: &str = "datasets/primitives";
+pub const DEFAULT_DATASET: &str = crate::io::DEFAULT_DATASET;
 
 /// The simulate stage of a job: the simulation study of one trained model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -64,10 +66,28 @@ pub struct SimulateConfig {
     /// Error regression (the intention and seed are set per run).
     pub regressor: RegressorConfig,
     /// Playback trials per pairing of the protocol's Simulation row (the plant, the hybrid
-    /// controller and the observer in the loop, `experiment::protocol` defaults otherwise, the
+    /// controller and the observer in the loop, `experiment::studies::protocol` defaults otherwise, the
     /// same steps, preroll and regression); 0 (default) runs none. Trial seeds derive from
     /// `seed_base + k`.
     pub protocol_seeds: u64,
+    /// Trials with the simulated human per pairing (the protocol's trials 1..=`protocol_trials`,
+    /// Tables II and III: p(I), p(B) and the effort `E_t`); 0 (default) runs none. Trial seeds
+    /// derive from `seed_base`, the pairing and the trial. Left out of the job's config (and
+    /// its id) while 0, so grids that do not use it keep their ids.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub protocol_trials: usize,
+    /// The simulated human of those trials (`docs/human.md`); left out of the job's config
+    /// while it is the default.
+    #[serde(skip_serializing_if = "is_default_human")]
+    pub human: HumanConfig,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+fn is_default_human(h: &HumanConfig) -> bool {
+    *h == HumanConfig::default()
 }
 
 impl Default for SimulateConfig {
@@ -80,6 +100,8 @@ impl Default for SimulateConfig {
             intentions: Intentions::All,
             regressor: RegressorConfig::default(),
             protocol_seeds: 0,
+            protocol_trials: 0,
+            human: HumanConfig::default(),
         }
     }
 }
@@ -105,7 +127,30 @@ impl SimulateConfig {
                 self.protocol_seeds
             ));
         }
+        if self.protocol_trials > 3 {
+            return Err(format!(
+                "simulate.protocol_trials = {}: must be in 0..=3 (the human's trials 1, 2, 3)",
+                self.protocol_trials
+            ));
+        }
+        self.human
+            .validate()
+            .map_err(|e| format!("simulate.human: {e}"))?;
         validate_preroll("simulate.preroll", self.preroll, self.steps)
+    }
+
+    /// The config as JSON with every key, also those left out of the job's config while they
+    /// have their defaults (`protocol_trials`, `human`): what grid keys are checked against
+    /// and read from.
+    pub fn full_json(&self) -> Json {
+        let mut v = serde_json::to_value(self).unwrap_or(Json::Null);
+        if let Json::Object(o) = &mut v {
+            o.entry("protocol_trials")
+                .or_insert_with(|| Json::from(self.protocol_trials));
+            o.entry("human")
+                .or_insert_with(|| serde_json::to_value(&self.human).unwrap_or(Json::Null));
+        }
+        v
     }
 }
 
@@ -166,7 +211,7 @@ impl Cell {
             "dataset" => self.dataset.clone(),
             _ => {
                 let (root, path) = match key.strip_prefix("simulate.") {
-                    Some(rest) => (serde_json::to_value(&self.simulate), rest),
+                    Some(rest) => (Ok(self.simulate.full_json()), rest),
                     None => (serde_json::to_value(&self.train), key),
                 };
                 let Ok(mut v) = root else {
@@ -509,7 +554,7 @@ impl Schema {
     fn new() -> Self {
         Self {
             train: serde_json::to_value(TrainFile::default()).unwrap_or(Json::Null),
-            simulate: serde_json::to_value(SimulateConfig::default()).unwrap_or(Json::Null),
+            simulate: SimulateConfig::default().full_json(),
         }
     }
 

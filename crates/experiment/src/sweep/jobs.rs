@@ -1,7 +1,7 @@
 //! Running a sweep: the jobs of one shard, K at a time, each training once per training
 //! config and then its simulation-study jobs. Idempotent: a job whose manifest says `done` is
 //! skipped, an interrupted training resumes from its checkpoint
-//! ([`crate::train::run_training`]), a failed job is recorded with its error and does not stop
+//! ([`crate::jobs::train::run_training`]), a failed job is recorded with its error and does not stop
 //! the others.
 //!
 //! Layout of the output directory:
@@ -22,14 +22,14 @@ use serde::{Deserialize, Serialize};
 
 use super::grid::{Cell, Grid};
 use super::SweepError;
-use crate::figures::{check_model_fits, load_run_model};
-use crate::parallel::par_map;
-use crate::run::{git_state, hostname, rfc3339_utc, write_csv_table, write_json_atomic};
-use crate::simulate::{
+use crate::io::run::{git_state, hostname, rfc3339_utc, write_csv_table, write_json_atomic};
+use crate::jobs::models::{check_model_fits, load_run_model};
+use crate::jobs::pool::par_map;
+use crate::jobs::train::{progress_bar, read_log, run_training, LogRow, TrainJob, CONFIGURED_W};
+use crate::studies::simulate::{
     measure, nearest_primitive, pair_results, recordings, run_specs, sim_row, PairResult, RunSpec,
     SimRun, EVIDENCE,
 };
-use crate::train::{progress_bar, read_log, run_training, LogRow, TrainJob, CONFIGURED_W};
 
 /// File name of a job's manifest.
 pub const MANIFEST: &str = "manifest.json";
@@ -280,6 +280,32 @@ pub struct SimResults {
     /// The protocol's Simulation row, when `simulate.protocol_seeds > 0`.
     #[serde(default)]
     pub protocol: Option<ProtocolRow>,
+    /// The protocol's trials with the simulated human, when `simulate.protocol_trials > 0`.
+    #[serde(default)]
+    pub human_trials: Vec<HumanTrial>,
+}
+
+/// One trial of the protocol with the simulated human (Tables II and III) for one model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HumanTrial {
+    /// The robot's intention.
+    pub intention: String,
+    /// The human's target.
+    pub target: String,
+    /// Trial 1, 2 or 3 (the human's schedule: lead and stiffness grow).
+    pub trial: usize,
+    /// The trial's seed.
+    pub seed: u64,
+    /// p(I): fraction of steps whose `theta_net` the observer classes as the target.
+    pub p_i: f64,
+    /// p(B): the same for the measured posture `theta_hat`.
+    pub p_b: f64,
+    /// Mean effort `E_t` (summed `|tau_ext_hat|` over the 12 arm joints) over the steps, N m.
+    pub effort_mean: f64,
+    /// Standard deviation of `E_t` over the steps, N m.
+    pub effort_sd: f64,
+    /// Mean share of arm joints in the compliant scheme.
+    pub compliant_share: f64,
 }
 
 /// One pairing of the protocol's Simulation row (means over the trial seeds).
@@ -317,27 +343,34 @@ pub struct ProtocolRow {
     pub pairs: Vec<ProtocolPair>,
 }
 
-/// The protocol's Simulation row of `model` (see [`ProtocolRow`]) with the cell's steps,
-/// preroll and regression.
-fn protocol_row(
+/// The protocol stage of one model with the cell's steps, preroll and regression: the
+/// Simulation row ([`ProtocolRow`], `simulate.protocol_seeds` playback trials per pairing) and
+/// the trials with the simulated human ([`HumanTrial`], `simulate.protocol_trials` per
+/// pairing), classified by the regression observer trained on the cell's data set.
+fn protocol_stage(
     cell: &Cell,
     model: &mtrnn_cells::model_file::Model,
     threads: usize,
-) -> Result<ProtocolRow, String> {
+) -> Result<(Option<ProtocolRow>, Vec<HumanTrial>), String> {
     use crate::observer::{Observer, ObserverConfig};
-    use crate::protocol::{
-        run_trial, trial_seed, ProtocolConfig, TrialKind, TrialSpec, TrialTrace, PAIRINGS,
+    use crate::studies::protocol::{
+        run_trial, trial_seed, ProtocolConfig, TrialKind, TrialSpec, TrialSummary, TrialTrace,
+        PAIRINGS,
     };
     let s = &cell.simulate;
+    if s.protocol_seeds == 0 && s.protocol_trials == 0 {
+        return Ok((None, Vec::new()));
+    }
     let cfg = ProtocolConfig {
         steps: s.steps,
         playback_preroll: s.preroll,
         regressor: s.regressor.clone(),
+        human: s.human.clone(),
         threads: threads.max(1),
         ..ProtocolConfig::default()
     };
     cfg.validate().map_err(|e| e.to_string())?;
-    let ds = crate::dataset::Dataset::load(&cell.dataset).map_err(|e| e.to_string())?;
+    let ds = crate::data::dataset::Dataset::load(&cell.dataset).map_err(|e| e.to_string())?;
     let (observer, _) =
         Observer::train(&ds, &ObserverConfig::default()).map_err(|e| e.to_string())?;
     let labels = observer.labels().to_vec();
@@ -355,47 +388,83 @@ fn protocol_row(
             .position(|n| n == l)
             .ok_or_else(|| format!("{what} has no primitive '{l}'"))
     };
-    let trials: Vec<(usize, u64)> = (0..PAIRINGS.len())
-        .flat_map(|k| (0..s.protocol_seeds).map(move |j| (k, s.seed_base + j)))
-        .collect();
-    let sums = par_map(
+    // (pairing, trial, seed): trial 0 is a playback trial of the Simulation row
+    let mut trials: Vec<(usize, usize, u64)> = Vec::new();
+    for k in 0..PAIRINGS.len() {
+        for j in 0..s.protocol_seeds {
+            trials.push((k, 0, trial_seed(s.seed_base + j, 0, k, 0)));
+        }
+        for t in 1..=s.protocol_trials {
+            trials.push((k, t, trial_seed(s.seed_base, 0, k, t)));
+        }
+    }
+    let sums: Vec<(usize, usize, u64, TrialSummary)> = par_map(
         &trials,
         threads.max(1),
-        |&(k, seed)| {
+        |&(k, trial, seed)| {
             let (il, hl) = PAIRINGS[k];
             let intention =
-                pos(&model.labels, il, "model").map_err(crate::train::JobError::Other)?;
-            let target = pos(&labels, hl, "observer").map_err(crate::train::JobError::Other)?;
-            let seed = trial_seed(seed, 0, k, 0);
+                pos(&model.labels, il, "model").map_err(|why| crate::error::Error::Value {
+                    what: "sweep protocol".into(),
+                    why,
+                })?;
+            let target =
+                pos(&labels, hl, "observer").map_err(|why| crate::error::Error::Value {
+                    what: "sweep protocol".into(),
+                    why,
+                })?;
             let spec = TrialSpec {
                 intention,
                 target,
-                kind: TrialKind::Playback,
-                trial: 0,
+                kind: if trial == 0 {
+                    TrialKind::Playback
+                } else {
+                    TrialKind::Human
+                },
+                trial,
                 seed,
             };
             let steps = run_trial(model, &observer, &prims, spec, &cfg)?;
             let t = TrialTrace {
                 profile: 0,
                 pairing: k,
-                trial: 0,
+                trial,
                 seed,
                 steps,
             };
-            Ok((k, t.summary_from(target, s.preroll)))
+            let from = if trial == 0 { s.preroll } else { 0 };
+            Ok((k, trial, seed, t.summary_from(target, from)))
         },
         || {},
     )
     .map_err(|e| e.to_string())?;
-    let mean = |v: &[f64]| crate::stats::mean(v);
+    let human: Vec<HumanTrial> = sums
+        .iter()
+        .filter(|(_, t, _, _)| *t > 0)
+        .map(|&(k, trial, seed, x)| HumanTrial {
+            intention: PAIRINGS[k].0.to_string(),
+            target: PAIRINGS[k].1.to_string(),
+            trial,
+            seed,
+            p_i: x.p_i,
+            p_b: x.p_b,
+            effort_mean: x.effort_mean,
+            effort_sd: x.effort_sd,
+            compliant_share: x.compliant_share,
+        })
+        .collect();
+    if s.protocol_seeds == 0 {
+        return Ok((None, human));
+    }
+    let mean = |v: &[f64]| crate::analysis::stats::mean(v);
     let pairs: Vec<ProtocolPair> = (0..PAIRINGS.len())
         .map(|k| {
-            let sel: Vec<_> = sums
+            let sel: Vec<&TrialSummary> = sums
                 .iter()
-                .filter(|(x, _)| *x == k)
-                .map(|(_, s)| s)
+                .filter(|(x, t, _, _)| *x == k && *t == 0)
+                .map(|(_, _, _, s)| s)
                 .collect();
-            let m = |f: &dyn Fn(&crate::protocol::TrialSummary) -> f64| {
+            let m = |f: &dyn Fn(&TrialSummary) -> f64| {
                 mean(&sel.iter().map(|s| f(s)).collect::<Vec<_>>())
             };
             ProtocolPair {
@@ -409,14 +478,17 @@ fn protocol_row(
         })
         .collect();
     let m = |f: &dyn Fn(&ProtocolPair) -> f64| mean(&pairs.iter().map(f).collect::<Vec<_>>());
-    Ok(ProtocolRow {
-        seeds: s.protocol_seeds,
-        p_i: m(&|p| p.p_i),
-        p_b: m(&|p| p.p_b),
-        p_i_after: m(&|p| p.p_i_after),
-        p_b_after: m(&|p| p.p_b_after),
-        pairs,
-    })
+    Ok((
+        Some(ProtocolRow {
+            seeds: s.protocol_seeds,
+            p_i: m(&|p| p.p_i),
+            p_b: m(&|p| p.p_b),
+            p_i_after: m(&|p| p.p_i_after),
+            p_b_after: m(&|p| p.p_b_after),
+            pairs,
+        }),
+        human,
+    ))
 }
 
 /// What a shard did.
@@ -626,7 +698,7 @@ fn run_records(sims: &[SimRun], recorded: &[Vec<f64>], preroll: usize) -> Vec<Ru
 fn simulate_cell(cell: &Cell, tdir: &Path, dir: &Path, threads: usize) -> Result<(), String> {
     let run = tdir.join("run");
     let model = load_run_model(&run).map_err(|e| e.to_string())?;
-    let ds = crate::dataset::Dataset::load(&cell.dataset).map_err(|e| e.to_string())?;
+    let ds = crate::data::dataset::Dataset::load(&cell.dataset).map_err(|e| e.to_string())?;
     check_model_fits(
         &model,
         &run.join("model.bin"),
@@ -665,11 +737,7 @@ fn simulate_cell(cell: &Cell, tdir: &Path, dir: &Path, threads: usize) -> Result
     let train_final = read_log(&run.join("log.csv"))
         .ok()
         .and_then(|l| l.last().cloned());
-    let protocol = if s.protocol_seeds > 0 {
-        Some(protocol_row(cell, &model, threads)?)
-    } else {
-        None
-    };
+    let (protocol, human_trials) = protocol_stage(cell, &model, threads)?;
     let results = SimResults {
         job_id: cell.job_id(),
         train_id: cell.train_id(),
@@ -685,6 +753,7 @@ fn simulate_cell(cell: &Cell, tdir: &Path, dir: &Path, threads: usize) -> Result
         runs,
         train_final,
         protocol,
+        human_trials,
     };
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
     write_csv_table(
@@ -884,7 +953,7 @@ pub fn run_grid(grid: &Grid, opts: &RunOptions) -> Result<RunReport, SweepError>
     write_json_atomic(&p, &index).map_err(|e| io(&p, &e))?;
     if let Ok(text) = std::fs::read(&grid.path) {
         let p = opts.out.join("grid.toml");
-        crate::atomic::write_atomic(&p, &text).map_err(|e| io(&p, &e))?;
+        crate::io::atomic::write_atomic(&p, &text).map_err(|e| io(&p, &e))?;
     }
     let keys = grid.keys();
     let shard_ids = shard_train_ids(grid, opts.shard);

@@ -10,10 +10,10 @@ use std::path::{Path, PathBuf};
 use super::grid::{format_number, SEED_AXIS};
 use super::jobs::{read_manifest, sim_dir, JobStatus, SimResults, SweepIndex, RESULTS};
 use super::SweepError;
+use crate::analysis::stats::{median, Summary};
+use crate::io::run::write_csv_table;
 use crate::plot::{Figure, Legend, LineChart, LineStyle, Panel, Series, PALETTE};
-use crate::run::write_csv_table;
-use crate::simulate::EVIDENCE;
-use crate::stats::{median, Summary};
+use crate::studies::simulate::EVIDENCE;
 
 /// The paper's Simulation row: (profile, training `w`, p(I)) (Table II).
 pub const PAPER_POINTS: [(&str, f64, f64); 3] = [
@@ -464,7 +464,7 @@ pub fn summarize(out: &Path) -> Result<SummaryReport, SweepError> {
         }
     }
     let p = out.join("summary.md");
-    crate::atomic::write_atomic(&p, md.as_bytes()).map_err(|e| io(&p, e))?;
+    crate::io::atomic::write_atomic(&p, md.as_bytes()).map_err(|e| io(&p, e))?;
     files.push(p);
 
     // the figure against w: one line per group of the keys other than seed, profile and w
