@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# CI step of the Python package (called by .ci/run): build the wheel (profile `wheel`, no fat
+# LTO), install it into a fresh virtual environment with numpy, pytest and matplotlib from the
+# registry, and run python/tests. Prints pytest's summary line and the step's wall time.
+#
+# PVRNN_XTASK names the `cargo xtask` binary the bit-for-bit tests compare with; .ci/run passes
+# the one `cargo test --workspace` built (target/debug/xtask), so the comparison is not skipped.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+start=$(date +%s)
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+python3 -m venv "$work/venv"
+py="$work/venv/bin/python"
+"$py" -m pip install -q --disable-pip-version-check maturin numpy pytest matplotlib
+(cd python && "$work/venv/bin/maturin" build --quiet --profile wheel -o "$work/wheels")
+"$py" -m pip install -q --disable-pip-version-check "$work"/wheels/*.whl
+export PVRNN_REQUIRE_XTASK=${PVRNN_XTASK:+1}
+set +e
+(cd "$work" && "$py" -m pytest -q -p no:cacheprovider "$root/python/tests") > "$work/pytest.log" 2>&1
+rc=$?
+set -e
+if [ $rc -ne 0 ]; then cat "$work/pytest.log"; fi
+echo "python: $(tail -n 1 "$work/pytest.log") ($(( $(date +%s) - start )) s for the wheel build and the tests)"
+exit $rc
