@@ -264,3 +264,40 @@ def test_regressor_errors(model):
         ph.Regressor(model, "A", er_pass="other")
     with pytest.raises(ValueError, match="index 9"):
         ph.Regressor(model, 9)
+
+
+def test_ctrl_c_from_outside_stops_at_a_checkpoint(tmp_path, dataset):
+    """A real SIGINT (as Ctrl-C sends it) while `train` runs in Rust without a progress
+    callback: Python gets KeyboardInterrupt, the run resumes to the uninterrupted result."""
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    script = (
+        "import pvrnn_hri as ph\n"
+        f"ph.train({{'train': {{'epochs': 1000000, 'seed': 2, 'log_every': 20, "
+        f"'checkpoint_every': 20}}}}, {str(DATASET)!r}, {str(out)!r}, profile='rigid')\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "checkpoint.bin").exists():
+        assert proc.poll() is None and time.time() < deadline
+        time.sleep(0.05)
+    t0 = time.time()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode != 0 and "KeyboardInterrupt" in err, err
+    assert time.time() - t0 < 30
+    assert not (out / "model.bin").exists()
+    log = (out / "log.csv").read_text().splitlines()
+    stopped = int(log[-1].split(",")[0])
+    assert stopped % 20 == 0 and stopped < 1000000
+    n = stopped + 40
+    cfg = {"train": {"epochs": n, "seed": 2, "log_every": 20, "checkpoint_every": 20}}
+    resumed = ph.train(cfg, dataset, out, profile="rigid", resume=True)
+    assert resumed["finished"] and resumed["epoch"] == n
+    whole = ph.train(cfg, dataset, tmp_path / "whole", profile="rigid")
+    a = ph.Model.load(out / "model.bin").parameters()
+    b = ph.Model.load(tmp_path / "whole" / "model.bin").parameters()
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert np.array_equal(whole["log"]["loss"], resumed["log"]["loss"])
