@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix6xX};
 
 use crate::model::{FrameId, Model};
-use crate::spatial::{AbInertia, Force, Inertia, Motion, Se3, V3};
+use crate::spatial::{AbInertia, Force, Inertia, Motion, PermJoint, Se3, SignedPerm, V3};
 
 /// Per-model workspace and outputs of the algorithms.
 #[derive(Clone, Debug)]
@@ -23,6 +23,8 @@ pub struct Data {
     pub(crate) u: Vec<Force>,
     pub(crate) dinv: Vec<f64>,
     pub(crate) uu: Vec<f64>,
+    /// Joint transforms in the signed-permutation form (models whose placements allow it).
+    pub(crate) pj: Vec<PermJoint>,
     /// Joint torques (rnea, gravity_torque), q order.
     pub tau: DVector<f64>,
     /// Joint accelerations (aba), q order.
@@ -50,6 +52,15 @@ impl Data {
             u: vec![Force::zero(); n],
             dinv: vec![0.0; n],
             uu: vec![0.0; n],
+            pj: vec![
+                PermJoint {
+                    p: SignedPerm::of(&crate::spatial::M3::identity()).expect("identity"),
+                    c: 1.0,
+                    s: 0.0,
+                    t: V3::zeros(),
+                };
+                n
+            ],
             tau: DVector::zeros(n),
             ddq: DVector::zeros(n),
             mass: DMatrix::zeros(n, n),

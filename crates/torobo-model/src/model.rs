@@ -13,7 +13,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::ModelError;
-use crate::spatial::{Inertia, Se3, M3, V3};
+use crate::spatial::{Inertia, Se3, SignedPerm, M3, V3};
 
 /// The bundled Torobo URDF (spec section 1).
 pub const TOROBO_URDF: &str = include_str!("../robots/torobo.urdf");
@@ -60,6 +60,10 @@ pub struct Model {
     pub(crate) v_max: Vec<f64>,
     pub(crate) frames: Vec<Frame>,
     pub(crate) gravity: V3,
+    /// Every placement's rotation as a signed permutation, when each is one (axis-aligned
+    /// URDF joints, as the Torobo's): the algorithms then rotate by `P Rz(q)` without dense
+    /// 3 x 3 products (crba; docs/performance.md).
+    pub(crate) perm: Option<Vec<SignedPerm>>,
 }
 
 /// `None` for the world in the parent array.
@@ -456,6 +460,7 @@ fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, ModelError> {
         v_max: Vec::new(),
         frames: Vec::new(),
         gravity: V3::new(0.0, 0.0, -G0),
+        perm: None,
     };
     // q order: movable joints in document order.
     let movable: Vec<usize> = (0..robot.joints.len())
@@ -563,6 +568,11 @@ fn build(robot: &urdf_rs::Robot, file: &str) -> Result<Model, ModelError> {
     }
     frames.sort_by_key(|(l, _)| *l);
     model.frames = frames.into_iter().map(|(_, fr)| fr).collect();
+    model.perm = model
+        .placement
+        .iter()
+        .map(|p| SignedPerm::of(&p.rot))
+        .collect();
     Ok(model)
 }
 
