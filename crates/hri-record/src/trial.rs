@@ -379,21 +379,22 @@ impl TrialRecorder {
         Ok(())
     }
 
-    /// `/theta_net` (the network's output posture, rad, its joints), `/observer` and
-    /// `/latent` at a network step.
+    /// `/theta_net` (the network's output posture, rad, its joints), and `/observer` and
+    /// `/latent` when given, at a network step.
     pub fn network(
         &mut self,
         t_ns: u64,
         theta_net: &[f64],
-        observer: &ObserverSample<'_>,
+        observer: Option<&ObserverSample<'_>>,
         latent: Option<&LatentSample<'_>>,
     ) -> Result<(), RecordError> {
         self.len_check("theta_net", theta_net.len(), self.n_net)?;
         self.net.header.stamp = Time::from_nanos(t_ns);
         set(&mut self.net.position, theta_net);
         self.file.write(&mut self.ch_net, t_ns, &self.net)?;
-        self.file
-            .write_json(&mut self.ch_observer, t_ns, observer)?;
+        if let Some(o) = observer {
+            self.file.write_json(&mut self.ch_observer, t_ns, o)?;
+        }
         if let Some(l) = latent {
             self.file.write_json(&mut self.ch_latent, t_ns, l)?;
         }

@@ -70,7 +70,7 @@ fn a_trial_recording_reads_back_equal() {
                 mu: &mu,
                 sigma: &sigma,
             };
-            rec.network(t, &q[..12], &obs, Some(&lat)).unwrap();
+            rec.network(t, &q[..12], Some(&obs), Some(&lat)).unwrap();
         }
     }
     let out = rec.finish().unwrap();

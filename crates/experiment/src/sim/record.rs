@@ -1,0 +1,377 @@
+//! Recording a trial as an MCAP file (`hri_record`, `docs/recordings.md`): which trials to
+//! record (`--record-trials`), and the probe a trial loop calls at every servo tick, controller
+//! period and network step. A loop holds an `Option<Probe>`: with recording off it costs a
+//! branch per call and allocates nothing.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use hri_record::{LatentSample, ObserverSample, RecordConfig, RecordError, TfTree, TrialRecorder};
+use hybrid_ctrl::{JointMode, TickOutput};
+use mtrnn_cells::regressor::StepOutput;
+use mtrnn_cells::Network;
+use torobo_model::Plant;
+
+use crate::error::Error;
+use crate::sim::human::Human;
+
+/// One entry of a trial selection: `[PROFILE/]PAIR[:TRIAL]`, e.g. `BC:3`, `mod/BC`, `rigid/AB:0`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct Pick {
+    profile: Option<String>,
+    pair: Option<(String, String)>,
+    trial: Option<usize>,
+}
+
+/// Which trials of a study to record: `all`, or a comma-separated list of
+/// `[PROFILE/]PAIR[:TRIAL]` (PAIR: the intention then the target, e.g. `BC`; TRIAL: in the
+/// protocol 1..=3, or 0 for the playback simulation; in the simulation study the seed; a
+/// missing part matches every value).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TrialSelection {
+    picks: Vec<Pick>,
+}
+
+impl TrialSelection {
+    /// Every trial.
+    pub fn all() -> TrialSelection {
+        TrialSelection {
+            picks: vec![Pick {
+                profile: None,
+                pair: None,
+                trial: None,
+            }],
+        }
+    }
+
+    /// Parses a selection; the error names the bad entry.
+    pub fn parse(text: &str) -> Result<TrialSelection, Error> {
+        let bad = |e: &str, why: &str| Error::Argument(format!("--record-trials: '{e}': {why}"));
+        if text.trim() == "all" {
+            return Ok(TrialSelection::all());
+        }
+        let mut picks = Vec::new();
+        for e in text.split(',').map(str::trim).filter(|e| !e.is_empty()) {
+            let (profile, rest) = match e.split_once('/') {
+                Some((p, r)) => {
+                    if !crate::paper::PROFILES.iter().any(|(n, _)| *n == p) {
+                        return Err(bad(e, "the profile must be rigid, mod or flex"));
+                    }
+                    (Some(p.to_string()), r)
+                }
+                None => (None, e),
+            };
+            let (pair, trial) = match rest.split_once(':') {
+                Some((pr, t)) => {
+                    let t: usize = t.parse().map_err(|_| {
+                        bad(e, "the trial must be a number (0: the playback simulation)")
+                    })?;
+                    (pr, Some(t))
+                }
+                None => (rest, None),
+            };
+            let pair = match pair {
+                "" | "*" => None,
+                p => {
+                    let c: Vec<char> = p.chars().collect();
+                    if c.len() != 2 || !c.iter().all(|c| c.is_ascii_uppercase()) || c[0] == c[1] {
+                        return Err(bad(
+                            e,
+                            "the pair must be two different primitive letters, e.g. BC",
+                        ));
+                    }
+                    Some((c[0].to_string(), c[1].to_string()))
+                }
+            };
+            picks.push(Pick {
+                profile,
+                pair,
+                trial,
+            });
+        }
+        if picks.is_empty() {
+            return Err(bad(text, "no entry"));
+        }
+        Ok(TrialSelection { picks })
+    }
+
+    /// Whether the trial (profile name, intention label, target label, trial index) is selected.
+    pub fn contains(&self, profile: &str, intention: &str, target: &str, trial: usize) -> bool {
+        self.picks.iter().any(|p| {
+            p.profile.as_deref().is_none_or(|q| q == profile)
+                && p.pair
+                    .as_ref()
+                    .is_none_or(|(i, h)| i == intention && h == target)
+                && p.trial.is_none_or(|t| t == trial)
+        })
+    }
+}
+
+/// Where recordings go and which trials are recorded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordPlan {
+    /// The folder of the `.mcap` files (created if missing).
+    pub dir: PathBuf,
+    /// The trials.
+    pub select: TrialSelection,
+    /// Channel rates.
+    pub config: RecordConfig,
+}
+
+impl RecordPlan {
+    /// `dir` with every trial selected and the default rates.
+    pub fn new(dir: &Path, select: TrialSelection) -> RecordPlan {
+        RecordPlan {
+            dir: dir.to_path_buf(),
+            select,
+            config: RecordConfig::default(),
+        }
+    }
+
+    /// Creates the folder.
+    pub fn create_dir(&self) -> Result<(), RecordError> {
+        std::fs::create_dir_all(&self.dir).map_err(|e| RecordError::Io {
+            path: self.dir.clone(),
+            msg: e.to_string(),
+        })
+    }
+
+    /// Starts the recording `<dir>/<name>.mcap` with the metadata `entries`.
+    pub fn start(
+        &self,
+        name: &str,
+        n_net: usize,
+        entries: BTreeMap<String, String>,
+    ) -> Result<Probe, RecordError> {
+        let path = self.dir.join(format!("{name}.mcap"));
+        let rec = TrialRecorder::create(
+            &path,
+            TfTree::torobo()?,
+            n_net,
+            self.config.clone(),
+            entries,
+        )?;
+        Ok(Probe::new(rec))
+    }
+}
+
+/// The recorder of one trial as the loops call it; times are the plant's clock minus the
+/// trial's start. A write error inside a servo tick (a closure that cannot fail) is kept and
+/// returned by the next fallible call.
+pub struct Probe {
+    rec: TrialRecorder,
+    t0: f64,
+    err: Option<hri_record::RecordError>,
+    mu: Vec<Vec<f64>>,
+    sigma: Vec<Vec<f64>>,
+    head: Vec<f32>,
+    d32: Vec<f32>,
+    zeros: Vec<f64>,
+}
+
+impl std::fmt::Debug for Probe {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Probe").field("rec", &self.rec).finish()
+    }
+}
+
+fn ns(t: f64) -> u64 {
+    (t.max(0.0) * 1e9).round() as u64
+}
+
+impl Probe {
+    fn new(rec: TrialRecorder) -> Probe {
+        Probe {
+            rec,
+            t0: 0.0,
+            err: None,
+            mu: Vec::new(),
+            sigma: Vec::new(),
+            head: Vec::new(),
+            d32: Vec::new(),
+            zeros: Vec::new(),
+        }
+    }
+
+    /// Sets the trial's start (plant time, s): recording times count from it.
+    pub fn set_start(&mut self, t0: f64) {
+        self.t0 = t0;
+    }
+
+    fn t(&self, plant_time: f64) -> u64 {
+        ns(plant_time - self.t0)
+    }
+
+    fn keep(&mut self, r: Result<(), hri_record::RecordError>) {
+        if let (Err(e), None) = (r, &self.err) {
+            self.err = Some(e);
+        }
+    }
+
+    fn check(&mut self) -> Result<(), RecordError> {
+        match self.err.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// A servo tick, before the plant steps: `/joint_states` (sensed angles and torques, the
+    /// plant's velocities), `/tf`, and the human's wrenches (zero without a human).
+    pub fn tick(&mut self, plant: &Plant, human: Option<&Human>) {
+        let (f, m) = match human {
+            Some(h) => (h.last_force_vectors(), h.last_torque_vectors()),
+            None => Default::default(),
+        };
+        let arr = |v: &nalgebra::Vector3<f64>| [v.x, v.y, v.z];
+        self.tick_with(plant, (arr(&f[0]), arr(&m[0])), (arr(&f[1]), arr(&m[1])));
+    }
+
+    /// [`Probe::tick`] with the wrenches (force N, couple N m, world axes) on the left and
+    /// right wrists given.
+    pub fn tick_with(
+        &mut self,
+        plant: &Plant,
+        left: ([f64; 3], [f64; 3]),
+        right: ([f64; 3], [f64; 3]),
+    ) {
+        let t = self.t(plant.time());
+        let (q, tau) = plant.sensed();
+        let r = self.rec.sensors(t, q, plant.v(), tau);
+        self.keep(r);
+        let r = self.rec.wrenches(t, left, right);
+        self.keep(r);
+    }
+
+    /// `/joint_states` and `/tf` of a posture without a plant (the network's output drawn as
+    /// the robot): angles `q` (all joints, rad), zero velocities and torques, at `time` s.
+    pub fn posture(&mut self, time: f64, q: &[f64]) -> Result<(), RecordError> {
+        self.check()?;
+        let t = self.t(time);
+        self.zeros.resize(q.len(), 0.0);
+        self.rec.sensors(t, q, &self.zeros, &self.zeros)
+    }
+
+    /// A controller period: `/target`, `/tau_ext`, `/compliant_joints`.
+    pub fn period(&mut self, plant_time: f64, out: &TickOutput) -> Result<(), RecordError> {
+        self.check()?;
+        let t = self.t(plant_time);
+        self.rec.controller(
+            t,
+            &out.theta_star,
+            &out.tau_ext_hat,
+            out.mode.iter().map(|m| *m == JointMode::Compliant),
+        )?;
+        Ok(())
+    }
+
+    /// A network step (0-based `step`) at plant time `plant_time`: `/theta_net`, `/observer`,
+    /// and `/latent` from the regressor's output and the prior of the generation step
+    /// (`mu = tanh(W_mu^p d + b_mu^p)`, `sigma = exp(W_sigma^p d + b_sigma^p)` at the window-end
+    /// state).
+    pub fn network(
+        &mut self,
+        plant_time: f64,
+        obs: &ObserverSample<'_>,
+        out: &StepOutput,
+        net: &Network<f32>,
+    ) -> Result<(), RecordError> {
+        self.network_with(plant_time, Some(obs), obs.step, out, net)
+    }
+
+    /// [`Probe::network`] with the observer's classes optional (a study without an observer)
+    /// and the 1-based network step given.
+    pub fn network_with(
+        &mut self,
+        plant_time: f64,
+        obs: Option<&ObserverSample<'_>>,
+        step: usize,
+        out: &StepOutput,
+        net: &Network<f32>,
+    ) -> Result<(), RecordError> {
+        self.check()?;
+        let t = self.t(plant_time);
+        prior_head(
+            net,
+            &out.d_window_end,
+            &mut self.head,
+            &mut self.d32,
+            &mut self.mu,
+            &mut self.sigma,
+        );
+        let lat = LatentSample {
+            step,
+            regressed: out.regressed,
+            loss: out.regressed.then_some(out.loss),
+            d: &out.d_window_end,
+            d_generated: &out.d_generated,
+            mu: &self.mu,
+            sigma: &self.sigma,
+        };
+        self.rec.network(t, &out.theta_net, obs, Some(&lat))?;
+        Ok(())
+    }
+
+    /// Writes the summary and moves the file into place.
+    pub fn finish(mut self) -> Result<PathBuf, RecordError> {
+        self.check()?;
+        self.rec.finish()
+    }
+}
+
+/// The prior's mean and standard deviation of every layer at the states `d`.
+fn prior_head(
+    net: &Network<f32>,
+    d: &[Vec<f64>],
+    head: &mut Vec<f32>,
+    d32: &mut Vec<f32>,
+    mu: &mut Vec<Vec<f64>>,
+    sigma: &mut Vec<Vec<f64>>,
+) {
+    let nl = net.config.layers.len().min(d.len());
+    mu.resize_with(nl, Vec::new);
+    sigma.resize_with(nl, Vec::new);
+    for k in 0..nl {
+        let (dk, z) = (net.config.layers[k].d, net.config.layers[k].z);
+        let ll = &net.layout.layers[k];
+        d32.clear();
+        d32.extend(d[k].iter().map(|&v| v as f32));
+        head.clear();
+        head.resize(2 * z, 0.0);
+        // W_head is 4z x d, column-major: rows 0..z are W_mu^p, z..2z are W_sigma^p.
+        for c in 0..dk.min(d32.len()) {
+            let col = &net.params[ll.w_head + c * 4 * z..ll.w_head + c * 4 * z + 2 * z];
+            for (h, w) in head.iter_mut().zip(col) {
+                *h += w * d32[c];
+            }
+        }
+        let b = &net.params[ll.b_head..ll.b_head + 2 * z];
+        mu[k].clear();
+        sigma[k].clear();
+        for r in 0..z {
+            mu[k].push(((head[r] + b[r]) as f64).tanh());
+            sigma[k].push(((head[z + r] + b[z + r]) as f64).exp());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn selections_parse_and_match() {
+        let s = TrialSelection::parse("BC:3, mod/AB, rigid/CA:0").unwrap();
+        assert!(s.contains("flex", "B", "C", 3));
+        assert!(!s.contains("flex", "B", "C", 2));
+        assert!(s.contains("mod", "A", "B", 1));
+        assert!(!s.contains("rigid", "A", "B", 1));
+        assert!(s.contains("rigid", "C", "A", 0));
+        assert!(TrialSelection::parse("all")
+            .unwrap()
+            .contains("mod", "A", "C", 2));
+        for bad in ["BB:1", "B:1", "BC:-1", "soft/BC", "BC:x", ""] {
+            let e = TrialSelection::parse(bad).unwrap_err().to_string();
+            assert!(e.contains("--record-trials"), "{bad}: {e}");
+        }
+    }
+}
