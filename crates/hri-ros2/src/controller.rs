@@ -40,8 +40,8 @@ use torobo_model::{rnea, Data, Model, Plant, PlantConfig};
 use crate::joints::{arm_joint_names, torobo_joint_names, JointMap, MessageError, Needs, Sample};
 use crate::msg::{Float64MultiArray, Header, JointState, StringMsg, Time};
 use crate::transport::{
-    deadline, idle, reliable_qos, stopped, Keep, Pub, RosClock, RosNode, Sub,
-    FLOAT64_MULTI_ARRAY, JOINT_STATE, STRING,
+    deadline, idle, reliable_qos, stopped, Keep, Pub, RosClock, RosNode, Sub, FLOAT64_MULTI_ARRAY,
+    JOINT_STATE, STRING,
 };
 use crate::Ros2Error;
 
@@ -136,7 +136,10 @@ impl ControllerNodeConfig {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Ros2Error::config(key, format!("{v} must be finite and > 0")))
+                Err(Ros2Error::config(
+                    key,
+                    format!("{v} must be finite and > 0"),
+                ))
             }
         };
         pos("stale_timeout_s", self.stale_timeout_s)?;
@@ -184,8 +187,8 @@ pub enum NetworkState {
 pub struct ControllerStatus {
     /// Node name.
     pub node: String,
-    /// ROS time of the period end, s (NaN before the first sample).
-    pub stamp: f64,
+    /// ROS time of the period end, s (null in the status published between periods).
+    pub stamp: Option<f64>,
     /// Controller ticks so far.
     pub ticks: u64,
     /// Periods held so far.
@@ -249,7 +252,10 @@ pub struct ControllerCore {
     next_tick_ns: i64,
     period_ns: i64,
     first_q: [f64; N_JOINTS],
-    theta_net: Option<([f64; N_LEARNED], i64)>,
+    /// The newest `/theta_net` values by stamp (at most a few): a period ending at `T` uses the
+    /// newest stamped before `T`, so one that arrives early (computed from the sample at `T`)
+    /// waits for the next period, as in the in-process loop.
+    theta_nets: std::collections::VecDeque<([f64; N_LEARNED], i64)>,
     network: NetworkState,
     hold_posture: [f64; N_LEARNED],
     last_command: Option<[f64; N_JOINTS]>,
@@ -298,7 +304,7 @@ impl ControllerCore {
             next_tick_ns: 0,
             period_ns,
             first_q: [0.0; N_JOINTS],
-            theta_net: None,
+            theta_nets: std::collections::VecDeque::new(),
             network: NetworkState::Waiting,
             hold_posture: [0.0; N_LEARNED],
             last_command: None,
@@ -439,8 +445,11 @@ impl ControllerCore {
         match self.arm_map.read(msg, needs, &mut q, &mut v, &mut t) {
             Ok(()) => {
                 let stamp = msg.header.stamp.to_nanos();
-                if self.theta_net.is_none_or(|(_, s)| stamp >= s) {
-                    self.theta_net = Some((q, stamp));
+                if self.theta_nets.back().is_none_or(|&(_, s)| stamp > s) {
+                    self.theta_nets.push_back((q, stamp));
+                    while self.theta_nets.len() > 8 {
+                        self.theta_nets.pop_front();
+                    }
                 }
                 true
             }
@@ -454,7 +463,14 @@ impl ControllerCore {
 
     /// The stamp of the newest `/theta_net`, ns.
     pub fn theta_net_stamp(&self) -> Option<i64> {
-        self.theta_net.map(|(_, s)| s)
+        self.theta_nets.back().map(|&(_, s)| s)
+    }
+
+    /// The newest `/theta_net` stamped before `end_ns`; older ones are dropped.
+    fn theta_net_before(&mut self, end_ns: i64) -> Option<([f64; N_LEARNED], i64)> {
+        let k = self.theta_nets.iter().rposition(|&(_, s)| s < end_ns)?;
+        self.theta_nets.drain(..k);
+        self.theta_nets.front().copied()
     }
 
     /// The network step whose `/theta_net` the current period needs in lock-step (the latest
@@ -473,7 +489,7 @@ impl ControllerCore {
 
     fn arm_reference(&mut self, now_ns: i64, theta_hat: &[f64; N_JOINTS]) -> [f64; N_LEARNED] {
         let timeout = secs_to_ns(self.cfg.theta_net_timeout_s);
-        match self.theta_net {
+        match self.theta_net_before(now_ns) {
             None => {
                 self.network = NetworkState::Waiting;
                 std::array::from_fn(|j| self.first_q[j])
@@ -526,7 +542,8 @@ impl ControllerCore {
                 let safe = if safe.is_finite() {
                     safe
                 } else {
-                    self.last_command.map_or(p.q[j].clamp(lo[j], hi[j]), |c| c[j])
+                    self.last_command
+                        .map_or(p.q[j].clamp(lo[j], hi[j]), |c| c[j])
                 };
                 if safe.to_bits() != cmd[j].to_bits() {
                     self.guarded += 1;
@@ -588,7 +605,7 @@ impl ControllerCore {
         let o = self.ctrl.output();
         ControllerStatus {
             node: self.cfg.node_name.clone(),
-            stamp: out.map_or(f64::NAN, |p| p.stamp_ns as f64 * 1e-9),
+            stamp: out.map(|p| p.stamp_ns as f64 * 1e-9),
             ticks: self.ctrl.output().tick + u64::from(self.samples > 1),
             held: self.held,
             hold: out.and_then(|p| p.hold),
@@ -627,7 +644,11 @@ impl ControllerNode {
         let mut node = RosNode::new(&cfg.node_name, cfg.domain_id)?;
         let clock = RosClock::new(&mut node, cfg.use_sim_time)?;
         let t = &cfg.topics;
-        let js = node.subscription(&t.joint_states, JOINT_STATE, reliable_qos(200, Keep::Volatile))?;
+        let js = node.subscription(
+            &t.joint_states,
+            JOINT_STATE,
+            reliable_qos(200, Keep::Volatile),
+        )?;
         let net = node.subscription(
             &t.theta_net,
             JOINT_STATE,
@@ -836,8 +857,13 @@ mod tests {
         let s = c.status(None);
         assert_eq!(s.rejected, 10);
         assert!(s.last_error.unwrap().contains("NaN"));
-        // The grid goes on with good samples.
-        assert_eq!(feed(&mut c, 21, 30, &q).len(), 1);
+        // The grid goes on with good samples: the period ending at 20 ms (whose samples were
+        // all rejected) is ticked on the first good one, then the one ending at 30 ms.
+        let outs = feed(&mut c, 21, 30, &q);
+        assert_eq!(
+            outs.iter().map(|o| o.stamp_ns).collect::<Vec<_>>(),
+            [20_000_000, 30_000_000]
+        );
     }
 
     #[test]

@@ -65,6 +65,8 @@ pub enum MessageError {
 #[derive(Clone, Debug)]
 pub struct JointMap {
     expected: Vec<String>,
+    /// Names not in `expected` are ignored instead of rejected.
+    allow_extra: bool,
     last_names: Vec<String>,
     /// perm[k] = index in the message of expected joint k.
     perm: Vec<usize>,
@@ -84,8 +86,18 @@ impl JointMap {
     pub fn new(expected: Vec<String>) -> Self {
         Self {
             expected,
+            allow_extra: false,
             last_names: Vec::new(),
             perm: Vec::new(),
+        }
+    }
+
+    /// A map onto `expected` that ignores the other joints of a message (a node that reads a
+    /// subset of the robot, like the network's 12 arm joints of `/joint_states`).
+    pub fn subset(expected: Vec<String>) -> Self {
+        Self {
+            allow_extra: true,
+            ..Self::new(expected)
         }
     }
 
@@ -99,7 +111,7 @@ impl JointMap {
             return Ok(());
         }
         for (i, n) in names.iter().enumerate() {
-            if !self.expected.contains(n) {
+            if !self.allow_extra && !self.expected.contains(n) {
                 return Err(MessageError::UnknownJoint(n.clone()));
             }
             if names[..i].contains(n) {
@@ -229,19 +241,37 @@ mod tests {
             velocity: true,
             effort: true,
         };
-        m.read(&msg(&["b", "a"], vec![2.0, 1.0]), needs, &mut q, &mut v, &mut t)
-            .unwrap();
+        m.read(
+            &msg(&["b", "a"], vec![2.0, 1.0]),
+            needs,
+            &mut q,
+            &mut v,
+            &mut t,
+        )
+        .unwrap();
         assert_eq!(q, [1.0, 2.0]);
         let e = m
             .read(&msg(&["a"], vec![1.0]), needs, &mut q, &mut v, &mut t)
             .unwrap_err();
         assert_eq!(e, MessageError::MissingJoint("b".into()));
         let e = m
-            .read(&msg(&["a", "c"], vec![1.0, 0.0]), needs, &mut q, &mut v, &mut t)
+            .read(
+                &msg(&["a", "c"], vec![1.0, 0.0]),
+                needs,
+                &mut q,
+                &mut v,
+                &mut t,
+            )
             .unwrap_err();
         assert_eq!(e, MessageError::UnknownJoint("c".into()));
         let e = m
-            .read(&msg(&["a", "a"], vec![1.0, 0.0]), needs, &mut q, &mut v, &mut t)
+            .read(
+                &msg(&["a", "a"], vec![1.0, 0.0]),
+                needs,
+                &mut q,
+                &mut v,
+                &mut t,
+            )
             .unwrap_err();
         assert_eq!(e, MessageError::DuplicateJoint("a".into()));
         let e = m
@@ -253,7 +283,9 @@ mod tests {
                 &mut t,
             )
             .unwrap_err();
-        assert!(matches!(e, MessageError::NonFinite { field: "position", ref joint, .. } if joint == "b"));
+        assert!(
+            matches!(e, MessageError::NonFinite { field: "position", ref joint, .. } if joint == "b")
+        );
         let mut bad = msg(&["a", "b"], vec![1.0, 2.0]);
         bad.effort.pop();
         let e = m.read(&bad, needs, &mut q, &mut v, &mut t).unwrap_err();
@@ -267,6 +299,23 @@ mod tests {
         );
         // The rejected messages left the last good values.
         assert_eq!(q, [1.0, 2.0]);
+        // A subset map ignores other joints but still needs its own.
+        let mut sub = JointMap::subset(vec!["b".into()]);
+        let mut q1 = [0.0];
+        let (mut v1, mut t1) = ([0.0], [0.0]);
+        sub.read(
+            &msg(&["a", "b"], vec![1.0, 2.0]),
+            needs,
+            &mut q1,
+            &mut v1,
+            &mut t1,
+        )
+        .unwrap();
+        assert_eq!(q1, [2.0]);
+        let e = sub
+            .read(&msg(&["a"], vec![1.0]), needs, &mut q1, &mut v1, &mut t1)
+            .unwrap_err();
+        assert_eq!(e, MessageError::MissingJoint("b".into()));
     }
 
     #[test]

@@ -30,5 +30,6 @@ pub mod trial;
 
 pub use controller::{ControllerCore, ControllerNode, ControllerNodeConfig};
 pub use error::Ros2Error;
+pub use mtrnn_cells::model_file::Model;
 pub use network::{NetworkCore, NetworkNode, NetworkNodeConfig};
 pub use sim_robot::{SimRobotConfig, SimRobotNode};

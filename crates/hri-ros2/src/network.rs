@@ -102,8 +102,8 @@ pub struct LatentState {
     pub loss: Option<f64>,
     /// Its reconstruction term.
     pub recon: Option<f64>,
-    /// Unweighted KL per layer.
-    pub kl: Vec<f64>,
+    /// Unweighted KL per layer (null when not regressed).
+    pub kl: Vec<Option<f64>>,
     /// `d` per layer at the window end (the state theta_net was generated from).
     pub d_window_end: Vec<Vec<f64>>,
     /// `d` per layer after the generation step.
@@ -138,9 +138,15 @@ pub struct NetworkCore {
 impl NetworkCore {
     /// A regressor on `model`; validates the configuration.
     pub fn new(model: &Model, cfg: NetworkNodeConfig) -> Result<Self, Ros2Error> {
-        for (key, v, min) in [("period_s", cfg.period_s, 1e-3), ("start_s", cfg.start_s, 0.0)] {
+        for (key, v, min) in [
+            ("period_s", cfg.period_s, 1e-3),
+            ("start_s", cfg.start_s, 0.0),
+        ] {
             if !(v.is_finite() && v >= min) {
-                return Err(Ros2Error::config(key, format!("{v} must be finite and >= {min}")));
+                return Err(Ros2Error::config(
+                    key,
+                    format!("{v} must be finite and >= {min}"),
+                ));
             }
         }
         if model.net.layout.n_out == 0 || model.net.code.n_joints() != N_LEARNED {
@@ -157,7 +163,7 @@ impl NetworkCore {
         Ok(Self {
             cfg,
             reg,
-            map: JointMap::new(arm_joint_names()),
+            map: JointMap::subset(arm_joint_names()),
             next_ns: None,
             rejected: 0,
             samples: 0,
@@ -220,7 +226,7 @@ impl NetworkCore {
             regressed: out.regressed,
             loss: finite(out.loss),
             recon: finite(out.recon),
-            kl: out.kl.clone(),
+            kl: out.kl.iter().map(|&k| finite(k)).collect(),
             d_window_end: out.d_window_end.clone(),
             d_generated: out.d_generated.clone(),
         };
@@ -258,7 +264,11 @@ impl NetworkNode {
             JOINT_STATE,
             reliable_qos(200, Keep::Volatile),
         )?;
-        let theta = node.publisher(&t.theta_net, JOINT_STATE, reliable_qos(10, Keep::TransientLocal))?;
+        let theta = node.publisher(
+            &t.theta_net,
+            JOINT_STATE,
+            reliable_qos(10, Keep::TransientLocal),
+        )?;
         let latent = node.publisher(&t.latent, STRING, reliable_qos(10, Keep::TransientLocal))?;
         let status = node.publisher(&t.status, STRING, reliable_qos(10, Keep::TransientLocal))?;
         Ok(Self {

@@ -221,7 +221,11 @@ impl SimRobotNode {
         }
         let mut node = RosNode::new(&cfg.node_name, cfg.domain_id)?;
         let t = &cfg.topics;
-        let js = node.publisher(&t.joint_states, JOINT_STATE, reliable_qos(200, Keep::Volatile))?;
+        let js = node.publisher(
+            &t.joint_states,
+            JOINT_STATE,
+            reliable_qos(200, Keep::Volatile),
+        )?;
         let clock = node.publisher(&t.clock, CLOCK, reliable_qos(10, Keep::Volatile))?;
         let cmd = node.subscription(
             &t.commands,
@@ -297,7 +301,9 @@ impl SimRobotNode {
             Some(format!("{} values for {N_JOINTS} joints", data.len()))
         } else if let Some(j) = data.iter().position(|x| !x.is_finite()) {
             Some(format!("joint '{}' is {}", self.names[j], data[j]))
-        } else if let Some(j) = (0..N_JOINTS).find(|&j| data[j] < self.lo[j] || data[j] > self.hi[j]) {
+        } else if let Some(j) =
+            (0..N_JOINTS).find(|&j| data[j] < self.lo[j] || data[j] > self.hi[j])
+        {
             self.report.outside_limits += 1;
             Some(format!(
                 "joint '{}' target {} outside [{}, {}]",
@@ -316,7 +322,8 @@ impl SimRobotNode {
         }
         let sensed = self.plant.sensed().0;
         for j in 0..N_JOINTS {
-            self.report.max_correction = self.report.max_correction.max((data[j] - sensed[j]).abs());
+            self.report.max_correction =
+                self.report.max_correction.max((data[j] - sensed[j]).abs());
         }
         self.plant
             .set_target(data)

@@ -69,8 +69,8 @@ impl RosNode {
         }
         let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
             .map_err(|e| Ros2Error::dds(format!("context (domain {domain_id})"), e))?;
-        let node_name =
-            NodeName::new("/", name).map_err(|e| Ros2Error::config("node name", format!("{e:?}")))?;
+        let node_name = NodeName::new("/", name)
+            .map_err(|e| Ros2Error::config("node name", format!("{e:?}")))?;
         let node = context
             .new_node(
                 node_name,

@@ -169,9 +169,21 @@ pub fn run_dds_trial(
 
     // The recorder first, so it hears everything.
     let mut rec = RosNode::new("hri_trial_recorder", domain)?;
-    let latent = rec.subscription::<StringMsg>(&latent_topic, STRING, reliable_qos(1000, Keep::TransientLocal))?;
-    let tau = rec.subscription::<JointState>(&tau_topic, JOINT_STATE, reliable_qos(1000, Keep::Volatile))?;
-    let status = rec.subscription::<StringMsg>(&status_topic, STRING, reliable_qos(1000, Keep::TransientLocal))?;
+    let latent = rec.subscription::<StringMsg>(
+        &latent_topic,
+        STRING,
+        reliable_qos(1000, Keep::TransientLocal),
+    )?;
+    let tau = rec.subscription::<JointState>(
+        &tau_topic,
+        JOINT_STATE,
+        reliable_qos(1000, Keep::Volatile),
+    )?;
+    let status = rec.subscription::<StringMsg>(
+        &status_topic,
+        STRING,
+        reliable_qos(1000, Keep::TransientLocal),
+    )?;
 
     let mut ctrl = ControllerNode::new(nodes.controller)?;
     let mut net = NetworkNode::new(model, nodes.network)?;
@@ -191,7 +203,9 @@ pub fn run_dds_trial(
         let mut efforts: BTreeMap<i64, f64> = BTreeMap::new();
         let mut last_status = None;
         let until = Instant::now() + Duration::from_secs_f64(timeout_s);
-        let want: Vec<i64> = (0..steps as i64).map(|n| start_ns + n * period_ns).collect();
+        let want: Vec<i64> = (0..steps as i64)
+            .map(|n| start_ns + n * period_ns)
+            .collect();
         let complete = |l: &BTreeMap<i64, LatentState>, e: &BTreeMap<i64, f64>| {
             want.iter()
                 .all(|t| l.contains_key(t) && e.contains_key(&(t + period_ns)))
@@ -217,7 +231,7 @@ pub fn run_dds_trial(
             while let Some(m) = status.take()? {
                 got = true;
                 if let Ok(s) = serde_json::from_str::<ControllerStatus>(&m.data) {
-                    if s.stamp.is_finite() {
+                    if s.stamp.is_some() {
                         last_status = Some(s);
                     }
                 }
@@ -233,7 +247,9 @@ pub fn run_dds_trial(
                 }
             }
             if Instant::now() > until {
-                error = Some(format!("no complete trial within {timeout_s} s of wall time"));
+                error = Some(format!(
+                    "no complete trial within {timeout_s} s of wall time"
+                ));
                 break;
             }
             if !got {

@@ -15,9 +15,9 @@ mod common;
 use experiment::studies::protocol::{trial_seed, ProtocolConfig, TrialKind, TrialSpec};
 use hri_ros2::trial::{run_dds_trial, run_in_process, trial_nodes};
 
-/// Network steps of the trial (the paper's trial has 300; 60 steps = 15 s of simulated time
-/// keep the test near 30 s on a loaded 2-core machine).
-const STEPS: usize = 60;
+/// Network steps of the trial: the paper's 300 (75 s of simulated time; about 15 s of wall
+/// time here, measured with the test's own output).
+const STEPS: usize = 300;
 
 #[test]
 fn dds_trial_matches_in_process_trial() {
@@ -43,6 +43,14 @@ fn dds_trial_matches_in_process_trial() {
     let mut max_hat = 0.0f64;
     let mut max_eff = 0.0f64;
     let mut to_target = 0;
+    if let Some(n) = (0..STEPS).find(|&n| local[n] != dds.steps[n]) {
+        eprintln!(
+            "first difference at step {}: local {:?}\n dds {:?}",
+            n + 1,
+            local[n],
+            dds.steps[n]
+        );
+    }
     for (n, (a, b)) in local.iter().zip(&dds.steps).enumerate() {
         let ca = s.observer.classify(&a.theta_net).unwrap();
         let cb = s.observer.classify(&b.theta_net).unwrap();

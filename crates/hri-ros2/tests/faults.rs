@@ -131,7 +131,7 @@ fn stale_joint_states_hold_the_last_safe_target() {
         probe.wait(2.0, |p| {
             p.statuses
                 .iter()
-                .any(|s| s.hold == Some(HoldReason::Stale) && s.stamp > 1.5)
+                .any(|s| s.hold == Some(HoldReason::Stale) && s.stamp.is_some_and(|t| t > 1.5))
         });
         stop.store(true, Ordering::Relaxed);
         hc.join().unwrap().unwrap();
@@ -141,7 +141,7 @@ fn stale_joint_states_hold_the_last_safe_target() {
     let computed: Vec<&ControllerStatus> = probe
         .statuses
         .iter()
-        .filter(|s| s.stamp.is_finite() && s.hold.is_none())
+        .filter(|s| s.stamp.is_some() && s.hold.is_none())
         .collect();
     let stale: Vec<&ControllerStatus> = probe
         .statuses
@@ -150,11 +150,14 @@ fn stale_joint_states_hold_the_last_safe_target() {
         .collect();
     assert!(computed.len() >= 50, "{} computed periods", computed.len());
     assert!(
-        computed.iter().all(|s| s.stamp <= 0.8 + 1e-9),
+        computed.iter().all(|s| s.stamp.unwrap() <= 0.8 + 1e-9),
         "a period after the stop was computed"
     );
     assert!(!stale.is_empty(), "no stale report");
-    let first_stale = stale.iter().map(|s| s.stamp).fold(f64::INFINITY, f64::min);
+    let first_stale = stale
+        .iter()
+        .filter_map(|s| s.stamp)
+        .fold(f64::INFINITY, f64::min);
     assert!(
         (0.8..=0.8 + 0.05 + 0.05).contains(&first_stale),
         "stale reported at {first_stale} s"
@@ -165,7 +168,10 @@ fn stale_joint_states_hold_the_last_safe_target() {
     let last_safe = probe.commands[n_computed - 1].clone();
     assert!(probe.commands.len() > n_computed, "no held commands");
     for c in &probe.commands[n_computed..] {
-        assert_eq!(c, &last_safe, "a held command differs from the last safe target");
+        assert_eq!(
+            c, &last_safe,
+            "a held command differs from the last safe target"
+        );
     }
     assert_eq!(report.rejected, 0);
 }
@@ -189,13 +195,21 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
     let stop = Arc::new(AtomicBool::new(false));
     let (mut probe, mut pubn) = Probe::new(domain);
     let js = pubn
-        .publisher::<JointState>("/joint_states", JOINT_STATE, reliable_qos(200, Keep::Volatile))
+        .publisher::<JointState>(
+            "/joint_states",
+            JOINT_STATE,
+            reliable_qos(200, Keep::Volatile),
+        )
         .unwrap();
     let clock = pubn
         .publisher::<Clock>("/clock", CLOCK, reliable_qos(10, Keep::Volatile))
         .unwrap();
     let net = pubn
-        .publisher::<JointState>("/theta_net", JOINT_STATE, reliable_qos(10, Keep::TransientLocal))
+        .publisher::<JointState>(
+            "/theta_net",
+            JOINT_STATE,
+            reliable_qos(10, Keep::TransientLocal),
+        )
         .unwrap();
     let mut ctrl = ControllerNode::new(ControllerNodeConfig {
         domain_id: domain,
@@ -211,23 +225,31 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
         let st = &stop;
         let hc = s.spawn(move || ctrl.run(st));
         // Start-up: repeat the t = 0 sample until the controller has heard it.
-        let ok = probe.wait(30.0, |p| p.statuses.iter().any(|s| s.samples >= 1));
-        if !ok {
-            let _ = js.publish(sample(0, &names, &q));
+        let until = Instant::now() + Duration::from_secs(60);
+        loop {
+            js.publish(sample(0, &names, &q)).unwrap();
+            if probe.wait(0.05, |p| p.statuses.iter().any(|s| s.samples >= 1)) {
+                break;
+            }
             assert!(
-                probe.wait(30.0, |p| {
-                    let _ = js.publish(sample(0, &names, &q));
-                    p.statuses.iter().any(|s| s.samples >= 1)
-                }),
+                Instant::now() < until,
                 "the controller never heard /joint_states"
             );
         }
         // Two good periods: two commands.
-        clock.publish(Clock { clock: Time::from_nanos(0) }).unwrap();
+        clock
+            .publish(Clock {
+                clock: Time::from_nanos(0),
+            })
+            .unwrap();
         for k in 1..=20 {
             js.publish(sample(k * 1_000_000, &names, &q)).unwrap();
         }
-        assert!(probe.wait(20.0, |p| p.commands.len() == 2), "{} commands", probe.commands.len());
+        assert!(
+            probe.wait(20.0, |p| p.commands.len() == 2),
+            "{} commands",
+            probe.commands.len()
+        );
         let rejected_before = probe.statuses.last().unwrap().rejected;
         // A period of samples with a NaN: each is rejected, no command.
         let mut bad = q.clone();
@@ -247,7 +269,8 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
         short_names.remove(5);
         let mut short_q = q.clone();
         short_q.remove(5);
-        js.publish(sample(31_000_000, &short_names, &short_q)).unwrap();
+        js.publish(sample(31_000_000, &short_names, &short_q))
+            .unwrap();
         // A theta_net with a NaN: rejected.
         let mut arm = q[..12].to_vec();
         arm[0] = f64::NAN;
@@ -259,12 +282,20 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
         probe.wait(0.5, |_| false);
         let last = probe.statuses.last().unwrap();
         assert!(last.rejected >= st_nan.rejected + 2);
-        assert_eq!(probe.commands.len(), 2, "a rejected message produced a command");
+        assert_eq!(
+            probe.commands.len(),
+            2,
+            "a rejected message produced a command"
+        );
         // Good samples again: the controller goes on from the last good one.
         for k in 32..=40 {
             js.publish(sample(k * 1_000_000, &names, &q)).unwrap();
         }
-        assert!(probe.wait(20.0, |p| p.commands.len() == 3), "{} commands", probe.commands.len());
+        assert!(
+            probe.wait(20.0, |p| p.commands.len() == 3),
+            "{} commands",
+            probe.commands.len()
+        );
         assert!(probe.commands.iter().all(|c| inside_limits(c)));
         stop.store(true, Ordering::Relaxed);
         hc.join().unwrap().unwrap();
@@ -304,7 +335,10 @@ fn network_restart_keeps_the_robot_safe() {
         q0,
         real_time_factor: 1.0,
         duration_s: 5.0,
-        wait_ready: vec!["/hri_controller/status".into(), "/hri_network/status".into()],
+        wait_ready: vec![
+            "/hri_controller/status".into(),
+            "/hri_network/status".into(),
+        ],
         human: Some(SimHumanConfig {
             human: experiment::sim::human::HumanConfig::default(),
             target: s.prims[s.class("C")].clone(),
@@ -330,13 +364,18 @@ fn network_restart_keeps_the_robot_safe() {
         });
         let hs = sc.spawn(move || sim.run(st));
         assert!(
-            probe.wait(60.0, |p| p.statuses.iter().any(|s| s.network == NetworkState::Ok && s.stamp > 1.0)),
+            probe.wait(60.0, |p| p.statuses.iter().any(|s| s.network
+                == NetworkState::Ok
+                && s.stamp.is_some_and(|t| t > 1.0))),
             "the network never came up"
         );
         net_stop.store(true, Ordering::Relaxed);
         hn.join().unwrap();
         assert!(
-            probe.wait(30.0, |p| p.statuses.iter().any(|s| s.network == NetworkState::Stale)),
+            probe.wait(30.0, |p| p
+                .statuses
+                .iter()
+                .any(|s| s.network == NetworkState::Stale)),
             "the controller did not notice the network's absence"
         );
         let restart = Arc::new(AtomicBool::new(false));
@@ -350,12 +389,12 @@ fn network_restart_keeps_the_robot_safe() {
             .iter()
             .find(|s| s.network == NetworkState::Stale)
             .unwrap()
-            .stamp;
+            .stamp
+            .unwrap_or(0.0);
         assert!(
-            probe.wait(60.0, |p| p
-                .statuses
-                .iter()
-                .any(|s| s.network == NetworkState::Ok && s.stamp > stale_at)),
+            probe.wait(60.0, |p| p.statuses.iter().any(|s| s.network
+                == NetworkState::Ok
+                && s.stamp.is_some_and(|t| t > stale_at))),
             "the controller did not take the restarted network's theta_net"
         );
         let report = hs.join().unwrap().unwrap();
@@ -370,15 +409,13 @@ fn network_restart_keeps_the_robot_safe() {
     assert_eq!(report.rejected, 0, "{report:?}");
     assert_eq!(report.outside_limits, 0);
     assert!(probe.commands.iter().all(|c| inside_limits(c)));
-    let mut stamps: Vec<f64> = probe
-        .statuses
-        .iter()
-        .filter(|s| s.stamp.is_finite())
-        .map(|s| s.stamp)
-        .collect();
+    let mut stamps: Vec<f64> = probe.statuses.iter().filter_map(|s| s.stamp).collect();
     stamps.dedup();
     let gap = stamps.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
-    assert!(gap < 0.2 + 1e-9, "a gap of {gap} s without a controller period");
+    assert!(
+        gap < 0.2 + 1e-9,
+        "a gap of {gap} s without a controller period"
+    );
     let held = probe.statuses.iter().filter(|s| s.hold.is_some()).count();
     eprintln!(
         "restart: {} periods, {} held, largest gap {gap:.3} s, {} commands applied",

@@ -21,8 +21,10 @@ pub fn setup() -> Setup {
         .iter()
         .map(|l| ds.sequence(l).unwrap().values().to_vec())
         .collect();
-    let model =
-        load_model(format!("{root}/crates/experiment/tests/fixtures/models/mod.bin")).unwrap();
+    let model = load_model(format!(
+        "{root}/crates/experiment/tests/fixtures/models/mod.bin"
+    ))
+    .unwrap();
     Setup {
         model,
         observer,
