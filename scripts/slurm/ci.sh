@@ -25,7 +25,10 @@ export SLURM_CONF=$SLURM_LOCAL_DIR/slurm.conf
 grid=docs/configs/sweep-tiny.toml
 
 # the array: 4 tasks of 1 CPU each (2 run at a time on 2 cores), then the merge job
-scripts/slurm/submit.sh --grid "$grid" --out "$work/sharded" --tasks 4 --profile test --wait \
+# (SWEEP_CI_XTASK=BIN tests a prebuilt binary instead of building with the test profile)
+build=(--profile test)
+[[ -n ${SWEEP_CI_XTASK:-} ]] && build=(--xtask "$SWEEP_CI_XTASK")
+scripts/slurm/submit.sh --grid "$grid" --out "$work/sharded" --tasks 4 "${build[@]}" --wait \
     -- --cpus-per-task=1 --mem-per-cpu=400M --time=00:10:00
 tail -n 3 "$work"/sharded/slurm/*.out
 for f in "$work"/sharded/slurm/pvrnn-sweep-merge-*.out; do

@@ -11,6 +11,7 @@
 #   --wait        return when the merge job has finished, with its exit code (tests, CI)
 #   --profile P   cargo profile to build and run (default release; `test` reuses the build of
 #                 `cargo test`, faster to build, slower to run)
+#   --xtask BIN   use this xtask binary instead of building one (e.g. built elsewhere)
 #   -- ARGS       passed to both sbatch calls, e.g. -- --partition=short --cpus-per-task=4
 #
 # Run from the repository root (the grid's relative paths, e.g. the data set, are relative to
@@ -18,7 +19,7 @@
 # rebuild does not change a running sweep. Prints the array and merge job ids.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-grid= out= tasks= wait=0 profile=release extra=()
+grid= out= tasks= wait=0 profile=release bin= extra=()
 while (($#)); do
     case $1 in
         --grid) grid=$2; shift 2 ;;
@@ -26,6 +27,7 @@ while (($#)); do
         --tasks) tasks=$2; shift 2 ;;
         --wait) wait=1; shift ;;
         --profile) profile=$2; shift 2 ;;
+        --xtask) bin=$2; shift 2 ;;
         --) shift; extra=("$@"); break ;;
         *) echo "submit.sh: unknown argument '$1' (see the header of $0)" >&2; exit 2 ;;
     esac
@@ -35,11 +37,14 @@ done
 [[ $tasks =~ ^[1-9][0-9]*$ ]] || { echo "submit.sh: --tasks $tasks: expected a positive integer" >&2; exit 2; }
 command -v sbatch >/dev/null || { echo "submit.sh: sbatch not found (no Slurm client here)" >&2; exit 2; }
 
-cargo build --profile "$profile" -p xtask
-case $profile in dev | test) dir=debug ;; bench) dir=release ;; *) dir=$profile ;; esac
-target=${CARGO_TARGET_DIR:-target}
+if [[ -z $bin ]]; then
+    cargo build --profile "$profile" -p xtask
+    case $profile in dev | test) dir=debug ;; bench) dir=release ;; *) dir=$profile ;; esac
+    bin=${CARGO_TARGET_DIR:-target}/$dir/xtask
+fi
+[[ -x $bin ]] || { echo "submit.sh: $bin: not an executable" >&2; exit 2; }
 mkdir -p "$out/bin" "$out/slurm"
-cp "$target/$dir/xtask" "$out/bin/xtask.tmp" && mv "$out/bin/xtask.tmp" "$out/bin/xtask"
+cp "$bin" "$out/bin/xtask.tmp" && mv "$out/bin/xtask.tmp" "$out/bin/xtask"
 grid_abs=$(cd "$(dirname "$grid")" && pwd)/$(basename "$grid")
 out_abs=$(cd "$out" && pwd)
 # check the grid before anything is queued (errors name the file and key)

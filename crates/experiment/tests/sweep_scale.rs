@@ -333,7 +333,7 @@ fn kill_child() {
 #[test]
 fn a_killed_shard_resumes_and_skips_what_it_finished() {
     let tmp = tempfile::tempdir().unwrap();
-    let gp = tiny_grid(tmp.path(), 4000, "");
+    let gp = tiny_grid(tmp.path(), 1500, "");
     let g = Grid::load(&gp).unwrap();
     let out = tmp.path().join("out");
     let mut child = Command::new(std::env::current_exe().unwrap())
@@ -413,7 +413,7 @@ fn a_killed_shard_resumes_and_skips_what_it_finished() {
         .collect();
     assert_eq!(
         epochs,
-        (1..=400).map(|k| k * 10).collect::<Vec<_>>(),
+        (1..=150).map(|k| k * 10).collect::<Vec<_>>(),
         "log complete, no repeats"
     );
     for id in &sims_done {

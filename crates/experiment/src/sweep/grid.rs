@@ -1,4 +1,4 @@
-//! The grid file of a sweep (`sweep.toml`, `docs/sweep.md`): base configs, axes, includes and
+//! The grid file of a sweep (`sweep.toml`, `docs/sweeps.md`): base configs, axes, includes and
 //! excludes, resolved into cells with stable ids.
 //!
 //! ```toml

@@ -411,7 +411,10 @@ pub fn merge(out: &Path) -> Result<MergeReport, SweepError> {
     let _ = writeln!(
         md,
         "Sweep `{}`: {} of {} jobs merged; mean ± 95 % CI half-width (sd) over training seeds.\n",
-        index.grid,
+        // the file name only: the tables hold no path (sharded and unsharded runs match)
+        Path::new(&index.grid)
+            .file_name()
+            .map_or(index.grid.clone(), |f| f.to_string_lossy().into_owned()),
         jobs.len() - missing.len(),
         jobs.len()
     );
