@@ -1,12 +1,16 @@
 //! `cargo xtask`: the command line of pvrnn-hri. Thin: parses, calls `experiment`, prints.
 
 use clap::{Args, Parser, Subcommand};
-use experiment::jobs::train::{progress_bar, run_training, TrainFile, TrainJob};
+use experiment::jobs::train::TrainFile;
 use experiment::paper::PROFILES;
 use indicatif::MultiProgress;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod bench;
+mod draw;
+mod record;
+mod ros;
 mod sweep;
 
 #[derive(Parser)]
@@ -32,10 +36,10 @@ enum Cmd {
         #[arg(long, default_value_t = experiment::paper::STUDY_SEED)]
         seed: u64,
         /// Where runs go.
-        #[arg(long, default_value = "runs")]
+        #[arg(long, default_value = experiment::io::DEFAULT_RUNS)]
         runs: PathBuf,
         /// Where figures go.
-        #[arg(long, default_value = "docs/figures")]
+        #[arg(long, default_value = experiment::io::DEFAULT_FIGURES)]
         figures: PathBuf,
     },
     /// Write the designed reference primitives A, B, C as a data set.
@@ -60,6 +64,9 @@ enum Cmd {
         /// TOML config (keys of `TeachConfig`; missing keys keep the defaults).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Record each demonstration as an MCAP file into DIR (docs/recordings.md).
+        #[arg(long, value_name = "DIR")]
+        record: Option<PathBuf>,
     },
     /// Train a cognitive profile (or all three in parallel with --all).
     Train(TrainArgs),
@@ -88,7 +95,7 @@ enum Cmd {
         #[arg(long)]
         model: PathBuf,
         /// The data set the model was trained on.
-        #[arg(long, default_value = "datasets/primitives")]
+        #[arg(long, default_value = experiment::io::DEFAULT_DATASET)]
         dataset: PathBuf,
         /// Noise seed.
         #[arg(long, default_value_t = 1)]
@@ -100,10 +107,10 @@ enum Cmd {
     /// Figs. 4 and 5 from the training runs of the three profiles.
     Figures {
         /// Where runs are.
-        #[arg(long, default_value = "runs")]
+        #[arg(long, default_value = experiment::io::DEFAULT_RUNS)]
         runs: PathBuf,
         /// Where figures go.
-        #[arg(long, default_value = "docs/figures")]
+        #[arg(long, default_value = experiment::io::DEFAULT_FIGURES)]
         out: PathBuf,
         /// Noise seeds of Fig. 5.
         #[arg(long, default_value_t = 10)]
@@ -113,13 +120,13 @@ enum Cmd {
     /// per profile and seed (simulation.csv, Fig. 6 PCA, transition table).
     Simulate {
         /// Where the training runs are.
-        #[arg(long, default_value = "runs")]
+        #[arg(long, default_value = experiment::io::DEFAULT_RUNS)]
         runs: PathBuf,
         /// The data set of the evidence.
-        #[arg(long, default_value = "datasets/primitives")]
+        #[arg(long, default_value = experiment::io::DEFAULT_DATASET)]
         dataset: PathBuf,
         /// Where results and figures go.
-        #[arg(long, default_value = "docs/figures")]
+        #[arg(long, default_value = experiment::io::DEFAULT_FIGURES)]
         out: PathBuf,
         /// Noise seeds per condition.
         #[arg(long, default_value_t = 10)]
@@ -137,20 +144,23 @@ enum Cmd {
         /// Worker threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// `--record-trials` selects `[PROFILE/]PAIR[:SEED]` here (PAIR: intention, evidence).
+        #[command(flatten)]
+        rec: record::RecordArgs,
     },
     /// The 54-trial interaction protocol with the simulated human (Tables II and III, Fig. 8).
     Protocol {
         /// Where the training runs are.
-        #[arg(long, default_value = "runs")]
+        #[arg(long, default_value = experiment::io::DEFAULT_RUNS)]
         runs: PathBuf,
         /// The primitives (observer training, playback, the human's targets).
-        #[arg(long, default_value = "datasets/primitives")]
+        #[arg(long, default_value = experiment::io::DEFAULT_DATASET)]
         dataset: PathBuf,
         /// The run directory of the results.
         #[arg(long, default_value = "runs/protocol")]
         out: PathBuf,
         /// Where Fig. 8 goes.
-        #[arg(long, default_value = "docs/figures")]
+        #[arg(long, default_value = experiment::io::DEFAULT_FIGURES)]
         figures: PathBuf,
         /// TOML config (keys of `ProtocolConfig`; missing keys keep the defaults).
         #[arg(long)]
@@ -161,8 +171,22 @@ enum Cmd {
         /// Network steps per trial (overrides the config).
         #[arg(long)]
         steps: Option<usize>,
+        #[command(flatten)]
+        rec: record::RecordArgs,
     },
-    /// Sweeps: a grid of training and simulation configs run as jobs (docs/sweep.md).
+    /// Draw postures: the primitives as the paper's Fig. 3, or a recording or trajectory as a
+    /// strip of snapshots and an animated GIF (docs/recordings.md).
+    Draw(draw::DrawArgs),
+    /// Every criterion bench, then target/bench-summary.{md,json}: medians, intervals, budgets
+    /// and ratios, GFLOP/s, regressions against a baseline (docs/performance.md).
+    Bench(bench::BenchArgs),
+    /// ROS 2 nodes over RustDDS: network, controller, simulated robot; a trial over DDS
+    /// (docs/ros2.md).
+    Ros {
+        #[command(subcommand)]
+        cmd: ros::RosCmd,
+    },
+    /// Sweeps: a grid of training and simulation configs run as jobs (docs/sweeps.md).
     Sweep {
         #[command(subcommand)]
         cmd: sweep::SweepCmd,
@@ -170,11 +194,14 @@ enum Cmd {
     /// Fig. 7: the right elbow under the hybrid controller, congruent and incongruent push.
     ControlDemo {
         /// Where figures go.
-        #[arg(long, default_value = "docs/figures")]
+        #[arg(long, default_value = experiment::io::DEFAULT_FIGURES)]
         out: PathBuf,
         /// Seed of the plant's noise.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Record both conditions as MCAP files into DIR (docs/recordings.md).
+        #[arg(long, value_name = "DIR")]
+        record: Option<PathBuf>,
     },
 }
 
@@ -202,10 +229,10 @@ struct TrainArgs {
     #[arg(long)]
     log_every: Option<u64>,
     /// Data set directory.
-    #[arg(long, default_value = "datasets/primitives")]
+    #[arg(long, default_value = experiment::io::DEFAULT_DATASET)]
     dataset: PathBuf,
     /// Directory holding the run directories (`train-<profile>`).
-    #[arg(long, default_value = "runs")]
+    #[arg(long, default_value = experiment::io::DEFAULT_RUNS)]
     runs: PathBuf,
     /// Continue interrupted runs from their checkpoints.
     #[arg(long)]
@@ -246,27 +273,14 @@ fn train(a: &TrainArgs) -> Res {
     }
     let mp = MultiProgress::new();
     let t0 = std::time::Instant::now();
-    let results: Vec<_> = std::thread::scope(|s| {
-        let handles: Vec<_> = profiles
-            .iter()
-            .map(|p| {
-                let job = TrainJob {
-                    profile: p.clone(),
-                    dataset: a.dataset.clone(),
-                    out: a.runs.join(format!("train-{p}")),
-                    config: cfg.clone(),
-                    resume: a.resume,
-                    stop_after: None,
-                    progress: Some(mp.add(progress_bar(p, cfg.train.epochs))),
-                };
-                s.spawn(move || run_training(job))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("training thread"))
-            .collect()
-    });
+    let results = experiment::jobs::train::train_profiles(
+        &profiles,
+        &a.dataset,
+        &a.runs,
+        &cfg,
+        a.resume,
+        Some(&mp),
+    )?;
     let mut failed = false;
     for (p, r) in profiles.iter().zip(results) {
         match r {
@@ -300,16 +314,18 @@ fn run(cli: Cli) -> Res {
         Cmd::MakePrimitives { seed, out, figures } => {
             let figures = match (&out, figures) {
                 (_, Some(f)) => Some(f),
-                (None, None) => Some(PathBuf::from("docs/figures")),
+                (None, None) => Some(PathBuf::from(experiment::io::DEFAULT_FIGURES)),
                 (Some(_), None) => None,
             };
-            let out = out.unwrap_or_else(|| PathBuf::from("datasets/primitives"));
+            let out = out.unwrap_or_else(|| PathBuf::from(experiment::io::DEFAULT_DATASET));
             let ds = experiment::data::primitives::generate_primitives(seed);
             experiment::data::dataset::write_dataset(&out, &ds)?;
             println!("wrote {}", out.display());
             if let Some(dir) = figures {
-                let fig =
-                    experiment::data::primitives::dataset_figure(&ds, "Reference primitives A, B, C");
+                let fig = experiment::data::primitives::dataset_figure(
+                    &ds,
+                    "Reference primitives A, B, C",
+                );
                 std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
                 let saved = fig.save(dir.join("primitives"))?;
                 println!("wrote {}", saved.png.display());
@@ -348,7 +364,9 @@ fn run(cli: Cli) -> Res {
             preroll,
             intentions,
             threads,
+            rec,
         } => {
+            let plan = rec.plan()?;
             let opts = experiment::studies::simulate::SimOptions {
                 seeds,
                 steps,
@@ -357,15 +375,25 @@ fn run(cli: Cli) -> Res {
                 threads,
                 ..Default::default()
             };
-            let r = experiment::studies::simulate::run_simulation_opts(&runs, &dataset, &out, &opts)?;
+            let r = experiment::studies::simulate::run_simulation_recorded(
+                &runs,
+                &dataset,
+                &out,
+                &opts,
+                plan.as_ref(),
+            )?;
             println!("{r}");
         }
-        Cmd::Teach { out, config } => {
+        Cmd::Teach {
+            out,
+            config,
+            record,
+        } => {
             let cfg = match config {
                 Some(p) => experiment::jobs::teach::TeachConfig::from_toml_file(&p)?,
                 None => experiment::jobs::teach::TeachConfig::default(),
             };
-            let r = experiment::jobs::teach::run_teach(&out, &cfg)?;
+            let r = experiment::jobs::teach::run_teach_recorded(&out, &cfg, record.as_deref())?;
             println!("{}\nwrote {}", r.markdown(), out.display());
         }
         Cmd::Protocol {
@@ -376,19 +404,39 @@ fn run(cli: Cli) -> Res {
             config,
             seed,
             steps,
+            rec,
         } => {
+            let plan = rec.plan()?;
             let mut cfg = match config {
                 Some(p) => experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)?,
                 None => experiment::studies::protocol::ProtocolConfig::default(),
             };
             cfg.seed = seed.unwrap_or(cfg.seed);
             cfg.steps = steps.unwrap_or(cfg.steps);
-            let r = experiment::studies::protocol::run_protocol(&runs, &dataset, &out, &figures, &cfg)?;
+            let r = experiment::studies::protocol::run_protocol_recorded(
+                &runs,
+                &dataset,
+                &out,
+                &figures,
+                &cfg,
+                plan.as_ref(),
+            )?;
             println!("{}\nwrote {}", r.markdown, r.out.display());
+            if let Some(p) = &plan {
+                println!("recordings in {}", p.dir.display());
+            }
         }
+        Cmd::Draw(a) => draw::main(a)?,
+        Cmd::Bench(a) => bench::main(a)?,
         Cmd::Sweep { cmd } => sweep::sweep(cmd)?,
-        Cmd::ControlDemo { out, seed } => {
-            let r = experiment::studies::control_demo::run_control_demo(&out, seed)?;
+        Cmd::Ros { cmd } => ros::ros(cmd)?,
+        Cmd::ControlDemo { out, seed, record } => {
+            let r = experiment::studies::control_demo::run_control_demo_recorded(
+                &out,
+                seed,
+                &Default::default(),
+                record.as_deref(),
+            )?;
             println!("{r:?}");
         }
         Cmd::Reproduce {
@@ -397,52 +445,20 @@ fn run(cli: Cli) -> Res {
             runs,
             figures,
         } => {
-            let a = TrainArgs {
-                profile: None,
-                all: true,
-                config: None,
-                epochs,
-                seed: Some(seed),
-                checkpoint_every: None,
-                log_every: None,
-                dataset: "datasets/primitives".into(),
-                runs: runs.clone(),
-                resume: true,
+            let mut cfg = experiment::studies::reproduce::ReproduceConfig {
+                runs,
+                figures,
+                ..Default::default()
             };
-            train(&a)?;
-            let r = experiment::studies::figures::training_figures(&runs, &figures, 10)?;
-            println!("{r}");
-            let s = experiment::studies::simulate::run_simulation(
-                &runs,
-                std::path::Path::new("datasets/primitives"),
-                &figures,
-                10,
-                300,
-            )?;
-            println!("{s}");
-            let c = experiment::studies::control_demo::run_control_demo(&figures, 1)?;
-            println!("Fig. 7 (the right elbow under the hybrid controller):\n");
-            println!("| push | compliant share | max deviation held (rad) | switches | torque estimate RMS (N m) | figure |");
-            println!("|---|---|---|---|---|---|");
-            for s in &c {
-                println!(
-                    "| {:?} | {:.2} | {:.3} | {} | {:.3} | {} |",
-                    s.interaction,
-                    s.compliant_share,
-                    s.max_deviation_held,
-                    s.switches_held,
-                    s.estimate_rms_error_held,
-                    s.png.display()
-                );
+            cfg.train.train.seed = seed;
+            if let Some(e) = epochs {
+                cfg.train.train.epochs = e;
             }
-            let p = experiment::studies::protocol::run_protocol(
-                &runs,
-                std::path::Path::new("datasets/primitives"),
-                &runs.join("protocol"),
-                &figures,
-                &experiment::studies::protocol::ProtocolConfig::default(),
-            )?;
-            println!("{}", p.markdown);
+            let t0 = std::time::Instant::now();
+            let mp = MultiProgress::new();
+            let report = experiment::studies::reproduce::reproduce(&cfg, Some(&mp))?;
+            println!("{}", report.markdown());
+            println!("wall time {:.1} s", t0.elapsed().as_secs_f64());
         }
     }
     Ok(())

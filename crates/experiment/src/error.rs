@@ -6,8 +6,15 @@ use std::path::PathBuf;
 use mtrnn_cells::model_file::ModelFileError;
 use mtrnn_cells::TrainError;
 
+use crate::analysis::pca::PcaError;
 use crate::data::dataset::DatasetError;
 use crate::io::run::RunError;
+use crate::jobs::teach::TeachError;
+use crate::observer::ObserverError;
+use crate::plot::PlotError;
+use crate::sim::control_loop::LoopError;
+use crate::sim::human::HumanError;
+use crate::studies::control_demo::ControlDemoError;
 
 /// `Result` with the crate's [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
@@ -18,6 +25,9 @@ pub enum Error {
     /// The data set failed to load.
     #[error(transparent)]
     Dataset(#[from] DatasetError),
+    /// A trial recording could not be written (`docs/recordings.md`).
+    #[error(transparent)]
+    Record(#[from] hri_record::RecordError),
     /// Training could not be set up.
     #[error(transparent)]
     Train(#[from] TrainError),
@@ -80,7 +90,92 @@ pub enum Error {
     /// The job would need more memory than the limit ([`crate::io::memory`]).
     #[error(transparent)]
     Memory(#[from] crate::io::memory::MemoryError),
-    /// Anything else, with its context.
+    /// The observer failed to train, load or classify.
+    #[error(transparent)]
+    Observer(#[from] ObserverError),
+    /// The simulated human's configuration or motion failed.
+    #[error(transparent)]
+    Human(#[from] HumanError),
+    /// The closed control loop failed.
+    #[error(transparent)]
+    Loop(#[from] LoopError),
+    /// The control demo failed.
+    #[error(transparent)]
+    ControlDemo(#[from] ControlDemoError),
+    /// Kinesthetic teaching failed.
+    #[error(transparent)]
+    Teach(#[from] TeachError),
+    /// A figure failed.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    /// A PCA failed.
+    #[error(transparent)]
+    Pca(#[from] PcaError),
+    /// Error regression failed.
+    #[error(transparent)]
+    Regress(#[from] mtrnn_cells::RegressError),
+    /// A network configuration is out of range.
+    #[error(transparent)]
+    NetworkConfig(#[from] mtrnn_cells::ConfigError),
+    /// The robot model failed.
+    #[error(transparent)]
+    Model(#[from] torobo_model::ModelError),
+    /// The plant failed.
+    #[error(transparent)]
+    Plant(#[from] torobo_model::PlantError),
+    /// The controller rejected its configuration.
+    #[error(transparent)]
+    Ctrl(#[from] hybrid_ctrl::CtrlError),
+    /// A file could not be read or written.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A file's content is malformed (a log, a run manifest).
+    #[error("{}: {why}", .path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the line where known.
+        why: String,
+    },
+    /// A value of a configuration or an input is out of range or inconsistent.
+    #[error("{what}: {why}")]
+    Value {
+        /// The configuration or input, e.g. `protocol config` or a file path, and the key.
+        what: String,
+        /// What is wrong and what is required.
+        why: String,
+    },
+    /// A command-line argument is out of range (e.g. zero seeds).
     #[error("{0}")]
-    Other(String),
+    Argument(String),
+    /// A run directory is in a state the job cannot continue from.
+    #[error("{}: {why}", .dir.display())]
+    RunState {
+        /// The run directory.
+        dir: PathBuf,
+        /// What is wrong and what to do.
+        why: String,
+    },
+    /// A profile name that is not rigid, mod or flex.
+    #[error("unknown profile '{0}': expected rigid, mod or flex")]
+    Profile(String),
+    /// The softmax code could not be built or a value not encoded.
+    #[error("softmax code: {0}")]
+    Code(#[from] pvrnn_core::softmax::CodeError),
+    /// Something a job needs is missing from its inputs (a primitive, a sequence, a trial).
+    #[error("{what}: no {item}")]
+    Missing {
+        /// Where it was looked for (a file, the model, the observer).
+        what: String,
+        /// What is missing.
+        item: String,
+    },
+    /// A worker thread panicked (a bug): the only error without a typed cause.
+    #[error("{0}")]
+    Panicked(String),
 }

@@ -1,36 +1,14 @@
 //! The simulated human of spec section 8 (`experiment::sim::human`).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use experiment::data::dataset::Dataset;
 use experiment::sim::control_loop::ControlLoop;
 use experiment::sim::human::{Human, HumanConfig, HumanError, N_ARM};
+use experiment::studies::human_probe::{probe, ProbeSpec};
 use hybrid_ctrl::{ControllerConfig, N_JOINTS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use test_support::{count_allocs, CountingAlloc};
 use torobo_model::{ExtForce, Model, Plant, PlantConfig};
-
-/// Counts the allocations of the current thread while `COUNTING` is set (other test threads
-/// are not counted).
-struct CountingAlloc;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for CountingAlloc {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            COUNT.with(|n| n.set(n.get() + 1));
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
@@ -264,18 +242,17 @@ fn observe_and_act_do_not_allocate() {
     let mut h = Human::new(&HumanConfig::default(), &model, &target, 2, 8).unwrap();
     let mut w = Vec::with_capacity(4);
     let mut theta = [0.0; N_ARM];
-    COUNTING.with(|c| c.set(true));
-    for tick in 0..2000 {
-        if tick % 250 == 0 {
-            theta.copy_from_slice(&plant.sensed().0[..N_ARM]);
-            h.observe(&theta);
+    let ((), n) = count_allocs(|| {
+        for tick in 0..2000 {
+            if tick % 250 == 0 {
+                theta.copy_from_slice(&plant.sensed().0[..N_ARM]);
+                h.observe(&theta);
+            }
+            w.clear();
+            h.act(&mut plant, &mut w);
+            plant.step(&w).unwrap();
         }
-        w.clear();
-        h.act(&mut plant, &mut w);
-        plant.step(&w).unwrap();
-    }
-    COUNTING.with(|c| c.set(false));
-    let n = COUNT.with(|n| n.get());
+    });
     assert!(h.last_force()[0] > 0.0);
     assert_eq!(n, 0, "allocations in 2000 ticks");
 }
@@ -473,97 +450,22 @@ fn bad_input_is_rejected_with_names() {
     }
 }
 
-/// Runs `seconds` of the closed loop in `M_inter` with theta_net held at step 0 of `label`,
-/// with (`push`) or without the human acting. Returns (phase progress of the robot along h in
-/// steps, mean summed |tau_ext_hat| over the 12 arm joints per network step, N m, mean RMS joint
-/// distance from the robot to h at its locked phase, rad).
-fn closed_loop(
-    cfg: &HumanConfig,
-    label: &str,
-    push: bool,
-    teach: bool,
-    seconds: f64,
-    trial: usize,
-) -> (f64, f64, f64) {
-    closed_loop_net(cfg, label, push, teach, false, seconds, trial)
-}
-
-/// As [`closed_loop`]; with `cooperate` theta_net plays h from step 0 at 4 Hz (the robot
-/// already moves as the human wants) instead of being held at step 0.
-fn closed_loop_net(
-    cfg: &HumanConfig,
-    label: &str,
-    push: bool,
-    teach: bool,
-    cooperate: bool,
-    seconds: f64,
-    trial: usize,
-) -> (f64, f64, f64) {
-    let target = primitive(label);
-    let model = Model::torobo();
-    let mut q0 = [0.0; N_JOINTS];
-    q0[..N_ARM].copy_from_slice(row(&target, 0));
-    let pcfg = PlantConfig {
-        seed: 21,
-        ..PlantConfig::default()
+/// [`probe`] of the primitive `label` for 4 s with theta_net held (`M_inter`).
+fn closed_loop(cfg: &HumanConfig, label: &str, push: bool, trial: usize) -> (f64, f64, f64) {
+    let spec = ProbeSpec {
+        push,
+        trial,
+        ..ProbeSpec::default()
     };
-    let ccfg = ControllerConfig::default();
-    let calib = ccfg.calibration_ticks as usize;
-    let mut lp = ControlLoop::new(pcfg, ccfg, &q0).unwrap();
-    let mut net = [0.0; N_ARM];
-    net.copy_from_slice(&q0[..N_ARM]);
-    for _ in 0..calib {
-        lp.period(&net, |_, _| {}).unwrap();
-    }
-    if teach {
-        lp.ctrl.set_robot_mode(hybrid_ctrl::RobotMode::Teach);
-    }
-    let mut h = Human::new(cfg, &model, &target, trial, 4).unwrap();
-    let net_steps = (seconds * 4.0).round() as usize;
-    let (mut progress, mut effort, mut dist) = (0.0, 0.0, 0.0);
-    let mut prev = 0.0;
-    for n in 0..net_steps {
-        if cooperate {
-            net.copy_from_slice(row(&target, n % 90));
-        }
-        let theta: [f64; N_ARM] = std::array::from_fn(|j| lp.input().theta_hat[j]);
-        h.observe(&theta);
-        let lock = h.robot_phase();
-        if n > 0 {
-            progress += circ_delta(lock, prev, 90.0);
-        }
-        prev = lock;
-        let hw = (h.phase() - h.lead()).rem_euclid(90.0);
-        let i = hw.floor() as usize;
-        let f = hw - i as f64;
-        let d2: f64 = (0..N_ARM)
-            .map(|j| {
-                let a = row(&target, i)[j];
-                let b = row(&target, (i + 1) % 90)[j];
-                (theta[j] - (a + f * (b - a))).powi(2)
-            })
-            .sum();
-        dist += (d2 / N_ARM as f64).sqrt();
-        let mut e_t = 0.0;
-        for _ in 0..25 {
-            let o = if push {
-                lp.period(&net, |plant, w| h.act(plant, w)).unwrap()
-            } else {
-                lp.period(&net, |_, _| {}).unwrap()
-            };
-            e_t = o.tau_ext_hat[..N_ARM].iter().map(|x| x.abs()).sum::<f64>();
-        }
-        effort += e_t;
-    }
-    let n = net_steps as f64;
-    (progress, effort / n, dist / n)
+    let r = probe(cfg, &primitive(label), &spec).unwrap();
+    (r.progress, r.effort, r.dist)
 }
 
 #[test]
 fn closed_loop_the_arm_follows_the_human() {
     let cfg = HumanConfig::default();
-    let (p_push, e_push, d_push) = closed_loop(&cfg, "B", true, false, 4.0, 2);
-    let (p_free, e_free, d_free) = closed_loop(&cfg, "B", false, false, 4.0, 2);
+    let (p_push, e_push, d_push) = closed_loop(&cfg, "B", true, 2);
+    let (p_free, e_free, d_free) = closed_loop(&cfg, "B", false, 2);
     println!(
         "human: progress {p_push:.2} steps, effort {e_push:.3} N m, dist {d_push:.4} rad; \
          no human: progress {p_free:.2}, effort {e_free:.3}, dist {d_free:.4}"
@@ -576,26 +478,4 @@ fn closed_loop_the_arm_follows_the_human() {
     assert!(p_free.abs() < 1.0, "without the human it stays: {p_free}");
     assert!(d_push < 0.05, "and stays near B: {d_push}");
     assert!(e_free < 0.5 && e_push > 2.0, "effort {e_free} -> {e_push}");
-}
-
-/// The table of docs/human.md: `cargo test -p experiment --test human -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn closed_loop_table() {
-    let cfg = HumanConfig::default();
-    for teach in [false, true] {
-        for label in ["A", "B", "C"] {
-            for trial in 1..=3 {
-                let (p, e, d) = closed_loop(&cfg, label, true, teach, 4.0, trial);
-                let mode = if teach { "M_teach" } else { "M_inter" };
-                println!("| {mode} | {label} | {trial} | {p:.2} | {e:.2} | {d:.3} |");
-            }
-        }
-    }
-    for label in ["A", "B", "C"] {
-        for push in [false, true] {
-            let (p, e, d) = closed_loop_net(&cfg, label, push, false, true, 8.0, 2);
-            println!("| cooperative | {label} | push {push} | {p:.2} | {e:.2} | {d:.3} |");
-        }
-    }
 }

@@ -224,15 +224,3 @@ fn committed_taught_dataset_is_what_the_recording_makes() {
     }
     assert_eq!(ds.manifest, rec.manifest);
 }
-
-/// Writes `datasets/taught` (the full 3 x (lead-in + 22.5 s) recording):
-/// `cargo test -p experiment --release --test teach -- --ignored write_taught_dataset --nocapture`.
-#[test]
-#[ignore]
-fn write_taught_dataset() {
-    let start = std::time::Instant::now();
-    let report = run_teach(&committed_dir(), &TeachConfig::default()).unwrap();
-    println!("{}", report.markdown());
-    println!("run time {:.1} s", start.elapsed().as_secs_f64());
-    Dataset::load(committed_dir()).unwrap();
-}

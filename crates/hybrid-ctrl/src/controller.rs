@@ -1,6 +1,6 @@
 //! The whole-robot controller: one [`Controller::tick`] per controller period (100 Hz).
 
-use crate::laws::{active_scheme, clip, compliant_scheme, safe_target, soft_impedance};
+use crate::laws::{active_scheme, clip, compliant_scheme, ext_scheme, safe_target};
 use crate::{ControllerConfig, CtrlError, N_JOINTS, N_LEARNED};
 
 /// |theta| above this (rad) is treated like a non-finite sensed angle.
@@ -464,10 +464,10 @@ impl Controller {
             let (eta_i, u_max) = (c.eta_i[j], c.u_max[j]);
             let bound = if eta_i > 0.0 { u_max / eta_i } else { 0.0 };
             self.integral[j] = (self.integral[j] + tau).clamp(-bound, bound);
-            let theta_ext = compliant_scheme(th, tau, c.eta_p[j], self.u_int(j));
+            let theta_ext = ext_scheme(th, tau, c.eta_p[j], self.u_int(j));
             let c = &self.cfg;
             let scheme = if inter {
-                soft_impedance(theta_ext, net, th, c.eta_n[j], c.s_max[j])
+                compliant_scheme(theta_ext, net, th, c.eta_n[j], c.s_max[j])
             } else {
                 theta_ext
             };

@@ -20,7 +20,7 @@ pub fn cosine_gain(e_abs: f64, eta_min: f64, eta_max: f64, e_c: f64) -> f64 {
     eta_min + (eta_max - eta_min) * 0.5 * (1.0 + (PI * u).cos())
 }
 
-/// Active scheme (spec 5.3) before the safety saturation:
+/// Eq. 12 of the paper (`activeScheme`), spec 5.3, before the safety saturation:
 /// theta_act = theta_hat + eta_a(|theta_net - theta_hat|) (theta_net - theta_hat).
 #[inline]
 pub fn active_scheme(theta_net: f64, theta_hat: f64, eta_min: f64, eta_max: f64, e_c: f64) -> f64 {
@@ -28,17 +28,20 @@ pub fn active_scheme(theta_net: f64, theta_hat: f64, eta_min: f64, eta_max: f64,
     theta_hat + cosine_gain(e.abs(), eta_min, eta_max, e_c) * e
 }
 
-/// Compliant PI scheme (spec 5.4): theta_ext = theta_hat + eta_p tau_ext_hat + u_int, where
-/// u_int = f(eta_i sum tau_ext_hat) is the already clipped integral term.
+/// Eq. 13 of the paper (`extScheme`), spec 5.4: the PI law that follows the human's torque,
+/// theta_ext = theta_hat + eta_p tau_ext_hat + u_int, where u_int = f(eta_i sum tau_ext_hat) is
+/// the already clipped integral term.
 #[inline]
-pub fn compliant_scheme(theta_hat: f64, tau_ext: f64, eta_p: f64, u_int: f64) -> f64 {
+pub fn ext_scheme(theta_hat: f64, tau_ext: f64, eta_p: f64, u_int: f64) -> f64 {
     theta_hat + eta_p * tau_ext + u_int
 }
 
-/// Soft impedance (spec 5.5): theta_com = theta_ext + eta_n s(theta_net - theta_hat), s = clip to
-/// +-s_max. Never panics; a negative or NaN `s_max` acts as 0 ([`clip`]).
+/// Eq. 14 of the paper (`compliantScheme`), spec 5.5: the target of a compliant joint, Eq. 13's
+/// theta_ext plus a soft impedance pull toward theta_net, theta_com = theta_ext + eta_n
+/// s(theta_net - theta_hat), s = clip to +-s_max. Never panics; a negative or NaN `s_max` acts
+/// as 0 ([`clip`]).
 #[inline]
-pub fn soft_impedance(
+pub fn compliant_scheme(
     theta_ext: f64,
     theta_net: f64,
     theta_hat: f64,
@@ -77,8 +80,8 @@ mod tests {
         assert_eq!(clip(-1.0, -2.0), 0.0);
         assert_eq!(clip(5.0, f64::INFINITY), 5.0);
         assert!(clip(f64::NAN, 1.0).is_nan());
-        assert_eq!(soft_impedance(0.5, 1.0, 0.0, 0.3, -1.0), 0.5);
-        assert_eq!(soft_impedance(0.5, 1.0, 0.0, 0.3, f64::NAN), 0.5);
+        assert_eq!(compliant_scheme(0.5, 1.0, 0.0, 0.3, -1.0), 0.5);
+        assert_eq!(compliant_scheme(0.5, 1.0, 0.0, 0.3, f64::NAN), 0.5);
         assert_eq!(safe_target(0.2, 1.0, 0.1, 1.0, -1.0), 0.2);
         assert_eq!(safe_target(0.2, 1.0, 0.1, f64::NAN, 1.0), 0.2);
         assert_eq!(safe_target(0.2, 1.0, 0.1, -1.0, f64::NAN), 0.2);
@@ -113,8 +116,8 @@ mod tests {
     }
 
     #[test]
-    fn soft_impedance_is_saturated() {
-        assert_eq!(soft_impedance(0.0, 10.0, 0.0, 0.5, 0.1), 0.05);
-        assert_eq!(soft_impedance(0.0, -10.0, 0.0, 0.5, 0.1), -0.05);
+    fn compliant_scheme_pull_is_saturated() {
+        assert_eq!(compliant_scheme(0.0, 10.0, 0.0, 0.5, 0.1), 0.05);
+        assert_eq!(compliant_scheme(0.0, -10.0, 0.0, 0.5, 0.1), -0.05);
     }
 }

@@ -3,9 +3,7 @@
 use mtrnn_cells::{AVars, GradMode, Network, NetworkConfig, Workspace};
 use pvrnn_core::{rng_from_seed, Adam, AdamConfig, SoftmaxCode};
 
-#[path = "common/cpu_time.rs"]
-mod cpu_time;
-use cpu_time::thread_cpu_seconds;
+use test_support::thread_cpu_seconds;
 
 fn main() {
     let n: usize = std::env::args()

@@ -4,9 +4,7 @@
 use mtrnn_cells::{AVars, Network, NetworkConfig, Regressor, RegressorConfig};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};
 
-#[path = "common/cpu_time.rs"]
-mod cpu_time;
-use cpu_time::thread_cpu_seconds;
+use test_support::thread_cpu_seconds;
 
 /// Floating-point operations of one network step (multiply and add counted separately): per
 /// window step and iteration the forward matrix products (heads, layer inputs, output), the

@@ -3,6 +3,8 @@
 //! preallocated [`Workspace`] running the forward pass and BPTT of every variant
 //! (`docs/model.md`).
 
+#![warn(missing_docs)]
+
 pub mod config;
 pub mod export;
 pub mod generate;
@@ -10,6 +12,7 @@ pub mod model_file;
 pub mod network;
 pub mod regressor;
 pub mod train;
+mod window;
 pub mod workspace;
 
 pub use config::{ConfigError, GradientMode, LayerConfig, NetworkConfig, PriorMode};

@@ -39,105 +39,173 @@ pub enum ModelFileError {
     /// The value could not be encoded.
     #[error("{path}: cannot encode the {kind}: {source}")]
     Encode {
+        /// The file.
         path: PathBuf,
+        /// What was being read or written (model, checkpoint).
         kind: &'static str,
+        /// The cause.
         source: bincode::error::EncodeError,
     },
     /// The payload passed its checksum but is not a valid encoding.
     #[error("{path}: cannot decode the {kind} payload: {source}")]
     Decode {
+        /// The file.
         path: PathBuf,
+        /// What was being read or written (model, checkpoint).
         kind: &'static str,
+        /// The cause.
         source: bincode::error::DecodeError,
     },
     /// The payload decoded but bytes remain after it.
     #[error("{path}: {extra} bytes left over after decoding the {kind} payload")]
     LeftOver {
+        /// The file.
         path: PathBuf,
+        /// What was being read or written (model, checkpoint).
         kind: &'static str,
+        /// Bytes left over.
         extra: usize,
     },
     /// Parameters stored in another scalar type.
     #[error("{path}: scalar type '{found}', this build reads '{SCALAR}'")]
-    Scalar { path: PathBuf, found: String },
+    Scalar {
+        /// The file.
+        path: PathBuf,
+        /// What the file holds.
+        found: String,
+    },
     /// The network configuration is invalid.
     #[error("{path}: {source}")]
-    Config { path: PathBuf, source: ConfigError },
+    Config {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: ConfigError,
+    },
     /// The softmax code is invalid.
     #[error("{path}: {source}")]
-    Code { path: PathBuf, source: CodeError },
+    Code {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: CodeError,
+    },
     /// The softmax code's stored layout disagrees with its joints, or is too large.
     #[error("{path}: softmax code: {why}")]
-    CodeLayout { path: PathBuf, why: String },
+    CodeLayout {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        why: String,
+    },
     /// A vector's length disagrees with the configuration.
     #[error("{path}: {what} has {found} values, the configuration needs {expected}")]
     Length {
+        /// The file.
         path: PathBuf,
+        /// The quantity.
         what: String,
+        /// What the file holds.
         found: usize,
+        /// What is required.
         expected: usize,
     },
     /// The a-variable dimensions overflow.
     #[error("{path}: a-variables of {seqs} sequences x {steps} steps are too large")]
     Dims {
+        /// The file.
         path: PathBuf,
+        /// Sequences.
         seqs: u64,
+        /// Steps per sequence.
         steps: u64,
     },
     /// Not one label per sequence.
     #[error("{path}: {found} labels for {expected} sequences")]
     Labels {
+        /// The file.
         path: PathBuf,
+        /// What the file holds.
         found: usize,
+        /// What is required.
         expected: usize,
     },
     /// A parameter or a-variable is NaN or infinite.
     #[error("{path}: {what} = {value} is not finite")]
     NonFinite {
+        /// The file.
         path: PathBuf,
+        /// The quantity.
         what: String,
+        /// The value.
         value: f32,
     },
     /// The safetensors container is malformed.
     #[error("{path}: safetensors: {source}")]
     Safetensors {
+        /// The file.
         path: PathBuf,
+        /// The cause.
         source: safetensors::SafeTensorError,
     },
     /// A tensor the network needs is absent.
     #[error("{path}: tensor '{tensor}' is missing")]
-    MissingTensor { path: PathBuf, tensor: String },
+    MissingTensor {
+        /// The file.
+        path: PathBuf,
+        /// The tensor name.
+        tensor: String,
+    },
     /// A tensor has the wrong shape.
     #[error("{path}: tensor '{tensor}' has shape {found:?}, expected {expected:?}")]
     Shape {
+        /// The file.
         path: PathBuf,
+        /// The tensor name.
         tensor: String,
+        /// What the file holds.
         found: Vec<usize>,
+        /// What is required.
         expected: Vec<usize>,
     },
     /// A tensor has the wrong element type.
     #[error("{path}: tensor '{tensor}' has dtype {found}, expected {expected}")]
     Dtype {
+        /// The file.
         path: PathBuf,
+        /// The tensor name.
         tensor: String,
+        /// What the file holds.
         found: String,
+        /// What is required.
         expected: &'static str,
     },
     /// A tensor that is not part of the network.
     #[error("{path}: unexpected tensor '{tensor}' (not part of this network's export)")]
-    UnexpectedTensor { path: PathBuf, tensor: String },
+    UnexpectedTensor {
+        /// The file.
+        path: PathBuf,
+        /// The tensor name.
+        tensor: String,
+    },
     /// A tensor given to the evaluation dump is inconsistent.
     #[error("{path}: tensor '{tensor}': {why}")]
     Tensor {
+        /// The file.
         path: PathBuf,
+        /// The tensor name.
         tensor: String,
+        /// What is wrong.
         why: String,
     },
     /// A metadata entry is missing, malformed, inconsistent or reserved.
     #[error("{path}: metadata '{key}': {why}")]
     Metadata {
+        /// The file.
         path: PathBuf,
+        /// The metadata key.
         key: String,
+        /// What is wrong.
         why: String,
     },
 }

@@ -12,18 +12,18 @@
 //! Everything a step touches is allocated in [`Regressor::new`]; [`Regressor::step`] allocates
 //! nothing (the integration test counts allocations).
 //!
-//! The window's forward and backward pass is the private `WindowPass`, the equations of
-//! [`crate::Workspace`] specialised to one sequence and frozen weights (checked against it in
-//! the unit test below).
+//! The window's forward and backward pass is the crate's `window::WindowPass`, the equations of
+//! [`crate::Workspace`] specialised to one sequence and frozen weights (checked against it, and
+//! in `f64` against finite differences, in its unit tests).
 
 use crate::config::ALayout;
 use crate::generate::{GenState, Generator, Source};
 use crate::network::{AVars, Network};
+use crate::window::WindowPass;
 use crate::workspace::{GradMode, Workspace};
-use pvrnn_core::loss::{neg_entropy, recon_batch, ReconScratch};
-use pvrnn_core::rng::{fill_normal, rng_from_seed, SeededRng};
+use pvrnn_core::loss::neg_entropy;
+use pvrnn_core::rng::{rng_from_seed, SeededRng};
 use pvrnn_core::softmax::{CodeError, EncodeStats};
-use pvrnn_core::Real;
 use pvrnn_core::{Adam, AdamConfig};
 use serde::{Deserialize, Serialize};
 
@@ -192,7 +192,9 @@ pub struct Regressor {
     config: RegressorConfig,
     net: Network<f32>,
     a_train: AVars<f32>,
-    pass: WindowPass,
+    pass: WindowPass<f32>,
+    /// The meta-prior of every layer during regression (`config.w`).
+    w_er: Vec<f64>,
     /// The window as a one-sequence [`Workspace`] of the model's variant ([`ErPass::Model`]).
     model_pass: Option<Workspace<f32>>,
     /// Targets of one window step, `n_out` (scratch of [`ErPass::Model`]).
@@ -227,6 +229,15 @@ pub struct Regressor {
 trait WindowStates {
     fn h(&self, k: usize, t: usize) -> &[f32];
     fn d(&self, k: usize, t: usize) -> &[f32];
+}
+
+impl WindowStates for WindowPass<f32> {
+    fn h(&self, k: usize, t: usize) -> &[f32] {
+        WindowPass::h(self, k, t)
+    }
+    fn d(&self, k: usize, t: usize) -> &[f32] {
+        WindowPass::d(self, k, t)
+    }
 }
 
 impl WindowStates for Workspace<f32> {
@@ -285,6 +296,7 @@ impl Regressor {
             ));
         }
         config.validate(a_train)?;
+        let config_w = config.w;
         let mut net = net.clone();
         net.config.layers.iter_mut().for_each(|l| l.w = config.w);
         let w = config.window;
@@ -317,6 +329,7 @@ impl Regressor {
             config,
             a_train: a_train.clone(),
             pass,
+            w_er: vec![config_w; nl],
             model_pass,
             y_step: vec![0.0; n_out],
             y_log_y: vec![0.0; w],
@@ -490,7 +503,7 @@ impl Regressor {
         let e_max = self.config.iterations;
         for e in 0..e_max {
             self.pass.sample_noise(&mut self.rng);
-            let loss = self.pass.forward(&self.net, &self.a_win);
+            let loss = self.pass.forward(&self.net, &self.a_win, &self.w_er);
             self.track(e, loss, &mut best);
             if loss < best || e == 0 {
                 best = loss;
@@ -499,7 +512,7 @@ impl Regressor {
                 copy_state(&mut self.best_first, &self.pass, 1);
                 self.record_terms();
             }
-            self.pass.backward(&self.net, &mut self.a_grad);
+            self.pass.backward(&self.net, &self.w_er, &mut self.a_grad);
             self.adam.begin_step();
             self.adam.update(0, &mut self.a_win.data, &self.a_grad);
         }
@@ -523,6 +536,8 @@ impl Regressor {
         let e_max = self.config.iterations;
         for e in 0..e_max {
             ws.sample_noise(&mut self.rng);
+            // The network copy carries the regression `w` (`Regressor::new`), so `forward` needs
+            // no override (whose loss terms would allocate).
             let loss = ws.forward(&self.net, &self.a_win);
             self.track(e, loss, &mut best);
             if loss < best || e == 0 {
@@ -563,606 +578,10 @@ impl Regressor {
     /// Loss terms from a pass's reconstruction sum and unweighted KL sums per layer.
     fn record_sums(&mut self, recon_sum: f64, kl_sums: &[f64]) {
         let z_total = self.net.config.z_total() as f64;
-        for (k, l) in self.net.config.layers.iter().enumerate() {
+        for (k, w) in self.w_er.iter().enumerate() {
             self.out.kl[k] = kl_sums[k];
-            self.out.kl_weighted[k] = l.w * kl_sums[k] / z_total;
+            self.out.kl_weighted[k] = w * kl_sums[k] / z_total;
         }
         self.out.recon = recon_sum / self.net.code.n_joints() as f64;
-    }
-}
-
-/// Buffers of one layer of [`WindowPass`].
-#[derive(Clone, Debug)]
-struct PassLayer {
-    d: usize,
-    z: usize,
-    in_dim: usize,
-    /// `h`, `d x (W+1)`; column 0 is `s0`.
-    h: Vec<f32>,
-    /// `d = tanh(h)`, `d x (W+1)`.
-    dst: Vec<f32>,
-    /// `[d_{t-1}; z_t; d_{t-1}^{k-1}; d_{t-1}^{k+1}]`, `in x W`.
-    x_in: Vec<f32>,
-    /// `[mu_p; ls_p; mu_q; ls_q]`, `4z x W`.
-    head: Vec<f32>,
-    /// `[sigma_q; 1/sigma_p^2]`, `2z x W`.
-    aux: Vec<f32>,
-    /// Noise `eps`, `z x W`.
-    eps: Vec<f32>,
-    /// `W_head`, `4z x d`, rows zero-padded to a multiple of [`LANES`] (as all four below).
-    w_head_p: Vec<f32>,
-    /// `W_in`, `d x in`.
-    w_in_p: Vec<f32>,
-    /// `W_in^T`, `in x d` (weights are frozen: transposed once).
-    w_in_t: Vec<f32>,
-    /// `W_head^T`, `d x 4z`.
-    w_head_t: Vec<f32>,
-    tmp: Vec<f32>,
-    dd: Vec<f32>,
-    dd_prev: Vec<f32>,
-    dh: Vec<f32>,
-    dpre: Vec<f32>,
-    dx: Vec<f32>,
-    dhead: Vec<f32>,
-}
-
-/// The forward pass along the posterior path and BPTT to the a-variables of one window
-/// (`B = 1`, `T = W`), the same equations as [`Workspace`] specialised to frozen weights: the
-/// transposed weights are made once, the targets are read from the FIFO ring in place, and the
-/// output softmax runs per step on contiguous columns.
-#[derive(Clone, Debug)]
-struct WindowPass {
-    steps: usize,
-    n_out: usize,
-    layers: Vec<PassLayer>,
-    /// Targets of the window in step order, transposed: `W x n_out` column-major (unit `r` of
-    /// every step contiguous), and `sum y log y` per step.
-    y_t: Vec<f32>,
-    y_log_y: Vec<f32>,
-    /// Logits, output `x` and dL/dlogits, transposed like `y_t`.
-    logits_t: Vec<f32>,
-    x_t: Vec<f32>,
-    g_t: Vec<f32>,
-    recon_scratch: ReconScratch<f32>,
-    /// dL/dd^Low from the output, `d_0 x W`.
-    dd0: Vec<f32>,
-    recon_sum: f64,
-    kl_sums: Vec<f64>,
-}
-
-/// Rows per block of [`matvec`]: one 512-bit vector of `f32`.
-const LANES: usize = 16;
-
-/// `n` rounded up to a multiple of [`LANES`].
-fn padded(n: usize) -> usize {
-    n.div_ceil(LANES) * LANES
-}
-
-/// A column-major `rows x cols` matrix with its rows zero-padded to [`padded`]`(rows)`.
-fn pad_rows(m: &[f32], rows: usize, cols: usize) -> Vec<f32> {
-    let rp = padded(rows);
-    let mut out = vec![0.0; rp * cols];
-    for c in 0..cols {
-        out[c * rp..c * rp + rows].copy_from_slice(&m[c * rows..(c + 1) * rows]);
-    }
-    out
-}
-
-/// `y[..rp] = A x` for a row-padded column-major `rp x k` matrix `a` (`rp` a multiple of
-/// [`LANES`]): blocks of 16 rows with two independent accumulators over the columns, so the
-/// one-column products of the recurrence are not bound by one FMA chain.
-#[inline]
-fn matvec(y: &mut [f32], a: &[f32], x: &[f32], rp: usize, k: usize) {
-    debug_assert!(rp.is_multiple_of(LANES) && a.len() >= rp * k && x.len() >= k);
-    for (blk, out) in y[..rp].chunks_exact_mut(LANES).enumerate() {
-        let (mut s0, mut s1) = ([0.0f32; LANES], [0.0f32; LANES]);
-        let col = |c: usize| -> &[f32; LANES] {
-            a[c * rp + blk * LANES..c * rp + (blk + 1) * LANES]
-                .try_into()
-                .unwrap()
-        };
-        let mut c = 0;
-        while c + 1 < k {
-            let (a0, a1, x0, x1) = (col(c), col(c + 1), x[c], x[c + 1]);
-            for i in 0..LANES {
-                s0[i] = a0[i].mul_add(x0, s0[i]);
-                s1[i] = a1[i].mul_add(x1, s1[i]);
-            }
-            c += 2;
-        }
-        if c < k {
-            let (a0, x0) = (col(c), x[c]);
-            for i in 0..LANES {
-                s0[i] = a0[i].mul_add(x0, s0[i]);
-            }
-        }
-        for i in 0..LANES {
-            out[i] = s0[i] + s1[i];
-        }
-    }
-}
-
-fn transpose(m: &[f32], rows: usize, cols: usize, out: &mut [f32]) {
-    for c in 0..cols {
-        for r in 0..rows {
-            out[c + r * cols] = m[r + c * rows];
-        }
-    }
-}
-
-impl WindowStates for WindowPass {
-    fn h(&self, k: usize, t: usize) -> &[f32] {
-        WindowPass::h(self, k, t)
-    }
-    fn d(&self, k: usize, t: usize) -> &[f32] {
-        WindowPass::d(self, k, t)
-    }
-}
-
-impl WindowPass {
-    fn new(net: &Network<f32>, steps: usize) -> Self {
-        let p = &net.params;
-        let layers = net
-            .config
-            .layers
-            .iter()
-            .enumerate()
-            .map(|(k, l)| {
-                let in_dim = net.config.in_dim(k);
-                let ll = &net.layout.layers[k];
-                let (d, z4) = (l.d, 4 * l.z);
-                let mut t_in = vec![0.0; in_dim * d];
-                transpose(&p[ll.w_in..], d, in_dim, &mut t_in);
-                let mut t_head = vec![0.0; z4 * d];
-                transpose(&p[ll.w_head..], z4, d, &mut t_head);
-                let w_head_p = pad_rows(&p[ll.w_head..ll.w_head + z4 * d], z4, d);
-                let w_in_p = pad_rows(&p[ll.w_in..ll.w_in + d * in_dim], d, in_dim);
-                let w_in_t = pad_rows(&t_in, in_dim, d);
-                let w_head_t = pad_rows(&t_head, d, z4);
-                PassLayer {
-                    d: l.d,
-                    z: l.z,
-                    in_dim,
-                    h: vec![0.0; l.d * (steps + 1)],
-                    dst: vec![0.0; l.d * (steps + 1)],
-                    x_in: vec![0.0; in_dim * steps],
-                    head: vec![0.0; 4 * l.z * steps],
-                    aux: vec![0.0; 2 * l.z * steps],
-                    eps: vec![0.0; l.z * steps],
-                    w_head_p,
-                    w_in_p,
-                    w_in_t,
-                    w_head_t,
-                    tmp: vec![0.0; padded(4 * l.z).max(padded(l.d))],
-                    dd: vec![0.0; l.d],
-                    dd_prev: vec![0.0; l.d],
-                    dh: vec![0.0; l.d],
-                    dpre: vec![0.0; l.d],
-                    dx: vec![0.0; padded(in_dim)],
-                    dhead: vec![0.0; 4 * l.z],
-                }
-            })
-            .collect();
-        let n_out = net.layout.n_out;
-        Self {
-            steps,
-            n_out,
-            layers,
-            y_t: vec![0.0; n_out * steps],
-            y_log_y: vec![0.0; steps],
-            logits_t: vec![0.0; n_out * steps],
-            x_t: vec![0.0; n_out * steps],
-            g_t: vec![0.0; n_out * steps],
-            recon_scratch: ReconScratch::new(steps),
-            dd0: vec![0.0; net.config.layers[0].d * steps],
-            recon_sum: 0.0,
-            kl_sums: vec![0.0; net.config.layers.len()],
-        }
-    }
-
-    /// `s0`: `h` of every layer, `d = tanh(h)` (as `Workspace::set_initial_state`).
-    fn set_initial_state(&mut self, s0: &GenState<f32>) {
-        for (l, h0) in self.layers.iter_mut().zip(&s0.h) {
-            l.h[..l.d].copy_from_slice(h0);
-            for (d, &h) in l.dst[..l.d].iter_mut().zip(h0) {
-                *d = h.tanh();
-            }
-        }
-    }
-
-    fn sample_noise(&mut self, rng: &mut SeededRng) {
-        for l in &mut self.layers {
-            fill_normal(rng, &mut l.eps);
-        }
-    }
-
-    fn h(&self, k: usize, t: usize) -> &[f32] {
-        let l = &self.layers[k];
-        &l.h[t * l.d..(t + 1) * l.d]
-    }
-
-    fn d(&self, k: usize, t: usize) -> &[f32] {
-        let l = &self.layers[k];
-        &l.dst[t * l.d..(t + 1) * l.d]
-    }
-
-    /// The window's targets: step `t`'s is FIFO column `(head + t) % W` of `y` (`n_out` each),
-    /// with `sum y log y` in `y_log_y`.
-    fn set_targets(&mut self, y: &[f32], y_log_y: &[f32], head: usize) {
-        let (steps, n_out) = (self.steps, self.n_out);
-        for t in 0..steps {
-            let slot = (head + t) % steps;
-            let col = &y[slot * n_out..(slot + 1) * n_out];
-            for (r, &v) in col.iter().enumerate() {
-                self.y_t[t + r * steps] = v;
-            }
-            self.y_log_y[t] = y_log_y[slot];
-        }
-    }
-
-    /// Forward pass with a-variables `a` (`1 x W`) on the targets of [`WindowPass::set_targets`].
-    /// Returns the loss with the network's meta-priors.
-    fn forward(&mut self, net: &Network<f32>, a: &AVars<f32>) -> f64 {
-        let p = &net.params;
-        let (steps, nl) = (self.steps, self.layers.len());
-        self.kl_sums.iter_mut().for_each(|s| *s = 0.0);
-        for t in 0..steps {
-            for k in 0..nl {
-                let ll = &net.layout.layers[k];
-                let (lower, rest) = self.layers.split_at_mut(k);
-                let (cur, upper) = rest.split_first_mut().unwrap();
-                let (d, z, in_dim) = (cur.d, cur.z, cur.in_dim);
-                let z4 = 4 * z;
-                let prev = &cur.dst[t * d..(t + 1) * d];
-                matvec(&mut cur.tmp, &cur.w_head_p, prev, padded(z4), d);
-                let bh = &p[ll.b_head..ll.b_head + z4];
-                let aoff = a.layout.offsets[k] + t * 2 * z;
-                let av = &a.data[aoff..aoff + 2 * z];
-                let hd = &mut cur.head[t * z4..(t + 1) * z4];
-                let ax = &mut cur.aux[t * 2 * z..(t + 1) * 2 * z];
-                let eps = &cur.eps[t * z..(t + 1) * z];
-                let xin = &mut cur.x_in[t * in_dim..(t + 1) * in_dim];
-                let mut kl = 0.0f32;
-                for r in 0..z {
-                    let pre = &cur.tmp;
-                    let mu_p = (pre[r] + bh[r]).tanh_fast();
-                    let ls_p = pre[z + r] + bh[z + r];
-                    let mu_q = (pre[2 * z + r] + bh[2 * z + r] + av[r]).tanh_fast();
-                    let ls_q = pre[3 * z + r] + bh[3 * z + r] + av[z + r];
-                    hd[r] = mu_p;
-                    hd[z + r] = ls_p;
-                    hd[2 * z + r] = mu_q;
-                    hd[3 * z + r] = ls_q;
-                    let sq = ls_q.exp_fast();
-                    let ivp = (-(ls_p + ls_p)).exp_fast();
-                    ax[r] = sq;
-                    ax[z + r] = ivp;
-                    xin[d + r] = mu_q + sq * eps[r];
-                    let dm = mu_p - mu_q;
-                    kl += 0.5 * ((sq * sq + dm * dm) * ivp - 1.0) - (ls_q - ls_p);
-                }
-                self.kl_sums[k] += kl as f64;
-                xin[..d].copy_from_slice(prev);
-                let mut off = d + z;
-                if let Some(lo) = lower.last() {
-                    xin[off..off + lo.d].copy_from_slice(&lo.dst[t * lo.d..(t + 1) * lo.d]);
-                    off += lo.d;
-                }
-                if let Some(up) = upper.first() {
-                    xin[off..off + up.d].copy_from_slice(&up.dst[t * up.d..(t + 1) * up.d]);
-                }
-            }
-            for k in 0..nl {
-                let ll = &net.layout.layers[k];
-                let inv_tau = (1.0 / net.config.layers[k].tau) as f32;
-                let keep = 1.0 - inv_tau;
-                let cur = &mut self.layers[k];
-                let (d, in_dim) = (cur.d, cur.in_dim);
-                let xin = &cur.x_in[t * in_dim..(t + 1) * in_dim];
-                matvec(&mut cur.tmp, &cur.w_in_p, xin, padded(d), in_dim);
-                let bias = &p[ll.b_h..ll.b_h + d];
-                let (h_old, h_new) = cur.h[t * d..(t + 2) * d].split_at_mut(d);
-                let d_new = &mut cur.dst[(t + 1) * d..(t + 2) * d];
-                // Zipped slices of one length, so the loop vectorises.
-                let pre = cur.tmp[..d].iter().zip(bias);
-                for (((hn, dn), &ho), (&x, &b)) in h_new.iter_mut().zip(d_new).zip(&*h_old).zip(pre)
-                {
-                    let h = keep * ho + inv_tau * (x + b);
-                    *hn = h;
-                    *dn = h.tanh_fast();
-                }
-            }
-        }
-        let n_out = self.n_out;
-        let d0 = self.layers[0].d;
-        f32::gemm(
-            &mut self.logits_t,
-            steps,
-            n_out,
-            &self.layers[0].dst[d0..],
-            d0,
-            steps,
-            true,
-            &p[net.layout.w_out..],
-            n_out,
-            d0,
-            true,
-            1.0,
-            false,
-        );
-        let bo = &p[net.layout.b_out..net.layout.b_out + n_out];
-        for (r, &b) in bo.iter().enumerate() {
-            self.logits_t[r * steps..(r + 1) * steps]
-                .iter_mut()
-                .for_each(|l| *l += b);
-        }
-        let scale = 1.0 / net.code.n_joints() as f32;
-        let (o, l, y, yl) = (net.code.offsets(), &self.logits_t, &self.y_t, &self.y_log_y);
-        let (x, g) = (&mut self.x_t, &mut self.g_t);
-        let recon = match steps {
-            20 => recon_fixed::<20>(o, l, y, yl, x, g, scale),
-            _ => recon_batch(o, steps, l, y, yl, x, g, scale, &mut self.recon_scratch),
-        };
-        self.recon_sum = recon;
-        let z_total = net.config.z_total() as f64;
-        let kl: f64 = self
-            .kl_sums
-            .iter()
-            .zip(&net.config.layers)
-            .map(|(s, l)| l.w * s / z_total)
-            .sum();
-        recon / net.code.n_joints() as f64 + kl
-    }
-
-    /// BPTT of the last forward pass to the a-variables (weights frozen) into `a_grad`.
-    fn backward(&mut self, net: &Network<f32>, a_grad: &mut [f32]) {
-        let p = &net.params;
-        let (steps, nl) = (self.steps, self.layers.len());
-        let (n_out, d0) = (self.n_out, self.layers[0].d);
-        let z_total = net.config.z_total() as f64;
-        f32::gemm(
-            &mut self.dd0,
-            d0,
-            steps,
-            &p[net.layout.w_out..],
-            n_out,
-            d0,
-            true,
-            &self.g_t,
-            steps,
-            n_out,
-            true,
-            1.0,
-            false,
-        );
-        for l in &mut self.layers {
-            l.dd.iter_mut().for_each(|v| *v = 0.0);
-            l.dh.iter_mut().for_each(|v| *v = 0.0);
-        }
-        for t in (0..steps).rev() {
-            for k in 0..nl {
-                let inv_tau = (1.0 / net.config.layers[k].tau) as f32;
-                let keep = 1.0 - inv_tau;
-                let l = &mut self.layers[k];
-                let d = l.d;
-                if k == 0 {
-                    let src = &self.dd0[t * d..(t + 1) * d];
-                    l.dd.iter_mut().zip(src).for_each(|(a, &b)| *a += b);
-                }
-                let d_new = &l.dst[(t + 1) * d..(t + 2) * d];
-                let dd_dn = l.dd.iter().zip(d_new);
-                for ((dh, dp), (&dd, &dn)) in l.dh.iter_mut().zip(&mut l.dpre).zip(dd_dn) {
-                    let v = dd * (1.0 - dn * dn) + keep * *dh;
-                    *dh = v;
-                    *dp = v * inv_tau;
-                }
-                matvec(&mut l.dx, &l.w_in_t, &l.dpre, padded(l.in_dim), d);
-            }
-            for k in 0..nl {
-                let (lower, rest) = self.layers.split_at_mut(k);
-                let cur = &mut rest[0];
-                let (d, z) = (cur.d, cur.z);
-                cur.dd_prev.copy_from_slice(&cur.dx[..d]);
-                if let Some(lo) = lower.last_mut() {
-                    let off = d + z;
-                    lo.dd_prev
-                        .iter_mut()
-                        .zip(&cur.dx[off..off + lo.d])
-                        .for_each(|(a, &v)| *a += v);
-                }
-            }
-            for k in 0..nl.saturating_sub(1) {
-                let below = if k > 0 { self.layers[k - 1].d } else { 0 };
-                let (lo, hi) = self.layers.split_at_mut(k + 1);
-                let (cur, up) = (&lo[k], &mut hi[0]);
-                let off = cur.d + cur.z + below;
-                up.dd_prev
-                    .iter_mut()
-                    .zip(&cur.dx[off..off + up.d])
-                    .for_each(|(a, &v)| *a += v);
-            }
-            let mut aoff = 0;
-            for k in 0..nl {
-                let ws = (net.config.layers[k].w / z_total) as f32;
-                let l = &mut self.layers[k];
-                let (d, z) = (l.d, l.z);
-                let z4 = 4 * z;
-                let hd = &l.head[t * z4..(t + 1) * z4];
-                let ax = &l.aux[t * 2 * z..(t + 1) * 2 * z];
-                let eps = &l.eps[t * z..(t + 1) * z];
-                let dz = &l.dx[d..d + z];
-                let ag = &mut a_grad[aoff + t * 2 * z..aoff + (t + 1) * 2 * z];
-                for r in 0..z {
-                    let (mu_p, mu_q) = (hd[r], hd[2 * z + r]);
-                    let (sq, ivp) = (ax[r], ax[z + r]);
-                    let dm = (mu_p - mu_q) * ivp;
-                    let ratio = sq * sq * ivp;
-                    let dmu_q = dz[r] - ws * dm;
-                    let dls_q = dz[r] * sq * eps[r] + ws * (ratio - 1.0);
-                    l.dhead[r] = ws * dm * (1.0 - mu_p * mu_p);
-                    l.dhead[z + r] = ws * (1.0 - ratio - dm * (mu_p - mu_q));
-                    l.dhead[2 * z + r] = dmu_q * (1.0 - mu_q * mu_q);
-                    l.dhead[3 * z + r] = dls_q;
-                    ag[r] = l.dhead[2 * z + r];
-                    ag[z + r] = dls_q;
-                }
-                matvec(&mut l.tmp, &l.w_head_t, &l.dhead, padded(d), z4);
-                l.dd_prev.iter_mut().zip(&l.tmp).for_each(|(a, &v)| *a += v);
-                std::mem::swap(&mut l.dd, &mut l.dd_prev);
-                aoff += 2 * z * steps;
-            }
-        }
-    }
-}
-
-/// [`recon_batch`] for exactly `N` columns (the default window): the same per-joint softmax,
-/// KL(y || x) summed over joints and columns (returned) and gradient `scale (x - y)`, with every
-/// row a fixed-width `[f32; N]` so no pass over the 286 rows pays a loop over the columns.
-#[allow(clippy::too_many_arguments)]
-fn recon_fixed<const N: usize>(
-    offsets: &[usize],
-    logits_t: &[f32],
-    y_t: &[f32],
-    y_log_y: &[f32],
-    x_t: &mut [f32],
-    g_t: &mut [f32],
-    scale: f32,
-) -> f64 {
-    let row = |v: &[f32], r: usize| -> [f32; N] { v[r * N..(r + 1) * N].try_into().unwrap() };
-    let mut cross = [0.0f32; N];
-    let mut prod = [1.0f64; N];
-    for w in offsets.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let mut m = row(logits_t, a);
-        for r in a + 1..b {
-            let l = row(logits_t, r);
-            for i in 0..N {
-                m[i] = if l[i] > m[i] { l[i] } else { m[i] };
-            }
-        }
-        for r in a..b {
-            let (l, y) = (row(logits_t, r), row(y_t, r));
-            let x = &mut x_t[r * N..(r + 1) * N];
-            for i in 0..N {
-                let v = l[i] - m[i];
-                x[i] = v;
-                cross[i] += y[i] * v;
-            }
-        }
-        f32::exp_in_place(&mut x_t[a * N..b * N]);
-        let mut s = [0.0f32; N];
-        for r in a..b {
-            let x = row(x_t, r);
-            for i in 0..N {
-                s[i] += x[i];
-            }
-        }
-        let mut inv = [0.0f32; N];
-        for i in 0..N {
-            prod[i] *= s[i] as f64;
-            inv[i] = 1.0 / s[i];
-        }
-        for r in a..b {
-            let y = row(y_t, r);
-            let x = &mut x_t[r * N..(r + 1) * N];
-            let g = &mut g_t[r * N..(r + 1) * N];
-            for i in 0..N {
-                x[i] *= inv[i];
-                g[i] = scale * (x[i] - y[i]);
-            }
-        }
-    }
-    // Per column: KL = sum y log y - sum y (l - m) + sum_j log s_j (targets sum to 1 per joint).
-    (0..N)
-        .map(|i| y_log_y[i] as f64 - cross[i] as f64 + prod[i].ln())
-        .sum()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::workspace::{GradMode, Workspace};
-    use crate::NetworkConfig;
-    use pvrnn_core::rng::fill_uniform;
-    use pvrnn_core::{rng_from_seed, SoftmaxCode};
-
-    /// The specialised window pass equals the workspace (`B = 1`, `T = W`) up to rounding (its
-    /// products sum in another order): states, loss terms and the a-variable gradient, with the
-    /// same noise, targets and start state.
-    #[test]
-    fn window_pass_matches_workspace() {
-        for w in [7, 20] {
-            window_pass_matches_workspace_at(w);
-        }
-    }
-
-    fn window_pass_matches_workspace_at(w: usize) {
-        let mut rng = rng_from_seed(5);
-        let mut net =
-            Network::<f32>::new(NetworkConfig::paper(0.01), SoftmaxCode::torobo(), &mut rng)
-                .unwrap();
-        net.config.layers[1].w = 0.3;
-        let mut a = AVars::zeros(&net.config, 1, w);
-        a.init(&net.config, &mut rng);
-        let n_out = net.layout.n_out;
-        let mut fifo = vec![0.0f32; w * n_out];
-        let mut yly = vec![0.0f32; w];
-        let head = 3;
-        let mut ws = Workspace::new(&net, 1, w);
-        for t in 0..w {
-            let post: Vec<f64> = net
-                .code
-                .joints()
-                .iter()
-                .map(|j| j.min + (0.1 + 0.04 * t as f64) * (j.max - j.min))
-                .collect();
-            let slot = (head + t) % w;
-            let col = &mut fifo[slot * n_out..(slot + 1) * n_out];
-            net.code
-                .encode(&post, col, &mut Default::default())
-                .unwrap();
-            yly[slot] = neg_entropy(col);
-            ws.set_target(t, 0, col);
-        }
-        let mut s0 = GenState::zeros(&net);
-        for k in 0..net.n_layers() {
-            let mut h = vec![0.0f32; net.config.layers[k].d];
-            fill_uniform(&mut rng, 0.8, &mut h);
-            s0.set_h(k, &h);
-            ws.set_initial_state(k, &h);
-        }
-        let mut pass = WindowPass::new(&net, w);
-        pass.set_initial_state(&s0);
-        ws.sample_noise(&mut rng);
-        for k in 0..net.n_layers() {
-            pass.layers[k].eps.copy_from_slice(ws.eps(k));
-        }
-        let lw = ws.forward(&net, &a);
-        pass.set_targets(&fifo, &yly, head);
-        let lp = pass.forward(&net, &a);
-        assert!((lw - lp).abs() < 1e-5 * lw.abs(), "loss {lw} vs {lp}");
-        let terms = ws.terms(&net);
-        for k in 0..net.n_layers() {
-            let (x, y) = (terms.kl[k], pass.kl_sums[k]);
-            assert!(
-                (x - y).abs() < 1e-5 * x.abs().max(1.0),
-                "KL {k}: {x} vs {y}"
-            );
-            for t in 0..=w {
-                let close =
-                    |x: &[f32], y: &[f32]| x.iter().zip(y).all(|(a, b)| (a - b).abs() < 1e-5);
-                assert!(close(ws.h(k, t), pass.h(k, t)), "h layer {k} step {t}");
-                assert!(close(ws.d(k, t), pass.d(k, t)), "d layer {k} step {t}");
-            }
-        }
-        let mut gw = vec![0.0f32; a.data.len()];
-        let mut gp = vec![0.0f32; a.data.len()];
-        ws.backward(&net, None, GradMode::AOnly, &mut [], &mut gw);
-        pass.backward(&net, &mut gp);
-        let scale = gw.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-        assert!(scale > 1e-4);
-        for (i, (x, y)) in gw.iter().zip(&gp).enumerate() {
-            assert!((x - y).abs() <= 1e-4 * scale, "a_grad[{i}]: {x} vs {y}");
-        }
     }
 }

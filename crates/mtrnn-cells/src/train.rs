@@ -67,8 +67,11 @@ pub enum TrainError {
     /// A posture could not be encoded.
     #[error("training data, sequence {seq}, step {step}: {source}")]
     Encode {
+        /// The sequence (0-based).
         seq: usize,
+        /// The step (0-based).
         step: usize,
+        /// The cause.
         source: CodeError,
     },
     /// A configuration value is out of range.
@@ -330,7 +333,8 @@ mod tests {
             cfg.clone(),
         )
         .unwrap();
-        let first = a.epoch();
+        let first_loss = a.epoch();
+        let first_recon = a.terms().recon;
         for _ in 0..29 {
             a.epoch();
         }
@@ -338,7 +342,16 @@ mod tests {
         for _ in 0..30 {
             a.epoch();
         }
-        assert!(a.terms().recon < first, "loss did not fall");
+        let (last_loss, last_recon) = (a.terms().total, a.terms().recon);
+        eprintln!("epoch 1: loss {first_loss}, recon {first_recon}; epoch 60: loss {last_loss}, recon {last_recon}");
+        assert!(
+            last_recon < 0.9 * first_recon,
+            "recon did not fall: {first_recon} -> {last_recon}"
+        );
+        assert!(
+            last_loss < first_loss,
+            "loss did not fall: {first_loss} -> {last_loss}"
+        );
         let mut b = Trainer::new(NetworkConfig::paper(0.01), code, data(12, 10), cfg).unwrap();
         b.restore(snap).unwrap();
         for _ in 0..30 {

@@ -2,8 +2,6 @@
 //! under congruent evidence, transition toward incongruent evidence, determinism, rejected
 //! input leaves the state untouched, configuration errors name the key, no allocation per step.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::OnceLock;
 
 use mtrnn_cells::{
@@ -11,29 +9,10 @@ use mtrnn_cells::{
     Trainer,
 };
 use pvrnn_core::{AdamConfig, SoftmaxCode};
-
-/// Counts allocations of the current thread while `COUNTING` is set.
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            ALLOCS.with(|a| a.set(a.get() + 1));
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
+use test_support::{count_allocs, CountingAlloc};
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAlloc = CountingAlloc;
 
 /// Steps per sequence and the period of the synthetic primitives.
 const STEPS: usize = 40;
@@ -297,15 +276,15 @@ fn steps_do_not_allocate() {
         warm.step(&p[call % STEPS]).unwrap();
     }
     let mut reg = regressor(m, 0, 2);
-    COUNTING.with(|c| c.set(true));
-    for call in 1..=45 {
-        reg.step(&p[call % STEPS]).unwrap();
-        let _ = reg.step(&p[0][..3]);
-    }
-    reg.reset(3);
-    reg.step(&p[0]).unwrap();
-    COUNTING.with(|c| c.set(false));
-    assert_eq!(ALLOCS.with(|a| a.get()), 0, "allocations inside step");
+    let ((), n) = count_allocs(|| {
+        for call in 1..=45 {
+            reg.step(&p[call % STEPS]).unwrap();
+            let _ = reg.step(&p[0][..3]);
+        }
+        reg.reset(3);
+        reg.step(&p[0]).unwrap();
+    });
+    assert_eq!(n, 0, "allocations inside step");
     // The model's own pass (a one-sequence workspace of a free-running model) too.
     let (net, a) = free_running(m);
     let cfg = RegressorConfig {
@@ -317,16 +296,12 @@ fn steps_do_not_allocate() {
         warm.step(&p[call % STEPS]).unwrap();
     }
     let mut reg = Regressor::new(&net, &a, cfg).unwrap();
-    COUNTING.with(|c| c.set(true));
-    for call in 1..=25 {
-        reg.step(&p[call % STEPS]).unwrap();
-    }
-    COUNTING.with(|c| c.set(false));
-    assert_eq!(
-        ALLOCS.with(|a| a.get()),
-        0,
-        "allocations inside a model-pass step"
-    );
+    let ((), n) = count_allocs(|| {
+        for call in 1..=25 {
+            reg.step(&p[call % STEPS]).unwrap();
+        }
+    });
+    assert_eq!(n, 0, "allocations inside a model-pass step");
 }
 
 /// The shared model's parameters read as a free-running, NRL-gradient model.

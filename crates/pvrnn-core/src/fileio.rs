@@ -15,40 +15,59 @@ pub enum FileError {
     /// The operating system refused.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The cause.
         source: std::io::Error,
     },
     /// Shorter than its header or than the length the header announces.
     #[error("{path}: truncated file ({got} bytes, expected {expected})")]
     Truncated {
+        /// The file.
         path: PathBuf,
+        /// Bytes read.
         got: usize,
+        /// Bytes the header announces.
         expected: usize,
     },
     /// Not one of our files.
     #[error("{path}: not a {kind} file (magic bytes {found:?})")]
     Foreign {
+        /// The file.
         path: PathBuf,
+        /// The kind of file expected.
         kind: &'static str,
+        /// The magic bytes found.
         found: String,
     },
     /// Written by an incompatible format version.
     #[error("{path}: format version {found}, this build reads version {supported}")]
     Version {
+        /// The file.
         path: PathBuf,
+        /// Its format version.
         found: u32,
+        /// The version this build reads.
         supported: u32,
     },
     /// The payload does not match its checksum.
     #[error("{path}: checksum mismatch (stored {stored:08x}, computed {computed:08x}): the file is corrupted")]
     Checksum {
+        /// The file.
         path: PathBuf,
+        /// The checksum in the header.
         stored: u32,
+        /// The checksum of the payload read.
         computed: u32,
     },
     /// Trailing bytes after the payload.
     #[error("{path}: {extra} unexpected bytes after the payload")]
-    Trailing { path: PathBuf, extra: usize },
+    Trailing {
+        /// The file.
+        path: PathBuf,
+        /// Bytes after the payload.
+        extra: usize,
+    },
 }
 
 /// Wraps `payload` in a header.
@@ -172,7 +191,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    // Unique per process and call, so concurrent writers of one path never share a temporary.
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;

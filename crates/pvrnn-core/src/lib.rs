@@ -2,6 +2,8 @@
 //! kernels (on faer), the softmax population code, diagonal Gaussians and their KL, the loss
 //! terms, Adam, seeded randomness and versioned, atomically written files.
 
+#![warn(missing_docs)]
+
 pub mod adam;
 pub mod fileio;
 pub mod gaussian;

@@ -20,19 +20,41 @@ pub struct JointSpec {
 pub enum CodeError {
     /// A joint's limits are not finite or not increasing.
     #[error("joint '{name}': limits [{min}, {max}] must be finite with min < max")]
-    BadLimits { name: String, min: f64, max: f64 },
+    BadLimits {
+        /// The joint.
+        name: String,
+        /// Its lower limit, rad.
+        min: f64,
+        /// Its upper limit, rad.
+        max: f64,
+    },
     /// `dsoft` or `sigma` is not a positive finite number.
     #[error("softmax code: {what} = {value} must be positive and finite")]
-    BadParameter { what: &'static str, value: f64 },
+    BadParameter {
+        /// `dsoft` or `sigma`.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// No joint given.
     #[error("softmax code: at least one joint is needed")]
     NoJoints,
     /// A posture has the wrong number of angles.
     #[error("posture has {got} angles, the code has {expected} joints")]
-    WrongLength { got: usize, expected: usize },
+    WrongLength {
+        /// Angles given.
+        got: usize,
+        /// Joints of the code.
+        expected: usize,
+    },
     /// An angle is NaN or infinite.
     #[error("joint '{name}': angle {value} is not finite")]
-    NonFinite { name: String, value: f64 },
+    NonFinite {
+        /// The joint.
+        name: String,
+        /// The angle.
+        value: f64,
+    },
 }
 
 /// Per-joint layout of the 286-unit output of the paper (spec section 2).

@@ -1,7 +1,7 @@
 //! Atomic file writes: a temporary file in the target's directory, synced, then renamed over the
 //! target, so a reader never sees a half-written file.
 
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
 
 /// The directory a file lives in (`.` for a bare file name).
@@ -38,15 +38,22 @@ pub(crate) fn make_readable(path: &Path) -> io::Result<()> {
     Ok(())
 }
 
-/// Writes `bytes` to `path` atomically (temporary file in the same directory, fsync, rename,
-/// fsync of the directory). The parent directory must exist.
+/// Writes `bytes` to `path` atomically: the workspace's one atomic writer,
+/// [`pvrnn_core::fileio::write_atomic`] (temporary file in the same directory, fsync, rename,
+/// fsync of the directory). The parent directory must exist: a missing one is an error (a
+/// mistyped output path is not silently created).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    let mut tmp = temp_beside(path, ".tmp")?;
-    tmp.write_all(bytes)?;
-    tmp.as_file().sync_all()?;
-    make_readable(tmp.path())?;
-    tmp.persist(path).map_err(|e| e.error)?;
-    pvrnn_core::fileio::sync_dir(&parent_dir(path))
+    let dir = parent_dir(path);
+    if !dir.is_dir() {
+        return Err(io::Error::new(
+            io::ErrorKind::NotFound,
+            format!("directory {} does not exist", dir.display()),
+        ));
+    }
+    pvrnn_core::fileio::write_atomic(path, bytes).map_err(|e| match e {
+        pvrnn_core::fileio::FileError::Io { source, .. } => source,
+        other => io::Error::other(other.to_string()),
+    })
 }
 
 #[cfg(test)]

@@ -4,3 +4,10 @@
 pub mod atomic;
 pub mod memory;
 pub mod run;
+
+/// The data set every command reads by default.
+pub const DEFAULT_DATASET: &str = "datasets/primitives";
+/// Where run directories go by default.
+pub const DEFAULT_RUNS: &str = "runs";
+/// Where figures and tables go by default.
+pub const DEFAULT_FIGURES: &str = "docs/figures";

@@ -22,18 +22,19 @@ fn gather(spec: &TensorSpec, flat: &[f32]) -> Vec<f32> {
 /// `grad.<parameter tensor>` and `grad.a.layer{k}.a_mu|a_sigma` (names as in the model export).
 /// Returns the loss.
 pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<f64, Error> {
-    let other = |e: String| Error::Other(e);
     let m = load_model(model)?;
     let ds = Dataset::load(dataset)?;
     crate::jobs::models::check_model_fits(&m, model, &ds, dataset)?;
     let (net, a) = (&m.net, &m.a);
     let (seqs, steps) = (a.layout.seqs, a.layout.steps);
     if ds.steps() != steps {
-        return Err(other(format!(
-            "{}: {} steps per sequence, the model was trained on {steps}",
-            dataset.display(),
-            ds.steps()
-        )));
+        return Err(Error::Value {
+            what: dataset.display().to_string(),
+            why: format!(
+                "{} steps per sequence, the model was trained on {steps}",
+                ds.steps()
+            ),
+        });
     }
     crate::io::memory::check(
         || {
@@ -56,16 +57,17 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
     let mut y = vec![0.0f32; net.code.n_units()];
     let mut stats = EncodeStats::default();
     for (b, label) in m.labels.iter().enumerate() {
-        let s = ds.sequence(label).ok_or_else(|| {
-            other(format!(
-                "{}: no sequence '{label}' the model was trained on",
-                dataset.display()
-            ))
+        let s = ds.sequence(label).ok_or_else(|| Error::Missing {
+            what: dataset.display().to_string(),
+            item: format!("sequence '{label}' the model was trained on"),
         })?;
         for t in 0..steps {
             net.code
                 .encode(&s.values()[t * j..(t + 1) * j], &mut y, &mut stats)
-                .map_err(|e| other(format!("{}: {label}, step {t}: {e}", dataset.display())))?;
+                .map_err(|e| Error::Value {
+                    what: format!("{}: {label}, step {t}", dataset.display()),
+                    why: e.to_string(),
+                })?;
             ws.set_target(t, b, &y);
         }
     }

@@ -8,13 +8,9 @@ use mtrnn_cells::model_file::{load_model, Model};
 use crate::data::dataset::Dataset;
 use crate::error::Error;
 
-fn other(e: impl std::fmt::Display) -> Error {
-    Error::Other(e.to_string())
-}
-
 /// Loads the model of a run directory.
 pub fn load_run_model(dir: &Path) -> Result<Model, Error> {
-    load_model(dir.join("model.bin")).map_err(other)
+    Ok(load_model(dir.join("model.bin"))?)
 }
 
 /// Limits closer than this (rad) count as equal (they are copied from the manifest, so in

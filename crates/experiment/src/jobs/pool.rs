@@ -39,7 +39,7 @@ where
             .enumerate()
             .map(|(w, h)| {
                 h.join().unwrap_or_else(|_| {
-                    vec![(w, Err(Error::Other(format!("worker {w} panicked"))))]
+                    vec![(w, Err(Error::Panicked(format!("worker {w} panicked"))))]
                 })
             })
             .collect()
@@ -76,7 +76,7 @@ mod tests {
             3,
             |&j| {
                 if j % 7 == 5 {
-                    Err(Error::Other(format!("job {j} failed")))
+                    Err(Error::Argument(format!("job {j} failed")))
                 } else {
                     Ok(j)
                 }

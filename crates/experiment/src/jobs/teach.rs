@@ -22,6 +22,7 @@ use crate::data::primitives;
 use crate::io::atomic::write_atomic;
 use crate::sim::control_loop::{ControlLoop, LoopError};
 use crate::sim::human::{Human, HumanConfig, HumanError};
+use crate::sim::record::{Probe, RecordPlan, TrialSelection};
 
 /// Generator name recorded in the manifest.
 pub const GENERATOR: &str = "experiment::jobs::teach::teach_primitives";
@@ -93,6 +94,9 @@ impl Default for TeachConfig {
 /// Errors of the recording.
 #[derive(Debug, thiserror::Error)]
 pub enum TeachError {
+    /// A recording could not be written (`docs/recordings.md`).
+    #[error("teach: {0}")]
+    Record(#[from] hri_record::RecordError),
     /// A configuration value is out of range.
     #[error("teach config: `{key}` = {value} is invalid: expected {expected}")]
     Config {
@@ -344,6 +348,7 @@ fn record_one(
     periods_per_step: usize,
     lead_steps: usize,
     cfg: &TeachConfig,
+    mut rec: Option<&mut Probe>,
 ) -> Result<(Vec<f64>, LoopStats), TeachError> {
     let t_len = designed.len() / N_LEARNED;
     // The demonstrator's step 0 is the designed step `-lead_steps`, so that recorded step k is
@@ -370,6 +375,9 @@ fn record_one(
     net.copy_from_slice(&q0[..N_LEARNED]);
     for _ in 0..cfg.controller.calibration_ticks {
         lp.period(&net, |_, _| {}).map_err(lp_err)?;
+    }
+    if let Some(r) = rec.as_deref_mut() {
+        r.set_start(lp.plant.time());
     }
     let mut human = Human::new(
         &cfg.demonstrator,
@@ -403,7 +411,12 @@ fn record_one(
         }
         for _ in 0..periods_per_step {
             let o = lp
-                .period(&net, |plant, w| human.act(plant, w))
+                .period(&net, |plant, w| {
+                    human.act(plant, w);
+                    if let Some(r) = rec.as_deref_mut() {
+                        r.tick(plant, Some(&human));
+                    }
+                })
                 .map_err(lp_err)?;
             if recording {
                 stats.effort_sum += o.tau_ext_hat[..N_LEARNED]
@@ -418,6 +431,9 @@ fn record_one(
                 stats.force_sum += f;
                 stats.force_max = stats.force_max.max(f);
                 stats.periods += 1;
+            }
+            if let Some(r) = rec.as_deref_mut() {
+                r.period(lp.plant.time(), lp.ctrl.output())?;
             }
         }
     }
@@ -493,7 +509,21 @@ pub fn teach_primitives(
     designed: &Dataset,
     cfg: &TeachConfig,
 ) -> Result<(Dataset, TeachReport), TeachError> {
+    teach_primitives_recorded(designed, cfg, None)
+}
+
+/// [`teach_primitives`], recording each demonstration as `<record>/teach_<label>.mcap` when
+/// `record` is given (`docs/recordings.md`; no network channels: there is no network).
+pub fn teach_primitives_recorded(
+    designed: &Dataset,
+    cfg: &TeachConfig,
+    record: Option<&Path>,
+) -> Result<(Dataset, TeachReport), TeachError> {
     cfg.validate()?;
+    let plan = record.map(|d| RecordPlan::new(d, TrialSelection::all()));
+    if let Some(p) = &plan {
+        p.create_dir()?;
+    }
     let name = designed.manifest.name.clone();
     let bad_designed = |reason: String| TeachError::Designed {
         name: name.clone(),
@@ -540,6 +570,20 @@ pub fn teach_primitives(
     let mut entries = Vec::with_capacity(designed.sequences.len());
     let mut reports = Vec::with_capacity(designed.sequences.len());
     for (i, seq) in designed.sequences.iter().enumerate() {
+        let mut probe = match &plan {
+            Some(p) => {
+                let mut meta = std::collections::BTreeMap::new();
+                meta.insert("study".to_string(), "teach".to_string());
+                meta.insert("primitive".to_string(), seq.label.clone());
+                meta.insert("seed".to_string(), cfg.seed.to_string());
+                meta.insert(
+                    "manifest".to_string(),
+                    serde_json::to_string(cfg).expect("a config serialises"),
+                );
+                Some(p.start(&format!("teach_{}", seq.label), N_LEARNED, meta)?)
+            }
+            None => None,
+        };
         let (values, stats) = record_one(
             &seq.label,
             seq.values(),
@@ -547,7 +591,11 @@ pub fn teach_primitives(
             periods_per_step,
             lead_steps,
             cfg,
+            probe.as_mut(),
         )?;
+        if let Some(p) = probe {
+            p.finish()?;
+        }
         reports.push(report_one(
             &seq.label,
             &values,
@@ -587,8 +635,17 @@ pub fn teach_primitives(
 /// `generate_primitives(cfg.designed_seed)`, writes the data set to `out` and the report to
 /// `out/teach_report.json`, and returns the report.
 pub fn run_teach(out: &Path, cfg: &TeachConfig) -> Result<TeachReport, TeachError> {
+    run_teach_recorded(out, cfg, None)
+}
+
+/// [`run_teach`], recording each demonstration into `record` ([`teach_primitives_recorded`]).
+pub fn run_teach_recorded(
+    out: &Path,
+    cfg: &TeachConfig,
+    record: Option<&Path>,
+) -> Result<TeachReport, TeachError> {
     let designed = primitives::generate_primitives(cfg.designed_seed);
-    let (ds, report) = teach_primitives(&designed, cfg)?;
+    let (ds, report) = teach_primitives_recorded(&designed, cfg, record)?;
     write_dataset(out, &ds)?;
     let path = out.join(REPORT_FILE);
     let json = serde_json::to_string_pretty(&report).expect("the report serialises");

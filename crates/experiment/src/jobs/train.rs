@@ -85,7 +85,7 @@ pub fn profile_w_overrides(path: &Path, w: f64) -> Result<Vec<String>, Error> {
                     (set != w).then(|| {
                         format!(
                             "{}: network.layers[{k}].w = {set} is replaced by the profile's w = \
-                             {w} (train other values of w with a sweep, docs/sweep.md)",
+                             {w} (train other values of w with a sweep, docs/sweeps.md)",
                             path.display()
                         )
                     })
@@ -170,8 +170,7 @@ pub fn code_for(ds: &Dataset, dsoft_deg: f64, sigma: f64) -> Result<SoftmaxCode,
             max: hi,
         })
         .collect();
-    SoftmaxCode::new(joints, dsoft_deg.to_radians(), sigma)
-        .map_err(|e| Error::Other(format!("softmax code: {e}")))
+    Ok(SoftmaxCode::new(joints, dsoft_deg.to_radians(), sigma)?)
 }
 
 fn log_headers(layers: usize) -> Vec<String> {
@@ -205,8 +204,14 @@ fn write_log(run: &RunDir, layers: usize, log: &[LogRow]) -> Result<(), Error> {
 
 /// Reads a `log.csv` written by a training job.
 pub fn read_log(path: &Path) -> Result<Vec<LogRow>, Error> {
-    let err = |m: String| Error::Other(format!("{}: {m}", path.display()));
-    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+    let err = |why: String| Error::Parse {
+        path: path.to_path_buf(),
+        why,
+    };
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines
         .next()
@@ -341,12 +346,7 @@ fn non_finite_term(t: &pvrnn_core::LossTerms) -> (String, f64) {
 pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
     let mut cfg = job.config.clone();
     if job.profile != CONFIGURED_W {
-        let w = profile_w(&job.profile).ok_or_else(|| {
-            Error::Other(format!(
-                "unknown profile '{}': expected rigid, mod or flex",
-                job.profile
-            ))
-        })?;
+        let w = profile_w(&job.profile).ok_or_else(|| Error::Profile(job.profile.clone()))?;
         for l in &mut cfg.network.layers {
             l.w = w;
         }
@@ -411,11 +411,12 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
     if job.resume && !ck_path.exists() && manifest_path.exists() {
         // Interrupted before its first checkpoint: nothing to continue, start again.
         if RunDir::is_finished(&job.out) {
-            return Err(Error::Other(format!(
-                "{}: the run is finished but has no checkpoint.bin; cannot resume it (choose \
-                 another --out to train again)",
-                job.out.display()
-            )));
+            return Err(Error::RunState {
+                dir: job.out.clone(),
+                why: "the run is finished but has no checkpoint.bin; cannot resume it (choose \
+                      another --out to train again)"
+                    .into(),
+            });
         }
         for f in [crate::io::run::MANIFEST_FILE, "log.csv"] {
             let p = job.out.join(f);
@@ -433,12 +434,13 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
         let same_w =
             profile_w(&ck.profile).is_some_and(|w| cfg.network.layers.iter().all(|l| l.w == w));
         if ck.profile != job.profile && !(job.profile == CONFIGURED_W && same_w) {
-            return Err(Error::Other(format!(
-                "{}: checkpoint is of profile '{}', not '{}'",
-                ck_path.display(),
-                ck.profile,
-                job.profile
-            )));
+            return Err(Error::Value {
+                what: ck_path.display().to_string(),
+                why: format!(
+                    "checkpoint is of profile '{}', not '{}'",
+                    ck.profile, job.profile
+                ),
+            });
         }
         // The whole resolved configuration must be the run's (the profile is checked above);
         // only more or fewer epochs are accepted, and recorded.
@@ -475,10 +477,11 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
         (run, ck.log, ck.elapsed_s)
     } else {
         if job.out.join("manifest.json").exists() {
-            return Err(Error::Other(format!(
-                "{}: a run is already there; pass --resume to continue it or choose another --out",
-                job.out.display()
-            )));
+            return Err(Error::RunState {
+                dir: job.out.clone(),
+                why: "a run is already there; pass --resume to continue it or choose another --out"
+                    .into(),
+            });
         }
         (
             RunDir::create(&job.out, config_json, cfg.train.seed)?,
@@ -603,4 +606,34 @@ pub fn progress_bar(profile: &str, epochs: u64) -> ProgressBar {
     );
     pb.set_prefix(profile.to_string());
     pb
+}
+
+/// Trains each of `profiles` into `runs/train-<profile>` on the worker pool, one worker per
+/// profile (`cargo xtask train --all`, `reproduce`). A failing profile does not stop the
+/// others: the result of every profile is returned, in order. With `progress`, each job adds
+/// its bar to it.
+pub fn train_profiles(
+    profiles: &[String],
+    dataset: &Path,
+    runs: &Path,
+    config: &TrainFile,
+    resume: bool,
+    progress: Option<&indicatif::MultiProgress>,
+) -> Result<Vec<Result<TrainSummary, Error>>, Error> {
+    crate::jobs::pool::par_map(
+        profiles,
+        profiles.len(),
+        |p| {
+            Ok(run_training(TrainJob {
+                profile: p.clone(),
+                dataset: dataset.to_path_buf(),
+                out: runs.join(format!("train-{p}")),
+                config: config.clone(),
+                resume,
+                stop_after: None,
+                progress: progress.map(|mp| mp.add(progress_bar(p, config.train.epochs))),
+            }))
+        },
+        || {},
+    )
 }

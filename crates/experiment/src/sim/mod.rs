@@ -3,3 +3,4 @@
 
 pub mod control_loop;
 pub mod human;
+pub mod record;

@@ -19,6 +19,7 @@ use torobo_model::{ExtForce, FrameId, Model, ModelError, Plant, PlantConfig, Pla
 use crate::io::run::{write_csv_table, RunError};
 use crate::plot::{Figure, Legend, LineChart, LineStyle, PlotError, RGBColor, Series, PALETTE};
 use crate::sim::control_loop::{ControlLoop, LoopError};
+use crate::sim::record::{Probe, RecordPlan, TrialSelection};
 
 /// Elbow reference: centre, rad.
 pub const REF_CENTRE: f64 = 0.8;
@@ -97,6 +98,9 @@ pub enum ControlDemoError {
     /// The closed loop failed.
     #[error("control demo: {0}")]
     Loop(#[from] LoopError),
+    /// A recording could not be written (`docs/recordings.md`).
+    #[error("control demo: {0}")]
+    Record(#[from] hri_record::RecordError),
 }
 
 /// Numbers of one condition (elbow only).
@@ -174,6 +178,7 @@ fn simulate(
     interaction: Interaction,
     seed: u64,
     cfg: &ControllerConfig,
+    mut rec: Option<&mut Probe>,
 ) -> Result<Vec<Sample>, ControlDemoError> {
     let wrist: FrameId = Model::torobo().frame("right_arm/flange")?;
     let pcfg = PlantConfig {
@@ -200,11 +205,19 @@ fn simulate(
         // as a force along the elbow's Jacobian column at the wrist.
         let mut servo_tick = 0usize;
         let mut tau_sum = 0.0;
+        if running && k == calib {
+            if let Some(r) = rec.as_deref_mut() {
+                r.set_start(lp.plant.time());
+            }
+        }
         let o = lp.period(&net, |plant, wrenches| {
             let t = t0 + servo_tick as f64 * dt;
             servo_tick += 1;
             let g = if running { grip(t) } else { 0.0 };
             if g == 0.0 {
+                if let (true, Some(r)) = (running, rec.as_deref_mut()) {
+                    r.tick_with(plant, ([0.0; 3], [0.0; 3]), ([0.0; 3], [0.0; 3]));
+                }
                 return;
             }
             let tau_h = human_torque(plant, interaction.wanted(t), g);
@@ -215,18 +228,26 @@ fn simulate(
                 jac[(1, RIGHT_ELBOW)],
                 jac[(2, RIGHT_ELBOW)],
             );
+            let force = col * (tau_h / col.norm_squared());
             wrenches.push(ExtForce {
                 frame: wrist,
                 point: Vector3::zeros(),
-                force: col * (tau_h / col.norm_squared()),
+                force,
                 torque: Vector3::zeros(),
             });
+            if let (true, Some(r)) = (running, rec.as_deref_mut()) {
+                let f = [force.x, force.y, force.z];
+                r.tick_with(plant, ([0.0; 3], [0.0; 3]), (f, [0.0; 3]));
+            }
         })?;
         let (theta_star, tau_ext_hat, mode) = (
             o.theta_star[RIGHT_ELBOW],
             o.tau_ext_hat[RIGHT_ELBOW],
             o.mode[RIGHT_ELBOW],
         );
+        if let (true, Some(r)) = (running, rec.as_deref_mut()) {
+            r.period(lp.plant.time(), lp.ctrl.output())?;
+        }
         if running {
             out.push(Sample {
                 t: t0,
@@ -370,6 +391,21 @@ pub fn run_control_demo_with(
     seed: u64,
     cfg: &ControllerConfig,
 ) -> Result<Vec<ConditionSummary>, ControlDemoError> {
+    run_control_demo_recorded(out_dir, seed, cfg, None)
+}
+
+/// [`run_control_demo_with`], recording each condition as `<record>/control_demo_<condition>.mcap`
+/// when `record` is given (`docs/recordings.md`; no network channels: the reference is fixed).
+pub fn run_control_demo_recorded(
+    out_dir: &Path,
+    seed: u64,
+    cfg: &ControllerConfig,
+    record: Option<&Path>,
+) -> Result<Vec<ConditionSummary>, ControlDemoError> {
+    let plan = record.map(|d| RecordPlan::new(d, TrialSelection::all()));
+    if let Some(p) = &plan {
+        p.create_dir()?;
+    }
     std::fs::create_dir_all(out_dir).map_err(|source| RunError::Io {
         path: out_dir.to_path_buf(),
         source,
@@ -380,7 +416,33 @@ pub fn run_control_demo_with(
         .into_iter()
         .enumerate()
     {
-        let samples = simulate(interaction, seed.wrapping_add(i as u64), cfg)?;
+        let mut probe = match &plan {
+            Some(p) => {
+                let mut meta = std::collections::BTreeMap::new();
+                meta.insert("study".to_string(), "control-demo".to_string());
+                meta.insert("condition".to_string(), interaction.name().to_string());
+                meta.insert("seed".to_string(), seed.wrapping_add(i as u64).to_string());
+                meta.insert(
+                    "manifest".to_string(),
+                    serde_json::to_string(cfg).expect("a config serialises"),
+                );
+                Some(p.start(
+                    &format!("control_demo_{}", interaction.name()),
+                    N_LEARNED,
+                    meta,
+                )?)
+            }
+            None => None,
+        };
+        let samples = simulate(
+            interaction,
+            seed.wrapping_add(i as u64),
+            cfg,
+            probe.as_mut(),
+        )?;
+        if let Some(p) = probe {
+            p.finish()?;
+        }
         let stem = out_dir.join(format!("fig7_{}", interaction.name()));
         let saved = figure(interaction, &samples, tau_th).save(&stem)?;
         let csv = stem.with_extension("csv");

@@ -14,10 +14,6 @@ use pvrnn_core::rng::substream;
 use std::fmt::Write as _;
 use std::path::Path;
 
-fn other(e: impl std::fmt::Display) -> Error {
-    Error::Other(e.to_string())
-}
-
 /// Per-step MSE (rad^2, mean over joints) of generation with each training sequence's
 /// intention against the recorded sequence, for `seeds` noise seeds: one row per
 /// (sequence, seed), `steps` values each.
@@ -67,8 +63,8 @@ fn curve(log: &[LogRow], f: impl Fn(&LogRow) -> f64) -> (Vec<f64>, Vec<f64>) {
 /// returns a plain-text report of the numbers behind them.
 pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, Error> {
     if seeds == 0 {
-        return Err(other(
-            "figures: --seeds 0: Fig. 5 needs at least one noise seed (the paper: 10)",
+        return Err(Error::Argument(
+            "figures: --seeds 0: Fig. 5 needs at least one noise seed (the paper: 10)".into(),
         ));
     }
     let mut report = String::new();
@@ -95,27 +91,33 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
         let model = load_run_model(&dir)?;
         let mpath = dir.join(crate::io::run::MANIFEST_FILE);
         let manifest: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(&mpath)
-                .map_err(|e| other(format!("{}: {e}", mpath.display())))?,
+            &std::fs::read_to_string(&mpath).map_err(|source| Error::Io {
+                path: mpath.clone(),
+                source,
+            })?,
         )
-        .map_err(|e| other(format!("{}: malformed run manifest: {e}", mpath.display())))?;
-        let ds_dir = manifest["config"]["dataset"].as_str().ok_or_else(|| {
-            other(format!(
-                "{}: no `config.dataset` (the data set the model was trained on)",
-                mpath.display()
-            ))
+        .map_err(|e| Error::Parse {
+            path: mpath.clone(),
+            why: format!("malformed run manifest: {e}"),
         })?;
+        let ds_dir = manifest["config"]["dataset"]
+            .as_str()
+            .ok_or_else(|| Error::Parse {
+                path: mpath.clone(),
+                why: "no `config.dataset` (the data set the model was trained on)".into(),
+            })?;
         let ds = Dataset::load(ds_dir)?;
         check_model_fits(&model, &dir.join("model.bin"), &ds, Path::new(ds_dir))?;
         let recorded: Vec<Vec<f64>> = model
             .labels
             .iter()
             .map(|l| {
-                ds.sequence(l).map(|s| s.values().to_vec()).ok_or_else(|| {
-                    other(format!(
-                        "{ds_dir}: no sequence '{l}' the model was trained on"
-                    ))
-                })
+                ds.sequence(l)
+                    .map(|s| s.values().to_vec())
+                    .ok_or_else(|| Error::Missing {
+                        what: ds_dir.into(),
+                        item: format!("sequence '{l}' the model was trained on"),
+                    })
             })
             .collect::<Result<_, _>>()?;
         crate::io::memory::check(
@@ -179,8 +181,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
         })
         .collect();
     Figure::grid("Fig. 4: training of the three profiles", 1, 3, charts)
-        .save(out.join("fig4_training"))
-        .map_err(other)?;
+        .save(out.join("fig4_training"))?;
     Figure::single(LineChart {
         title: String::new(),
         x_label: "generation step".into(),
@@ -193,8 +194,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
     .with_title(format!(
         "Fig. 5: generation error, mean +- sd over primitives x {seeds} seeds"
     ))
-    .save(out.join("fig5_generation"))
-    .map_err(other)?;
+    .save(out.join("fig5_generation"))?;
     write_csv_table(
         &out.join("fig5_generation.csv"),
         &["profile", "step", "mse_mean", "mse_sd"],
@@ -212,19 +212,20 @@ pub fn generate_csv(
     out: &Path,
 ) -> Result<(), Error> {
     if steps == 0 {
-        return Err(other(format!(
+        return Err(Error::Argument(format!(
             "generate: --steps 0: nothing to generate (give at least 1 step; {} is not written)",
             out.display()
         )));
     }
-    let m = load_model(model).map_err(other)?;
-    let b = m.labels.iter().position(|l| l == label).ok_or_else(|| {
-        other(format!(
-            "{}: no intention '{label}' (trained: {:?})",
-            model.display(),
-            m.labels
-        ))
-    })?;
+    let m = load_model(model)?;
+    let b = m
+        .labels
+        .iter()
+        .position(|l| l == label)
+        .ok_or_else(|| Error::Missing {
+            what: model.display().to_string(),
+            item: format!("intention '{label}' (trained: {:?})", m.labels),
+        })?;
     crate::io::memory::check(
         || format!("generate {}: {steps} steps", out.display()),
         crate::io::memory::generation_bytes(&m.net.config, m.net.code.n_joints(), steps),

@@ -4,5 +4,7 @@
 
 pub mod control_demo;
 pub mod figures;
+pub mod human_probe;
 pub mod protocol;
+pub mod reproduce;
 pub mod simulate;

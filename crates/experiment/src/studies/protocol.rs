@@ -16,9 +16,11 @@
 //!
 //! Documentation: `docs/protocol.md`.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use hri_record::ObserverSample;
 use hybrid_ctrl::{ControllerConfig, JointMode, N_HELD, N_JOINTS, N_LEARNED};
 use indicatif::{ProgressBar, ProgressStyle};
 use mtrnn_cells::model_file::Model;
@@ -37,6 +39,7 @@ use crate::paper::PROFILES;
 use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS};
 use crate::sim::control_loop::ControlLoop;
 use crate::sim::human::{Human, HumanConfig};
+use crate::sim::record::{Probe, RecordPlan};
 
 use crate::paper::PROFILE_NAMES;
 pub use crate::paper::{PAIRINGS, PAPER_EFFORT, PAPER_TABLE2};
@@ -89,8 +92,12 @@ impl Default for ProtocolConfig {
 impl ProtocolConfig {
     /// Checks every value; the error names the key.
     pub fn validate(&self) -> Result<(), Error> {
-        let bad =
-            |key: &str, why: String| Err(Error::Other(format!("protocol config: {key}: {why}")));
+        let bad = |key: &str, why: String| {
+            Err(Error::Value {
+                what: format!("protocol config: {key}"),
+                why,
+            })
+        };
         if self.steps == 0 || self.steps > 100_000 {
             return bad("steps", format!("{} must be in 1..=100000", self.steps));
         }
@@ -105,19 +112,28 @@ impl ProtocolConfig {
             self.playback_preroll,
             self.steps,
         )
-        .map_err(|e| Error::Other(format!("protocol config: {e}")))?;
-        self.controller
-            .validate()
-            .map_err(|e| Error::Other(format!("protocol config: controller: {e}")))?;
-        self.human
-            .validate()
-            .map_err(|e| Error::Other(format!("protocol config: human: {e}")))?;
-        self.observer
-            .validate()
-            .map_err(|e| Error::Other(format!("protocol config: observer: {e}")))?;
+        .map_err(|e| Error::Value {
+            what: "protocol config".into(),
+            why: e,
+        })?;
+        self.controller.validate().map_err(|e| Error::Value {
+            what: "protocol config: controller".into(),
+            why: e.to_string(),
+        })?;
+        self.human.validate().map_err(|e| Error::Value {
+            what: "protocol config: human".into(),
+            why: e.to_string(),
+        })?;
+        self.observer.validate().map_err(|e| Error::Value {
+            what: "protocol config: observer".into(),
+            why: e.to_string(),
+        })?;
         self.plant
             .validate(torobo_model::Model::torobo().nq())
-            .map_err(|e| Error::Other(format!("protocol config: plant: {e}")))?;
+            .map_err(|e| Error::Value {
+                what: "protocol config: plant".into(),
+                why: e.to_string(),
+            })?;
         let rate = self.controller.tick_rate_hz / NETWORK_HZ;
         if (rate - rate.round()).abs() > 1e-9 || rate < 1.0 {
             return bad(
@@ -302,8 +318,18 @@ fn start_posture(first: &[f64], held: &[f64; N_HELD]) -> [f64; N_JOINTS] {
     q
 }
 
-fn other(e: impl std::fmt::Display) -> Error {
-    Error::Other(e.to_string())
+fn missing(what: &str, item: String) -> Error {
+    Error::Missing {
+        what: what.into(),
+        item,
+    }
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// What a trial is: who intends what, who wants what, which trial, which seed.
@@ -342,6 +368,8 @@ pub struct Trial<'a> {
     n: usize,
     theta_net: [f64; N_LEARNED],
     theta_hat: [f64; N_LEARNED],
+    /// The recording, if any (`docs/recordings.md`).
+    rec: Option<Probe>,
 }
 
 impl<'a> Trial<'a> {
@@ -365,39 +393,45 @@ impl<'a> Trial<'a> {
         let j = N_LEARNED;
         let prim_t = primitives
             .get(target)
-            .ok_or_else(|| other(format!("no target primitive #{target}")))?;
+            .ok_or_else(|| missing("the data set", format!("target primitive #{target}")))?;
         let t_len = prim_t.len() / j;
         if t_len == 0 || prim_t.len() != t_len * j {
-            return Err(other(format!(
-                "target primitive of {} values is not a whole number of {j}-joint postures",
-                prim_t.len()
-            )));
+            return Err(Error::Value {
+                what: "target primitive".into(),
+                why: format!(
+                    "{} values is not a whole number of {j}-joint postures",
+                    prim_t.len()
+                ),
+            });
         }
         let label = model
             .labels
             .get(intention)
-            .ok_or_else(|| other(format!("model has no sequence #{intention}")))?;
+            .ok_or_else(|| missing("the model", format!("sequence #{intention}")))?;
         let own = observer
             .labels()
             .iter()
             .position(|l| l == label)
-            .ok_or_else(|| other(format!("observer has no class '{label}'")))?;
+            .ok_or_else(|| missing("the observer", format!("class '{label}'")))?;
         if !primitives[own].len().is_multiple_of(j) || primitives[own].len() < j {
-            return Err(other(format!(
-                "primitive '{label}' of {} values is not a whole number of {j}-joint postures",
-                primitives[own].len()
-            )));
+            return Err(Error::Value {
+                what: format!("primitive '{label}'"),
+                why: format!(
+                    "{} values is not a whole number of {j}-joint postures",
+                    primitives[own].len()
+                ),
+            });
         }
         let q0 = start_posture(&primitives[own][..j], &cfg.controller.held_reference);
         let plant_cfg = PlantConfig {
             seed,
             ..cfg.plant.clone()
         };
-        let mut lp = ControlLoop::new(plant_cfg, cfg.controller.clone(), &q0).map_err(other)?;
+        let mut lp = ControlLoop::new(plant_cfg, cfg.controller.clone(), &q0)?;
         let mut theta_net = [0.0; N_LEARNED];
         theta_net.copy_from_slice(&q0[..N_LEARNED]);
         for _ in 0..cfg.controller.calibration_ticks {
-            lp.period(&theta_net, |_, _| {}).map_err(other)?;
+            lp.period(&theta_net, |_, _| {})?;
         }
         let reg = Regressor::new(
             &model.net,
@@ -407,13 +441,15 @@ impl<'a> Trial<'a> {
                 seed,
                 ..cfg.regressor.clone()
             },
-        )
-        .map_err(other)?;
+        )?;
         let human = match kind {
-            TrialKind::Human => Some(
-                Human::new(&cfg.human, lp.plant.model(), prim_t, trial.max(1), seed)
-                    .map_err(other)?,
-            ),
+            TrialKind::Human => Some(Human::new(
+                &cfg.human,
+                lp.plant.model(),
+                prim_t,
+                trial.max(1),
+                seed,
+            )?),
             TrialKind::Playback => None,
         };
         Ok(Self {
@@ -429,7 +465,19 @@ impl<'a> Trial<'a> {
             n: 0,
             theta_net,
             theta_hat: [0.0; N_LEARNED],
+            rec: None,
         })
+    }
+
+    /// Records the trial from now on into `probe` ([`Trial::finish_recording`] closes it).
+    pub fn record(&mut self, mut probe: Probe) {
+        probe.set_start(self.lp.plant.time());
+        self.rec = Some(probe);
+    }
+
+    /// Closes the recording, if any, and returns its path.
+    pub fn finish_recording(&mut self) -> Result<Option<PathBuf>, Error> {
+        Ok(self.rec.take().map(Probe::finish).transpose()?)
     }
 
     /// One network step: measure, regress and generate, then run the controller and the
@@ -449,7 +497,8 @@ impl<'a> Trial<'a> {
                 j,
             ),
         };
-        let out = self.reg.step(evidence).map_err(other)?;
+        let t_step = self.lp.plant.time();
+        let out = self.reg.step(evidence)?;
         self.theta_net.copy_from_slice(&out.theta_net);
         let regressed = out.regressed;
         if let Some(h) = self.human.as_mut() {
@@ -457,14 +506,18 @@ impl<'a> Trial<'a> {
         }
         let mut force = 0.0;
         for _ in 0..self.periods {
-            let human = &mut self.human;
-            self.lp
-                .period(&self.theta_net, |plant, w| {
-                    if let Some(h) = human.as_mut() {
-                        h.act(plant, w);
-                    }
-                })
-                .map_err(other)?;
+            let (human, rec) = (&mut self.human, &mut self.rec);
+            self.lp.period(&self.theta_net, |plant, w| {
+                if let Some(h) = human.as_mut() {
+                    h.act(plant, w);
+                }
+                if let Some(r) = rec.as_mut() {
+                    r.tick(plant, human.as_ref());
+                }
+            })?;
+            if let Some(r) = self.rec.as_mut() {
+                r.period(self.lp.plant.time(), self.lp.ctrl.output())?;
+            }
             if let Some(h) = self.human.as_ref() {
                 force += h.last_force().iter().sum::<f64>();
             }
@@ -476,16 +529,31 @@ impl<'a> Trial<'a> {
             .iter()
             .filter(|&&m| m == JointMode::Compliant)
             .count();
-        Ok(StepRecord {
+        let record = StepRecord {
             theta_net: self.theta_net,
             theta_hat: self.theta_hat,
-            class_net: self.observer.classify(&self.theta_net).map_err(other)?,
-            class_hat: self.observer.classify(&self.theta_hat).map_err(other)?,
+            class_net: self.observer.classify(&self.theta_net)?,
+            class_hat: self.observer.classify(&self.theta_hat)?,
             effort,
             compliant,
             human_force: force / self.periods.max(1) as f64,
             regressed,
-        })
+        };
+        if let Some(r) = self.rec.as_mut() {
+            let labels = self.observer.labels();
+            let obs = ObserverSample {
+                step: self.n,
+                class_net: &labels[record.class_net],
+                class_hat: &labels[record.class_hat],
+                class_net_index: record.class_net,
+                class_hat_index: record.class_hat,
+                effort: record.effort,
+                human_force: record.human_force,
+                regressed,
+            };
+            r.network(t_step, &obs, self.reg.last(), self.reg.network())?;
+        }
+        Ok(record)
     }
 
     /// Network steps taken.
@@ -502,8 +570,27 @@ pub fn run_trial(
     spec: TrialSpec,
     cfg: &ProtocolConfig,
 ) -> Result<Vec<StepRecord>, Error> {
+    run_trial_recorded(model, observer, primitives, spec, cfg, None)
+}
+
+/// [`run_trial`], recorded into `probe` when given (the recording is closed at the end).
+pub fn run_trial_recorded(
+    model: &Model,
+    observer: &Observer,
+    primitives: &[Vec<f64>],
+    spec: TrialSpec,
+    cfg: &ProtocolConfig,
+    probe: Option<Probe>,
+) -> Result<Vec<StepRecord>, Error> {
     let mut t = Trial::new(model, observer, primitives, spec, cfg)?;
-    (0..cfg.steps).map(|_| t.step()).collect()
+    if let Some(p) = probe {
+        t.record(p);
+    }
+    let steps = (0..cfg.steps)
+        .map(|_| t.step())
+        .collect::<Result<Vec<_>, _>>()?;
+    t.finish_recording()?;
+    Ok(steps)
 }
 
 /// Outcome of [`run_protocol`].
@@ -543,16 +630,32 @@ pub fn run_protocol(
     figures: &Path,
     cfg: &ProtocolConfig,
 ) -> Result<ProtocolReport, Error> {
+    run_protocol_recorded(runs, dataset, out, figures, cfg, None)
+}
+
+/// [`run_protocol`], recording the trials `plan` selects as `<dir>/<profile>_<IH>_<trial>.mcap`
+/// (`sim` for the playback simulation; `docs/recordings.md`).
+pub fn run_protocol_recorded(
+    runs: &Path,
+    dataset: &Path,
+    out: &Path,
+    figures: &Path,
+    cfg: &ProtocolConfig,
+    plan: Option<&RecordPlan>,
+) -> Result<ProtocolReport, Error> {
     cfg.validate()?;
+    if let Some(p) = plan {
+        p.create_dir()?;
+    }
     let ds = Dataset::load(dataset)?;
-    let (observer, obs_report) = Observer::train(&ds, &cfg.observer).map_err(other)?;
+    let (observer, obs_report) = Observer::train(&ds, &cfg.observer)?;
     let labels: Vec<String> = observer.labels().to_vec();
     let primitives: Vec<Vec<f64>> = labels
         .iter()
         .map(|l| {
             ds.sequence(l)
                 .map(|s| s.values().to_vec())
-                .ok_or_else(|| other(format!("{}: no sequence '{l}'", dataset.display())))
+                .ok_or_else(|| missing(&dataset.display().to_string(), format!("sequence '{l}'")))
         })
         .collect::<Result<_, _>>()?;
     let models: Vec<Model> = PROFILES
@@ -566,16 +669,16 @@ pub fn run_protocol(
         names
             .iter()
             .position(|n| n == l)
-            .ok_or_else(|| other(format!("{what} has no primitive '{l}'")))
+            .ok_or_else(|| missing(what, format!("primitive '{l}'")))
     };
     // A protocol run is deterministic from its config: a new run replaces an old one.
     if out.join(crate::io::run::MANIFEST_FILE).exists() {
-        std::fs::remove_file(out.join(crate::io::run::MANIFEST_FILE))
-            .map_err(|e| other(format!("{}: {e}", out.display())))?;
+        std::fs::remove_file(out.join(crate::io::run::MANIFEST_FILE)).map_err(io_err(out))?;
     }
-    let config = serde_json::to_value(cfg).map_err(other)?;
+    let config = serde_json::to_value(cfg).expect("a config serialises");
+    let config_json = config.to_string();
     let mut run = RunDir::create(out, config, cfg.seed)?;
-    observer.save(&run.file("observer.json")?).map_err(other)?;
+    observer.save(&run.file("observer.json")?)?;
     run.write_json("observer_report.json", &obs_report)?;
 
     // (profile, pairing, trial); trial 0 = playback simulation.
@@ -589,7 +692,7 @@ pub fn run_protocol(
         ProgressStyle::with_template(
             "protocol [{bar:40}] {pos}/{len} trials, {elapsed} (eta {eta})",
         )
-        .map_err(other)?
+        .expect("a valid template")
         .progress_chars("=> "),
     );
     let traces = par_map(
@@ -612,7 +715,31 @@ pub fn run_protocol(
                 trial: t,
                 seed,
             };
-            let steps = run_trial(&models[p], &observer, &primitives, spec, cfg)?;
+            let probe = match plan {
+                Some(r) if r.select.contains(PROFILES[p].0, il, hl, t) => {
+                    let tname = if t == 0 {
+                        "sim".to_string()
+                    } else {
+                        t.to_string()
+                    };
+                    let mut meta = BTreeMap::new();
+                    meta.insert("manifest".into(), config_json.clone());
+                    meta.insert("study".into(), "protocol".into());
+                    meta.insert("profile".into(), PROFILES[p].0.into());
+                    meta.insert("intention".into(), il.into());
+                    meta.insert("target".into(), hl.into());
+                    meta.insert("trial".into(), t.to_string());
+                    meta.insert("seed".into(), seed.to_string());
+                    meta.insert(
+                        "trials_csv".into(),
+                        out.join("trials.csv").display().to_string(),
+                    );
+                    let name = format!("{}_{il}{hl}_{tname}", PROFILES[p].0);
+                    Some(r.start(&name, N_LEARNED, meta)?)
+                }
+                _ => None,
+            };
+            let steps = run_trial_recorded(&models[p], &observer, &primitives, spec, cfg, probe)?;
             Ok(TrialTrace {
                 profile: p,
                 pairing: k,
@@ -643,15 +770,12 @@ pub fn run_protocol(
     fig8(&summarised, &labels, cfg, figures)?;
     run.write_bytes("tables.md", md.as_bytes())?;
     for name in ["table2.csv", "table3.csv"] {
-        let bytes = std::fs::read(out.join(name))
-            .map_err(|e| other(format!("{}: {e}", out.join(name).display())))?;
+        let bytes = std::fs::read(out.join(name)).map_err(io_err(&out.join(name)))?;
         let dst = figures.join(format!("protocol_{name}"));
-        crate::io::atomic::write_atomic(&dst, &bytes)
-            .map_err(|e| other(format!("{}: {e}", dst.display())))?;
+        crate::io::atomic::write_atomic(&dst, &bytes).map_err(io_err(&dst))?;
     }
     let dst = figures.join("protocol_tables.md");
-    crate::io::atomic::write_atomic(&dst, md.as_bytes())
-        .map_err(|e| other(format!("{}: {e}", dst.display())))?;
+    crate::io::atomic::write_atomic(&dst, md.as_bytes()).map_err(io_err(&dst))?;
     run.finish()?;
     Ok(ProtocolReport {
         markdown: md,
@@ -849,7 +973,7 @@ fn tables(
                 let (_, s) = traces
                     .iter()
                     .find(|(x, _)| x.profile == p && x.pairing == k && x.trial == t)
-                    .ok_or_else(|| other("missing trial"))?;
+                    .ok_or_else(|| missing("the protocol", "trial".into()))?;
                 let _ = write!(line, " {:.2} +- {:.2} |", s.effort_mean, s.effort_sd);
                 *g += s.effort_mean;
                 rows3.push(vec![
@@ -907,7 +1031,7 @@ fn fig8(
         let (t, _) = traces
             .iter()
             .find(|(x, _)| x.profile == p && x.pairing == k && x.trial == cfg.trials)
-            .ok_or_else(|| other("fig8: missing trial"))?;
+            .ok_or_else(|| missing("fig8", "trial".into()))?;
         let mut data = Vec::with_capacity(2 * t.steps.len() * N_LEARNED);
         for s in &t.steps {
             data.extend_from_slice(&s.theta_hat);
@@ -916,8 +1040,8 @@ fn fig8(
             data.extend_from_slice(&s.theta_net);
         }
         let rows = 2 * t.steps.len();
-        let pca = Pca::fit(&data, rows, N_LEARNED, 2).map_err(other)?;
-        let proj = pca.transform(&data).map_err(other)?;
+        let pca = Pca::fit(&data, rows, N_LEARNED, 2)?;
+        let proj = pca.transform(&data)?;
         for (half, what) in [(0usize, "theta_hat"), (1, "theta_net")] {
             let n = t.steps.len();
             let classes: Vec<usize> = t
@@ -962,7 +1086,7 @@ fn fig8(
             }));
         }
     }
-    std::fs::create_dir_all(figures).map_err(|e| other(format!("{}: {e}", figures.display())))?;
+    std::fs::create_dir_all(figures).map_err(io_err(figures))?;
     Figure::grid(
         format!(
             "Fig. 8: PCA of theta_hat and theta_net, intention B, human target C, trial {}",
@@ -972,7 +1096,6 @@ fn fig8(
         2,
         panels,
     )
-    .save(figures.join("fig8_pca"))
-    .map_err(other)?;
+    .save(figures.join("fig8_pca"))?;
     Ok(())
 }

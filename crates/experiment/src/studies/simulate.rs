@@ -22,6 +22,7 @@ use crate::paper::PROFILES;
 use crate::plot::{
     Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS, PROFILE_COLORS,
 };
+use crate::sim::record::{Probe, RecordPlan};
 use mtrnn_cells::generate_with_intention;
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::{Regressor, RegressorConfig};
@@ -37,8 +38,11 @@ pub const EVIDENCE: [&str; 3] = ["A", "B", "C"];
 /// Generation steps of the left column of Fig. 6.
 pub const GENERATION_STEPS: usize = 90;
 
-fn other(e: impl std::fmt::Display) -> Error {
-    Error::Other(e.to_string())
+fn value(what: &str, why: String) -> Error {
+    Error::Value {
+        what: what.into(),
+        why,
+    }
 }
 
 /// One simulated run: profile, evidence, seed and per-step outputs of the regressor.
@@ -185,19 +189,21 @@ impl SimOptions {
     /// Checks every value; the error names the option.
     pub fn validate(&self) -> Result<(), Error> {
         if self.seeds == 0 || self.steps == 0 {
-            return Err(other(format!(
-                "simulation: seeds = {}, steps = {}: both must be >= 1",
-                self.seeds, self.steps
-            )));
+            return Err(value(
+                "simulation",
+                format!(
+                    "seeds = {}, steps = {}: both must be >= 1",
+                    self.seeds, self.steps
+                ),
+            ));
         }
         if self.threads == 0 || self.threads > 64 {
-            return Err(other(format!(
-                "simulation: threads = {}: must be in 1..=64",
-                self.threads
-            )));
+            return Err(value(
+                "simulation",
+                format!("threads = {}: must be in 1..=64", self.threads),
+            ));
         }
-        validate_preroll("preroll", self.preroll, self.steps)
-            .map_err(|e| other(format!("simulation: {e}")))
+        validate_preroll("preroll", self.preroll, self.steps).map_err(|e| value("simulation", e))
     }
 }
 
@@ -221,10 +227,13 @@ pub fn playback_posture<'a>(
 fn check_recording(what: &str, p: &[f64], j: usize) -> Result<(), Error> {
     let t_len = p.len() / j.max(1);
     if j == 0 || t_len == 0 || p.len() != t_len * j {
-        return Err(other(format!(
-            "{what} of {} values is not a whole number of {j}-joint postures",
-            p.len()
-        )));
+        return Err(value(
+            what,
+            format!(
+                "{} values is not a whole number of {j}-joint postures",
+                p.len()
+            ),
+        ));
     }
     Ok(())
 }
@@ -258,21 +267,42 @@ pub fn simulate_run_cfg(
     steps: usize,
     cfg: &RegressorConfig,
 ) -> Result<Trace, Error> {
+    simulate_run_recorded(model, own, evidence, preroll, steps, cfg, None)
+}
+
+/// [`simulate_run_cfg`], recorded into `probe` when given: per step `/theta_net`, `/latent`,
+/// and the output posture as `/joint_states` and `/tf` (torso and head at 0 rad), so a viewer
+/// draws the network's motion (`docs/recordings.md`).
+pub fn simulate_run_recorded(
+    model: &Model,
+    own: &[f64],
+    evidence: &[f64],
+    preroll: usize,
+    steps: usize,
+    cfg: &RegressorConfig,
+    mut probe: Option<&mut Probe>,
+) -> Result<Trace, Error> {
     let j = model.net.code.n_joints();
     check_recording("evidence", evidence, j)?;
     check_recording("the intention's recording", own, j)?;
-    let mut reg = Regressor::new(&model.net, &model.a, cfg.clone()).map_err(other)?;
+    let mut reg = Regressor::new(&model.net, &model.a, cfg.clone())?;
     let dh = model.net.config.layers.last().map_or(0, |l| l.d);
     let mut loss = Vec::with_capacity(steps);
     let mut theta = Vec::with_capacity(steps * j);
     let mut d_high = Vec::with_capacity(steps * dh);
     for n in 1..=steps {
-        let out = reg
-            .step(playback_posture(n, own, evidence, preroll, j))
-            .map_err(other)?;
+        let out = reg.step(playback_posture(n, own, evidence, preroll, j))?;
         loss.push(out.loss);
         theta.extend_from_slice(&out.theta_net);
         d_high.extend_from_slice(out.d_high());
+        if let Some(p) = probe.as_deref_mut() {
+            let t = (n - 1) as f64 / crate::paper::NETWORK_HZ;
+            let mut q = [0.0; hybrid_ctrl::N_JOINTS];
+            let k = out.theta_net.len().min(q.len());
+            q[..k].copy_from_slice(&out.theta_net[..k]);
+            p.posture(t, &q)?;
+            p.network_with(t, None, n, out, &model.net)?;
+        }
     }
     Ok(Trace {
         loss,
@@ -308,6 +338,37 @@ pub fn run_specs(
     threads: usize,
     done: impl Fn() + Sync,
 ) -> Result<Vec<SimRun>, Error> {
+    run_specs_recorded(
+        models, regressors, recorded, specs, steps, preroll, threads, done, None,
+    )
+}
+
+/// [`run_specs`], recording the runs `plan` selects (TRIAL of the selection = the seed) as
+/// `<dir>/sim_<profile>_<IE>_seed<seed>.mcap`.
+#[allow(clippy::too_many_arguments)]
+pub fn run_specs_recorded(
+    models: &[&Model],
+    regressors: &[RegressorConfig],
+    recorded: &[Vec<f64>],
+    specs: &[RunSpec],
+    steps: usize,
+    preroll: usize,
+    threads: usize,
+    done: impl Fn() + Sync,
+    plan: Option<&RecordPlan>,
+) -> Result<Vec<SimRun>, Error> {
+    // One posture per network step: /tf at every one.
+    let plan = plan.map(|p| RecordPlan {
+        config: hri_record::RecordConfig {
+            tf_every: 1,
+            ..p.config.clone()
+        },
+        ..p.clone()
+    });
+    let plan = plan.as_ref();
+    if let Some(p) = plan {
+        p.create_dir()?;
+    }
     let intentions: Vec<Vec<usize>> = models
         .iter()
         .map(|m| {
@@ -321,34 +382,66 @@ pub fn run_specs(
         specs,
         threads,
         |s| {
-            let model = models
-                .get(s.profile)
-                .ok_or_else(|| other(format!("no model #{}", s.profile)))?;
+            let model = models.get(s.profile).ok_or_else(|| Error::Missing {
+                what: "the simulation".into(),
+                item: format!("model #{}", s.profile),
+            })?;
             let intention = intentions[s.profile][s.intention];
             if intention == usize::MAX {
-                return Err(other(format!(
-                    "model has no intention '{}' (trained: {:?})",
-                    EVIDENCE[s.intention], model.labels
-                )));
+                return Err(Error::Missing {
+                    what: "the model".into(),
+                    item: format!(
+                        "intention '{}' (trained: {:?})",
+                        EVIDENCE[s.intention], model.labels
+                    ),
+                });
             }
             let cfg = RegressorConfig {
                 intention,
                 seed: s.seed,
                 ..regressors[s.profile].clone()
             };
+            let (pname, il, el) = (
+                PROFILES.get(s.profile).map_or("model", |p| p.0),
+                EVIDENCE[s.intention],
+                EVIDENCE[s.evidence],
+            );
+            let mut probe = match plan {
+                Some(r) if r.select.contains(pname, il, el, s.seed as usize) => {
+                    let mut meta = std::collections::BTreeMap::new();
+                    meta.insert("study".to_string(), "simulate".to_string());
+                    meta.insert("profile".to_string(), pname.to_string());
+                    meta.insert("intention".to_string(), il.to_string());
+                    meta.insert("evidence".to_string(), el.to_string());
+                    meta.insert("seed".to_string(), s.seed.to_string());
+                    meta.insert("preroll".to_string(), preroll.to_string());
+                    meta.insert(
+                        "manifest".to_string(),
+                        serde_json::to_string(&cfg).expect("a config serialises"),
+                    );
+                    let name = format!("sim_{pname}_{il}{el}_seed{}", s.seed);
+                    Some(r.start(&name, model.net.code.n_joints(), meta)?)
+                }
+                _ => None,
+            };
+            let trace = simulate_run_recorded(
+                model,
+                &recorded[s.intention],
+                &recorded[s.evidence],
+                preroll,
+                steps,
+                &cfg,
+                probe.as_mut(),
+            )?;
+            if let Some(p) = probe {
+                p.finish()?;
+            }
             Ok(SimRun {
                 profile: s.profile,
                 intention: s.intention,
                 evidence: s.evidence,
                 seed: s.seed,
-                trace: simulate_run_cfg(
-                    model,
-                    &recorded[s.intention],
-                    &recorded[s.evidence],
-                    preroll,
-                    steps,
-                    &cfg,
-                )?,
+                trace,
             })
         },
         done,
@@ -455,14 +548,17 @@ pub fn sim_row(results: &[PairResult]) -> Option<(f64, f64)> {
 
 fn recorded(model: &Model, ds: &Dataset, dir: &Path, label: &str) -> Result<Vec<f64>, Error> {
     if !model.labels.iter().any(|l| l == label) {
-        return Err(other(format!(
-            "model has no primitive '{label}' (trained: {:?})",
-            model.labels
-        )));
+        return Err(Error::Missing {
+            what: "the model".into(),
+            item: format!("primitive '{label}' (trained: {:?})", model.labels),
+        });
     }
     ds.sequence(label)
         .map(|s| s.values().to_vec())
-        .ok_or_else(|| other(format!("{}: no sequence '{label}'", dir.display())))
+        .ok_or_else(|| Error::Missing {
+            what: dir.display().to_string(),
+            item: format!("sequence '{label}'"),
+        })
 }
 
 /// The recordings of [`EVIDENCE`] in `dataset` (checked against `model`'s labels).
@@ -521,6 +617,17 @@ pub fn run_simulation_opts(
     out: &Path,
     opts: &SimOptions,
 ) -> Result<String, Error> {
+    run_simulation_recorded(runs, dataset, out, opts, None)
+}
+
+/// [`run_simulation_opts`], recording the runs `plan` selects ([`run_specs_recorded`]).
+pub fn run_simulation_recorded(
+    runs: &Path,
+    dataset: &Path,
+    out: &Path,
+    opts: &SimOptions,
+    plan: Option<&RecordPlan>,
+) -> Result<String, Error> {
     opts.validate()?;
     let SimOptions {
         seeds,
@@ -542,10 +649,13 @@ pub fn run_simulation_opts(
     let dh = models[0].net.config.layers.last().map_or(0, |l| l.d);
     for (m, (p, _)) in models.iter().zip(PROFILES) {
         if m.net.code.n_joints() != j || m.net.config.layers.last().map_or(0, |l| l.d) != dh {
-            return Err(other(format!(
-                "{}: model dimensions differ from the rigid model's",
-                runs.join(format!("train-{p}/model.bin")).display()
-            )));
+            return Err(value(
+                &runs
+                    .join(format!("train-{p}/model.bin"))
+                    .display()
+                    .to_string(),
+                "model dimensions differ from the rigid model's".into(),
+            ));
         }
     }
     let evidence: Vec<Vec<f64>> = EVIDENCE
@@ -586,7 +696,7 @@ pub fn run_simulation_opts(
         })
         .collect();
     let model_refs: Vec<&Model> = models.iter().collect();
-    let sims = run_specs(
+    let sims = run_specs_recorded(
         &model_refs,
         &regressors,
         &evidence,
@@ -595,9 +705,13 @@ pub fn run_simulation_opts(
         preroll,
         threads,
         || {},
+        plan,
     )?;
 
-    std::fs::create_dir_all(out).map_err(|e| other(format!("{}: {e}", out.display())))?;
+    std::fs::create_dir_all(out).map_err(|source| Error::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
     let mut headers: Vec<String> = ["profile", "evidence", "seed", "step", "loss"]
         .iter()
         .map(|s| s.to_string())
@@ -757,7 +871,10 @@ pub fn run_simulation_opts(
                 .labels
                 .iter()
                 .position(|l| l == ev)
-                .ok_or_else(|| other(format!("model has no intention '{ev}'")))?;
+                .ok_or_else(|| Error::Missing {
+                    what: "the model".into(),
+                    item: format!("intention '{ev}'"),
+                })?;
             let mut rng = substream(0, b as u64);
             let g = generate_with_intention(&model.net, &model.a, b, GENERATION_STEPS, 3, &mut rng);
             let high = g.d.last().map_or(&[][..], |v| v.as_slice());
@@ -777,8 +894,8 @@ pub fn run_simulation_opts(
             }
         }
         let n_rows = data.len() / dh.max(1);
-        let pca = Pca::fit(&data, n_rows, dh, 2).map_err(other)?;
-        let proj = pca.transform(&data).map_err(other)?;
+        let pca = Pca::fit(&data, n_rows, dh, 2)?;
+        let proj = pca.transform(&data)?;
         let mut offset = 0;
         let mut take = |n: usize| {
             let pts: Vec<(f64, f64)> = (offset..offset + n)
@@ -821,8 +938,7 @@ pub fn run_simulation_opts(
         2,
         panels,
     )
-    .save(out.join("fig6_pca"))
-    .map_err(other)?;
+    .save(out.join("fig6_pca"))?;
     Ok(report)
 }
 

@@ -1,0 +1,72 @@
+//! The look shared by every figure: the embedded font and its sizes, the colours of the
+//! profiles and primitives, the default palette.
+
+use std::sync::OnceLock;
+
+use plotters::style::{register_font, FontStyle, RGBColor};
+
+use super::PlotError;
+
+/// Font family name the embedded DejaVu Sans is registered under.
+pub(super) const FONT: &str = "sans-serif";
+/// Figure title size, px.
+pub(super) const TITLE_PX: f64 = 30.0;
+/// Panel title size, px.
+pub(super) const PANEL_TITLE_PX: f64 = 22.0;
+/// Axis description size, px.
+pub(super) const AXIS_DESC_PX: f64 = 19.0;
+/// Tick label size, px.
+pub(super) const TICK_PX: f64 = 16.0;
+/// Legend text size, px.
+pub(super) const LEGEND_PX: f64 = 16.0;
+
+/// Colours of the three cognitive profiles, the same in every figure.
+pub const PROFILE_COLORS: [(&str, RGBColor); 3] = [
+    ("rigid", RGBColor(31, 119, 180)),
+    ("moderate", RGBColor(44, 160, 44)),
+    ("flexible", RGBColor(214, 39, 40)),
+];
+
+/// Colours of the primitives A, B, C, the same in every figure.
+pub const PRIMITIVE_COLORS: [(&str, RGBColor); 3] = [
+    ("A", RGBColor(255, 127, 14)),
+    ("B", RGBColor(148, 103, 189)),
+    ("C", RGBColor(23, 190, 207)),
+];
+
+/// The colour of a profile or primitive name from [`PROFILE_COLORS`] / [`PRIMITIVE_COLORS`].
+pub fn named_color(name: &str) -> Option<RGBColor> {
+    PROFILE_COLORS
+        .iter()
+        .chain(&PRIMITIVE_COLORS)
+        .find(|(n, _)| *n == name)
+        .map(|(_, c)| *c)
+}
+
+/// The default series colours (Tableau 10), used in order when a series has no colour.
+pub const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// Registers DejaVu Sans (regular and bold) as plotters' `sans-serif` once per process.
+pub fn ensure_font() -> Result<(), PlotError> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
+            && register_font(FONT, FontStyle::Bold, dejavu::sans::bold()).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(PlotError::Font)
+    }
+}

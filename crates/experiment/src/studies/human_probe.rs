@@ -1,0 +1,186 @@
+//! The simulated human in closed loop with the robot, without the network (the table of
+//! `docs/human.md`): how far the human moves the arm along the primitive they want, at what
+//! effort, and how close the arm stays to it, with theta_net held (the robot resists), in
+//! `M_teach`, or playing the primitive (the robot cooperates).
+
+use std::fmt::Write as _;
+
+use hybrid_ctrl::{ControllerConfig, RobotMode, N_JOINTS};
+use torobo_model::{Model, PlantConfig};
+
+use crate::error::Error;
+use crate::sim::control_loop::ControlLoop;
+use crate::sim::human::{Human, HumanConfig, N_ARM};
+
+/// One closed-loop run of the probe.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProbeSpec {
+    /// Whether the human acts (otherwise the robot runs alone).
+    pub push: bool,
+    /// The robot in `M_teach` after the offset calibration (otherwise `M_inter`).
+    pub teach: bool,
+    /// theta_net plays the primitive from step 0 at 4 Hz; otherwise it is held at step 0.
+    pub cooperate: bool,
+    /// Simulated seconds after the calibration.
+    pub seconds: f64,
+    /// The human's trial (1-3: later trials lead and push more).
+    pub trial: usize,
+    /// The plant's sensor-noise seed.
+    pub plant_seed: u64,
+    /// The human's tremor seed.
+    pub human_seed: u64,
+}
+
+impl Default for ProbeSpec {
+    /// The human pushing a robot that holds step 0 in `M_inter` for 4 s, trial 1, seeds 21 / 4.
+    fn default() -> Self {
+        Self {
+            push: true,
+            teach: false,
+            cooperate: false,
+            seconds: 4.0,
+            trial: 1,
+            plant_seed: 21,
+            human_seed: 4,
+        }
+    }
+}
+
+/// What the probe measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProbeResult {
+    /// The human's lock progress along the primitive, steps (the full tempo is 4 per second).
+    pub progress: f64,
+    /// Mean over network steps of the summed |tau_ext_hat| of the 12 arm joints (Table III's
+    /// E_t), N m.
+    pub effort: f64,
+    /// Mean RMS joint distance of the arm to the primitive at the human's lock, rad.
+    pub dist: f64,
+}
+
+fn circ_delta(a: f64, b: f64, t: f64) -> f64 {
+    (a - b + t / 2.0).rem_euclid(t) - t / 2.0
+}
+
+/// Runs the probe: the human `cfg` wants `target` (row-major `T x 12`, rad).
+pub fn probe(cfg: &HumanConfig, target: &[f64], spec: &ProbeSpec) -> Result<ProbeResult, Error> {
+    let t_len = target.len() / N_ARM;
+    if t_len == 0 || target.len() != t_len * N_ARM {
+        return Err(Error::Value {
+            what: "human probe: target".into(),
+            why: format!(
+                "{} values is not a whole number of {N_ARM}-joint postures",
+                target.len()
+            ),
+        });
+    }
+    let row = |k: usize| &target[k * N_ARM..(k + 1) * N_ARM];
+    let model = Model::torobo();
+    let mut q0 = [0.0; N_JOINTS];
+    q0[..N_ARM].copy_from_slice(row(0));
+    let pcfg = PlantConfig {
+        seed: spec.plant_seed,
+        ..PlantConfig::default()
+    };
+    let ccfg = ControllerConfig::default();
+    let calib = ccfg.calibration_ticks as usize;
+    let periods = (ccfg.tick_rate_hz / crate::paper::NETWORK_HZ).round() as usize;
+    let mut lp = ControlLoop::new(pcfg, ccfg, &q0)?;
+    let mut net = [0.0; N_ARM];
+    net.copy_from_slice(&q0[..N_ARM]);
+    for _ in 0..calib {
+        lp.period(&net, |_, _| {})?;
+    }
+    if spec.teach {
+        lp.ctrl.set_robot_mode(RobotMode::Teach);
+    }
+    let mut h = Human::new(cfg, &model, target, spec.trial, spec.human_seed)?;
+    let net_steps = (spec.seconds * crate::paper::NETWORK_HZ).round() as usize;
+    let (mut progress, mut effort, mut dist) = (0.0, 0.0, 0.0);
+    let mut prev = 0.0;
+    let t_f = t_len as f64;
+    for n in 0..net_steps {
+        if spec.cooperate {
+            net.copy_from_slice(row(n % t_len));
+        }
+        let theta: [f64; N_ARM] = std::array::from_fn(|j| lp.input().theta_hat[j]);
+        h.observe(&theta);
+        let lock = h.robot_phase();
+        if n > 0 {
+            progress += circ_delta(lock, prev, t_f);
+        }
+        prev = lock;
+        let hw = (h.phase() - h.lead()).rem_euclid(t_f);
+        let i = (hw.floor() as usize).min(t_len - 1);
+        let f = hw - i as f64;
+        let d2: f64 = (0..N_ARM)
+            .map(|j| {
+                let (a, b) = (row(i)[j], row((i + 1) % t_len)[j]);
+                (theta[j] - (a + f * (b - a))).powi(2)
+            })
+            .sum();
+        dist += (d2 / N_ARM as f64).sqrt();
+        let mut e_t = 0.0;
+        for _ in 0..periods {
+            let o = if spec.push {
+                lp.period(&net, |plant, w| h.act(plant, w))?
+            } else {
+                lp.period(&net, |_, _| {})?
+            };
+            e_t = o.tau_ext_hat[..N_ARM].iter().map(|x| x.abs()).sum::<f64>();
+        }
+        effort += e_t;
+    }
+    let n = net_steps.max(1) as f64;
+    Ok(ProbeResult {
+        progress,
+        effort: effort / n,
+        dist: dist / n,
+    })
+}
+
+/// The table of `docs/human.md` for the primitives `(label, target)`: each primitive with theta_net
+/// held (`M_inter`) and in `M_teach`, trials 1-3, 4 s; then the cooperative robot, 8 s, trial 2,
+/// with and without the human.
+pub fn probe_table(cfg: &HumanConfig, primitives: &[(&str, &[f64])]) -> Result<String, Error> {
+    let mut s = String::from(
+        "| mode | h | trial | progress (steps) | effort E_t (N m) | dist (rad) |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    for teach in [false, true] {
+        for (label, target) in primitives {
+            for trial in 1..=3 {
+                let spec = ProbeSpec {
+                    teach,
+                    trial,
+                    ..ProbeSpec::default()
+                };
+                let r = probe(cfg, target, &spec)?;
+                let mode = if teach { "M_teach" } else { "M_inter" };
+                let _ = writeln!(
+                    s,
+                    "| {mode} | {label} | {trial} | {:.2} | {:.2} | {:.3} |",
+                    r.progress, r.effort, r.dist
+                );
+            }
+        }
+    }
+    for (label, target) in primitives {
+        for push in [false, true] {
+            let spec = ProbeSpec {
+                push,
+                cooperate: true,
+                seconds: 8.0,
+                trial: 2,
+                ..ProbeSpec::default()
+            };
+            let r = probe(cfg, target, &spec)?;
+            let _ = writeln!(
+                s,
+                "| cooperative | {label} | push {push} | {:.2} | {:.2} | {:.3} |",
+                r.progress, r.effort, r.dist
+            );
+        }
+    }
+    Ok(s)
+}
