@@ -27,8 +27,9 @@ fn setup() -> (Model, Data, Vec<[Vec<f64>; 3]>) {
 }
 
 #[library_benchmark]
-#[bench::torobo_x100(setup = setup)]
-fn rnea_x100((model, mut data, states): (Model, Data, Vec<[Vec<f64>; 3]>)) -> f64 {
+#[bench::torobo_x100(setup())]
+fn rnea_x100(input: (Model, Data, Vec<[Vec<f64>; 3]>)) -> f64 {
+    let (model, mut data, states) = input;
     let mut acc = 0.0;
     for [q, v, a] in &states {
         acc += rnea(
