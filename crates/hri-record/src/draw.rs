@@ -299,7 +299,7 @@ impl Strip {
             for view in [View::Front, View::Side] {
                 let y0 = TITLE_H as i32 + r * ch;
                 root.draw(&Text::new(
-                    format!("{title}"),
+                    title.clone(),
                     (10, y0 + ch / 2 - 22),
                     (FONT, 22).into_font().style(FontStyle::Bold).color(&BLACK),
                 ))
