@@ -144,7 +144,7 @@ enum Cmd {
         /// Worker threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
-        /// `--record-trials` selects `[PROFILE/]PAIR[:SEED]` here (PAIR: intention, evidence).
+        // `--record-trials` selects `[PROFILE/]PAIR[:SEED]` here (PAIR: intention, evidence).
         #[command(flatten)]
         rec: record::RecordArgs,
     },
