@@ -379,7 +379,6 @@ impl SimRobotNode {
         self.publish_clock()?;
         self.wait_ready(stop)?;
         let ticks = self.plant.config().controller_ticks;
-        let tick_ns = self.tick_ns();
         let end_ns = (self.cfg.duration_s * 1e9).round() as i64;
         let human_cfg = self.cfg.human.clone();
         let (start_ns, obs_ns) = human_cfg.as_ref().map_or((i64::MAX, 1), |h| {
@@ -398,7 +397,11 @@ impl SimRobotNode {
                 self.plant
                     .step(&self.wrenches)
                     .map_err(|e| Ros2Error::component("plant", e))?;
-                if self.plant.ticks() % self.cfg.publish_every as u64 == 0 {
+                if self
+                    .plant
+                    .ticks()
+                    .is_multiple_of(self.cfg.publish_every as u64)
+                {
                     self.publish_sample()?;
                 }
             }
@@ -455,7 +458,6 @@ impl SimRobotNode {
                     }
                 }
             }
-            let _ = tick_ns;
         }
         Ok(self.report.clone())
     }
