@@ -654,13 +654,15 @@ impl ControllerNode {
             JOINT_STATE,
             reliable_qos(10, Keep::TransientLocal),
         )?;
+        // Deep writer histories: a reliable reader that acknowledges late (a loaded machine)
+        // still gets every period's command and status.
         let cmd = node.publisher(
             &t.commands,
             FLOAT64_MULTI_ARRAY,
-            reliable_qos(10, Keep::TransientLocal),
+            reliable_qos(200, Keep::TransientLocal),
         )?;
-        let tau_ext = node.publisher(&t.tau_ext, JOINT_STATE, reliable_qos(100, Keep::Volatile))?;
-        let status = node.publisher(&t.status, STRING, reliable_qos(10, Keep::TransientLocal))?;
+        let tau_ext = node.publisher(&t.tau_ext, JOINT_STATE, reliable_qos(200, Keep::Volatile))?;
+        let status = node.publisher(&t.status, STRING, reliable_qos(200, Keep::TransientLocal))?;
         Ok(Self {
             core,
             clock,

@@ -22,6 +22,24 @@ use hri_ros2::{
 };
 use mtrnn_cells::regressor::RegressorConfig;
 
+/// The tests of this file run one at a time: each starts several DDS participants and real-time
+/// loops, and a 2-core CI machine runs them reliably only one after the other.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Sets the stop flag when dropped, so a failed assertion ends the node threads of a scope
+/// instead of leaving the test waiting for them.
+struct StopOnDrop(Arc<AtomicBool>);
+
+impl Drop for StopOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
 /// Subscriptions of a test probe to the controller's outputs.
 struct Probe {
     cmd: Sub<Float64MultiArray>,
@@ -105,6 +123,7 @@ fn start_posture() -> Vec<f64> {
 #[test]
 fn stale_joint_states_hold_the_last_safe_target() {
     let domain = 62;
+    let _serial = serial();
     let stop = Arc::new(AtomicBool::new(false));
     let (mut probe, _p) = Probe::new(domain);
     let ccfg = ControllerNodeConfig {
@@ -125,6 +144,7 @@ fn stale_joint_states_hold_the_last_safe_target() {
     })
     .unwrap();
     let report = std::thread::scope(|s| {
+        let _guard = StopOnDrop(stop.clone());
         let st = &stop;
         let hc = s.spawn(move || ctrl.run(st));
         let report = sim.run(&stop).unwrap();
@@ -192,6 +212,7 @@ fn sample(stamp_ns: i64, names: &[String], q: &[f64]) -> JointState {
 #[test]
 fn nan_or_missing_joint_is_an_error_and_no_command() {
     let domain = 63;
+    let _serial = serial();
     let stop = Arc::new(AtomicBool::new(false));
     let (mut probe, mut pubn) = Probe::new(domain);
     let js = pubn
@@ -222,6 +243,7 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
     let names = torobo_joint_names();
     let q = start_posture();
     std::thread::scope(|s| {
+        let _guard = StopOnDrop(stop.clone());
         let st = &stop;
         let hc = s.spawn(move || ctrl.run(st));
         // Start-up: repeat the t = 0 sample until the controller has heard it.
@@ -287,12 +309,13 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
             2,
             "a rejected message produced a command"
         );
-        // Good samples again: the controller goes on from the last good one.
+        // Good samples again: the controller goes on from the last good one (the periods
+        // whose samples were rejected are ticked late, one sample each, then the grid).
         for k in 32..=40 {
             js.publish(sample(k * 1_000_000, &names, &q)).unwrap();
         }
         assert!(
-            probe.wait(20.0, |p| p.commands.len() == 3),
+            probe.wait(20.0, |p| p.commands.len() >= 3),
             "{} commands",
             probe.commands.len()
         );
@@ -306,6 +329,7 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
 fn network_restart_keeps_the_robot_safe() {
     let domain = 64;
     let s = common::setup();
+    let _serial = serial();
     let stop = Arc::new(AtomicBool::new(false));
     let (mut probe, _p) = Probe::new(domain);
     let regressor = RegressorConfig {
@@ -352,11 +376,13 @@ fn network_restart_keeps_the_robot_safe() {
     .unwrap();
     let model = &s.model;
     let report = std::thread::scope(|sc| {
+        let _guard = StopOnDrop(stop.clone());
         let st = &stop;
         let hc = sc.spawn(move || ctrl.run(st));
         // The network runs, dies, and a new one starts.
         let net_stop = Arc::new(AtomicBool::new(false));
         let ns = net_stop.clone();
+        let _g1 = StopOnDrop(net_stop.clone());
         let cfg1 = ncfg.clone();
         let hn = sc.spawn(move || {
             let mut n = NetworkNode::new(model, cfg1).unwrap();
@@ -380,6 +406,7 @@ fn network_restart_keeps_the_robot_safe() {
         );
         let restart = Arc::new(AtomicBool::new(false));
         let rs = restart.clone();
+        let _g2 = StopOnDrop(restart.clone());
         let hn2 = sc.spawn(move || {
             let mut n = NetworkNode::new(model, ncfg).unwrap();
             n.run(&rs).unwrap();
