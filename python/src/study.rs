@@ -247,7 +247,7 @@ pub fn records_dict<'py>(py: Python<'py>, rs: &[StepRecord]) -> PyResult<Bound<'
 /// hybrid controller on the 1 kHz plant, error regression with `model`'s intention, and the
 /// simulated human leading toward `target` (or the target's recording played back). One
 /// `step()` is one network step (4 Hz, 250 controller ticks).
-#[pyclass(module = "pvrnn_hri._core", name = "Trial")]
+#[pyclass(unsendable, module = "pvrnn_hri._core", name = "Trial")]
 pub struct PyTrial {
     // Field order matters: `trial` borrows from `observer` and `primitives` and is dropped
     // first (fields drop in declaration order).

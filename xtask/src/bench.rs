@@ -679,7 +679,9 @@ fn write_summary(s: &Summary, target_dir: &Path) -> Result<(), String> {
 /// time and GFLOP/s against the nominal FLOPs of each point, one line per swept axis.
 pub fn scaling_figure(rows: &[Row], out: &Path) -> Result<Vec<PathBuf>, String> {
     use experiment::plot::{Figure, LineChart, Panel, Series};
-    let mut axes: Vec<(String, Vec<(f64, f64, f64)>)> = Vec::new();
+    // (axis name, [(work, median, GFLOP/s)]).
+    type Points = Vec<(f64, f64, f64)>;
+    let mut axes: Vec<(String, Points)> = Vec::new();
     for r in rows {
         let Some(rest) = r.id.strip_prefix("scaling/") else {
             continue;

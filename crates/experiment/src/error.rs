@@ -19,24 +19,25 @@ use crate::studies::control_demo::ControlDemoError;
 /// `Result` with the crate's [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// The error of every job and study of the crate; each names the file, key or trial.
+/// The error of every job and study of the crate; each names the file, key or trial. The
+/// errors of the rooms and lower crates are boxed, so a `Result` stays small on the hot path.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// The data set failed to load.
     #[error(transparent)]
-    Dataset(#[from] DatasetError),
+    Dataset(Box<DatasetError>),
     /// A trial recording could not be written (`docs/recordings.md`).
     #[error(transparent)]
-    Record(#[from] hri_record::RecordError),
+    Record(Box<hri_record::RecordError>),
     /// Training could not be set up.
     #[error(transparent)]
-    Train(#[from] TrainError),
+    Train(Box<TrainError>),
     /// The run directory could not be written.
     #[error(transparent)]
-    Run(#[from] RunError),
+    Run(Box<RunError>),
     /// A checkpoint or model file failed.
     #[error(transparent)]
-    File(#[from] ModelFileError),
+    File(Box<ModelFileError>),
     /// A config file is malformed or a value out of range.
     #[error("{path}: {message}")]
     Config {
@@ -89,43 +90,43 @@ pub enum Error {
     },
     /// The job would need more memory than the limit ([`crate::io::memory`]).
     #[error(transparent)]
-    Memory(#[from] crate::io::memory::MemoryError),
+    Memory(Box<crate::io::memory::MemoryError>),
     /// The observer failed to train, load or classify.
     #[error(transparent)]
-    Observer(#[from] ObserverError),
+    Observer(Box<ObserverError>),
     /// The simulated human's configuration or motion failed.
     #[error(transparent)]
-    Human(#[from] HumanError),
+    Human(Box<HumanError>),
     /// The closed control loop failed.
     #[error(transparent)]
-    Loop(#[from] LoopError),
+    Loop(Box<LoopError>),
     /// The control demo failed.
     #[error(transparent)]
-    ControlDemo(#[from] ControlDemoError),
+    ControlDemo(Box<ControlDemoError>),
     /// Kinesthetic teaching failed.
     #[error(transparent)]
-    Teach(#[from] TeachError),
+    Teach(Box<TeachError>),
     /// A figure failed.
     #[error(transparent)]
-    Plot(#[from] PlotError),
+    Plot(Box<PlotError>),
     /// A PCA failed.
     #[error(transparent)]
-    Pca(#[from] PcaError),
+    Pca(Box<PcaError>),
     /// Error regression failed.
     #[error(transparent)]
-    Regress(#[from] mtrnn_cells::RegressError),
+    Regress(Box<mtrnn_cells::RegressError>),
     /// A network configuration is out of range.
     #[error(transparent)]
-    NetworkConfig(#[from] mtrnn_cells::ConfigError),
+    NetworkConfig(Box<mtrnn_cells::ConfigError>),
     /// The robot model failed.
     #[error(transparent)]
-    Model(#[from] torobo_model::ModelError),
+    Model(Box<torobo_model::ModelError>),
     /// The plant failed.
     #[error(transparent)]
-    Plant(#[from] torobo_model::PlantError),
+    Plant(Box<torobo_model::PlantError>),
     /// The controller rejected its configuration.
     #[error(transparent)]
-    Ctrl(#[from] hybrid_ctrl::CtrlError),
+    Ctrl(Box<hybrid_ctrl::CtrlError>),
     /// A file could not be read or written.
     #[error("{}: {source}", .path.display())]
     Io {
@@ -166,7 +167,7 @@ pub enum Error {
     Profile(String),
     /// The softmax code could not be built or a value not encoded.
     #[error("softmax code: {0}")]
-    Code(#[from] pvrnn_core::softmax::CodeError),
+    Code(Box<pvrnn_core::softmax::CodeError>),
     /// Something a job needs is missing from its inputs (a primitive, a sequence, a trial).
     #[error("{what}: no {item}")]
     Missing {
@@ -178,4 +179,118 @@ pub enum Error {
     /// A worker thread panicked (a bug): the only error without a typed cause.
     #[error("{0}")]
     Panicked(String),
+}
+
+impl From<DatasetError> for Error {
+    fn from(e: DatasetError) -> Self {
+        Error::Dataset(Box::new(e))
+    }
+}
+
+impl From<hri_record::RecordError> for Error {
+    fn from(e: hri_record::RecordError) -> Self {
+        Error::Record(Box::new(e))
+    }
+}
+
+impl From<TrainError> for Error {
+    fn from(e: TrainError) -> Self {
+        Error::Train(Box::new(e))
+    }
+}
+
+impl From<RunError> for Error {
+    fn from(e: RunError) -> Self {
+        Error::Run(Box::new(e))
+    }
+}
+
+impl From<ModelFileError> for Error {
+    fn from(e: ModelFileError) -> Self {
+        Error::File(Box::new(e))
+    }
+}
+
+impl From<ObserverError> for Error {
+    fn from(e: ObserverError) -> Self {
+        Error::Observer(Box::new(e))
+    }
+}
+
+impl From<HumanError> for Error {
+    fn from(e: HumanError) -> Self {
+        Error::Human(Box::new(e))
+    }
+}
+
+impl From<LoopError> for Error {
+    fn from(e: LoopError) -> Self {
+        Error::Loop(Box::new(e))
+    }
+}
+
+impl From<ControlDemoError> for Error {
+    fn from(e: ControlDemoError) -> Self {
+        Error::ControlDemo(Box::new(e))
+    }
+}
+
+impl From<TeachError> for Error {
+    fn from(e: TeachError) -> Self {
+        Error::Teach(Box::new(e))
+    }
+}
+
+impl From<PlotError> for Error {
+    fn from(e: PlotError) -> Self {
+        Error::Plot(Box::new(e))
+    }
+}
+
+impl From<mtrnn_cells::RegressError> for Error {
+    fn from(e: mtrnn_cells::RegressError) -> Self {
+        Error::Regress(Box::new(e))
+    }
+}
+
+impl From<crate::io::memory::MemoryError> for Error {
+    fn from(e: crate::io::memory::MemoryError) -> Self {
+        Error::Memory(Box::new(e))
+    }
+}
+
+impl From<torobo_model::PlantError> for Error {
+    fn from(e: torobo_model::PlantError) -> Self {
+        Error::Plant(Box::new(e))
+    }
+}
+
+impl From<torobo_model::ModelError> for Error {
+    fn from(e: torobo_model::ModelError) -> Self {
+        Error::Model(Box::new(e))
+    }
+}
+
+impl From<hybrid_ctrl::CtrlError> for Error {
+    fn from(e: hybrid_ctrl::CtrlError) -> Self {
+        Error::Ctrl(Box::new(e))
+    }
+}
+
+impl From<mtrnn_cells::ConfigError> for Error {
+    fn from(e: mtrnn_cells::ConfigError) -> Self {
+        Error::NetworkConfig(Box::new(e))
+    }
+}
+
+impl From<PcaError> for Error {
+    fn from(e: PcaError) -> Self {
+        Error::Pca(Box::new(e))
+    }
+}
+
+impl From<pvrnn_core::softmax::CodeError> for Error {
+    fn from(e: pvrnn_core::softmax::CodeError) -> Self {
+        Error::Code(Box::new(e))
+    }
 }

@@ -1,10 +1,8 @@
 //! The simulated human of spec section 8 (`experiment::sim::human`).
 
 use experiment::data::dataset::Dataset;
-use experiment::sim::control_loop::ControlLoop;
 use experiment::sim::human::{Human, HumanConfig, HumanError, N_ARM};
 use experiment::studies::human_probe::{probe, ProbeSpec};
-use hybrid_ctrl::{ControllerConfig, N_JOINTS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use test_support::{count_allocs, CountingAlloc};

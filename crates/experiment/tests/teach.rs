@@ -5,8 +5,7 @@ use std::path::PathBuf;
 use experiment::data::dataset::{Dataset, Manifest};
 use experiment::data::primitives::generate_primitives;
 use experiment::jobs::teach::{
-    run_teach, teach_primitives, TeachConfig, TeachError, TeachReport, DEFAULT_SEED, GENERATOR,
-    REPORT_FILE,
+    teach_primitives, TeachConfig, TeachError, TeachReport, DEFAULT_SEED, GENERATOR, REPORT_FILE,
 };
 
 fn committed_dir() -> PathBuf {

@@ -418,9 +418,8 @@ impl<T: Real> WindowPass<T> {
                     .for_each(|(a, &v)| *a += v);
             }
             let mut aoff = 0;
-            for k in 0..nl {
-                let ws = T::of(w[k] / z_total);
-                let l = &mut self.layers[k];
+            for (l, &wk) in self.layers.iter_mut().zip(w) {
+                let ws = T::of(wk / z_total);
                 let (d, z) = (l.d, l.z);
                 let z4 = 4 * z;
                 let hd = &l.head[t * z4..(t + 1) * z4];
@@ -652,7 +651,7 @@ mod tests {
         assert!(scale > 1e-3, "gradient too small to test: {scale}");
         let h = 1e-6;
         let mut worst = 0.0f64;
-        for i in 0..a.data.len() {
+        for (i, &gi) in g.iter().enumerate() {
             let x = a.data[i];
             a.data[i] = x + h;
             let lp = pass.forward(&net, &a, &wk);
@@ -660,12 +659,11 @@ mod tests {
             let lm = pass.forward(&net, &a, &wk);
             a.data[i] = x;
             let fd = (lp - lm) / (2.0 * h);
-            let err = (fd - g[i]).abs() / scale;
+            let err = (fd - gi).abs() / scale;
             worst = worst.max(err);
             assert!(
                 err < 1e-6,
-                "a[{i}]: analytic {} vs finite difference {fd}",
-                g[i]
+                "a[{i}]: analytic {gi} vs finite difference {fd}"
             );
         }
         eprintln!(

@@ -78,7 +78,7 @@ impl Figure {
         Ok(())
     }
 
-    pub(super) fn draw_line<DB: DrawingBackend>(
+    fn draw_line<DB: DrawingBackend>(
         &self,
         cell: &DrawingArea<DB, Shift>,
         c: &LineChart,
@@ -125,7 +125,7 @@ impl Figure {
         }
     }
 
-    pub(super) fn line_body<'a, DB: DrawingBackend + 'a, X, Y>(
+    fn line_body<'a, DB: DrawingBackend + 'a, X, Y>(
         &self,
         mut chart: ChartContext<'a, DB, Cartesian2d<X, Y>>,
         c: &LineChart,
@@ -289,7 +289,7 @@ impl Figure {
         Ok(())
     }
 
-    pub(super) fn draw_scatter<DB: DrawingBackend>(
+    fn draw_scatter<DB: DrawingBackend>(
         &self,
         cell: &DrawingArea<DB, Shift>,
         c: &ScatterChart,
@@ -431,7 +431,7 @@ impl Figure {
         Ok(())
     }
 
-    pub(super) fn draw_outside_legend<DB: DrawingBackend>(
+    fn draw_outside_legend<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
         items: &[(String, LegendMark)],

@@ -338,10 +338,10 @@ fn prior_head(
         head.clear();
         head.resize(2 * z, 0.0);
         // W_head is 4z x d, column-major: rows 0..z are W_mu^p, z..2z are W_sigma^p.
-        for c in 0..dk.min(d32.len()) {
+        for (c, &dc) in d32.iter().enumerate().take(dk) {
             let col = &net.params[ll.w_head + c * 4 * z..ll.w_head + c * 4 * z + 2 * z];
             for (h, w) in head.iter_mut().zip(col) {
-                *h += w * d32[c];
+                *h += w * dc;
             }
         }
         let b = &net.params[ll.b_head..ll.b_head + 2 * z];

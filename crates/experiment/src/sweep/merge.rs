@@ -298,7 +298,7 @@ pub fn merge(out: &Path) -> Result<MergeReport, SweepError> {
     let n_rows = rows.len();
     let hdr: Vec<&str> = header.iter().map(String::as_str).collect();
     let p = dest.join("results.csv");
-    write_csv_table(&p, &hdr, rows.into_iter()).map_err(|e| io(&p, e))?;
+    write_csv_table(&p, &hdr, rows).map_err(|e| io(&p, e))?;
     files.push(p);
 
     // the cells: groups over the training seed, in order of first appearance
@@ -369,7 +369,7 @@ pub fn merge(out: &Path) -> Result<MergeReport, SweepError> {
     }
     let hdr: Vec<&str> = header.iter().map(String::as_str).collect();
     let p = dest.join("summary.csv");
-    write_csv_table(&p, &hdr, rows.into_iter()).map_err(|e| io(&p, e))?;
+    write_csv_table(&p, &hdr, rows).map_err(|e| io(&p, e))?;
     files.push(p);
 
     // missing.csv
@@ -728,6 +728,9 @@ fn figures(
     Ok(files)
 }
 
+/// The cells of one heat-map panel: (x value, y value, mean).
+type HeatCells = Vec<(String, String, f64)>;
+
 /// A heat map figure: one panel per metric, cells (x value, y value) coloured by the mean.
 struct HeatMap {
     title: String,
@@ -736,7 +739,7 @@ struct HeatMap {
     xs: Vec<String>,
     ys: Vec<String>,
     /// (panel title, [(x value, y value, mean)]).
-    panels: Vec<(String, Vec<(String, String, f64)>)>,
+    panels: Vec<(String, HeatCells)>,
 }
 
 /// Viridis-like colour of `t` in 0..=1 (five anchor colours, linear between).
