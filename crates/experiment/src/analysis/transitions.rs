@@ -60,7 +60,7 @@ pub fn transition(classes: &[usize], target: usize) -> Transition {
 }
 
 /// Mean over the last `tail` steps and the `j` joints of `(theta_net(n) - P[(n-1) % T])^2`: how
-/// well the output predicts the looped evidence `P` (`T x j`) played back as in [`simulate_run`].
+/// well the output predicts the looped evidence `P` (`T x j`) played back as in `studies::simulate::simulate_run`.
 pub fn tracking_mse(theta: &[f64], evidence: &[f64], j: usize, tail: usize) -> f64 {
     let steps = theta.len() / j;
     let t_len = evidence.len() / j;

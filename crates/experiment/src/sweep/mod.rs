@@ -5,7 +5,7 @@
 //! - [`grid`]: the grid file, its keys, the cells and their ids;
 //! - [`jobs`]: running a shard of the jobs (idempotent, resumable, one manifest per job);
 //! - [`summary`]: `per_seed.csv`, `summary.csv`, `summary.md` and the figure against `w`;
-//! - [`merge`]: the tidy table of every job and metric, the summary per grid cell with
+//! - [`mod@merge`]: the tidy table of every job and metric, the summary per grid cell with
 //!   confidence intervals, the missing jobs and the figures (`sweep merge`, `DIR/merged/`).
 
 pub mod grid;

@@ -172,14 +172,14 @@ pub enum DatasetError {
         /// The first sequence's number of steps.
         expected: usize,
     },
-    /// The sequences are shorter than [`MIN_STEPS`].
+    /// The sequences are shorter than [`super::MIN_STEPS`].
     #[error("{}: {steps} step(s); a sequence needs at least {min} steps", .path.display())]
     TooShort {
         /// The first sequence's file.
         path: PathBuf,
         /// Its number of steps.
         steps: usize,
-        /// [`MIN_STEPS`].
+        /// [`super::MIN_STEPS`].
         min: usize,
     },
     /// A file is too large to read within the memory limit ([`crate::io::memory`]).
