@@ -472,9 +472,24 @@ pub fn collect(
         let est: Estimates = serde_json::from_str(&read(&est_path)?)
             .map_err(|e| format!("{}: {e}", est_path.display()))?;
         let bj_path = new.join("benchmark.json");
-        let bj: BenchmarkJson = serde_json::from_str(&read(&bj_path)?)
-            .map_err(|e| format!("{}: {e}", bj_path.display()))?;
         let bench_dir = new.parent().unwrap_or(&new);
+        // criterion writes benchmark.json beside estimates.json; where it is missing, the id is
+        // the directory's path under the criterion home (no throughput is known then).
+        let bj: BenchmarkJson = if bj_path.is_file() {
+            serde_json::from_str(&read(&bj_path)?)
+                .map_err(|e| format!("{}: {e}", bj_path.display()))?
+        } else {
+            let id = bench_dir
+                .strip_prefix(criterion_home)
+                .unwrap_or(bench_dir)
+                .to_string_lossy()
+                .replace(std::path::MAIN_SEPARATOR, "/");
+            eprintln!("note: {} missing; id {id} from the path", bj_path.display());
+            BenchmarkJson {
+                full_id: id,
+                throughput: None,
+            }
+        };
         let change = baseline.and_then(|_| read_change(&bench_dir.join("change/estimates.json")));
         rows.push(make_row(&bj.full_id, &est, bj.throughput.as_ref(), change));
     }
