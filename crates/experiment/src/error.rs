@@ -181,6 +181,32 @@ pub enum Error {
     Panicked(String),
 }
 
+impl Error {
+    /// [`Error::Value`]: `what` (the input and key) is wrong, `why`.
+    pub fn value(what: &str, why: String) -> Self {
+        Error::Value {
+            what: what.into(),
+            why,
+        }
+    }
+
+    /// [`Error::Missing`]: `what` has no `item`.
+    pub fn missing(what: &str, item: String) -> Self {
+        Error::Missing {
+            what: what.into(),
+            item,
+        }
+    }
+
+    /// A `map_err` adapter giving [`Error::Io`] for `path`.
+    pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
+        move |source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
 impl From<DatasetError> for Error {
     fn from(e: DatasetError) -> Self {
         Error::Dataset(Box::new(e))

@@ -318,20 +318,6 @@ fn start_posture(first: &[f64], held: &[f64; N_HELD]) -> [f64; N_JOINTS] {
     q
 }
 
-fn missing(what: &str, item: String) -> Error {
-    Error::Missing {
-        what: what.into(),
-        item,
-    }
-}
-
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    }
-}
-
 /// What a trial is: who intends what, who wants what, which trial, which seed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct TrialSpec {
@@ -393,7 +379,7 @@ impl<'a> Trial<'a> {
         let j = N_LEARNED;
         let prim_t = primitives
             .get(target)
-            .ok_or_else(|| missing("the data set", format!("target primitive #{target}")))?;
+            .ok_or_else(|| Error::missing("the data set", format!("target primitive #{target}")))?;
         let t_len = prim_t.len() / j;
         if t_len == 0 || prim_t.len() != t_len * j {
             return Err(Error::Value {
@@ -407,12 +393,12 @@ impl<'a> Trial<'a> {
         let label = model
             .labels
             .get(intention)
-            .ok_or_else(|| missing("the model", format!("sequence #{intention}")))?;
+            .ok_or_else(|| Error::missing("the model", format!("sequence #{intention}")))?;
         let own = observer
             .labels()
             .iter()
             .position(|l| l == label)
-            .ok_or_else(|| missing("the observer", format!("class '{label}'")))?;
+            .ok_or_else(|| Error::missing("the observer", format!("class '{label}'")))?;
         if !primitives[own].len().is_multiple_of(j) || primitives[own].len() < j {
             return Err(Error::Value {
                 what: format!("primitive '{label}'"),
@@ -653,9 +639,9 @@ pub fn run_protocol_recorded(
     let primitives: Vec<Vec<f64>> = labels
         .iter()
         .map(|l| {
-            ds.sequence(l)
-                .map(|s| s.values().to_vec())
-                .ok_or_else(|| missing(&dataset.display().to_string(), format!("sequence '{l}'")))
+            ds.sequence(l).map(|s| s.values().to_vec()).ok_or_else(|| {
+                Error::missing(&dataset.display().to_string(), format!("sequence '{l}'"))
+            })
         })
         .collect::<Result<_, _>>()?;
     let models: Vec<Model> = PROFILES
@@ -669,11 +655,11 @@ pub fn run_protocol_recorded(
         names
             .iter()
             .position(|n| n == l)
-            .ok_or_else(|| missing(what, format!("primitive '{l}'")))
+            .ok_or_else(|| Error::missing(what, format!("primitive '{l}'")))
     };
     // A protocol run is deterministic from its config: a new run replaces an old one.
     if out.join(crate::io::run::MANIFEST_FILE).exists() {
-        std::fs::remove_file(out.join(crate::io::run::MANIFEST_FILE)).map_err(io_err(out))?;
+        std::fs::remove_file(out.join(crate::io::run::MANIFEST_FILE)).map_err(Error::io(out))?;
     }
     let config = serde_json::to_value(cfg).expect("a config serialises");
     let config_json = config.to_string();
@@ -770,12 +756,12 @@ pub fn run_protocol_recorded(
     fig8(&summarised, &labels, cfg, figures)?;
     run.write_bytes("tables.md", md.as_bytes())?;
     for name in ["table2.csv", "table3.csv"] {
-        let bytes = std::fs::read(out.join(name)).map_err(io_err(&out.join(name)))?;
+        let bytes = std::fs::read(out.join(name)).map_err(Error::io(&out.join(name)))?;
         let dst = figures.join(format!("protocol_{name}"));
-        crate::io::atomic::write_atomic(&dst, &bytes).map_err(io_err(&dst))?;
+        crate::io::atomic::write_atomic(&dst, &bytes).map_err(Error::io(&dst))?;
     }
     let dst = figures.join("protocol_tables.md");
-    crate::io::atomic::write_atomic(&dst, md.as_bytes()).map_err(io_err(&dst))?;
+    crate::io::atomic::write_atomic(&dst, md.as_bytes()).map_err(Error::io(&dst))?;
     run.finish()?;
     Ok(ProtocolReport {
         markdown: md,
@@ -973,7 +959,7 @@ fn tables(
                 let (_, s) = traces
                     .iter()
                     .find(|(x, _)| x.profile == p && x.pairing == k && x.trial == t)
-                    .ok_or_else(|| missing("the protocol", "trial".into()))?;
+                    .ok_or_else(|| Error::missing("the protocol", "trial".into()))?;
                 let _ = write!(line, " {:.2} +- {:.2} |", s.effort_mean, s.effort_sd);
                 *g += s.effort_mean;
                 rows3.push(vec![
@@ -1031,7 +1017,7 @@ fn fig8(
         let (t, _) = traces
             .iter()
             .find(|(x, _)| x.profile == p && x.pairing == k && x.trial == cfg.trials)
-            .ok_or_else(|| missing("fig8", "trial".into()))?;
+            .ok_or_else(|| Error::missing("fig8", "trial".into()))?;
         let mut data = Vec::with_capacity(2 * t.steps.len() * N_LEARNED);
         for s in &t.steps {
             data.extend_from_slice(&s.theta_hat);
@@ -1086,7 +1072,7 @@ fn fig8(
             }));
         }
     }
-    std::fs::create_dir_all(figures).map_err(io_err(figures))?;
+    std::fs::create_dir_all(figures).map_err(Error::io(figures))?;
     Figure::grid(
         format!(
             "Fig. 8: PCA of theta_hat and theta_net, intention B, human target C, trial {}",

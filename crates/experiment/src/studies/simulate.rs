@@ -38,13 +38,6 @@ pub const EVIDENCE: [&str; 3] = ["A", "B", "C"];
 /// Generation steps of the left column of Fig. 6.
 pub const GENERATION_STEPS: usize = 90;
 
-fn value(what: &str, why: String) -> Error {
-    Error::Value {
-        what: what.into(),
-        why,
-    }
-}
-
 /// One simulated run: profile, evidence, seed and per-step outputs of the regressor.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimRun {
@@ -189,7 +182,7 @@ impl SimOptions {
     /// Checks every value; the error names the option.
     pub fn validate(&self) -> Result<(), Error> {
         if self.seeds == 0 || self.steps == 0 {
-            return Err(value(
+            return Err(Error::value(
                 "simulation",
                 format!(
                     "seeds = {}, steps = {}: both must be >= 1",
@@ -198,12 +191,13 @@ impl SimOptions {
             ));
         }
         if self.threads == 0 || self.threads > 64 {
-            return Err(value(
+            return Err(Error::value(
                 "simulation",
                 format!("threads = {}: must be in 1..=64", self.threads),
             ));
         }
-        validate_preroll("preroll", self.preroll, self.steps).map_err(|e| value("simulation", e))
+        validate_preroll("preroll", self.preroll, self.steps)
+            .map_err(|e| Error::value("simulation", e))
     }
 }
 
@@ -227,7 +221,7 @@ pub fn playback_posture<'a>(
 fn check_recording(what: &str, p: &[f64], j: usize) -> Result<(), Error> {
     let t_len = p.len() / j.max(1);
     if j == 0 || t_len == 0 || p.len() != t_len * j {
-        return Err(value(
+        return Err(Error::value(
             what,
             format!(
                 "{} values is not a whole number of {j}-joint postures",
@@ -649,7 +643,7 @@ pub fn run_simulation_recorded(
     let dh = models[0].net.config.layers.last().map_or(0, |l| l.d);
     for (m, (p, _)) in models.iter().zip(PROFILES) {
         if m.net.code.n_joints() != j || m.net.config.layers.last().map_or(0, |l| l.d) != dh {
-            return Err(value(
+            return Err(Error::value(
                 &runs
                     .join(format!("train-{p}/model.bin"))
                     .display()
