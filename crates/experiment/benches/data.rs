@@ -11,6 +11,9 @@ use experiment::data::primitives::{dataset_figure, generate_primitives};
 use experiment::observer::{Observer, ObserverConfig};
 
 fn benches(c: &mut Criterion) {
+    // criterion's report draws text with plotters, whose `ab_glyph` text (enabled by this
+    // crate) needs a registered font: a fresh machine has none.
+    experiment::plot::ensure_font().expect("embedded font registers");
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../datasets/primitives");
     c.bench_function("dataset_load_primitives", |b| {
         b.iter(|| Dataset::load(black_box(&dir)).expect("committed data set loads"))

@@ -1,16 +1,21 @@
 //! `trial_step`: one network step of a protocol trial with the human, against the 4 Hz
 //! budget of 250 ms: error regression (W = 20, 28 iterations), 25 controller periods, 250
 //! servo and physics ticks with the human's wrenches, two observer calls. Paper-sized
-//! (untrained) network; the window is full before measuring.
+//! (untrained) network; the window is full before measuring. `trial_step_recorded`: the same
+//! with the trial recorded as MCAP (docs/recordings.md).
 use criterion::{criterion_group, criterion_main, Criterion};
 use experiment::data::dataset::Dataset;
 use experiment::observer::{Observer, ObserverConfig};
+use experiment::sim::record::{RecordPlan, TrialSelection};
 use experiment::studies::protocol::{ProtocolConfig, Trial, TrialKind, TrialSpec};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::{AVars, Network, NetworkConfig};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};
 
 fn bench(c: &mut Criterion) {
+    // criterion's report draws text with plotters, whose `ab_glyph` text (enabled by this
+    // crate) needs a registered font: a fresh machine has none.
+    experiment::plot::ensure_font().expect("embedded font registers");
     let ds = Dataset::load(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../datasets/primitives"
@@ -44,10 +49,25 @@ fn bench(c: &mut Criterion) {
     for _ in 0..=cfg.regressor.window {
         trial.step().expect("step");
     }
+    // The same trial recorded (docs/recordings.md): every channel at its default rate.
+    let dir = tempfile::tempdir().expect("temp dir");
+    let plan = RecordPlan::new(dir.path(), TrialSelection::all());
+    let mut recorded = Trial::new(&model, &observer, &prims, spec, &cfg).expect("trial");
+    recorded.record(
+        plan.start("bench", 12, Default::default())
+            .expect("recording starts"),
+    );
+    for _ in 0..=cfg.regressor.window {
+        recorded.step().expect("step");
+    }
     let mut g = c.benchmark_group("protocol");
     g.sample_size(20);
     g.bench_function("trial_step", |b| b.iter(|| trial.step().expect("step")));
+    g.bench_function("trial_step_recorded", |b| {
+        b.iter(|| recorded.step().expect("step"))
+    });
     g.finish();
+    recorded.finish_recording().expect("recording closes");
 }
 
 criterion_group!(benches, bench);
