@@ -114,7 +114,10 @@ pub struct Budget {
 /// The budget or target of a bench id (criterion's full id), if it serves one.
 pub fn budget_of(id: &str) -> Option<Budget> {
     let b = |seconds, what| Some(Budget { seconds, what });
-    let base = id.strip_prefix("thread_cpu/").unwrap_or(id);
+    let base = id
+        .strip_prefix("thread_cpu/")
+        .or_else(|| id.strip_prefix("process_cpu/"))
+        .unwrap_or(id);
     match base {
         "protocol/trial_step" => b(0.250, "4 Hz network step (paper): 250 ms"),
         "er_step" => b(0.5e-3, "issue 14 target: 0.5 ms"),
@@ -284,6 +287,58 @@ pub struct Summary {
     pub failed: Vec<String>,
     /// Wall time of the whole run, seconds.
     pub wall_s: f64,
+    /// The cost of a feature: a bench with it against the same bench without.
+    pub overheads: Vec<Overhead>,
+}
+
+/// A bench with a feature against the same bench without it, under one measurement.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Overhead {
+    /// What is added.
+    pub what: &'static str,
+    /// The measurement prefix (`""` wall, `thread_cpu/`, `process_cpu/`).
+    pub measure: String,
+    /// Median with the feature, seconds.
+    pub with_s: f64,
+    /// Median without, seconds.
+    pub without_s: f64,
+    /// with / without.
+    pub ratio: f64,
+    /// The largest ratio the feature may cost, if it has a target.
+    pub target: Option<f64>,
+}
+
+/// (feature, bench id with it, bench id without it, target ratio).
+const OVERHEAD_PAIRS: [(&str, &str, &str, Option<f64>); 1] = [(
+    "MCAP recording (issue 16: <= 1.2)",
+    "protocol/trial_step_recorded",
+    "protocol/trial_step",
+    Some(1.2),
+)];
+
+/// The overheads of [`OVERHEAD_PAIRS`] found in `rows`, under each measurement.
+pub fn overheads(rows: &[Row]) -> Vec<Overhead> {
+    let median = |id: &str| rows.iter().find(|r| r.id == id).map(|r| r.median_s);
+    let mut out = Vec::new();
+    for (what, with, without, target) in OVERHEAD_PAIRS {
+        for measure in ["", "thread_cpu/", "process_cpu/"] {
+            let (w, wo) = (
+                median(&format!("{measure}{with}")),
+                median(&format!("{measure}{without}")),
+            );
+            if let (Some(with_s), Some(without_s)) = (w, wo) {
+                out.push(Overhead {
+                    what,
+                    measure: measure.to_string(),
+                    with_s,
+                    without_s,
+                    ratio: with_s / without_s,
+                    target,
+                });
+            }
+        }
+    }
+    out
 }
 
 #[derive(Debug)]
@@ -442,6 +497,7 @@ pub fn run(o: &BenchOptions) -> Result<Summary, String> {
         profile,
         baseline: o.baseline.clone(),
         peak: nominal_peak_gflops(),
+        overheads: overheads(&rows),
         rows,
         failed,
         wall_s: t0.elapsed().as_secs_f64(),
@@ -647,6 +703,24 @@ pub fn markdown(s: &Summary) -> String {
             over.join(", ")
         }
     ));
+    if !s.overheads.is_empty() {
+        m.push_str("\n| overhead | measure | with | without | ratio | target |\n|---|---|---|---|---|---|\n");
+        for o in &s.overheads {
+            m.push_str(&format!(
+                "| {} | {} | {} | {} | {:.3} | {} |\n",
+                o.what,
+                match o.measure.as_str() {
+                    "" => "wall",
+                    "thread_cpu/" => "bench thread CPU",
+                    _ => "process CPU (all threads)",
+                },
+                fmt_time(o.with_s),
+                fmt_time(o.without_s),
+                o.ratio,
+                o.target.map_or_else(|| "-".into(), |t| format!("{t:.2}"))
+            ));
+        }
+    }
     if cmp {
         let reg: Vec<_> = s
             .rows
@@ -672,7 +746,8 @@ pub fn markdown(s: &Summary) -> String {
     }
     m.push_str(
         "\nTiming is reported, never enforced: a shared machine inflates wall times; the \
-         `thread_cpu/` rows count the bench thread's CPU time only.\n",
+         `thread_cpu/` rows count the bench thread's CPU time only, the `process_cpu/` rows \
+         every thread's.\n",
     );
     m
 }
@@ -782,6 +857,36 @@ mod tests {
     }
 
     #[test]
+    fn overheads_pair_the_benches_under_each_measurement() {
+        let row = |id: &str, median_s: f64| Row {
+            id: id.into(),
+            median_s,
+            lo_s: median_s,
+            hi_s: median_s,
+            budget: None,
+            ratio: None,
+            flops: None,
+            gflops: None,
+            change: None,
+            verdict: None,
+        };
+        let rows = [
+            row("protocol/trial_step", 2.0e-3),
+            row("protocol/trial_step_recorded", 2.5e-3),
+            row("thread_cpu/protocol/trial_step", 2.0e-3),
+            row("thread_cpu/protocol/trial_step_recorded", 2.2e-3),
+            row("process_cpu/protocol/trial_step_recorded", 3.0e-3),
+        ];
+        let o = overheads(&rows);
+        assert_eq!(o.len(), 2, "process_cpu lacks its plain bench");
+        assert_eq!(o[0].measure, "");
+        assert!((o[0].ratio - 1.25).abs() < 1e-12);
+        assert_eq!(o[1].measure, "thread_cpu/");
+        assert!((o[1].ratio - 1.1).abs() < 1e-12);
+        assert_eq!(o[1].target, Some(1.2));
+    }
+
+    #[test]
     fn peak_follows_the_flags() {
         let info = "cpu MHz\t\t: 2600.0\nflags\t\t: fpu avx2 fma avx512f\n";
         let (g, _) = peak_from_cpuinfo(info).unwrap();
@@ -846,6 +951,7 @@ mod tests {
             profile: "bench-quick".into(),
             baseline: Some("b".into()),
             peak: Some((100.0, "test".into())),
+            overheads: overheads(&rows),
             rows,
             failed: vec!["x/y: exit status: 101".into()],
             wall_s: 1.0,

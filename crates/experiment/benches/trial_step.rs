@@ -1,8 +1,20 @@
 //! `trial_step`: one network step of a protocol trial with the human, against the 4 Hz
 //! budget of 250 ms: error regression (W = 20, 28 iterations), 25 controller periods, 250
 //! servo and physics ticks with the human's wrenches, two observer calls. Paper-sized
-//! (untrained) network; the window is full before measuring. `trial_step_recorded`: the same
-//! with the trial recorded as MCAP (docs/recordings.md).
+//! (untrained) network. `trial_step_recorded`: the same with the trial recorded as MCAP
+//! (docs/recordings.md), every channel at its default rate.
+//!
+//! A step's cost depends on the trial's phase (the human pushes, the joints turn compliant),
+//! so both benches time the same steps: each batch of iterations runs fresh trials in chunks
+//! of [`CHUNK`] steps after an untimed window fill. The recorded bench's timed region ends when
+//! the writer thread has taken in every step (`drain_recording`), so its compression is in
+//! `process_cpu/`; closing the file (summary, fsync) is a per-trial cost and is not timed.
+//!
+//! Each is measured by wall time under its plain name, by the bench thread's CPU time
+//! (`thread_cpu/...`: what the trial's own thread pays; the recorder's writer thread is not
+//! counted) and by the process's CPU time (`process_cpu/...`: every thread, the total cost).
+use criterion::measurement::Measurement;
+use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, Criterion};
 use experiment::data::dataset::Dataset;
 use experiment::observer::{Observer, ObserverConfig};
@@ -11,8 +23,12 @@ use experiment::studies::protocol::{ProtocolConfig, Trial, TrialKind, TrialSpec}
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::{AVars, Network, NetworkConfig};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};
+use test_support::cpu::{ProcessCpu, ThreadCpu};
 
-fn bench(c: &mut Criterion) {
+/// Steps timed per fresh trial.
+const CHUNK: u64 = 80;
+
+fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -> M) {
     // criterion's report draws text with plotters, whose `ab_glyph` text (enabled by this
     // crate) needs a registered font: a fresh machine has none.
     experiment::plot::ensure_font().expect("embedded font registers");
@@ -45,30 +61,69 @@ fn bench(c: &mut Criterion) {
         trial: 1,
         seed: 1,
     };
-    let mut trial = Trial::new(&model, &observer, &prims, spec, &cfg).expect("trial");
-    for _ in 0..=cfg.regressor.window {
-        trial.step().expect("step");
-    }
-    // The same trial recorded (docs/recordings.md): every channel at its default rate.
     let dir = tempfile::tempdir().expect("temp dir");
     let plan = RecordPlan::new(dir.path(), TrialSelection::all());
-    let mut recorded = Trial::new(&model, &observer, &prims, spec, &cfg).expect("trial");
-    recorded.record(
-        plan.start("bench", 12, Default::default())
-            .expect("recording starts"),
-    );
-    for _ in 0..=cfg.regressor.window {
-        recorded.step().expect("step");
-    }
-    let mut g = c.benchmark_group("protocol");
-    g.sample_size(20);
-    g.bench_function("trial_step", |b| b.iter(|| trial.step().expect("step")));
-    g.bench_function("trial_step_recorded", |b| {
-        b.iter(|| recorded.step().expect("step"))
-    });
+    // A fresh trial with its window full (untimed), recorded or not.
+    let fresh = |record: bool| {
+        let mut t = Trial::new(&model, &observer, &prims, spec, &cfg).expect("trial");
+        if record {
+            let probe = plan
+                .start("bench", 12, Default::default())
+                .expect("recording starts");
+            t.record(probe);
+        }
+        for _ in 0..=cfg.regressor.window {
+            t.step().expect("step");
+        }
+        t.drain_recording().expect("recording drains");
+        t
+    };
+    let timed = |iters: u64, record: bool| {
+        let m = m();
+        let mut total = m.zero();
+        let mut left = iters;
+        while left > 0 {
+            let k = left.min(CHUNK);
+            let mut t = fresh(record);
+            let start = m.start();
+            for _ in 0..k {
+                t.step().expect("step");
+            }
+            t.drain_recording().expect("recording drains");
+            total = m.add(&total, &m.end(start));
+            t.finish_recording().expect("recording closes");
+            left -= k;
+        }
+        total
+    };
+    let mut g = c.benchmark_group(format!("{prefix}protocol"));
+    g.sample_size(10);
+    g.bench_function("trial_step", |b| b.iter_custom(|n| timed(n, false)));
+    g.bench_function("trial_step_recorded", |b| b.iter_custom(|n| timed(n, true)));
     g.finish();
-    recorded.finish_recording().expect("recording closes");
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+fn wall(c: &mut Criterion) {
+    bench(c, "", || WallTime);
+}
+
+fn thread_cpu(c: &mut Criterion<ThreadCpu>) {
+    bench(c, "thread_cpu/", || ThreadCpu);
+}
+
+fn process_cpu(c: &mut Criterion<ProcessCpu>) {
+    bench(c, "process_cpu/", || ProcessCpu);
+}
+
+criterion_group!(benches, wall);
+criterion_group! {
+    name = thread_benches;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = thread_cpu
+}
+criterion_group! {
+    name = process_benches;
+    config = Criterion::default().with_measurement(ProcessCpu);
+    targets = process_cpu
+}
+criterion_main!(benches, thread_benches, process_benches);

@@ -23,7 +23,7 @@ pub mod traj;
 pub mod trial;
 pub mod writer;
 
-pub use msg::{decode_cdr, encode_cdr, RosMessage};
+pub use msg::{append_cdr, decode_cdr, encode_cdr, JointStateCdr, RosMessage};
 pub use tf::TfTree;
 pub use trial::{LatentSample, ObserverSample, RecordConfig, TrialRecorder};
 pub use writer::McapFile;

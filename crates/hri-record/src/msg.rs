@@ -47,11 +47,86 @@ pub enum CdrError {
 /// avoids an allocation per message.
 pub fn encode_cdr<T: RosMessage>(msg: &T, out: &mut Vec<u8>) -> Result<(), CdrError> {
     out.clear();
+    append_cdr(msg, out)
+}
+
+/// [`encode_cdr`] appending to `out` instead of clearing it (the payload's alignment counts
+/// from its own start, wherever it lands in `out`).
+pub fn append_cdr<T: RosMessage>(msg: &T, out: &mut Vec<u8>) -> Result<(), CdrError> {
     out.extend_from_slice(&CDR_LE_HEADER);
     cdr_encoding::to_writer::<T, LittleEndian, _>(&mut *out, msg).map_err(|e| CdrError::Encode {
         type_name: T::TYPE_NAME,
         msg: e.to_string(),
     })
+}
+
+/// A `sensor_msgs/msg/JointState` stream with a fixed frame and joint names, encoded with
+/// those cached: [`JointStateCdr::append`] gives the bytes [`append_cdr`] gives for the same
+/// message without serialising the names again (a recording at 1 kHz pays for its numbers
+/// only).
+#[derive(Clone, Debug)]
+pub struct JointStateCdr {
+    /// The body from `header.frame_id` to the end of `name` (it starts at body offset 8).
+    fixed: Vec<u8>,
+}
+
+fn pad_to(out: &mut Vec<u8>, body_start: usize, align: usize) {
+    let off = (out.len() - body_start) % align;
+    if off != 0 {
+        out.resize(out.len() + align - off, 0);
+    }
+}
+
+fn put_string(out: &mut Vec<u8>, body_start: usize, s: &str) {
+    pad_to(out, body_start, 4);
+    out.extend_from_slice(&(s.len() as u32 + 1).to_le_bytes());
+    out.extend_from_slice(s.as_bytes());
+    out.push(0);
+}
+
+impl JointStateCdr {
+    /// The encoder of messages in frame `frame_id` naming `names`.
+    pub fn new(frame_id: &str, names: &[String]) -> JointStateCdr {
+        // Built at body offset 8 (after the stamp): alignment is relative to the body, so
+        // start the scratch with 8 placeholder bytes and drop them.
+        let mut b = vec![0u8; 8];
+        put_string(&mut b, 0, frame_id);
+        pad_to(&mut b, 0, 4);
+        b.extend_from_slice(&(names.len() as u32).to_le_bytes());
+        for n in names {
+            put_string(&mut b, 0, n);
+        }
+        JointStateCdr {
+            fixed: b.split_off(8),
+        }
+    }
+
+    /// Appends the payload (header and body) of the message stamped `stamp` with these
+    /// positions (rad), velocities (rad/s) and efforts (N m); any of them may be empty.
+    pub fn append(
+        &self,
+        stamp: Time,
+        position: &[f64],
+        velocity: &[f64],
+        effort: &[f64],
+        out: &mut Vec<u8>,
+    ) {
+        out.extend_from_slice(&CDR_LE_HEADER);
+        let body = out.len();
+        out.extend_from_slice(&stamp.sec.to_le_bytes());
+        out.extend_from_slice(&stamp.nanosec.to_le_bytes());
+        out.extend_from_slice(&self.fixed);
+        for v in [position, velocity, effort] {
+            pad_to(out, body, 4);
+            out.extend_from_slice(&(v.len() as u32).to_le_bytes());
+            if !v.is_empty() {
+                pad_to(out, body, 8);
+                for x in v {
+                    out.extend_from_slice(&x.to_le_bytes());
+                }
+            }
+        }
+    }
 }
 
 /// Decodes a payload written by [`encode_cdr`] (or by any ROS 2 node in little endian).
@@ -335,6 +410,48 @@ mod tests {
         assert_eq!(&out[4 + 24..4 + 32], &1.0f64.to_le_bytes());
         let back: JointState = decode_cdr(&out).unwrap();
         assert_eq!(back, js);
+    }
+
+    #[test]
+    fn cached_joint_states_equal_serdes_bytes() {
+        // Odd and even name lengths, empty and full arrays, an empty frame: every padding case.
+        let names: Vec<String> = ["a", "bb", "ccc", "dddd", "joint_5"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        for frame in ["", "w", "base_link"] {
+            for k in 0..=names.len() {
+                let n = &names[..k];
+                let enc = JointStateCdr::new(frame, n);
+                let vals: Vec<f64> = (0..k).map(|i| i as f64 * 0.25 - 1.0).collect();
+                let arrays: [&[f64]; 3] = [&vals, &[], &vals];
+                for shift in 0..3 {
+                    let (p, v, e) = (
+                        arrays[shift],
+                        arrays[(shift + 1) % 3],
+                        arrays[(shift + 2) % 3],
+                    );
+                    let js = JointState {
+                        header: Header {
+                            stamp: Time {
+                                sec: 7,
+                                nanosec: 123,
+                            },
+                            frame_id: frame.to_string(),
+                        },
+                        name: n.to_vec(),
+                        position: p.to_vec(),
+                        velocity: v.to_vec(),
+                        effort: e.to_vec(),
+                    };
+                    let mut want = vec![9u8; 3];
+                    append_cdr(&js, &mut want).unwrap();
+                    let mut got = vec![9u8; 3];
+                    enc.append(js.header.stamp, p, v, e, &mut got);
+                    assert_eq!(got, want, "frame {frame:?}, {k} names, shift {shift}");
+                }
+            }
+        }
     }
 
     #[test]

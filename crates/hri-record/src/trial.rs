@@ -21,7 +21,9 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use serde_json::json;
 
-use crate::msg::{Header, JointState, StringMsg, TFMessage, Time, Vector3, WrenchStamped};
+use crate::msg::{
+    Header, JointState, JointStateCdr, StringMsg, TFMessage, Time, Vector3, WrenchStamped,
+};
 use crate::tf::TfTree;
 use crate::writer::{Channel, JsonChannel, McapFile};
 use crate::RecordError;
@@ -144,9 +146,8 @@ pub struct TrialRecorder {
     ch_compliant: JsonChannel,
     ch_observer: JsonChannel,
     ch_latent: JsonChannel,
-    js: JointState,
-    target: JointState,
-    tau: JointState,
+    /// The encoder of every 16-joint JointState (`/joint_states`, `/target`, `/tau_ext`).
+    js: JointStateCdr,
     net: JointState,
     wrench: WrenchStamped,
     sensor_calls: u32,
@@ -254,9 +255,7 @@ impl TrialRecorder {
         let ch_latent = file.json_channel("/latent", "latent", &schema_latent())?;
         let root = tf.root().to_string();
         Ok(TrialRecorder {
-            js: joint_state(&names, &root),
-            target: joint_state(&names, &root),
-            tau: joint_state(&names, &root),
+            js: JointStateCdr::new(&root, &names),
             net: joint_state(&names[..n_net], &root),
             wrench: WrenchStamped {
                 header: Header {
@@ -314,11 +313,8 @@ impl TrialRecorder {
         self.len_check("joint_states velocity", v.len(), n)?;
         self.len_check("joint_states effort", tau.len(), n)?;
         let stamp = Time::from_nanos(t_ns);
-        self.js.header.stamp = stamp;
-        set(&mut self.js.position, q);
-        set(&mut self.js.velocity, v);
-        set(&mut self.js.effort, tau);
-        self.file.write(&mut self.ch_js, t_ns, &self.js)?;
+        self.file
+            .write_joint_state(&mut self.ch_js, t_ns, &self.js, [q, v, tau])?;
         if self.sensor_calls.is_multiple_of(self.cfg.tf_every) {
             let msg = self.tf.update(q, stamp)?;
             self.file.write(&mut self.ch_tf, t_ns, msg)?;
@@ -339,13 +335,10 @@ impl TrialRecorder {
         let n = self.n_joints;
         self.len_check("target", theta_star.len(), n)?;
         self.len_check("tau_ext", tau_ext.len(), n)?;
-        let stamp = Time::from_nanos(t_ns);
-        self.target.header.stamp = stamp;
-        set(&mut self.target.position, theta_star);
-        self.file.write(&mut self.ch_target, t_ns, &self.target)?;
-        self.tau.header.stamp = stamp;
-        set(&mut self.tau.effort, tau_ext);
-        self.file.write(&mut self.ch_tau, t_ns, &self.tau)?;
+        self.file
+            .write_joint_state(&mut self.ch_target, t_ns, &self.js, [theta_star, &[], &[]])?;
+        self.file
+            .write_joint_state(&mut self.ch_tau, t_ns, &self.js, [&[], &[], tau_ext])?;
         self.compliant.clear();
         self.compliant.extend(compliant);
         self.len_check("compliant_joints", self.compliant.len(), n)?;
@@ -399,6 +392,12 @@ impl TrialRecorder {
             self.file.write_json(&mut self.ch_latent, t_ns, l)?;
         }
         Ok(())
+    }
+
+    /// Waits until the file's writer thread has taken in everything recorded so far
+    /// ([`McapFile::drain`]).
+    pub fn drain(&mut self) -> Result<(), RecordError> {
+        self.file.drain()
     }
 
     /// Writes the summary and moves the file into place; returns its path.

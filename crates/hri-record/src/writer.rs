@@ -1,6 +1,7 @@
 //! An MCAP file being written: ROS 2 channels (`ros2msg` schema, `cdr` messages, rosbag2's
 //! `offered_qos_profiles`), JSON channels (`jsonschema` schema, `json` messages) and metadata
-//! records, in LZ4-compressed chunks with the summary section readers use to seek.
+//! records, in LZ4-compressed chunks with the summary section readers use to seek. A writer
+//! thread per file does the chunking, compression and I/O.
 //!
 //! The file is written to a temporary file beside its destination and renamed onto it by
 //! [`McapFile::finish`]: a reader never sees a half-written recording, and an unfinished one
@@ -11,10 +12,11 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
+use std::sync::mpsc;
 
 use serde::Serialize;
 
-use crate::msg::{encode_cdr, RosMessage};
+use crate::msg::{append_cdr, JointState, JointStateCdr, RosMessage, Time};
 use crate::RecordError;
 
 /// rosbag2's QoS profile of a volatile, reliable publisher (keep last), as YAML.
@@ -37,17 +39,136 @@ pub struct JsonChannel {
     seq: u32,
 }
 
-/// An MCAP file being written; see the module docs.
+/// Messages encoded on the caller's thread, waiting for the writer thread: payloads back to
+/// back in `data`, one `(channel, sequence, time ns, end offset)` per message.
+#[derive(Default)]
+struct Batch {
+    data: Vec<u8>,
+    index: Vec<(u16, u32, u64, usize)>,
+}
+
+/// A batch is handed to the writer thread once its payloads reach this many bytes.
+const BATCH_BYTES: usize = 1 << 18;
+/// Batches in flight before the caller waits for the writer thread.
+const BATCHES_IN_FLIGHT: usize = 2;
+
+/// What the caller's thread asks of the writer thread, in order.
+enum Cmd {
+    Batch(Batch),
+    Schema {
+        name: String,
+        encoding: &'static str,
+        data: Vec<u8>,
+        reply: mpsc::Sender<Result<u16, String>>,
+    },
+    Channel {
+        schema: u16,
+        topic: String,
+        encoding: &'static str,
+        meta: BTreeMap<String, String>,
+        reply: mpsc::Sender<Result<u16, String>>,
+    },
+    Metadata(mcap::records::Metadata),
+    /// Answered once every command before it is applied.
+    Drain(mpsc::Sender<()>),
+}
+
+type McapWriter = mcap::Writer<BufWriter<File>>;
+
+/// The writer thread: applies the commands to the MCAP writer (chunking, CRC, LZ4 and file
+/// I/O happen here, off the control loop) and returns spent batches for reuse. On the first
+/// error it stops and returns the error; when the queue closes it returns the writer.
+fn run_writer(
+    mut w: McapWriter,
+    rx: mpsc::Receiver<Cmd>,
+    spent: mpsc::Sender<Batch>,
+) -> Result<McapWriter, String> {
+    for cmd in rx {
+        match cmd {
+            Cmd::Batch(mut b) => {
+                let mut from = 0;
+                for &(channel_id, sequence, t, to) in &b.index {
+                    let header = mcap::records::MessageHeader {
+                        channel_id,
+                        sequence,
+                        log_time: t,
+                        publish_time: t,
+                    };
+                    w.write_to_known_channel(&header, &b.data[from..to])
+                        .map_err(|e| e.to_string())?;
+                    from = to;
+                }
+                b.data.clear();
+                b.index.clear();
+                let _ = spent.send(b);
+            }
+            Cmd::Schema {
+                name,
+                encoding,
+                data,
+                reply,
+            } => {
+                let r = w
+                    .add_schema(&name, encoding, &data)
+                    .map_err(|e| e.to_string());
+                let failed = r.as_ref().err().cloned();
+                let _ = reply.send(r);
+                if let Some(e) = failed {
+                    return Err(e);
+                }
+            }
+            Cmd::Channel {
+                schema,
+                topic,
+                encoding,
+                meta,
+                reply,
+            } => {
+                let r = w
+                    .add_channel(schema, &topic, encoding, &meta)
+                    .map_err(|e| e.to_string());
+                let failed = r.as_ref().err().cloned();
+                let _ = reply.send(r);
+                if let Some(e) = failed {
+                    return Err(e);
+                }
+            }
+            Cmd::Metadata(m) => w.write_metadata(&m).map_err(|e| e.to_string())?,
+            Cmd::Drain(reply) => {
+                let _ = reply.send(());
+            }
+        }
+    }
+    Ok(w)
+}
+
+/// An MCAP file being written; see the module docs. Messages are encoded on the caller's
+/// thread and written (chunked, checksummed, compressed) by a writer thread of the file's own,
+/// so a control loop that records pays for the encoding only; the file's bytes are the same
+/// as a single-threaded writer's (one queue, in order).
 pub struct McapFile {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
+    tx: Option<mpsc::SyncSender<Cmd>>,
+    worker: Option<std::thread::JoinHandle<Result<McapWriter, String>>>,
+    spent: mpsc::Receiver<Batch>,
+    batch: Batch,
     tmp: Option<tempfile::TempPath>,
     dst: PathBuf,
-    buf: Vec<u8>,
 }
 
 impl std::fmt::Debug for McapFile {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("McapFile").field("dst", &self.dst).finish()
+    }
+}
+
+impl Drop for McapFile {
+    /// An unfinished recording: the writer thread is stopped and joined, the temporary file
+    /// removed.
+    fn drop(&mut self) {
+        self.tx.take();
+        if let Some(h) = self.worker.take() {
+            let _ = h.join();
+        }
     }
 }
 
@@ -76,11 +197,19 @@ impl McapFile {
         let writer = opts
             .create(BufWriter::with_capacity(1 << 16, file))
             .map_err(|e| mcap_err(dst, e))?;
+        let (tx, rx) = mpsc::sync_channel(BATCHES_IN_FLIGHT);
+        let (spent_tx, spent) = mpsc::channel();
+        let worker = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || run_writer(writer, rx, spent_tx))
+            .map_err(io)?;
         Ok(McapFile {
-            writer: Some(writer),
+            tx: Some(tx),
+            worker: Some(worker),
+            spent,
+            batch: Batch::default(),
             tmp: Some(path),
             dst: dst.to_path_buf(),
-            buf: Vec::with_capacity(4096),
         })
     }
 
@@ -89,8 +218,58 @@ impl McapFile {
         &self.dst
     }
 
-    fn w(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
-        self.writer.as_mut().expect("writer present until finish")
+    /// The writer thread's error once it has stopped (its queue refused a command).
+    fn worker_failed(&mut self) -> RecordError {
+        self.tx.take();
+        let msg = match self.worker.take().map(|h| h.join()) {
+            Some(Ok(Err(e))) => e,
+            Some(Err(_)) => "the writer thread panicked".to_string(),
+            _ => "the writer thread stopped".to_string(),
+        };
+        RecordError::Mcap {
+            path: self.dst.clone(),
+            msg,
+        }
+    }
+
+    fn send(&mut self, cmd: Cmd) -> Result<(), RecordError> {
+        let sent = match &self.tx {
+            Some(tx) => tx.send(cmd).is_ok(),
+            None => false,
+        };
+        if sent {
+            Ok(())
+        } else {
+            Err(self.worker_failed())
+        }
+    }
+
+    /// Hands the pending messages to the writer thread (a no-op when there are none).
+    fn flush(&mut self) -> Result<(), RecordError> {
+        if self.batch.index.is_empty() {
+            return Ok(());
+        }
+        let next = self.spent.try_recv().unwrap_or_default();
+        let full = std::mem::replace(&mut self.batch, next);
+        self.send(Cmd::Batch(full))
+    }
+
+    /// Sends a command that answers with an id and waits for the answer.
+    fn ask(
+        &mut self,
+        cmd: impl FnOnce(mpsc::Sender<Result<u16, String>>) -> Cmd,
+    ) -> Result<u16, RecordError> {
+        self.flush()?;
+        let (reply, answer) = mpsc::channel();
+        self.send(cmd(reply))?;
+        match answer.recv() {
+            Ok(Ok(id)) => Ok(id),
+            Ok(Err(msg)) => Err(RecordError::Mcap {
+                path: self.dst.clone(),
+                msg,
+            }),
+            Err(_) => Err(self.worker_failed()),
+        }
     }
 
     /// Adds a ROS 2 channel of type `T` on `topic`; `latched` gives it rosbag2's
@@ -100,19 +279,24 @@ impl McapFile {
         topic: &str,
         latched: bool,
     ) -> Result<Channel<T>, RecordError> {
-        let dst = self.dst.clone();
-        let w = self.w();
-        let schema = w
-            .add_schema(T::TYPE_NAME, "ros2msg", T::definition().as_bytes())
-            .map_err(|e| mcap_err(&dst, e))?;
+        let schema = self.ask(|reply| Cmd::Schema {
+            name: T::TYPE_NAME.to_string(),
+            encoding: "ros2msg",
+            data: T::definition().into_bytes(),
+            reply,
+        })?;
         let mut meta = BTreeMap::new();
         meta.insert(
             "offered_qos_profiles".to_string(),
             if latched { QOS_LATCHED } else { QOS_VOLATILE }.to_string(),
         );
-        let id = w
-            .add_channel(schema, topic, "cdr", &meta)
-            .map_err(|e| mcap_err(&dst, e))?;
+        let id = self.ask(|reply| Cmd::Channel {
+            schema,
+            topic: topic.to_string(),
+            encoding: "cdr",
+            meta,
+            reply,
+        })?;
         Ok(Channel {
             id,
             seq: 0,
@@ -128,34 +312,35 @@ impl McapFile {
         schema_name: &str,
         schema: &serde_json::Value,
     ) -> Result<JsonChannel, RecordError> {
-        let dst = self.dst.clone();
-        let w = self.w();
         let text = serde_json::to_vec(schema).map_err(|e| RecordError::Encode {
             topic: topic.to_string(),
             msg: e.to_string(),
         })?;
-        let sid = w
-            .add_schema(schema_name, "jsonschema", &text)
-            .map_err(|e| mcap_err(&dst, e))?;
-        let id = w
-            .add_channel(sid, topic, "json", &BTreeMap::new())
-            .map_err(|e| mcap_err(&dst, e))?;
+        let sid = self.ask(|reply| Cmd::Schema {
+            name: schema_name.to_string(),
+            encoding: "jsonschema",
+            data: text,
+            reply,
+        })?;
+        let id = self.ask(|reply| Cmd::Channel {
+            schema: sid,
+            topic: topic.to_string(),
+            encoding: "json",
+            meta: BTreeMap::new(),
+            reply,
+        })?;
         Ok(JsonChannel { id, seq: 0 })
     }
 
+    /// Queues the payload just appended to the batch on channel `id`.
     fn put(&mut self, id: u16, seq: u32, time_ns: u64) -> Result<(), RecordError> {
-        let header = mcap::records::MessageHeader {
-            channel_id: id,
-            sequence: seq,
-            log_time: time_ns,
-            publish_time: time_ns,
-        };
-        let (w, buf) = (
-            self.writer.as_mut().expect("writer present until finish"),
-            &self.buf,
-        );
-        w.write_to_known_channel(&header, buf)
-            .map_err(|e| mcap_err(&self.dst, e))
+        self.batch
+            .index
+            .push((id, seq, time_ns, self.batch.data.len()));
+        if self.batch.data.len() >= BATCH_BYTES {
+            self.flush()?;
+        }
+        Ok(())
     }
 
     /// Writes `msg` on `ch` at `time_ns` (log and publish time, ns).
@@ -165,7 +350,27 @@ impl McapFile {
         time_ns: u64,
         msg: &T,
     ) -> Result<(), RecordError> {
-        encode_cdr(msg, &mut self.buf)?;
+        let start = self.batch.data.len();
+        if let Err(e) = append_cdr(msg, &mut self.batch.data) {
+            self.batch.data.truncate(start);
+            return Err(e.into());
+        }
+        ch.seq = ch.seq.wrapping_add(1);
+        self.put(ch.id, ch.seq, time_ns)
+    }
+
+    /// Writes a joint state encoded by `enc` (its frame and names) with these positions,
+    /// velocities and efforts on `ch` at `time_ns`, stamped with the same time: the bytes of
+    /// [`McapFile::write`] for the same message.
+    pub fn write_joint_state(
+        &mut self,
+        ch: &mut Channel<JointState>,
+        time_ns: u64,
+        enc: &JointStateCdr,
+        arrays: [&[f64]; 3],
+    ) -> Result<(), RecordError> {
+        let [p, v, e] = arrays;
+        enc.append(Time::from_nanos(time_ns), p, v, e, &mut self.batch.data);
         ch.seq = ch.seq.wrapping_add(1);
         self.put(ch.id, ch.seq, time_ns)
     }
@@ -177,13 +382,26 @@ impl McapFile {
         time_ns: u64,
         value: &T,
     ) -> Result<(), RecordError> {
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, value).map_err(|e| RecordError::Encode {
-            topic: format!("channel {}", ch.id),
-            msg: e.to_string(),
-        })?;
+        let start = self.batch.data.len();
+        if let Err(e) = serde_json::to_writer(&mut self.batch.data, value) {
+            self.batch.data.truncate(start);
+            return Err(RecordError::Encode {
+                topic: format!("channel {}", ch.id),
+                msg: e.to_string(),
+            });
+        }
         ch.seq = ch.seq.wrapping_add(1);
         self.put(ch.id, ch.seq, time_ns)
+    }
+
+    /// Waits until the writer thread has taken in every message written so far (compressed
+    /// into its current chunk or written out); the file's bytes do not change. A bench or a
+    /// caller that accounts CPU time per step calls it to leave no backlog behind.
+    pub fn drain(&mut self) -> Result<(), RecordError> {
+        self.flush()?;
+        let (reply, done) = mpsc::channel();
+        self.send(Cmd::Drain(reply))?;
+        done.recv().map_err(|_| self.worker_failed())
     }
 
     /// Writes a metadata record `name` with string entries.
@@ -192,19 +410,29 @@ impl McapFile {
         name: &str,
         entries: BTreeMap<String, String>,
     ) -> Result<(), RecordError> {
-        let dst = self.dst.clone();
-        self.w()
-            .write_metadata(&mcap::records::Metadata {
-                name: name.to_string(),
-                metadata: entries,
-            })
-            .map_err(|e| mcap_err(&dst, e))
+        self.flush()?;
+        self.send(Cmd::Metadata(mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: entries,
+        }))
     }
 
-    /// Writes the summary, syncs the file and renames it onto the destination.
+    /// Writes the pending messages and the summary, syncs the file and renames it onto the
+    /// destination.
     pub fn finish(mut self) -> Result<PathBuf, RecordError> {
+        self.flush()?;
+        self.tx.take();
         let dst = self.dst.clone();
-        let mut w = self.writer.take().expect("writer present until finish");
+        let mut w = match self.worker.take().map(|h| h.join()) {
+            Some(Ok(Ok(w))) => w,
+            Some(Ok(Err(msg))) => return Err(RecordError::Mcap { path: dst, msg }),
+            _ => {
+                return Err(RecordError::Mcap {
+                    path: dst,
+                    msg: "the writer thread panicked".into(),
+                })
+            }
+        };
         w.finish().map_err(|e| mcap_err(&dst, e))?;
         let buf = w.into_inner();
         let file = buf.into_inner().map_err(|e| RecordError::Io {
@@ -229,5 +457,62 @@ fn mcap_err(path: &Path, e: mcap::McapError) -> RecordError {
     RecordError::Mcap {
         path: path.to_path_buf(),
         msg: e.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::{JointState, StringMsg};
+    use crate::read::Recording;
+
+    /// Several batches (2.2 MB, about 8 x [`BATCH_BYTES`]) on two channels, a channel added and a
+    /// metadata record written between them after a drain: every message reads back, in order, unchanged.
+    #[test]
+    fn messages_across_many_batches_read_back_in_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let dst = dir.path().join("many.mcap");
+        let mut f = McapFile::create(&dst).unwrap();
+        let mut js = f
+            .ros2_channel::<JointState>("/joint_states", false)
+            .unwrap();
+        let n = 6000u64;
+        let msg = |k: u64| JointState {
+            name: (0..16).map(|j| format!("joint_{j}")).collect(),
+            position: (0..16).map(|j| (k * 16 + j) as f64).collect(),
+            ..JointState::default()
+        };
+        for k in 0..n / 2 {
+            f.write(&mut js, k, &msg(k)).unwrap();
+        }
+        f.drain().unwrap();
+        f.metadata("middle", BTreeMap::from([("k".into(), "v".into())]))
+            .unwrap();
+        let mut late = f.ros2_channel::<StringMsg>("/late", false).unwrap();
+        for k in n / 2..n {
+            f.write(&mut js, k, &msg(k)).unwrap();
+            if k % 1000 == 0 {
+                let data = format!("at {k}");
+                f.write(&mut late, k, &StringMsg { data }).unwrap();
+            }
+        }
+        assert_eq!(f.finish().unwrap(), dst);
+        let rec = Recording::open(&dst).unwrap();
+        let got = rec.messages::<JointState>("/joint_states").unwrap();
+        assert_eq!(got.len() as u64, n);
+        for (k, (t, m)) in got.iter().enumerate() {
+            assert_eq!(*t, k as u64);
+            assert_eq!(*m, msg(k as u64));
+        }
+        let late: Vec<String> = rec
+            .messages::<StringMsg>("/late")
+            .unwrap()
+            .into_iter()
+            .map(|(_, m)| m.data)
+            .collect();
+        assert_eq!(late, ["at 3000", "at 4000", "at 5000"]);
+        assert_eq!(rec.metadata("middle").unwrap()["k"], "v");
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(left.len(), 1, "only the recording, no temporary file");
     }
 }

@@ -4,9 +4,13 @@
 //! - [`CountingAlloc`] and [`count_allocs`]: "hot loops allocate nothing", checked by counting
 //!   the allocations of the calling thread inside a closure;
 //! - [`thread_cpu_seconds`]: CPU time of the calling thread, for timing examples that must not
-//!   count time the thread spent waiting for a core.
+//!   count time the thread spent waiting for a core;
+//! - [`cpu`]: criterion measurements of the bench thread's CPU time ([`cpu::ThreadCpu`]) and the
+//!   whole process's ([`cpu::ProcessCpu`], helper threads included).
 
 #![warn(missing_docs)]
+
+pub mod cpu;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

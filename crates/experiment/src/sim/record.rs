@@ -311,6 +311,12 @@ impl Probe {
         Ok(())
     }
 
+    /// Waits until everything recorded so far has been taken in by the writer thread.
+    pub fn drain(&mut self) -> Result<(), RecordError> {
+        self.check()?;
+        self.rec.drain()
+    }
+
     /// Writes the summary and moves the file into place.
     pub fn finish(mut self) -> Result<PathBuf, RecordError> {
         self.check()?;

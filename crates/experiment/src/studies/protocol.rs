@@ -461,6 +461,15 @@ impl<'a> Trial<'a> {
         self.rec = Some(probe);
     }
 
+    /// Waits until the recording, if any, has taken in every step so far
+    /// ([`Probe::drain`]).
+    pub fn drain_recording(&mut self) -> Result<(), Error> {
+        match self.rec.as_mut() {
+            Some(r) => Ok(r.drain()?),
+            None => Ok(()),
+        }
+    }
+
     /// Closes the recording, if any, and returns its path.
     pub fn finish_recording(&mut self) -> Result<Option<PathBuf>, Error> {
         Ok(self.rec.take().map(Probe::finish).transpose()?)
