@@ -5,16 +5,24 @@
 #
 # PVRNN_XTASK names the `cargo xtask` binary the bit-for-bit tests compare with; .ci/run passes
 # the one `cargo test --workspace` built (target/debug/xtask), so the comparison is not skipped.
+# PVRNN_WHEEL_PROFILE picks the cargo profile of the wheel (default `wheel`); .ci/run passes
+# `bench-quick`, the same settings (release without fat LTO), whose dependencies the bench step
+# has just built, so the wheel compiles little more than pyo3 and the extension.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
+# pytest runs in a temporary folder: a relative PVRNN_XTASK counts from the repository.
+case "${PVRNN_XTASK:-}" in
+    "" | /*) ;;
+    *) export PVRNN_XTASK="$root/$PVRNN_XTASK" ;;
+esac
 start=$(date +%s)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 python3 -m venv "$work/venv"
 py="$work/venv/bin/python"
 "$py" -m pip install -q --disable-pip-version-check maturin numpy pytest matplotlib
-(cd python && "$work/venv/bin/maturin" build --quiet --profile wheel -o "$work/wheels")
+(cd python && "$work/venv/bin/maturin" build --quiet --profile "${PVRNN_WHEEL_PROFILE:-wheel}" -o "$work/wheels")
 "$py" -m pip install -q --disable-pip-version-check "$work"/wheels/*.whl
 export PVRNN_REQUIRE_XTASK=${PVRNN_XTASK:+1}
 set +e
