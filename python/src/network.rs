@@ -90,7 +90,7 @@ impl PyModel {
     fn joint_names(&self) -> Vec<String> {
         self.inner
             .net
-            .code
+            .code()
             .joints()
             .iter()
             .map(|j| j.name.clone())
@@ -100,7 +100,7 @@ impl PyModel {
     /// Number of coded joints `J`.
     #[getter]
     fn n_joints(&self) -> usize {
-        self.inner.net.code.n_joints()
+        self.inner.net.code().n_joints()
     }
 
     /// Number of layers (bottom first).
@@ -119,8 +119,8 @@ impl PyModel {
     /// variant) and `code` (the softmax code: joints with limits, dsoft, sigma).
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        d.set_item("network", to_py(py, &self.inner.net.config)?)?;
-        d.set_item("code", to_py(py, &self.inner.net.code)?)?;
+        d.set_item("network", to_py(py, self.inner.net.config())?)?;
+        d.set_item("code", to_py(py, self.inner.net.code())?)?;
         Ok(d)
     }
 
@@ -130,13 +130,13 @@ impl PyModel {
     fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let m = &self.inner;
         let d = PyDict::new(py);
-        let specs = param_tensors(&m.net.config, &m.net.layout);
+        let specs = param_tensors(m.net.config(), m.net.layout());
         for s in specs {
-            let v = s.gather(&m.net.params);
+            let v = s.gather(m.net.params());
             let a = ArrayD::from_shape_vec(s.shape.clone(), v).expect("spec shape");
             d.set_item(&s.name, a.into_pyarray(py))?;
         }
-        for s in avar_tensors(&m.net.config, &m.a.layout) {
+        for s in avar_tensors(m.net.config(), &m.a.layout) {
             let v = s.gather(&m.a.data);
             let a = ArrayD::from_shape_vec(s.shape.clone(), v).expect("spec shape");
             d.set_item(&s.name, a.into_pyarray(py))?;
@@ -169,7 +169,7 @@ impl PyModel {
             return Err(value_err(format!("steps: {steps} is more than 10^7")));
         }
         let g = py.detach(move || generate_latent(&m, b, steps, seed, posterior_steps));
-        let j = self.inner.net.code.n_joints();
+        let j = self.inner.net.code().n_joints();
         let theta = arr2(py, g.theta, steps, j);
         if !latent {
             return Ok(theta.into_any());
@@ -197,7 +197,7 @@ impl PyModel {
         let layers: Vec<String> = self
             .inner
             .net
-            .config
+            .config()
             .layers
             .iter()
             .map(|l| format!("(d={}, z={}, tau={}, w={})", l.d, l.z, l.tau, l.w))
@@ -205,7 +205,7 @@ impl PyModel {
         format!(
             "Model(labels={:?}, joints={}, layers=[{}])",
             self.inner.labels,
-            self.inner.net.code.n_joints(),
+            self.inner.net.code().n_joints(),
             layers.join(", ")
         )
     }
@@ -228,13 +228,13 @@ struct Latent {
 /// the generator's own kernels (`matmul_nn`, `tanh_fast`, `exp_fast`) and its noise.
 fn generate_latent(m: &Model, b: usize, steps: usize, seed: u64, posterior_steps: usize) -> Latent {
     let net = &m.net;
-    let cfg = &net.config;
+    let cfg = net.config();
     let nl = net.n_layers();
     let mut rng = substream(seed, b as u64);
     let mut gen = Generator::new(net);
     let mut s = GenState::zeros(net);
     let mut out = Latent {
-        theta: Vec::with_capacity(steps * net.code.n_joints()),
+        theta: Vec::with_capacity(steps * net.code().n_joints()),
         d: vec![Vec::new(); nl],
         h: vec![Vec::new(); nl],
         z: vec![Vec::new(); nl],
@@ -255,10 +255,10 @@ fn generate_latent(m: &Model, b: usize, steps: usize, seed: u64, posterior_steps
             Source::Prior
         };
         for (k, l) in cfg.layers.iter().enumerate() {
-            let ll = &net.layout.layers[k];
+            let ll = &net.layout().layers[k];
             matmul_nn(
                 &mut head[k],
-                &net.params[ll.w_head..],
+                &net.params()[ll.w_head..],
                 &s.d[k],
                 4 * l.z,
                 l.d,
@@ -268,10 +268,10 @@ fn generate_latent(m: &Model, b: usize, steps: usize, seed: u64, posterior_steps
             fill_normal(&mut rng, gen.eps_mut(k));
         }
         for (k, l) in cfg.layers.iter().enumerate() {
-            let ll = &net.layout.layers[k];
+            let ll = &net.layout().layers[k];
             let z = l.z;
             let hd = &head[k];
-            let bh = &net.params[ll.b_head..ll.b_head + 4 * z];
+            let bh = &net.params()[ll.b_head..ll.b_head + 4 * z];
             let eps = gen.eps_mut(k).to_vec();
             for r in 0..z {
                 let (mu, ls) = if post {
@@ -569,7 +569,7 @@ impl PyRegressor {
         py: Python<'py>,
         theta_hat: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let n = self.inner.network().code.n_joints();
+        let n = self.inner.network().code().n_joints();
         let th = vec_f64(theta_hat, "theta_hat", Some(n))?;
         let reg = &mut self.inner;
         let out = py
@@ -640,7 +640,7 @@ impl PyRegressor {
     /// layer (bottom first).
     fn window_a<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let a = self.inner.window_a();
-        let cfg = &self.inner.network().config;
+        let cfg = self.inner.network().config();
         let (mus, sigmas) = (PyList::empty(py), PyList::empty(py));
         for (k, l) in cfg.layers.iter().enumerate() {
             let (mut mu, mut sg) = (Vec::new(), Vec::new());

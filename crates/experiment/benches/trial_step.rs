@@ -46,8 +46,8 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -
     let mut rng = rng_from_seed(3);
     let net = Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng)
         .expect("network");
-    let mut a = AVars::zeros(&net.config, 3, 90);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), 3, 90);
+    a.init(net.config(), &mut rng);
     let model = Model {
         net,
         a,

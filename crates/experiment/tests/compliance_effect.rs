@@ -41,7 +41,7 @@ fn compliance(models: &[Model]) -> Vec<(f64, f64)> {
         .map(|m| {
             let rec = recordings(m);
             let prims: Vec<&[f64]> = rec.iter().map(|r| r.as_slice()).collect();
-            let j = m.net.code.n_joints();
+            let j = m.net.code().n_joints();
             let (mut p_i, mut lat, mut n) = (0.0, 0.0, 0.0);
             for i in 0..EVIDENCE.len() {
                 for h in (0..EVIDENCE.len()).filter(|&h| h != i) {
@@ -74,7 +74,7 @@ fn compliance(models: &[Model]) -> Vec<(f64, f64)> {
 fn committed_models_are_the_study_default() {
     let want = TrainFile::default();
     for (m, (p, w)) in models().iter().zip(PROFILES) {
-        let c = &m.net.config;
+        let c = m.net.config();
         assert_eq!(
             (c.prior, c.gradient),
             (want.network.prior, want.network.gradient),

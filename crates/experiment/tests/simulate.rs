@@ -107,8 +107,8 @@ fn untrained() -> Model {
     let mut rng = rng_from_seed(3);
     let net =
         Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
-    let mut a = AVars::zeros(&net.config, 3, 90);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), 3, 90);
+    a.init(net.config(), &mut rng);
     Model {
         net,
         a,

@@ -149,12 +149,12 @@ impl NetworkCore {
                 ));
             }
         }
-        if model.net.layout.n_out == 0 || model.net.code.n_joints() != N_LEARNED {
+        if model.net.layout().n_out == 0 || model.net.code().n_joints() != N_LEARNED {
             return Err(Ros2Error::config(
                 "model",
                 format!(
                     "the model codes {} joints; the robot's network has {N_LEARNED}",
-                    model.net.code.n_joints()
+                    model.net.code().n_joints()
                 ),
             ));
         }

@@ -20,10 +20,10 @@ fn er_step(c: &mut Criterion) {
     let mut rng = rng_from_seed(1);
     let net =
         Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
-    let mut a = AVars::zeros(&net.config, 3, 90);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), 3, 90);
+    a.init(net.config(), &mut rng);
     let mut reg = Regressor::new(&net, &a, RegressorConfig::default()).unwrap();
-    let ev: Vec<Vec<f64>> = (0..90).map(|t| evidence(&net.code, t)).collect();
+    let ev: Vec<Vec<f64>> = (0..90).map(|t| evidence(net.code(), t)).collect();
     let mut t = 0;
     while reg.fifo_len() < reg.config().window {
         reg.step(&ev[t % 90]).unwrap();

@@ -30,17 +30,17 @@ fn epoch_setup() -> Epoch {
     let net = Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng)
         .expect("paper config");
     let (b, t) = (3, 90);
-    let mut a = AVars::zeros(&net.config, b, t);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), b, t);
+    a.init(net.config(), &mut rng);
     let mut ws = Workspace::new(&net, b, t);
-    let mut y = vec![0.0f32; net.code.n_units()];
+    let mut y = vec![0.0f32; net.code().n_units()];
     let mid: Vec<f64> = net
-        .code
+        .code()
         .joints()
         .iter()
         .map(|j| 0.5 * (j.min + j.max))
         .collect();
-    net.code
+    net.code()
         .encode(&mid, &mut y, &mut Default::default())
         .expect("mid posture");
     for tt in 0..t {
@@ -48,9 +48,9 @@ fn epoch_setup() -> Epoch {
             ws.set_target(tt, bb, &y);
         }
     }
-    let g = vec![0.0f32; net.layout.len];
+    let g = vec![0.0f32; net.layout().len];
     let ga = vec![0.0f32; a.data.len()];
-    let adam_w = Adam::new(AdamConfig::default(), net.params.len());
+    let adam_w = Adam::new(AdamConfig::default(), net.params().len());
     let adam_a = Adam::new(AdamConfig::default(), a.data.len());
     Epoch {
         net,
@@ -72,7 +72,7 @@ fn train_epoch(epoch: Epoch) -> f64 {
     let l = e.ws.forward(&e.net, &e.a);
     e.ws.backward(&e.net, None, GradMode::All, &mut e.g, &mut e.ga);
     e.adam_w.begin_step();
-    e.adam_w.update(0, &mut e.net.params, &e.g);
+    e.adam_w.update(0, e.net.params_mut(), &e.g);
     e.adam_a.begin_step();
     e.adam_a.update(0, &mut e.a.data, &e.ga);
     black_box(l)
@@ -95,15 +95,15 @@ fn regressor_setup() -> (Regressor, Vec<f64>) {
     let mut rng = rng_from_seed(1);
     let net = Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng)
         .expect("paper config");
-    let mut a = AVars::zeros(&net.config, 3, 90);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), 3, 90);
+    a.init(net.config(), &mut rng);
     let mut reg = Regressor::new(&net, &a, RegressorConfig::default()).expect("regressor");
     let mut t = 0;
     while reg.fifo_len() < reg.config().window {
-        reg.step(&evidence(&net.code, t)).expect("step");
+        reg.step(&evidence(net.code(), t)).expect("step");
         t += 1;
     }
-    let next = evidence(&net.code, t);
+    let next = evidence(net.code(), t);
     (reg, next)
 }
 

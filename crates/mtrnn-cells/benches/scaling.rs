@@ -43,18 +43,18 @@ fn point(
     let mut rng = rng_from_seed(1);
     let cfg = config(d_low);
     let mut net = Network::<f32>::new(cfg, SoftmaxCode::torobo(), &mut rng).expect("valid config");
-    let mut a = AVars::zeros(&net.config, b, t);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), b, t);
+    a.init(net.config(), &mut rng);
     let mut ws = Workspace::new(&net, b, t);
-    let mut y = vec![0.0f32; net.code.n_units()];
+    let mut y = vec![0.0f32; net.code().n_units()];
     let post: Vec<f64> = net
-        .code
+        .code()
         .joints()
         .iter()
         .enumerate()
         .map(|(i, j)| j.min + (0.3 + 0.04 * i as f64) * (j.max - j.min))
         .collect();
-    net.code
+    net.code()
         .encode(&post, &mut y, &mut Default::default())
         .expect("posture inside the limits");
     for tt in 0..t {
@@ -62,13 +62,13 @@ fn point(
             ws.set_target(tt, bb, &y);
         }
     }
-    let mut g = vec![0.0f32; net.layout.len];
+    let mut g = vec![0.0f32; net.layout().len];
     let mut ga = vec![0.0f32; a.data.len()];
-    let mut adam_w = Adam::new(AdamConfig::default(), net.params.len());
+    let mut adam_w = Adam::new(AdamConfig::default(), net.params().len());
     let mut adam_a = Adam::new(AdamConfig::default(), a.data.len());
     c.throughput(Throughput::Elements(flops(
-        &net.config,
-        net.code.n_units(),
+        net.config(),
+        net.code().n_units(),
         b * t,
     )));
     c.bench_function(BenchmarkId::new(axis, value), |bench| {
@@ -77,7 +77,7 @@ fn point(
             let l = ws.forward(&net, &a);
             ws.backward(&net, None, GradMode::All, &mut g, &mut ga);
             adam_w.begin_step();
-            adam_w.update(0, &mut net.params, &g);
+            adam_w.update(0, net.params_mut(), &g);
             adam_a.begin_step();
             adam_a.update(0, &mut a.data, &ga);
             l

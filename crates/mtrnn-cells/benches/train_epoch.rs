@@ -14,17 +14,17 @@ fn epoch(c: &mut Criterion, name: &str, config: NetworkConfig) {
     let mut rng = rng_from_seed(1);
     let mut net = Network::<f32>::new(config, SoftmaxCode::torobo(), &mut rng).unwrap();
     let (b, t) = (3, 90);
-    let mut a = AVars::zeros(&net.config, b, t);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), b, t);
+    a.init(net.config(), &mut rng);
     let mut ws = Workspace::new(&net, b, t);
-    let mut y = vec![0.0f32; net.code.n_units()];
+    let mut y = vec![0.0f32; net.code().n_units()];
     let post: Vec<f64> = net
-        .code
+        .code()
         .joints()
         .iter()
         .map(|j| 0.5 * (j.min + j.max))
         .collect();
-    net.code
+    net.code()
         .encode(&post, &mut y, &mut Default::default())
         .unwrap();
     for tt in 0..t {
@@ -32,9 +32,9 @@ fn epoch(c: &mut Criterion, name: &str, config: NetworkConfig) {
             ws.set_target(tt, bb, &y);
         }
     }
-    let mut g = vec![0.0f32; net.layout.len];
+    let mut g = vec![0.0f32; net.layout().len];
     let mut ga = vec![0.0f32; a.data.len()];
-    let mut adam_w = Adam::new(AdamConfig::default(), net.params.len());
+    let mut adam_w = Adam::new(AdamConfig::default(), net.params().len());
     let mut adam_a = Adam::new(AdamConfig::default(), a.data.len());
     c.bench_function(name, |bench| {
         bench.iter(|| {
@@ -42,7 +42,7 @@ fn epoch(c: &mut Criterion, name: &str, config: NetworkConfig) {
             let l = ws.forward(&net, &a);
             ws.backward(&net, None, GradMode::All, &mut g, &mut ga);
             adam_w.begin_step();
-            adam_w.update(0, &mut net.params, &g);
+            adam_w.update(0, net.params_mut(), &g);
             adam_a.begin_step();
             adam_a.update(0, &mut a.data, &ga);
             l

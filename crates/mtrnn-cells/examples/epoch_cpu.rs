@@ -14,27 +14,27 @@ fn main() {
     let mut net =
         Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
     let (b, t) = (3, 90);
-    let mut a = AVars::zeros(&net.config, b, t);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), b, t);
+    a.init(net.config(), &mut rng);
     let mut ws = Workspace::new(&net, b, t);
-    let mut y = vec![0.0f32; net.code.n_units()];
+    let mut y = vec![0.0f32; net.code().n_units()];
     for tt in 0..t {
         for bb in 0..b {
             let post: Vec<f64> = net
-                .code
+                .code()
                 .joints()
                 .iter()
                 .map(|j| j.min + (0.3 + 0.004 * (tt + bb) as f64) * (j.max - j.min))
                 .collect();
-            net.code
+            net.code()
                 .encode(&post, &mut y, &mut Default::default())
                 .unwrap();
             ws.set_target(tt, bb, &y);
         }
     }
-    let mut g = vec![0.0f32; net.layout.len];
+    let mut g = vec![0.0f32; net.layout().len];
     let mut ga = vec![0.0f32; a.data.len()];
-    let mut aw = Adam::new(AdamConfig::default(), net.params.len());
+    let mut aw = Adam::new(AdamConfig::default(), net.params().len());
     let mut aa = Adam::new(AdamConfig::default(), a.data.len());
     let t0 = thread_cpu_seconds();
     let w0 = std::time::Instant::now();
@@ -44,7 +44,7 @@ fn main() {
         l = ws.forward(&net, &a);
         ws.backward(&net, None, GradMode::All, &mut g, &mut ga);
         aw.begin_step();
-        aw.update(0, &mut net.params, &g);
+        aw.update(0, net.params_mut(), &g);
         aa.begin_step();
         aa.update(0, &mut a.data, &ga);
     }

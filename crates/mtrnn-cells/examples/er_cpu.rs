@@ -10,11 +10,11 @@ use test_support::thread_cpu_seconds;
 /// window step and iteration the forward matrix products (heads, layer inputs, output), the
 /// backward ones (their transposes), and one generation step.
 fn flops_per_step(net: &Network<f32>, cfg: &RegressorConfig) -> f64 {
-    let n_out = net.layout.n_out as f64;
-    let mut per_t = 2.0 * 2.0 * n_out * net.config.layers[0].d as f64;
-    let mut gen = 2.0 * n_out * net.config.layers[0].d as f64;
-    for (k, l) in net.config.layers.iter().enumerate() {
-        let (d, z, i) = (l.d as f64, l.z as f64, net.config.in_dim(k) as f64);
+    let n_out = net.layout().n_out as f64;
+    let mut per_t = 2.0 * 2.0 * n_out * net.config().layers[0].d as f64;
+    let mut gen = 2.0 * n_out * net.config().layers[0].d as f64;
+    for (k, l) in net.config().layers.iter().enumerate() {
+        let (d, z, i) = (l.d as f64, l.z as f64, net.config().in_dim(k) as f64);
         per_t += 2.0 * 2.0 * (4.0 * z * d + d * i);
         gen += 2.0 * (4.0 * z * d + d * i);
     }
@@ -29,13 +29,13 @@ fn main() {
     let mut rng = rng_from_seed(1);
     let net =
         Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
-    let mut a = AVars::zeros(&net.config, 3, 90);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), 3, 90);
+    a.init(net.config(), &mut rng);
     let cfg = RegressorConfig::default();
     let mut reg = Regressor::new(&net, &a, cfg.clone()).unwrap();
     let ev: Vec<Vec<f64>> = (0..90)
         .map(|t| {
-            net.code
+            net.code()
                 .joints()
                 .iter()
                 .enumerate()

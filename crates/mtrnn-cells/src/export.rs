@@ -257,10 +257,10 @@ pub fn export_metadata(net: &Network<f32>, a: Option<&AVars<f32>>) -> BTreeMap<S
     m.insert("format".into(), EXPORT_FORMAT.into());
     m.insert("format_version".into(), EXPORT_VERSION.to_string());
     m.insert("scalar".into(), "f32".into());
-    m.insert("config".into(), json(&net.config));
-    m.insert("softmax_code".into(), json(&net.code));
-    m.insert("n_out".into(), net.code.n_units().to_string());
-    for (k, l) in net.config.layers.iter().enumerate() {
+    m.insert("config".into(), json(net.config()));
+    m.insert("softmax_code".into(), json(net.code()));
+    m.insert("n_out".into(), net.code().n_units().to_string());
+    for (k, l) in net.config().layers.iter().enumerate() {
         m.insert(format!("layer{k}.tau"), l.tau.to_string());
         m.insert(format!("layer{k}.w"), l.w.to_string());
     }
@@ -327,29 +327,29 @@ pub fn export_safetensors(
     metadata: &BTreeMap<String, String>,
 ) -> Result<(), ModelFileError> {
     let path = path.as_ref();
-    net.config
+    net.config()
         .validate()
         .map_err(|source| ModelFileError::Config {
             path: path.to_path_buf(),
             source,
         })?;
-    let layout = Layout::new(&net.config, net.code.n_units());
-    if net.params.len() != layout.len {
+    let layout = Layout::new(net.config(), net.code().n_units());
+    if net.params().len() != layout.len {
         return Err(ModelFileError::Length {
             path: path.to_path_buf(),
             what: "params".into(),
-            found: net.params.len(),
+            found: net.params().len(),
             expected: layout.len,
         });
     }
     let mut tensors = Vec::new();
-    for s in param_tensors(&net.config, &layout) {
-        let bytes = f32_bytes(&s.gather(&net.params));
+    for s in param_tensors(net.config(), &layout) {
+        let bytes = f32_bytes(&s.gather(net.params()));
         tensors.push((s.name, Dtype::F32, s.shape, bytes));
     }
     if let Some(a) = a {
-        check_avars(path, &net.config, a)?;
-        for s in avar_tensors(&net.config, &a.layout) {
+        check_avars(path, net.config(), a)?;
+        for s in avar_tensors(net.config(), &a.layout) {
             let bytes = f32_bytes(&s.gather(&a.data));
             tensors.push((s.name, Dtype::F32, s.shape, bytes));
         }
@@ -552,12 +552,11 @@ pub fn import_safetensors(
             tensor: extra.to_string(),
         });
     }
-    let net = Network {
-        config,
-        code,
-        layout,
-        params,
-    };
+    let net =
+        Network::from_parts(config, code, params).map_err(|source| ModelFileError::Config {
+            path: path.to_path_buf(),
+            source,
+        })?;
     Ok((net, a))
 }
 

@@ -20,7 +20,7 @@ impl<T: Real> GenState<T> {
     /// The zero initial state `h_0 = d_0 = 0`.
     pub fn zeros(net: &Network<T>) -> Self {
         let h: Vec<Vec<T>> = net
-            .config
+            .config()
             .layers
             .iter()
             .map(|l| vec![T::zero(); l.d])
@@ -68,7 +68,7 @@ pub struct Generator<T> {
 impl<T: Real> Generator<T> {
     /// Scratch for `net`.
     pub fn new(net: &Network<T>) -> Self {
-        let cfg = &net.config;
+        let cfg = net.config();
         let n = cfg.layers.len();
         Self {
             x_in: (0..n).map(|k| vec![T::zero(); cfg.in_dim(k)]).collect(),
@@ -79,9 +79,9 @@ impl<T: Real> Generator<T> {
                 .collect(),
             h_new: cfg.layers.iter().map(|l| vec![T::zero(); l.d]).collect(),
             eps: cfg.layers.iter().map(|l| vec![T::zero(); l.z]).collect(),
-            logits: vec![T::zero(); net.layout.n_out],
-            x: vec![T::zero(); net.layout.n_out],
-            theta: vec![0.0; net.code.n_joints()],
+            logits: vec![T::zero(); net.layout().n_out],
+            x: vec![T::zero(); net.layout().n_out],
+            theta: vec![0.0; net.code().n_joints()],
         }
     }
 
@@ -108,12 +108,12 @@ impl<T: Real> Generator<T> {
         state: &mut GenState<T>,
         source: Source<'_, T>,
     ) {
-        let cfg = &net.config;
-        let p = &net.params;
+        let cfg = net.config();
+        let p = net.params();
         let nl = cfg.layers.len();
         for k in 0..nl {
             let l = &cfg.layers[k];
-            let ll = &net.layout.layers[k];
+            let ll = &net.layout().layers[k];
             let (d, z) = (l.d, l.z);
             let hd = &mut self.head[k];
             matmul_nn(hd, &p[ll.w_head..], &state.d[k], 4 * z, d, 1, false);
@@ -149,7 +149,7 @@ impl<T: Real> Generator<T> {
         }
         for k in 0..nl {
             let l = &cfg.layers[k];
-            let ll = &net.layout.layers[k];
+            let ll = &net.layout().layers[k];
             let in_dim = cfg.in_dim(k);
             let hn = &mut self.h_new[k];
             matmul_nn(hn, &p[ll.w_in..], &self.x_in[k], l.d, in_dim, 1, false);
@@ -166,10 +166,10 @@ impl<T: Real> Generator<T> {
             }
         }
         let d0 = cfg.layers[0].d;
-        let n_out = net.layout.n_out;
+        let n_out = net.layout().n_out;
         matmul_nn(
             &mut self.logits,
-            &p[net.layout.w_out..],
+            &p[net.layout().w_out..],
             &state.d[0],
             n_out,
             d0,
@@ -179,12 +179,12 @@ impl<T: Real> Generator<T> {
         for (l, &b) in self
             .logits
             .iter_mut()
-            .zip(&p[net.layout.b_out..net.layout.b_out + n_out])
+            .zip(&p[net.layout().b_out..net.layout().b_out + n_out])
         {
             *l += b;
         }
-        softmax_groups(net.code.offsets(), &self.logits, &mut self.x);
-        net.code.decode(&self.x, &mut self.theta);
+        softmax_groups(net.code().offsets(), &self.logits, &mut self.x);
+        net.code().decode(&self.x, &mut self.theta);
     }
 
     /// The noise of the next [`Generator::step_with_noise`], per layer.
@@ -217,7 +217,7 @@ pub fn generate_with_intention<T: Real>(
     let mut g = Generator::new(net);
     let mut s = GenState::zeros(net);
     let mut out = Generated {
-        theta: Vec::with_capacity(steps * net.code.n_joints()),
+        theta: Vec::with_capacity(steps * net.code().n_joints()),
         d: vec![Vec::with_capacity(steps); net.n_layers()],
     };
     for t in 0..steps {
@@ -258,18 +258,18 @@ mod tests {
         let net = Network::<f64>::new(NetworkConfig::paper(0.01), SoftmaxCode::torobo(), &mut rng)
             .unwrap();
         let (b, t) = (2, 6);
-        let mut a = AVars::zeros(&net.config, b, t);
-        a.init(&net.config, &mut rng);
+        let mut a = AVars::zeros(net.config(), b, t);
+        a.init(net.config(), &mut rng);
         let mut ws = Workspace::new(&net, b, t);
         ws.sample_noise(&mut rng);
         ws.forward(&net, &a);
         let seq = 1;
         let mut g = Generator::new(&net);
         let mut s = GenState::zeros(&net);
-        let mut out = vec![0.0; net.layout.n_out];
+        let mut out = vec![0.0; net.layout().n_out];
         for step in 0..t {
             for k in 0..net.n_layers() {
-                let z = net.config.layers[k].z;
+                let z = net.config().layers[k].z;
                 let col = step * b + seq;
                 let e = ws.eps(k)[col * z..(col + 1) * z].to_vec();
                 g.eps_mut(k).copy_from_slice(&e);

@@ -293,10 +293,10 @@ impl ModelRecord {
     /// Copies a model into a record.
     pub fn new(net: &Network<f32>, a: &AVars<f32>, labels: &[String]) -> Self {
         Self {
-            config: net.config.clone(),
-            code: net.code.clone(),
+            config: net.config().clone(),
+            code: net.code().clone(),
             scalar: SCALAR.into(),
-            params: net.params.clone(),
+            params: net.params().to_vec(),
             a_seqs: a.layout.seqs as u64,
             a_steps: a.layout.steps as u64,
             a_data: a.data.clone(),
@@ -375,14 +375,15 @@ impl ModelRecord {
 
     /// Checks the record (see [`ModelRecord::check`]) and builds the model.
     pub fn into_model(self, path: &Path) -> Result<Model, ModelFileError> {
-        let (layout, a_layout) = self.check(path)?;
+        let (_, a_layout) = self.check(path)?;
+        let net = Network::from_parts(self.config, self.code, self.params).map_err(|source| {
+            ModelFileError::Config {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
         Ok(Model {
-            net: Network {
-                config: self.config,
-                code: self.code,
-                layout,
-                params: self.params,
-            },
+            net,
             a: AVars {
                 layout: a_layout,
                 data: self.a_data,

@@ -8,14 +8,10 @@ use pvrnn_core::{Real, SoftmaxCode};
 /// A PV-RNN: configuration, output code and parameters (weights and biases).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Network<T> {
-    /// Layer configuration, bottom first.
-    pub config: NetworkConfig,
-    /// The per-joint softmax output code.
-    pub code: SoftmaxCode,
-    /// Offsets of the parameter blocks.
-    pub layout: Layout,
-    /// All weights and biases, laid out by `layout`.
-    pub params: Vec<T>,
+    config: NetworkConfig,
+    code: SoftmaxCode,
+    layout: Layout,
+    params: Vec<T>,
 }
 
 /// Adaptive variables `a_mu`, `a_sigma` for `B` sequences of `T` steps (spec section 3).
@@ -73,6 +69,35 @@ impl<T: Real> Network<T> {
             layout,
             params,
         })
+    }
+
+    /// A network from its parts: validates `config` and checks that `params` has the
+    /// length of the layout of `config` and `code`.
+    pub fn from_parts(
+        config: NetworkConfig,
+        code: SoftmaxCode,
+        params: Vec<T>,
+    ) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let layout = Layout::new(&config, code.n_units());
+        if params.len() != layout.len {
+            return Err(ConfigError {
+                key: "params".into(),
+                value: format!("{} values, the layout has {}", params.len(), layout.len),
+                why: "the length must equal the layout's parameter count",
+            });
+        }
+        Ok(Self {
+            config,
+            code,
+            layout,
+            params,
+        })
+    }
+
+    /// The parts [`Network::from_parts`] takes, moved out.
+    pub fn into_parts(self) -> (NetworkConfig, SoftmaxCode, Vec<T>) {
+        (self.config, self.code, self.params)
     }
 
     /// A network initialised as the spec says from `rng`.
@@ -165,5 +190,75 @@ impl<T: Real> Network<T> {
     /// Number of layers.
     pub fn n_layers(&self) -> usize {
         self.config.layers.len()
+    }
+
+    /// Sets the meta-prior `w` of every layer (error regression runs with its own `w`); the
+    /// network is unchanged when the new configuration does not validate.
+    pub fn set_w(&mut self, w: f64) -> Result<(), ConfigError> {
+        let mut config = self.config.clone();
+        config.layers.iter_mut().for_each(|l| l.w = w);
+        config.validate()?;
+        self.config = config;
+        Ok(())
+    }
+
+    /// Layer configuration and model variant, bottom layer first.
+    pub fn config(&self) -> &NetworkConfig {
+        &self.config
+    }
+
+    /// The per-joint softmax output code.
+    pub fn code(&self) -> &SoftmaxCode {
+        &self.code
+    }
+
+    /// Offsets of the parameter blocks.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// All weights and biases, laid out by [`Network::layout`].
+    pub fn params(&self) -> &[T] {
+        &self.params
+    }
+
+    /// The parameters, writable; a slice, so their number stays the layout's.
+    pub fn params_mut(&mut self) -> &mut [T] {
+        &mut self.params
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pvrnn_core::rng_from_seed;
+
+    #[test]
+    fn from_parts_checks_the_parameter_count() {
+        let mut rng = rng_from_seed(1);
+        let net = Network::<f32>::new(NetworkConfig::paper(0.01), SoftmaxCode::torobo(), &mut rng)
+            .unwrap();
+        let (config, code, params) = net.clone().into_parts();
+        let n = params.len();
+        assert_eq!(
+            Network::from_parts(config.clone(), code.clone(), params).unwrap(),
+            net
+        );
+        let e = Network::from_parts(config, code, vec![0f32; n - 1]).unwrap_err();
+        assert_eq!(e.key, "params");
+        assert_eq!(e.value, format!("{} values, the layout has {n}", n - 1));
+    }
+
+    #[test]
+    fn set_w_validates_and_keeps_the_network_on_error() {
+        let mut rng = rng_from_seed(1);
+        let mut net =
+            Network::<f32>::new(NetworkConfig::paper(0.01), SoftmaxCode::torobo(), &mut rng)
+                .unwrap();
+        net.set_w(1e-5).unwrap();
+        assert!(net.config().layers.iter().all(|l| l.w == 1e-5));
+        let before = net.clone();
+        assert_eq!(net.set_w(f64::NAN).unwrap_err().key, "layers[0].w");
+        assert_eq!(net, before);
     }
 }

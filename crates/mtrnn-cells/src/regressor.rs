@@ -288,7 +288,7 @@ impl Regressor {
         a_train: &AVars<f32>,
         config: RegressorConfig,
     ) -> Result<Self, RegressError> {
-        if a_train.layout != ALayout::new(&net.config, a_train.layout.seqs, a_train.layout.steps)
+        if a_train.layout != ALayout::new(net.config(), a_train.layout.seqs, a_train.layout.steps)
             || a_train.data.len() != a_train.layout.len
         {
             return Err(RegressError::AVars(
@@ -298,20 +298,24 @@ impl Regressor {
         config.validate(a_train)?;
         let config_w = config.w;
         let mut net = net.clone();
-        net.config.layers.iter_mut().for_each(|l| l.w = config.w);
+        net.set_w(config.w).map_err(|e| RegressError::Config {
+            key: "w",
+            value: e.value,
+            why: e.why.into(),
+        })?;
         let w = config.window;
         let pass = WindowPass::new(&net, w);
         let model_pass = (config.pass == ErPass::Model).then(|| Workspace::new(&net, 1, w));
-        let a_win = AVars::zeros(&net.config, 1, w);
+        let a_win = AVars::zeros(net.config(), 1, w);
         let na = a_win.data.len();
         let gen = Generator::new(&net);
         let zero = GenState::zeros(&net);
-        let n_out = net.layout.n_out;
+        let n_out = net.layout().n_out;
         let nl = net.n_layers();
-        let d_like: Vec<Vec<f64>> = net.config.layers.iter().map(|l| vec![0.0; l.d]).collect();
+        let d_like: Vec<Vec<f64>> = net.config().layers.iter().map(|l| vec![0.0; l.d]).collect();
         let out = StepOutput {
             step: 0,
-            theta_net: vec![0.0; net.code.n_joints()],
+            theta_net: vec![0.0; net.code().n_joints()],
             regressed: false,
             loss: f64::NAN,
             recon: f64::NAN,
@@ -346,7 +350,7 @@ impl Regressor {
             fifo_len: 0,
             calls: 0,
             encode_stats: EncodeStats::default(),
-            zs: net.config.layers.iter().map(|l| l.z).collect(),
+            zs: net.config().layers.iter().map(|l| l.z).collect(),
             out,
             net,
         })
@@ -412,7 +416,7 @@ impl Regressor {
     /// joint), regresses the window once it is full, and returns `theta_net` and diagnostics.
     /// A posture of the wrong length or with a non-finite angle is rejected and changes nothing.
     pub fn step(&mut self, theta_hat: &[f64]) -> Result<&StepOutput, RegressError> {
-        self.net.code.check_posture(theta_hat)?;
+        self.net.code().check_posture(theta_hat)?;
         self.calls += 1;
         if self.calls > 1 {
             self.push(theta_hat);
@@ -457,7 +461,7 @@ impl Regressor {
 
     /// Encodes `theta_hat` (already checked) into the FIFO, dropping the oldest when full.
     fn push(&mut self, theta_hat: &[f64]) {
-        let (w, n_out) = (self.config.window, self.net.layout.n_out);
+        let (w, n_out) = (self.config.window, self.net.layout().n_out);
         let slot = if self.fifo_len < w {
             self.fifo_len += 1;
             (self.fifo_head + self.fifo_len - 1) % w
@@ -468,7 +472,7 @@ impl Regressor {
         };
         let col = &mut self.fifo[slot * n_out..(slot + 1) * n_out];
         self.net
-            .code
+            .code()
             .encode(theta_hat, col, &mut self.encode_stats)
             .expect("posture checked before");
         self.y_log_y[slot] = neg_entropy(col);
@@ -521,7 +525,7 @@ impl Regressor {
 
     /// The iterations of step 4 with the model's own variant ([`ErPass::Model`]).
     fn regress_model_pass(&mut self) {
-        let (w, n_out) = (self.config.window, self.net.layout.n_out);
+        let (w, n_out) = (self.config.window, self.net.layout().n_out);
         let mut ws = self.model_pass.take().expect("model pass");
         for t in 0..w {
             let slot = (self.fifo_head + t) % w;
@@ -577,11 +581,11 @@ impl Regressor {
 
     /// Loss terms from a pass's reconstruction sum and unweighted KL sums per layer.
     fn record_sums(&mut self, recon_sum: f64, kl_sums: &[f64]) {
-        let z_total = self.net.config.z_total() as f64;
+        let z_total = self.net.config().z_total() as f64;
         for (k, w) in self.w_er.iter().enumerate() {
             self.out.kl[k] = kl_sums[k];
             self.out.kl_weighted[k] = w * kl_sums[k] / z_total;
         }
-        self.out.recon = recon_sum / self.net.code.n_joints() as f64;
+        self.out.recon = recon_sum / self.net.code().n_joints() as f64;
     }
 }

@@ -162,14 +162,14 @@ impl Trainer {
         let mut rng = rng_from_seed(config.seed);
         let net = Network::new(net_config, code, &mut rng)
             .map_err(|e| TrainError::Config(e.to_string()))?;
-        let mut a = AVars::zeros(&net.config, seqs, steps);
-        a.init(&net.config, &mut rng);
+        let mut a = AVars::zeros(net.config(), seqs, steps);
+        a.init(net.config(), &mut rng);
         let mut ws = Workspace::new(&net, seqs, steps);
-        let mut y = vec![0.0f32; net.code.n_units()];
+        let mut y = vec![0.0f32; net.code().n_units()];
         let mut encode_stats = EncodeStats::default();
         for (b, p) in postures.iter().enumerate() {
             for t in 0..steps {
-                net.code
+                net.code()
                     .encode(&p[t * j..(t + 1) * j], &mut y, &mut encode_stats)
                     .map_err(|source| TrainError::Encode {
                         seq: b,
@@ -179,9 +179,9 @@ impl Trainer {
                 ws.set_target(t, b, &y);
             }
         }
-        let grad = vec![0.0; net.layout.len];
+        let grad = vec![0.0; net.layout().len];
         let a_grad = vec![0.0; a.data.len()];
-        let adam_w = Adam::new(config.adam, net.params.len());
+        let adam_w = Adam::new(config.adam, net.params().len());
         let adam_a = Adam::new(config.adam, a.data.len());
         Ok(Self {
             net,
@@ -211,7 +211,7 @@ impl Trainer {
             &mut self.a_grad,
         );
         self.adam_w.begin_step();
-        self.adam_w.update(0, &mut self.net.params, &self.grad);
+        self.adam_w.update(0, self.net.params_mut(), &self.grad);
         self.adam_a.begin_step();
         self.adam_a.update(0, &mut self.a.data, &self.a_grad);
         self.epoch += 1;
@@ -227,7 +227,7 @@ impl Trainer {
     /// (rad^2, mean over joints) between the posture generated with each sequence's intention
     /// and the recorded one. The noise comes from `seed`, not from the training stream.
     pub fn generation_error(&self, seed: u64) -> f64 {
-        let j = self.net.code.n_joints();
+        let j = self.net.code().n_joints();
         let steps = self.a.layout.steps;
         let mut total = 0.0;
         for (b, rec) in self.postures.iter().enumerate() {
@@ -255,7 +255,7 @@ impl Trainer {
     pub fn state(&self) -> TrainerState {
         TrainerState {
             epoch: self.epoch,
-            params: self.net.params.clone(),
+            params: self.net.params().to_vec(),
             a: self.a.data.clone(),
             adam_w: self.adam_w.clone(),
             adam_a: self.adam_a.clone(),
@@ -274,12 +274,12 @@ impl Trainer {
                 )))
             }
         };
-        check("parameters", s.params.len(), self.net.params.len())?;
+        check("parameters", s.params.len(), self.net.params().len())?;
         check("a-variables", s.a.len(), self.a.data.len())?;
         check(
             "Adam moments (weights)",
             s.adam_w.m.len(),
-            self.net.params.len(),
+            self.net.params().len(),
         )?;
         check(
             "Adam moments (a-variables)",
@@ -293,7 +293,7 @@ impl Trainer {
             )));
         }
         self.epoch = s.epoch;
-        self.net.params = s.params;
+        self.net.params_mut().copy_from_slice(&s.params);
         self.a.data = s.a;
         self.adam_w = s.adam_w;
         self.adam_a = s.adam_a;
@@ -357,7 +357,7 @@ mod tests {
         for _ in 0..30 {
             b.epoch();
         }
-        assert_eq!(a.net.params, b.net.params);
+        assert_eq!(a.net.params(), b.net.params());
         assert_eq!(a.a.data, b.a.data);
         assert_eq!(a.epoch, 60);
         assert!(a.generation_error(5).is_finite());

@@ -133,15 +133,15 @@ fn transpose<T: Real>(m: &[T], rows: usize, cols: usize, out: &mut [T]) {
 impl<T: Real> WindowPass<T> {
     /// Buffers and transposed, row-padded weights of `net` for windows of `steps` steps.
     pub(crate) fn new(net: &Network<T>, steps: usize) -> Self {
-        let p = &net.params;
+        let p = net.params();
         let layers = net
-            .config
+            .config()
             .layers
             .iter()
             .enumerate()
             .map(|(k, l)| {
-                let in_dim = net.config.in_dim(k);
-                let ll = &net.layout.layers[k];
+                let in_dim = net.config().in_dim(k);
+                let ll = &net.layout().layers[k];
                 let (d, z4) = (l.d, 4 * l.z);
                 let mut t_in = vec![T::zero(); in_dim * d];
                 transpose(&p[ll.w_in..], d, in_dim, &mut t_in);
@@ -175,7 +175,7 @@ impl<T: Real> WindowPass<T> {
                 }
             })
             .collect();
-        let n_out = net.layout.n_out;
+        let n_out = net.layout().n_out;
         Self {
             steps,
             n_out,
@@ -186,9 +186,9 @@ impl<T: Real> WindowPass<T> {
             x_t: vec![T::zero(); n_out * steps],
             g_t: vec![T::zero(); n_out * steps],
             recon_scratch: ReconScratch::new(steps),
-            dd0: vec![T::zero(); net.config.layers[0].d * steps],
+            dd0: vec![T::zero(); net.config().layers[0].d * steps],
             recon_sum: 0.0,
-            kl_sums: vec![0.0; net.config.layers.len()],
+            kl_sums: vec![0.0; net.config().layers.len()],
         }
     }
 
@@ -236,13 +236,13 @@ impl<T: Real> WindowPass<T> {
     /// the targets of [`WindowPass::set_targets`]. Returns Eq. 8's loss with the meta-priors
     /// `w` (one per layer).
     pub(crate) fn forward(&mut self, net: &Network<T>, a: &AVars<T>, w: &[f64]) -> f64 {
-        let p = &net.params;
+        let p = net.params();
         let (steps, nl) = (self.steps, self.layers.len());
         let (half, one) = (T::of(0.5), T::one());
         self.kl_sums.iter_mut().for_each(|s| *s = 0.0);
         for t in 0..steps {
             for k in 0..nl {
-                let ll = &net.layout.layers[k];
+                let ll = &net.layout().layers[k];
                 let (lower, rest) = self.layers.split_at_mut(k);
                 let (cur, upper) = rest.split_first_mut().unwrap();
                 let (d, z, in_dim) = (cur.d, cur.z, cur.in_dim);
@@ -287,8 +287,8 @@ impl<T: Real> WindowPass<T> {
                 }
             }
             for k in 0..nl {
-                let ll = &net.layout.layers[k];
-                let inv_tau = T::of(1.0 / net.config.layers[k].tau);
+                let ll = &net.layout().layers[k];
+                let inv_tau = T::of(1.0 / net.config().layers[k].tau);
                 let keep = one - inv_tau;
                 let cur = &mut self.layers[k];
                 let (d, in_dim) = (cur.d, cur.in_dim);
@@ -317,49 +317,54 @@ impl<T: Real> WindowPass<T> {
             d0,
             steps,
             true,
-            &p[net.layout.w_out..],
+            &p[net.layout().w_out..],
             n_out,
             d0,
             true,
             T::one(),
             false,
         );
-        let bo = &p[net.layout.b_out..net.layout.b_out + n_out];
+        let bo = &p[net.layout().b_out..net.layout().b_out + n_out];
         for (r, &b) in bo.iter().enumerate() {
             self.logits_t[r * steps..(r + 1) * steps]
                 .iter_mut()
                 .for_each(|l| *l += b);
         }
-        let scale = T::one() / T::of(net.code.n_joints() as f64);
-        let (o, l, y, yl) = (net.code.offsets(), &self.logits_t, &self.y_t, &self.y_log_y);
+        let scale = T::one() / T::of(net.code().n_joints() as f64);
+        let (o, l, y, yl) = (
+            net.code().offsets(),
+            &self.logits_t,
+            &self.y_t,
+            &self.y_log_y,
+        );
         let (x, g) = (&mut self.x_t, &mut self.g_t);
         let recon = match steps {
             20 => recon_fixed::<T, 20>(o, l, y, yl, x, g, scale),
             _ => recon_batch(o, steps, l, y, yl, x, g, scale, &mut self.recon_scratch),
         };
         self.recon_sum = recon;
-        let z_total = net.config.z_total() as f64;
+        let z_total = net.config().z_total() as f64;
         let kl: f64 = self
             .kl_sums
             .iter()
             .zip(w)
             .map(|(s, w)| w * s / z_total)
             .sum();
-        recon / net.code.n_joints() as f64 + kl
+        recon / net.code().n_joints() as f64 + kl
     }
 
     /// Eq. 7's gradient: BPTT of the last forward pass to the a-variables (weights frozen) into
     /// `a_grad`, with the same meta-priors `w` as the forward pass.
     pub(crate) fn backward(&mut self, net: &Network<T>, w: &[f64], a_grad: &mut [T]) {
-        let p = &net.params;
+        let p = net.params();
         let (steps, nl) = (self.steps, self.layers.len());
         let (n_out, d0) = (self.n_out, self.layers[0].d);
-        let z_total = net.config.z_total() as f64;
+        let z_total = net.config().z_total() as f64;
         T::gemm(
             &mut self.dd0,
             d0,
             steps,
-            &p[net.layout.w_out..],
+            &p[net.layout().w_out..],
             n_out,
             d0,
             true,
@@ -377,7 +382,7 @@ impl<T: Real> WindowPass<T> {
         }
         for t in (0..steps).rev() {
             for k in 0..nl {
-                let inv_tau = T::of(1.0 / net.config.layers[k].tau);
+                let inv_tau = T::of(1.0 / net.config().layers[k].tau);
                 let keep = one - inv_tau;
                 let l = &mut self.layers[k];
                 let d = l.d;
@@ -534,27 +539,26 @@ mod tests {
 
     fn window_pass_matches_workspace_at(w: usize) {
         let mut rng = rng_from_seed(5);
-        let mut net =
-            Network::<f32>::new(NetworkConfig::paper(0.01), SoftmaxCode::torobo(), &mut rng)
-                .unwrap();
-        net.config.layers[1].w = 0.3;
-        let mut a = AVars::zeros(&net.config, 1, w);
-        a.init(&net.config, &mut rng);
-        let n_out = net.layout.n_out;
+        let mut config = NetworkConfig::paper(0.01);
+        config.layers[1].w = 0.3;
+        let net = Network::<f32>::new(config, SoftmaxCode::torobo(), &mut rng).unwrap();
+        let mut a = AVars::zeros(net.config(), 1, w);
+        a.init(net.config(), &mut rng);
+        let n_out = net.layout().n_out;
         let mut fifo = vec![0.0f32; w * n_out];
         let mut yly = vec![0.0f32; w];
         let head = 3;
         let mut ws = Workspace::new(&net, 1, w);
         for t in 0..w {
             let post: Vec<f64> = net
-                .code
+                .code()
                 .joints()
                 .iter()
                 .map(|j| j.min + (0.1 + 0.04 * t as f64) * (j.max - j.min))
                 .collect();
             let slot = (head + t) % w;
             let col = &mut fifo[slot * n_out..(slot + 1) * n_out];
-            net.code
+            net.code()
                 .encode(&post, col, &mut Default::default())
                 .unwrap();
             yly[slot] = neg_entropy(col);
@@ -562,7 +566,7 @@ mod tests {
         }
         let mut s0 = GenState::zeros(&net);
         for k in 0..net.n_layers() {
-            let mut h = vec![0.0f32; net.config.layers[k].d];
+            let mut h = vec![0.0f32; net.config().layers[k].d];
             fill_uniform(&mut rng, 0.8, &mut h);
             s0.set_h(k, &h);
             ws.set_initial_state(k, &h);
@@ -575,7 +579,7 @@ mod tests {
         }
         let lw = ws.forward(&net, &a);
         pass.set_targets(&fifo, &yly, head);
-        let wk: Vec<f64> = net.config.layers.iter().map(|l| l.w).collect();
+        let wk: Vec<f64> = net.config().layers.iter().map(|l| l.w).collect();
         let lp = pass.forward(&net, &a, &wk);
         assert!((lw - lp).abs() < 1e-5 * lw.abs(), "loss {lw} vs {lp}");
         let terms = ws.terms(&net);
@@ -614,29 +618,29 @@ mod tests {
         cfg.layers[1].d = 4;
         let net = Network::<f64>::new(cfg, SoftmaxCode::torobo(), &mut rng).unwrap();
         let wk = [0.02, 0.3];
-        let mut a = AVars::zeros(&net.config, 1, w);
-        a.init(&net.config, &mut rng);
+        let mut a = AVars::zeros(net.config(), 1, w);
+        a.init(net.config(), &mut rng);
         fill_uniform(&mut rng, 0.5, &mut a.data);
-        let n_out = net.layout.n_out;
+        let n_out = net.layout().n_out;
         let mut fifo = vec![0.0f64; w * n_out];
         let mut yly = vec![0.0f64; w];
         for t in 0..w {
             let post: Vec<f64> = net
-                .code
+                .code()
                 .joints()
                 .iter()
                 .enumerate()
                 .map(|(j, s)| s.min + (0.2 + 0.05 * t as f64 + 0.03 * j as f64) * (s.max - s.min))
                 .collect();
             let col = &mut fifo[t * n_out..(t + 1) * n_out];
-            net.code
+            net.code()
                 .encode(&post, col, &mut Default::default())
                 .unwrap();
             yly[t] = neg_entropy(col);
         }
         let mut s0 = GenState::zeros(&net);
         for k in 0..net.n_layers() {
-            let mut h = vec![0.0f64; net.config.layers[k].d];
+            let mut h = vec![0.0f64; net.config().layers[k].d];
             fill_uniform(&mut rng, 0.8, &mut h);
             s0.set_h(k, &h);
         }

@@ -168,7 +168,7 @@ impl<T: Real> Workspace<T> {
         assert!(seqs > 0 && steps > 0, "empty batch");
         let tb = steps * seqs;
         let z = T::zero();
-        let cfg = &net.config;
+        let cfg = net.config();
         let chain = || -> Vec<LayerWs<T>> {
             cfg.layers
                 .iter()
@@ -181,7 +181,7 @@ impl<T: Real> Workspace<T> {
             PriorMode::SamePath => Vec::new(),
             PriorMode::FreeRunning => chain(),
         };
-        let n_out = net.layout.n_out;
+        let n_out = net.layout().n_out;
         let d0 = cfg.layers[0].d;
         Self {
             steps,
@@ -329,19 +329,19 @@ impl<T: Real> Workspace<T> {
     /// Eq. 8: the loss (the negative ELBO, normalised as in spec section 3) of the last
     /// forward pass.
     pub fn loss(&self, net: &Network<T>) -> f64 {
-        let z = net.config.z_total() as f64;
+        let z = net.config().z_total() as f64;
         let kl: f64 = self
             .kl_sums
             .iter()
-            .zip(&net.config.layers)
+            .zip(&net.config().layers)
             .map(|(s, l)| l.w * s / z)
             .sum();
-        self.recon_sum / net.code.n_joints() as f64 + kl
+        self.recon_sum / net.code().n_joints() as f64 + kl
     }
 
     /// The loss terms of the last forward pass, with the network's meta-priors.
     pub fn terms(&self, net: &Network<T>) -> LossTerms {
-        let w: Vec<f64> = net.config.layers.iter().map(|l| l.w).collect();
+        let w: Vec<f64> = net.config().layers.iter().map(|l| l.w).collect();
         self.terms_with(net, &w)
     }
 
@@ -351,8 +351,8 @@ impl<T: Real> Workspace<T> {
             self.recon_sum,
             &self.kl_sums,
             w,
-            net.code.n_joints(),
-            net.config.z_total(),
+            net.code().n_joints(),
+            net.config().z_total(),
         )
     }
 
@@ -367,18 +367,19 @@ impl<T: Real> Workspace<T> {
         assert_eq!(a.layout.steps, self.steps, "a-variables steps");
         assert_eq!(a.layout.seqs, self.seqs, "a-variables sequences");
         assert_eq!(
-            net.config.prior, self.prior,
+            net.config().prior,
+            self.prior,
             "workspace of another prior mode"
         );
         let (bsz, steps) = (self.seqs, self.steps);
-        let p = &net.params;
+        let p = net.params();
         for (k, l) in self
             .layers
             .iter_mut()
             .enumerate()
             .chain(self.prior_layers.iter_mut().enumerate())
         {
-            let w_in = &p[net.layout.layers[k].w_in..];
+            let w_in = &p[net.layout().layers[k].w_in..];
             pad_rows(w_in, l.d, l.in_dim, l.d_p, &mut l.w_in_p);
         }
         if self.prior == PriorMode::FreeRunning {
@@ -415,22 +416,22 @@ impl<T: Real> Workspace<T> {
             d0,
             tb,
             true,
-            &p[net.layout.w_out..],
+            &p[net.layout().w_out..],
             n_out,
             d0,
             true,
             T::one(),
             false,
         );
-        let bo = &p[net.layout.b_out..net.layout.b_out + n_out];
+        let bo = &p[net.layout().b_out..net.layout().b_out + n_out];
         for (r, &b) in bo.iter().enumerate() {
             self.logits_t[r * tb..(r + 1) * tb]
                 .iter_mut()
                 .for_each(|l| *l += b);
         }
-        let scale = T::of(1.0 / net.code.n_joints() as f64);
+        let scale = T::of(1.0 / net.code().n_joints() as f64);
         let recon = recon_batch(
-            net.code.offsets(),
+            net.code().offsets(),
             tb,
             &self.logits_t,
             &self.y_t,
@@ -462,16 +463,16 @@ impl<T: Real> Workspace<T> {
     ) {
         let (bsz, steps) = (self.seqs, self.steps);
         let tb = steps * bsz;
-        let p = &net.params;
+        let p = net.params();
         let n_out = self.n_out;
         let d0 = self.layers[0].d;
-        let z_total = net.config.z_total() as f64;
+        let z_total = net.config().z_total() as f64;
         let mut ws = [0.0f64; MAX_LAYERS];
         assert!(
             self.layers.len() <= MAX_LAYERS,
             "at most {MAX_LAYERS} layers"
         );
-        for (k, l) in net.config.layers.iter().enumerate() {
+        for (k, l) in net.config().layers.iter().enumerate() {
             ws[k] = w.map_or(l.w, |w| w[k]) / z_total;
         }
         let ws = &ws[..self.layers.len()];
@@ -480,7 +481,7 @@ impl<T: Real> Workspace<T> {
             &mut self.dd0,
             d0,
             tb,
-            &p[net.layout.w_out..],
+            &p[net.layout().w_out..],
             n_out,
             d0,
             true,
@@ -492,9 +493,9 @@ impl<T: Real> Workspace<T> {
             false,
         );
         if mode == GradMode::All {
-            assert_eq!(grad.len(), net.layout.len, "gradient length");
+            assert_eq!(grad.len(), net.layout().len, "gradient length");
             T::gemm(
-                &mut grad[net.layout.w_out..],
+                &mut grad[net.layout().w_out..],
                 n_out,
                 d0,
                 &self.g_t,
@@ -508,7 +509,7 @@ impl<T: Real> Workspace<T> {
                 T::one(),
                 false,
             );
-            let gb = &mut grad[net.layout.b_out..net.layout.b_out + n_out];
+            let gb = &mut grad[net.layout().b_out..net.layout().b_out + n_out];
             for (r, g) in gb.iter_mut().enumerate() {
                 *g = reduce::sum(&self.g_t[r * tb..(r + 1) * tb]);
             }
@@ -519,7 +520,7 @@ impl<T: Real> Workspace<T> {
             .enumerate()
             .chain(self.prior_layers.iter_mut().enumerate())
         {
-            let ll = &net.layout.layers[k];
+            let ll = &net.layout().layers[k];
             transpose(&p[ll.w_in..], l.d, l.in_dim, l.in_p, &mut l.w_in_t);
             transpose(&p[ll.w_head..], 4 * l.z, l.d, l.d_p, &mut l.w_head_t);
         }
@@ -611,7 +612,7 @@ fn chain_forward<T: Real>(
     steps: usize,
     kl_sums: &mut [f64],
 ) {
-    let p = &net.params;
+    let p = net.params();
     let nl = layers.len();
     let posterior = matches!(z_from, ZFrom::Posterior { .. });
     if posterior {
@@ -619,7 +620,7 @@ fn chain_forward<T: Real>(
     }
     for t in 0..steps {
         for k in 0..nl {
-            let ll = &net.layout.layers[k];
+            let ll = &net.layout().layers[k];
             let (d, z, in_dim) = {
                 let l = &layers[k];
                 (l.d, l.z, l.in_dim)
@@ -700,8 +701,8 @@ fn chain_forward<T: Real>(
             }
         }
         for k in 0..nl {
-            let ll = &net.layout.layers[k];
-            let tau = net.config.layers[k].tau;
+            let ll = &net.layout().layers[k];
+            let tau = net.config().layers[k].tau;
             let cur = &mut layers[k];
             let (d, d_p, in_dim) = (cur.d, cur.d_p, cur.in_dim);
             let x_t = &cur.x_in[t * bsz * in_dim..(t + 1) * bsz * in_dim];
@@ -745,14 +746,14 @@ fn chain_backward<T: Real>(
     steps: usize,
 ) {
     let nl = layers.len();
-    let p = &net.params;
+    let p = net.params();
     for l in layers.iter_mut() {
         l.dd.iter_mut().for_each(|v| *v = T::zero());
         l.dh.iter_mut().for_each(|v| *v = T::zero());
     }
     for t in (0..steps).rev() {
         for k in 0..nl {
-            let tau = net.config.layers[k].tau;
+            let tau = net.config().layers[k].tau;
             let inv_tau = T::of(1.0 / tau);
             let keep = T::one() - inv_tau;
             let l = &mut layers[k];
@@ -796,7 +797,11 @@ fn chain_backward<T: Real>(
         for k in 0..nl.saturating_sub(1) {
             let (lo, hi) = layers.split_at_mut(k + 1);
             let (cur, up) = (&mut lo[k], &mut hi[0]);
-            let below = if k > 0 { net.config.layers[k - 1].d } else { 0 };
+            let below = if k > 0 {
+                net.config().layers[k - 1].d
+            } else {
+                0
+            };
             let off = cur.d + cur.z + below;
             match gradient {
                 GradientMode::Exact => {
@@ -812,10 +817,10 @@ fn chain_backward<T: Real>(
                 GradientMode::Nrl => {
                     let n_cur = cur.d * bsz;
                     let n_up = up.d * bsz;
-                    let w_td = &p[net.layout.layers[k].w_in + off * cur.d..];
+                    let w_td = &p[net.layout().layers[k].w_in + off * cur.d..];
                     let dpre_up = &up.dpre[t * n_up..(t + 1) * n_up];
                     matmul_nn(&mut cur.dd_prev, w_td, dpre_up, cur.d, up.d, bsz, true);
-                    let w_bu = &p[net.layout.layers[k + 1].w_in + (up.d + up.z) * up.d..];
+                    let w_bu = &p[net.layout().layers[k + 1].w_in + (up.d + up.z) * up.d..];
                     let dpre_cur = &cur.dpre[t * n_cur..(t + 1) * n_cur];
                     matmul_nn(&mut up.dd_prev, w_bu, dpre_cur, up.d, cur.d, bsz, true);
                 }
@@ -910,7 +915,7 @@ fn weight_grads<T: Real>(
     heads_only: bool,
     grad: &mut [T],
 ) {
-    let ll = &net.layout.layers[k];
+    let ll = &net.layout().layers[k];
     let (d, z4, in_dim) = (l.d, 4 * l.z, l.in_dim);
     if !heads_only {
         T::gemm(

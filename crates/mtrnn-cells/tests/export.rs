@@ -38,8 +38,8 @@ fn code() -> SoftmaxCode {
 fn model(seqs: usize, steps: usize) -> (Network<f32>, AVars<f32>) {
     let mut rng = rng_from_seed(11);
     let net = Network::<f32>::new(config(), code(), &mut rng).unwrap();
-    let mut a = AVars::<f32>::zeros(&net.config, seqs, steps);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::<f32>::zeros(net.config(), seqs, steps);
+    a.init(net.config(), &mut rng);
     (net, a)
 }
 
@@ -109,17 +109,17 @@ fn export_import_round_trips_bit_for_bit() {
     export_safetensors(&p, &net, Some(&a), &BTreeMap::new()).unwrap();
     let (net2, a2) = import_safetensors(&p).unwrap();
     let a2 = a2.expect("a-variables were exported");
-    assert_eq!(net2.config, net.config);
-    assert_eq!(net2.code, net.code);
-    assert_eq!(net2.layout, net.layout);
-    assert_eq!(bits(&net2.params), bits(&net.params));
+    assert_eq!(net2.config(), net.config());
+    assert_eq!(net2.code(), net.code());
+    assert_eq!(net2.layout(), net.layout());
+    assert_eq!(bits(net2.params()), bits(net.params()));
     assert_eq!(a2.layout, a.layout);
     assert_eq!(bits(&a2.data), bits(&a.data));
     // Without a-variables.
     export_safetensors(&p, &net, None, &BTreeMap::new()).unwrap();
     let (net3, a3) = import_safetensors(&p).unwrap();
     assert!(a3.is_none());
-    assert_eq!(bits(&net3.params), bits(&net.params));
+    assert_eq!(bits(net3.params()), bits(net.params()));
     // The paper's network too.
     let mut rng = rng_from_seed(2);
     let paper =
@@ -134,12 +134,12 @@ fn each_tensor_holds_the_parameter_at_the_documented_index() {
     let (net, a) = model(3, 4);
     export_safetensors(&p, &net, Some(&a), &BTreeMap::new()).unwrap();
     let bytes = std::fs::read(&p).unwrap();
-    let c = &net.config.layers;
-    let pr = &net.params;
-    let lay = &net.layout.layers;
+    let c = &net.config().layers;
+    let pr = net.params();
+    let lay = &net.layout().layers;
     let (d0, d1, d2) = (c[0].d, c[1].d, c[2].d);
     let (z0, z1, z2) = (c[0].z, c[1].z, c[2].z);
-    let n_out = net.code.n_units();
+    let n_out = net.code().n_units();
 
     // W_in of layer k is d_k x in_k column-major; columns [W_dd | W_zd | W_bu | W_td].
     let (s, v) = tensor(&bytes, "layer0.W_dd");
@@ -179,10 +179,10 @@ fn each_tensor_holds_the_parameter_at_the_documented_index() {
     // W_dx is n_out x d_0 column-major.
     let (s, v) = tensor(&bytes, "out.W_dx");
     assert_eq!(s, [n_out, d0]);
-    assert_eq!(v[7 * d0 + 4], pr[net.layout.w_out + 7 + 4 * n_out]);
+    assert_eq!(v[7 * d0 + 4], pr[net.layout().w_out + 7 + 4 * n_out]);
     let (s, v) = tensor(&bytes, "out.b_x");
     assert_eq!(s, [n_out]);
-    assert_eq!(v[n_out - 1], pr[net.layout.b_out + n_out - 1]);
+    assert_eq!(v[n_out - 1], pr[net.layout().b_out + n_out - 1]);
 
     // a-variables of layer k: 2 z_k x (T B) column-major, column t B + b, rows [a_mu; a_sigma].
     let (seqs, steps) = (3, 4);
@@ -206,7 +206,7 @@ fn each_tensor_holds_the_parameter_at_the_documented_index() {
 fn tensors_cover_every_parameter_exactly_once() {
     let (_dir, p) = tmp("model.safetensors");
     let (mut net, mut a) = model(2, 3);
-    net.params
+    net.params_mut()
         .iter_mut()
         .enumerate()
         .for_each(|(i, x)| *x = i as f32);
@@ -216,7 +216,7 @@ fn tensors_cover_every_parameter_exactly_once() {
         .for_each(|(i, x)| *x = -(i as f32));
     export_safetensors(&p, &net, Some(&a), &BTreeMap::new()).unwrap();
     let (raw, _) = read_raw(&p);
-    let mut seen_p = vec![0u32; net.params.len()];
+    let mut seen_p = vec![0u32; net.params().len()];
     let mut seen_a = vec![0u32; a.data.len()];
     for (name, _, _, bytes) in &raw {
         for c in bytes.chunks_exact(4) {
@@ -247,14 +247,14 @@ fn metadata_has_config_code_and_per_layer_values() {
     assert_eq!(meta["scalar"], "f32");
     assert_eq!(meta["seed"], "42");
     let cfg: NetworkConfig = serde_json::from_str(&meta["config"]).unwrap();
-    assert_eq!(cfg, net.config);
+    assert_eq!(&cfg, net.config());
     let code: serde_json::Value = serde_json::from_str(&meta["softmax_code"]).unwrap();
-    assert_eq!(code["offsets"], serde_json::json!(net.code.offsets()));
+    assert_eq!(code["offsets"], serde_json::json!(net.code().offsets()));
     assert_eq!(code["joints"][0]["name"], "left_arm/joint_1");
     assert_eq!(code["joints"][0]["min"], serde_json::json!(-1.134));
     assert_eq!(meta["layer1.tau"], "5.5");
     assert_eq!(meta["layer2.w"], "0.0001");
-    assert_eq!(meta["n_out"], net.code.n_units().to_string());
+    assert_eq!(meta["n_out"], net.code().n_units().to_string());
     assert_eq!(
         (meta["a.seqs"].as_str(), meta["a.steps"].as_str()),
         ("3", "4")
@@ -282,10 +282,10 @@ fn a_user_edited_file_comes_back() {
     write_raw(&p, &raw);
     let (net2, _) = import_safetensors(&p).unwrap();
     let z0 = 2;
-    let i = net.layout.layers[0].w_head + (2 * z0 + 1) + 3 * 4 * z0;
-    assert_eq!(net2.params[i], 42.0);
-    let changed = (0..net.params.len())
-        .filter(|&j| net.params[j].to_bits() != net2.params[j].to_bits())
+    let i = net.layout().layers[0].w_head + (2 * z0 + 1) + 3 * 4 * z0;
+    assert_eq!(net2.params()[i], 42.0);
+    let changed = (0..net.params().len())
+        .filter(|&j| net.params()[j].to_bits() != net2.params()[j].to_bits())
         .count();
     assert_eq!(changed, 1);
 }
@@ -364,7 +364,7 @@ fn import_checks_the_metadata() {
         .ends_with("metadata 'layer1.tau': 6 disagrees with the config's 5.5"));
     assert!(with("a.steps", Some("5")).contains("metadata 'a.steps': 5 disagrees"));
     assert!(with("config", Some("{\"layers\": 3}")).contains("metadata 'config': invalid type"));
-    let mut cfg = net.config.clone();
+    let mut cfg = net.config().clone();
     cfg.layers[0].w = -1.0;
     let e = with("config", Some(&serde_json::to_string(&cfg).unwrap()));
     assert!(
@@ -396,9 +396,11 @@ fn export_refuses_mismatched_a_variables() {
         "{e}"
     );
     assert!(!p.exists());
-    let mut bad = net.clone();
-    bad.config.layers.clear();
-    let e = export_safetensors(&p, &bad, None, &BTreeMap::new())
+    let empty = NetworkConfig {
+        layers: vec![],
+        ..net.config().clone()
+    };
+    let e = Network::from_parts(empty, net.code().clone(), net.params().to_vec())
         .unwrap_err()
         .to_string();
     assert!(

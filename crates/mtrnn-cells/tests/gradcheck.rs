@@ -25,10 +25,10 @@ fn groups(net: &Network<f64>, a: &AVars<f64>) -> Vec<Group> {
             is_a,
         })
     };
-    let cfg = &net.config;
+    let cfg = net.config();
     let nl = cfg.layers.len();
     for (k, l) in cfg.layers.iter().enumerate() {
-        let ll = &net.layout.layers[k];
+        let ll = &net.layout().layers[k];
         let mut col = 0;
         let mut blocks = vec![("W_dd", l.d), ("W_zd", l.z)];
         if k > 0 {
@@ -50,11 +50,16 @@ fn groups(net: &Network<f64>, a: &AVars<f64>) -> Vec<Group> {
     }
     push(
         "out.W_dx".into(),
-        net.layout.w_out,
-        net.layout.n_out * cfg.layers[0].d,
+        net.layout().w_out,
+        net.layout().n_out * cfg.layers[0].d,
         false,
     );
-    push("out.b_x".into(), net.layout.b_out, net.layout.n_out, false);
+    push(
+        "out.b_x".into(),
+        net.layout().b_out,
+        net.layout().n_out,
+        false,
+    );
     g
 }
 
@@ -70,10 +75,10 @@ fn check(
 ) -> f64 {
     let mut rng = rng_from_seed(seed);
     let net0 = Network::<f64>::new(cfg, code, &mut rng).unwrap();
-    let mut a = AVars::zeros(&net0.config, b, t);
-    a.init(&net0.config, &mut rng);
+    let mut a = AVars::zeros(net0.config(), b, t);
+    a.init(net0.config(), &mut rng);
     let mut ws = Workspace::new(&net0, b, t);
-    let code = net0.code.clone();
+    let code = net0.code().clone();
     let mut y = vec![0.0f64; code.n_units()];
     let mut u = vec![0.0f64; code.n_joints()];
     for tt in 0..t {
@@ -93,7 +98,7 @@ fn check(
     ws.sample_noise(&mut rng);
     let mut net = net0.clone();
     ws.forward(&net, &a);
-    let mut g = vec![0.0; net.layout.len];
+    let mut g = vec![0.0; net.layout().len];
     let mut ga = vec![0.0; a.data.len()];
     ws.backward(&net, None, GradMode::All, &mut g, &mut ga);
     // Fourth-order central stencil: truncation O(h^4), round-off O(eps L / h).
@@ -116,10 +121,10 @@ fn check(
                     a.data[j] = old;
                     l
                 } else {
-                    let old = net.params[j];
-                    net.params[j] = old + delta;
+                    let old = net.params()[j];
+                    net.params_mut()[j] = old + delta;
                     let l = ws.forward(&net, &a);
-                    net.params[j] = old;
+                    net.params_mut()[j] = old;
                     l
                 }
             };

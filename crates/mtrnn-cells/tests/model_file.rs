@@ -51,8 +51,8 @@ fn small_code() -> SoftmaxCode {
 fn small_model(seqs: usize, steps: usize) -> (Network<f32>, AVars<f32>, Vec<String>) {
     let mut rng = rng_from_seed(7);
     let net = Network::<f32>::new(small_config(), small_code(), &mut rng).unwrap();
-    let mut a = AVars::<f32>::zeros(&net.config, seqs, steps);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::<f32>::zeros(net.config(), seqs, steps);
+    a.init(net.config(), &mut rng);
     let labels = (0..seqs).map(|b| format!("primitive_{b}")).collect();
     (net, a, labels)
 }
@@ -94,11 +94,11 @@ fn round_trip_is_bit_exact_and_layout_is_documented() {
     let (net, a, labels) = small_model(3, 4);
     save_model(&p, &net, &a, &labels).unwrap();
     let m = load_model(&p).unwrap();
-    assert_eq!(m.net.config, net.config);
-    assert_eq!(m.net.code, net.code);
-    assert_eq!(m.net.layout, net.layout);
+    assert_eq!(m.net.config(), net.config());
+    assert_eq!(m.net.code(), net.code());
+    assert_eq!(m.net.layout(), net.layout());
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&m.net.params), bits(&net.params));
+    assert_eq!(bits(m.net.params()), bits(net.params()));
     assert_eq!(m.a.layout, a.layout);
     assert_eq!(bits(&m.a.data), bits(&a.data));
     assert_eq!(m.labels, labels);
@@ -137,7 +137,7 @@ fn paper_model_round_trips() {
     assert_eq!(m.net, net);
     assert_eq!(m.a, a);
     assert_eq!(m.labels, labels);
-    assert_eq!(m.net.code.n_units(), 286);
+    assert_eq!(m.net.code().n_units(), 286);
 }
 
 #[test]
@@ -220,7 +220,7 @@ fn version_1_files_load_as_same_path_exact_models() {
     let bytes = std::fs::read(&p).unwrap();
     // A version-1 payload is the version-2 one without the two variant fields (one byte each,
     // the enum tags, after the layers of the configuration).
-    let cfg_len = bincode::serde::encode_to_vec(&net.config.layers, bincode::config::standard())
+    let cfg_len = bincode::serde::encode_to_vec(&net.config().layers, bincode::config::standard())
         .unwrap()
         .len();
     let mut v1 = bytes[HEADER_LEN..HEADER_LEN + cfg_len].to_vec();
@@ -232,8 +232,8 @@ fn version_1_files_load_as_same_path_exact_models() {
     write_raw(&p, MODEL_MAGIC, 1, &v1);
     let m = load_model(&p).unwrap();
     assert_eq!(m.net, net);
-    assert_eq!(m.net.config.prior, mtrnn_cells::PriorMode::SamePath);
-    assert_eq!(m.net.config.gradient, mtrnn_cells::GradientMode::Exact);
+    assert_eq!(m.net.config().prior, mtrnn_cells::PriorMode::SamePath);
+    assert_eq!(m.net.config().gradient, mtrnn_cells::GradientMode::Exact);
 }
 
 #[test]
@@ -339,10 +339,10 @@ fn label_count_mismatch_is_rejected() {
 fn non_finite_values_are_rejected_and_located() {
     let (_dir, p) = tmp();
     let (net, a, labels) = small_model(3, 4);
-    let d0 = net.config.layers[0].d;
+    let d0 = net.config().layers[0].d;
     // W_dd of Low, row 1, column 2: column-major inside W_in.
     let mut bad = net.clone();
-    bad.params[net.layout.layers[0].w_in + 1 + 2 * d0] = f32::NAN;
+    bad.params_mut()[net.layout().layers[0].w_in + 1 + 2 * d0] = f32::NAN;
     write_record(&p, &ModelRecord::new(&bad, &a, &labels));
     let e = load_err(&p);
     assert!(e.ends_with("layer0.W_dd[1, 2] = NaN is not finite"), "{e}");
@@ -353,12 +353,12 @@ fn non_finite_values_are_rejected_and_located() {
     assert_eq!(std::fs::read(&p).unwrap(), before);
     // Output bias of unit 3.
     let mut bad = net.clone();
-    bad.params[net.layout.b_out + 3] = f32::INFINITY;
+    bad.params_mut()[net.layout().b_out + 3] = f32::INFINITY;
     write_record(&p, &ModelRecord::new(&bad, &a, &labels));
     assert!(load_err(&p).ends_with("out.b_x[3] = inf is not finite"));
     // a_sigma of High for sequence 2, step 1: column t B + b of the 2z x (T B) block.
     let mut bad_a = a.clone();
-    let z1 = net.config.layers[1].z;
+    let z1 = net.config().layers[1].z;
     bad_a.data[a.layout.offsets[1] + (3 + 2) * 2 * z1 + z1] = f32::NEG_INFINITY;
     write_record(&p, &ModelRecord::new(&net, &bad_a, &labels));
     let e = load_err(&p);

@@ -131,16 +131,16 @@ impl Fixture {
         };
         let mut net = Network::zeros(cfg, code).unwrap();
         let params = self.params(&net, set);
-        net.params = params;
+        net.params_mut().copy_from_slice(&params);
         net
     }
 
     /// NRL's tensors of `set` in the project's flat parameter layout.
     fn params(&self, net: &Network<f64>, set: &str) -> Vec<f64> {
-        let mut p = vec![f64::NAN; net.layout.len];
+        let mut p = vec![f64::NAN; net.layout().len];
         let nl = self.d.len();
         for k in 0..nl {
-            let ll = &net.layout.layers[k];
+            let ll = &net.layout().layers[k];
             let (d, z) = (self.d[k], self.z[k]);
             // W_in = [W_dd | W_zd | W_bu | W_td], column-major d x in.
             let mut col = 0;
@@ -190,26 +190,26 @@ impl Fixture {
         let (n, d0) = (wo.shape[0], wo.shape[1]);
         for i in 0..n {
             for j in 0..d0 {
-                p[net.layout.w_out + j * n + i] = wo.data[i * d0 + j];
+                p[net.layout().w_out + j * n + i] = wo.data[i * d0 + j];
             }
         }
-        p[net.layout.b_out..net.layout.b_out + n].copy_from_slice(&bo.data);
+        p[net.layout().b_out..net.layout().b_out + n].copy_from_slice(&bo.data);
         assert!(p.iter().all(|v| v.is_finite()), "every parameter mapped");
         p
     }
 
     /// NRL's a-variables of `set` (`au`, `al` `[P, T, z]`) in the project's layout.
     fn avars(&self, net: &Network<f64>, set: &str) -> AVars<f64> {
-        let mut a = AVars::zeros(&net.config, self.prims, self.steps);
+        let mut a = AVars::zeros(net.config(), self.prims, self.steps);
         self.avars_into(&mut a.data, net, set);
         a
     }
 
     fn avars_into(&self, out: &mut [f64], net: &Network<f64>, set: &str) {
         let b_n = self.prims;
-        for (k, l) in net.config.layers.iter().enumerate() {
+        for (k, l) in net.config().layers.iter().enumerate() {
             let z = l.z;
-            let off = AVars::<f64>::zeros(&net.config, b_n, self.steps)
+            let off = AVars::<f64>::zeros(net.config(), b_n, self.steps)
                 .layout
                 .offsets[k];
             for (row, name) in ["au", "al"].iter().enumerate() {
@@ -339,7 +339,7 @@ fn forward_matches(name: &str) {
         .zip(&fx.w)
         .map(|(kl, w)| kl * w)
         .sum::<f64>();
-    let rec_sum = terms.recon * net.code.n_joints() as f64;
+    let rec_sum = terms.recon * net.code().n_joints() as f64;
     assert!(
         (rec_sum - rec).abs() / rec < 1e-12,
         "rec {rec_sum} vs {rec}"
@@ -367,7 +367,7 @@ fn gradient(fx: &Fixture, gradient: GradientMode) -> (Network<f64>, Vec<f64>, Ve
     let a = fx.avars(&net, "init");
     let mut ws = fx.workspace(&net, 1);
     ws.forward(&net, &a);
-    let mut g = vec![0.0; net.layout.len];
+    let mut g = vec![0.0; net.layout().len];
     let mut ga = vec![0.0; a.data.len()];
     ws.backward(&net, None, GradMode::All, &mut g, &mut ga);
     (net, g, ga)
@@ -387,9 +387,9 @@ fn grad_error(fx: &Fixture, mode: GradientMode) -> (f64, String) {
             worst = (e, name);
         }
     };
-    for (k, ll) in net.layout.layers.iter().enumerate() {
-        let d = net.config.layers[k].d;
-        let z4 = 4 * net.config.layers[k].z;
+    for (k, ll) in net.layout().layers.iter().enumerate() {
+        let d = net.config().layers[k].d;
+        let z4 = 4 * net.config().layers[k].z;
         let r = ll.w_in..ll.w_in + d * ll.in_dim;
         check(format!("L{k}.W_in"), &g[r.clone()], &want[r]);
         check(
@@ -414,7 +414,7 @@ fn grad_error(fx: &Fixture, mode: GradientMode) -> (f64, String) {
             check(format!("L{k}.b_head[{h}]"), &g[br.clone()], &want[br]);
         }
     }
-    let r = net.layout.w_out..net.layout.len;
+    let r = net.layout().w_out..net.layout().len;
     check("out".into(), &g[r.clone()], &want[r]);
     check("a".into(), &ga, &want_a);
     worst
@@ -459,7 +459,7 @@ fn ten_epochs_of_nrl_training_match_nrl() {
         let mut net = fx.network("init", GradientMode::Nrl);
         let mut a = fx.avars(&net, "init");
         let mut ws = fx.workspace(&net, 1);
-        let mut g = vec![0.0; net.layout.len];
+        let mut g = vec![0.0; net.layout().len];
         let mut ga = vec![0.0; a.data.len()];
         let mut adam_w = Adam::new(nrl_adam(), g.len());
         let mut adam_a = Adam::new(nrl_adam(), ga.len());
@@ -474,7 +474,7 @@ fn ten_epochs_of_nrl_training_match_nrl() {
             );
             ws.backward(&net, None, GradMode::All, &mut g, &mut ga);
             adam_w.begin_step();
-            adam_w.update(0, &mut net.params, &g);
+            adam_w.update(0, net.params_mut(), &g);
             adam_a.begin_step();
             adam_a.update(0, &mut a.data, &ga);
             if epoch == 1 || epoch == 10 {
@@ -482,7 +482,7 @@ fn ten_epochs_of_nrl_training_match_nrl() {
                 let want_p = fx.params(&net, set);
                 let mut want_a = vec![0.0; a.data.len()];
                 fx.avars_into(&mut want_a, &net, set);
-                let (ep, ea) = (rel_err(&net.params, &want_p), rel_err(&a.data, &want_a));
+                let (ep, ea) = (rel_err(net.params(), &want_p), rel_err(&a.data, &want_a));
                 eprintln!("{name} {set}: params {ep:e}, a {ea:e}");
                 assert!(
                     ep < 1e-9 && ea < 1e-9,
@@ -511,7 +511,7 @@ fn error_regression_window_matches_nrl() {
     // the window's forward, backward and Adam on its a-variables, regression w = 1e-5.
     let fx = fixture("paper_f64");
     let mut net = fx.network("adam10", GradientMode::Nrl);
-    net.config.layers.iter_mut().for_each(|l| l.w = 1e-5);
+    net.set_w(1e-5).unwrap();
     let steps = 20;
     let mut ws = Workspace::new(&net, 1, steps);
     let y = fx.npy("er/Y.npy");
@@ -522,7 +522,7 @@ fn error_regression_window_matches_nrl() {
     for k in 0..fx.d.len() {
         ws.set_initial_state(k, &fx.npy(&format!("er/iter1/L{k}.h0.npy")).data);
     }
-    let mut a = AVars::<f64>::zeros(&net.config, 1, steps);
+    let mut a = AVars::<f64>::zeros(net.config(), 1, steps);
     let mut ga = vec![0.0; a.data.len()];
     let losses = fx.npy("er/iter_loss.npy");
     let eps = fx.npy("er/iter_eps.npy");
@@ -550,7 +550,7 @@ fn error_regression_window_matches_nrl() {
     let (mut worst_loss, mut worst_grad, mut worst_a) = (0.0f64, 0.0f64, 0.0f64);
     for it in 0..losses.shape[0] {
         // The a-variables NRL used in this iteration, against the ones Adam gave here.
-        let mut want_a = AVars::<f64>::zeros(&net.config, 1, steps);
+        let mut want_a = AVars::<f64>::zeros(net.config(), 1, steps);
         for (k, l) in layers.iter().enumerate() {
             let z = fx.z[k];
             for (row, m) in l[..2].iter().enumerate() {
@@ -573,7 +573,7 @@ fn error_regression_window_matches_nrl() {
         let want = losses.data[it * 3];
         worst_loss = worst_loss.max((loss - want).abs() / want);
         ws.backward(&net, None, GradMode::AOnly, &mut [], &mut ga);
-        let mut want_g = AVars::<f64>::zeros(&net.config, 1, steps);
+        let mut want_g = AVars::<f64>::zeros(net.config(), 1, steps);
         for (k, l) in layers.iter().enumerate() {
             let z = fx.z[k];
             for (row, m) in l[2..].iter().enumerate() {

@@ -30,28 +30,28 @@ fn setup(seed: u64, b: usize, t: usize) -> Case {
         ..NetworkConfig::paper(0.0)
     };
     let net = Network::<f64>::new(cfg, SoftmaxCode::torobo(), &mut rng).unwrap();
-    let mut a = AVars::zeros(&net.config, b, t);
-    a.init(&net.config, &mut rng);
+    let mut a = AVars::zeros(net.config(), b, t);
+    a.init(net.config(), &mut rng);
     let mut post = vec![0.0; 12];
     let mut y = vec![0.0; 286];
     let targets = (0..b * t)
         .map(|_| {
             fill_uniform(&mut rng, 0.3, &mut post);
             let p: Vec<f64> = net
-                .code
+                .code()
                 .joints()
                 .iter()
                 .zip(&post)
                 .map(|(j, u)| j.min + (0.5 + u) * (j.max - j.min))
                 .collect();
-            net.code
+            net.code()
                 .encode(&p, &mut y, &mut EncodeStats::default())
                 .unwrap();
             y.clone()
         })
         .collect();
     let eps = net
-        .config
+        .config()
         .layers
         .iter()
         .map(|l| {
@@ -78,7 +78,7 @@ fn run(
     for tt in 0..t {
         for (nb, &ob) in perm.iter().enumerate() {
             ws.set_target(tt, nb, &targets[tt * b + ob]);
-            for (k, l) in net.config.layers.iter().enumerate() {
+            for (k, l) in net.config().layers.iter().enumerate() {
                 let z = l.z;
                 let (src, dst) = ((tt * b + ob) * z, (tt * b + nb) * z);
                 ws.eps_mut(k)[dst..dst + z].copy_from_slice(&eps[k][src..src + z]);
@@ -89,7 +89,7 @@ fn run(
         }
     }
     let loss = ws.forward(net, &ap);
-    let mut g = vec![0.0; net.layout.len];
+    let mut g = vec![0.0; net.layout().len];
     let mut ga = vec![0.0; ap.data.len()];
     ws.backward(net, None, GradMode::All, &mut g, &mut ga);
     (loss, g)

@@ -214,7 +214,7 @@ fn same_seed_same_outputs() {
 fn rejected_posture_leaves_the_state_untouched() {
     let m = model();
     let (mut reg, mut twin) = (regressor(m, 0, 4), regressor(m, 0, 4));
-    let j = m.net.code.n_joints();
+    let j = m.net.code().n_joints();
     for call in 1..=50 {
         let p = &m.prims[1][call % STEPS];
         if call % 7 == 0 || call == 20 || call == 21 {
@@ -255,15 +255,15 @@ fn window_slides_and_fills() {
     }
     let a = reg.window_a();
     for k in 0..m.net.n_layers() {
-        let (am, als) = a.at(&m.net.config, k, w - 1, 0);
+        let (am, als) = a.at(m.net.config(), k, w - 1, 0);
         assert!(
             am.iter().chain(als).all(|&v| v == 0.0),
             "new slot of layer {k}"
         );
-        let (pm, _) = a.at(&m.net.config, k, w - 2, 0);
+        let (pm, _) = a.at(m.net.config(), k, w - 2, 0);
         assert!(pm.iter().any(|&v| v != 0.0), "regressed slot of layer {k}");
     }
-    assert!(reg.network().config.layers.iter().all(|l| l.w == 1e-5));
+    assert!(reg.network().config().layers.iter().all(|l| l.w == 1e-5));
 }
 
 #[test]
@@ -306,9 +306,12 @@ fn steps_do_not_allocate() {
 
 /// The shared model's parameters read as a free-running, NRL-gradient model.
 fn free_running(m: &Model) -> (Network<f32>, AVars<f32>) {
-    let mut net = m.net.clone();
-    net.config.prior = mtrnn_cells::PriorMode::FreeRunning;
-    net.config.gradient = mtrnn_cells::GradientMode::Nrl;
+    let config = NetworkConfig {
+        prior: mtrnn_cells::PriorMode::FreeRunning,
+        gradient: mtrnn_cells::GradientMode::Nrl,
+        ..m.net.config().clone()
+    };
+    let net = Network::from_parts(config, m.net.code().clone(), m.net.params().to_vec()).unwrap();
     (net, m.a.clone())
 }
 

@@ -41,20 +41,20 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
             format!(
                 "eval {}: {seqs} sequences x {steps} steps, {} output units",
                 model.display(),
-                net.code.n_units()
+                net.code().n_units()
             )
         },
         crate::io::memory::training_bytes(
-            &net.config,
-            net.code.n_units() as f64,
+            net.config(),
+            net.code().n_units() as f64,
             seqs,
             steps,
-            net.code.n_joints(),
+            net.code().n_joints(),
         ),
     )?;
     let mut ws = Workspace::new(net, seqs, steps);
-    let j = net.code.n_joints();
-    let mut y = vec![0.0f32; net.code.n_units()];
+    let j = net.code().n_joints();
+    let mut y = vec![0.0f32; net.code().n_units()];
     let mut stats = EncodeStats::default();
     for (b, label) in m.labels.iter().enumerate() {
         let s = ds.sequence(label).ok_or_else(|| Error::Missing {
@@ -62,7 +62,7 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
             item: format!("sequence '{label}' the model was trained on"),
         })?;
         for t in 0..steps {
-            net.code
+            net.code()
                 .encode(&s.values()[t * j..(t + 1) * j], &mut y, &mut stats)
                 .map_err(|e| Error::Value {
                     what: format!("{}: {label}, step {t}", dataset.display()),
@@ -74,12 +74,12 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
     let mut rng = rng_from_seed(seed);
     ws.sample_noise(&mut rng);
     let loss = ws.forward(net, a);
-    let mut g = vec![0.0f32; net.layout.len];
+    let mut g = vec![0.0f32; net.layout().len];
     let mut ga = vec![0.0f32; a.data.len()];
     ws.backward(net, None, GradMode::All, &mut g, &mut ga);
     let terms = ws.terms(net);
     let mut tensors: Vec<EvalTensor> = Vec::new();
-    for (k, l) in net.config.layers.iter().enumerate() {
+    for (k, l) in net.config().layers.iter().enumerate() {
         tensors.push((
             format!("noise.layer{k}.eps"),
             vec![steps, seqs, l.z],
@@ -98,14 +98,14 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
     }
     tensors.push(("loss.recon".into(), vec![], vec![terms.recon].into()));
     tensors.push(("loss.total".into(), vec![], vec![terms.total].into()));
-    for s in param_tensors(&net.config, &net.layout) {
+    for s in param_tensors(net.config(), net.layout()) {
         tensors.push((
             format!("grad.{}", s.name),
             s.shape.clone(),
             gather(&s, &g).into(),
         ));
     }
-    for s in avar_tensors(&net.config, &a.layout) {
+    for s in avar_tensors(net.config(), &a.layout) {
         tensors.push((
             format!("grad.{}", s.name),
             s.shape.clone(),

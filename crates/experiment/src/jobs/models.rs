@@ -33,7 +33,7 @@ pub fn check_model_fits(
         dataset: ds_path.to_path_buf(),
         reason,
     };
-    let mj = model.net.code.joints();
+    let mj = model.net.code().joints();
     let dj = &ds.manifest.joints;
     for i in 0..mj.len().max(dj.len()) {
         match (mj.get(i), dj.get(i)) {

@@ -535,7 +535,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
         {
             if let Some(bad) = trainer
                 .net
-                .params
+                .params()
                 .iter()
                 .chain(&trainer.a.data)
                 .find(|v| !v.is_finite())
@@ -590,7 +590,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
         epoch: trainer.epoch,
         log,
         finished,
-        params: trainer.net.params.clone(),
+        params: trainer.net.into_parts().2,
     })
 }
 

@@ -333,24 +333,24 @@ fn prior_head(
     mu: &mut Vec<Vec<f64>>,
     sigma: &mut Vec<Vec<f64>>,
 ) {
-    let nl = net.config.layers.len().min(d.len());
+    let nl = net.config().layers.len().min(d.len());
     mu.resize_with(nl, Vec::new);
     sigma.resize_with(nl, Vec::new);
     for k in 0..nl {
-        let (dk, z) = (net.config.layers[k].d, net.config.layers[k].z);
-        let ll = &net.layout.layers[k];
+        let (dk, z) = (net.config().layers[k].d, net.config().layers[k].z);
+        let ll = &net.layout().layers[k];
         d32.clear();
         d32.extend(d[k].iter().map(|&v| v as f32));
         head.clear();
         head.resize(2 * z, 0.0);
         // W_head is 4z x d, column-major: rows 0..z are W_mu^p, z..2z are W_sigma^p.
         for (c, &dc) in d32.iter().enumerate().take(dk) {
-            let col = &net.params[ll.w_head + c * 4 * z..ll.w_head + c * 4 * z + 2 * z];
+            let col = &net.params()[ll.w_head + c * 4 * z..ll.w_head + c * 4 * z + 2 * z];
             for (h, w) in head.iter_mut().zip(col) {
                 *h += w * dc;
             }
         }
-        let b = &net.params[ll.b_head..ll.b_head + 2 * z];
+        let b = &net.params()[ll.b_head..ll.b_head + 2 * z];
         mu[k].clear();
         sigma[k].clear();
         for r in 0..z {

@@ -18,7 +18,7 @@ use std::path::Path;
 /// intention against the recorded sequence, for `seeds` noise seeds: one row per
 /// (sequence, seed), `steps` values each.
 pub fn generation_mse(model: &Model, recorded: &[Vec<f64>], seeds: u64) -> Vec<Vec<f64>> {
-    let j = model.net.code.n_joints();
+    let j = model.net.code().n_joints();
     let steps = model.a.layout.steps;
     let mut rows = Vec::new();
     for (b, rec) in recorded.iter().enumerate() {
@@ -228,13 +228,13 @@ pub fn generate_csv(
         })?;
     crate::io::memory::check(
         || format!("generate {}: {steps} steps", out.display()),
-        crate::io::memory::generation_bytes(&m.net.config, m.net.code.n_joints(), steps),
+        crate::io::memory::generation_bytes(m.net.config(), m.net.code().n_joints(), steps),
     )?;
     let mut rng = substream(seed, b as u64);
     let g = generate_with_intention(&m.net, &m.a, b, steps, 3, &mut rng);
     let names: Vec<&str> = m
         .net
-        .code
+        .code()
         .joints()
         .iter()
         .map(|j| j.name.as_str())

@@ -276,11 +276,11 @@ pub fn simulate_run_recorded(
     cfg: &RegressorConfig,
     mut probe: Option<&mut Probe>,
 ) -> Result<Trace, Error> {
-    let j = model.net.code.n_joints();
+    let j = model.net.code().n_joints();
     check_recording("evidence", evidence, j)?;
     check_recording("the intention's recording", own, j)?;
     let mut reg = Regressor::new(&model.net, &model.a, cfg.clone())?;
-    let dh = model.net.config.layers.last().map_or(0, |l| l.d);
+    let dh = model.net.config().layers.last().map_or(0, |l| l.d);
     let mut loss = Vec::with_capacity(steps);
     let mut theta = Vec::with_capacity(steps * j);
     let mut d_high = Vec::with_capacity(steps * dh);
@@ -414,7 +414,7 @@ pub fn run_specs_recorded(
                         serde_json::to_string(&cfg).expect("a config serialises"),
                     );
                     let name = format!("sim_{pname}_{il}{el}_seed{}", s.seed);
-                    Some(r.start(&name, model.net.code.n_joints(), meta)?)
+                    Some(r.start(&name, model.net.code().n_joints(), meta)?)
                 }
                 _ => None,
             };
@@ -639,10 +639,10 @@ pub fn run_simulation_recorded(
     for (m, (p, _)) in models.iter().zip(PROFILES) {
         check_model_fits(m, &runs.join(format!("train-{p}/model.bin")), &ds, dataset)?;
     }
-    let j = models[0].net.code.n_joints();
-    let dh = models[0].net.config.layers.last().map_or(0, |l| l.d);
+    let j = models[0].net.code().n_joints();
+    let dh = models[0].net.config().layers.last().map_or(0, |l| l.d);
     for (m, (p, _)) in models.iter().zip(PROFILES) {
-        if m.net.code.n_joints() != j || m.net.config.layers.last().map_or(0, |l| l.d) != dh {
+        if m.net.code().n_joints() != j || m.net.config().layers.last().map_or(0, |l| l.d) != dh {
             return Err(Error::value(
                 &runs
                     .join(format!("train-{p}/model.bin"))
