@@ -95,28 +95,26 @@ cpu_measurement!(
 mod tests {
     use super::*;
 
+    /// Spins until the calling thread has used `ns` of CPU time (not wall time: the test
+    /// holds on a loaded machine).
+    fn spin_cpu(ns: u64) -> u64 {
+        let t0 = thread_cpu_ns();
+        let mut x = 0u64;
+        while thread_cpu_ns() - t0 < ns {
+            x = x.wrapping_add(std::hint::black_box(1));
+        }
+        x
+    }
+
     #[test]
     fn cpu_clocks_advance_with_work_and_the_process_counts_other_threads() {
-        let spin = |ms: u64| {
-            let t = std::time::Instant::now();
-            let mut x = 0u64;
-            while t.elapsed().as_millis() < ms as u128 {
-                x = x.wrapping_add(std::hint::black_box(1));
-            }
-            x
-        };
         let (t0, p0) = (thread_cpu_ns(), process_cpu_ns());
-        std::thread::spawn(move || spin(60)).join().unwrap();
+        std::thread::spawn(|| spin_cpu(50_000_000)).join().unwrap();
         let (t1, p1) = (thread_cpu_ns(), process_cpu_ns());
-        assert!(
-            t1 - t0 < 30_000_000,
-            "waiting on a join costs this thread little"
-        );
-        assert!(
-            p1 - p0 > 40_000_000,
-            "the other thread's spin counts for the process"
-        );
-        spin(60);
-        assert!(thread_cpu_ns() - t1 > 40_000_000);
+        assert!(t1 - t0 < 25_000_000, "waiting on a join costs this thread little");
+        assert!(p1 - p0 >= 50_000_000, "the other thread's work counts for the process");
+        spin_cpu(50_000_000);
+        assert!(thread_cpu_ns() - t1 >= 50_000_000);
+        assert!(process_cpu_ns() - p1 >= 50_000_000);
     }
 }
