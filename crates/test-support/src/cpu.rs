@@ -111,8 +111,14 @@ mod tests {
         let (t0, p0) = (thread_cpu_ns(), process_cpu_ns());
         std::thread::spawn(|| spin_cpu(50_000_000)).join().unwrap();
         let (t1, p1) = (thread_cpu_ns(), process_cpu_ns());
-        assert!(t1 - t0 < 25_000_000, "waiting on a join costs this thread little");
-        assert!(p1 - p0 >= 50_000_000, "the other thread's work counts for the process");
+        assert!(
+            t1 - t0 < 25_000_000,
+            "waiting on a join costs this thread little"
+        );
+        assert!(
+            p1 - p0 >= 50_000_000,
+            "the other thread's work counts for the process"
+        );
         spin_cpu(50_000_000);
         assert!(thread_cpu_ns() - t1 >= 50_000_000);
         assert!(process_cpu_ns() - p1 >= 50_000_000);
