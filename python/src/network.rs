@@ -463,6 +463,11 @@ pub fn train<'py>(
                     }
                 }
             }
+            // A chunk shorter than one sleep ends before the loop above looked: look once more,
+            // so a Ctrl-C is never left pending across chunks.
+            if stop.is_none() {
+                stop = py.check_signals().err();
+            }
             (worker.join(), stop)
         });
         let summary = match result {
