@@ -1,6 +1,7 @@
 //! Adam (Kingma & Ba) over any set of parameter blocks (spec section 3).
 
 use crate::Real;
+use hri_common::ConfigError;
 use serde::{Deserialize, Serialize};
 
 /// Adam hyper-parameters; the defaults are the spec's training settings (NRL's: alpha 0.001,
@@ -31,22 +32,37 @@ impl Default for AdamConfig {
 }
 
 impl AdamConfig {
-    /// Checks that every value is in its range; names the offending key.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks that every value is in its range; the error names the offending key
+    /// (`adam.alpha`, `adam.beta1`, `adam.beta2`, `adam.eps`).
+    pub fn check(&self) -> Result<(), ConfigError> {
         let ok = |v: f64, lo: f64, hi: f64| v.is_finite() && v > lo && v < hi;
         if !ok(self.alpha, 0.0, f64::INFINITY) {
-            return Err(format!("adam.alpha = {} must be > 0", self.alpha));
+            return Err(ConfigError::new("adam.alpha", self.alpha, "must be > 0"));
         }
         if !(ok(self.beta1, -1e-300, 1.0) && self.beta1 >= 0.0) {
-            return Err(format!("adam.beta1 = {} must be in [0, 1)", self.beta1));
+            return Err(ConfigError::new(
+                "adam.beta1",
+                self.beta1,
+                "must be in [0, 1)",
+            ));
         }
         if !(ok(self.beta2, -1e-300, 1.0) && self.beta2 >= 0.0) {
-            return Err(format!("adam.beta2 = {} must be in [0, 1)", self.beta2));
+            return Err(ConfigError::new(
+                "adam.beta2",
+                self.beta2,
+                "must be in [0, 1)",
+            ));
         }
         if !ok(self.eps, 0.0, f64::INFINITY) {
-            return Err(format!("adam.eps = {} must be > 0", self.eps));
+            return Err(ConfigError::new("adam.eps", self.eps, "must be > 0"));
         }
         Ok(())
+    }
+
+    /// [`AdamConfig::check`] with the error as its message, for callers that carry
+    /// configuration errors as text (`mtrnn_cells::RegressorConfig::validate`).
+    pub fn validate(&self) -> Result<(), String> {
+        self.check().map_err(|e| e.to_string())
     }
 }
 
@@ -161,9 +177,19 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(
-            c.validate().unwrap_err(),
-            "adam.beta2 = 1 must be in [0, 1)"
+            c.check().unwrap_err(),
+            ConfigError::new("adam.beta2", 1, "must be in [0, 1)")
         );
+        assert_eq!(
+            c.validate().unwrap_err(),
+            "`adam.beta2` = 1: must be in [0, 1)"
+        );
+        let c = AdamConfig {
+            alpha: f64::NAN,
+            ..Default::default()
+        };
+        assert_eq!(c.validate().unwrap_err(), "`adam.alpha` = NaN: must be > 0");
+        assert!(AdamConfig::default().check().is_ok());
         assert!(AdamConfig::default().validate().is_ok());
     }
 }

@@ -3,7 +3,6 @@
 //! Layout: 8 magic bytes, format version (u32 LE), payload length (u64 LE), CRC-32 of the
 //! payload (u32 LE), then the payload.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Size of the header in bytes.
@@ -150,62 +149,27 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>, FileError> {
 
 /// Flushes a directory's entries to disk (after a rename into it), so a power cut cannot lose a
 /// file reported written. A no-op where directories cannot be opened or synced (not Unix, or a
-/// file system that refuses `fsync` on a directory).
+/// file system that refuses `fsync` on a directory). The workspace's one implementation,
+/// [`hri_common::sync_dir`].
 pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
-    #[cfg(unix)]
-    {
-        match std::fs::File::open(dir).and_then(|d| d.sync_all()) {
-            Ok(()) => Ok(()),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::InvalidInput | std::io::ErrorKind::Unsupported
-                ) =>
-            {
-                Ok(())
-            }
-            Err(e) => Err(e),
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = dir;
-        Ok(())
-    }
+    hri_common::sync_dir(dir)
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same directory, synced, then
-/// renamed over the target, then the directory synced. A crash leaves either the old file or
-/// the new one, never a mix, and a returned `Ok` survives a power cut.
+/// Writes `bytes` to `path` atomically with the workspace's one atomic writer,
+/// [`hri_common::write_atomic`]: a temporary file in the same directory, synced, then renamed
+/// over the target, then the directory synced. A crash leaves either the old file or the new
+/// one, never a mix, and a returned `Ok` survives a power cut. Unlike
+/// [`hri_common::write_atomic`], a missing parent directory is created first.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
     let io = |source| FileError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&dir).map_err(io)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    // Unique per process and call, so concurrent writers of one path never share a temporary.
-    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)?;
-        sync_dir(&dir)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => std::fs::create_dir_all(d).map_err(io)?,
+        _ => {}
     }
-    result.map_err(io)
+    hri_common::write_atomic(path, bytes).map_err(|e| io(hri_common::strip_path(e)))
 }
 
 #[cfg(test)]
@@ -251,6 +215,27 @@ mod tests {
         assert!(e.to_string().starts_with(&p.display().to_string()));
         let e = read_file(&dir.join("missing.bin")).unwrap_err();
         assert!(e.to_string().contains("missing.bin"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn write_atomic_creates_the_directory_and_names_the_file_once() {
+        let dir = std::env::temp_dir().join(format!("pvrnn-fileio-w-{}", std::process::id()));
+        let p = dir.join("a/b/x.bin");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(read_file(&p).unwrap(), b"two");
+        let left: Vec<_> = std::fs::read_dir(p.parent().unwrap()).unwrap().collect();
+        assert_eq!(left.len(), 1, "no temporary file left");
+        // A directory in the way: the rename fails, the error names the target once.
+        let blocked = dir.join("a/b");
+        let e = write_atomic(&blocked, b"x").unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, FileError::Io { .. }), "{msg}");
+        let shown = blocked.display().to_string();
+        assert!(msg.starts_with(&format!("{shown}: ")), "{msg}");
+        assert_eq!(msg.matches(&shown).count(), 1, "{msg}");
+        assert_eq!(read_file(&p).unwrap(), b"two");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
