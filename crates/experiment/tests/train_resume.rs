@@ -74,7 +74,7 @@ fn unknown_profile_and_bad_config_are_rejected() {
     let mut j = job("mod", tmp.path().join("y"), 10);
     j.config.train.adam.alpha = -1.0;
     let e = run_training(j).unwrap_err().to_string();
-    assert_eq!(e, "adam.alpha = -1 must be > 0");
+    assert_eq!(e, "`train.adam.alpha` = -1: must be > 0");
 }
 
 #[test]

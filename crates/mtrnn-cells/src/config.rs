@@ -64,17 +64,9 @@ impl Default for NetworkConfig {
     }
 }
 
-/// A configuration value out of range; names the key.
-#[derive(Debug, thiserror::Error, PartialEq)]
-#[error("network config: {key} = {value}: {why}")]
-pub struct ConfigError {
-    /// The offending key, e.g. `layers[1].tau`.
-    pub key: String,
-    /// Its value.
-    pub value: String,
-    /// What is required.
-    pub why: &'static str,
-}
+/// A configuration value out of range; names the key: the workspace's one shape of a config
+/// error, [`hri_common::ConfigError`], re-exported (`mtrnn_cells::ConfigError`).
+pub use hri_common::ConfigError;
 
 impl NetworkConfig {
     /// The paper's network: Low 40 d / 4 z / tau 2, High 10 d / 1 z / tau 10, with meta-prior
@@ -112,7 +104,7 @@ impl NetworkConfig {
 
     /// Checks every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let err = |key: String, value: String, why| Err(ConfigError { key, value, why });
+        let err = |key: String, value: String, why| Err(ConfigError::new(key, value, why));
         if self.layers.is_empty() {
             return err("layers".into(), "[]".into(), "at least one layer is needed");
         }
@@ -292,8 +284,12 @@ mod tests {
         let mut c = NetworkConfig::paper(0.01);
         c.layers[1].tau = 0.5;
         assert_eq!(
+            c.validate().unwrap_err(),
+            ConfigError::new("layers[1].tau", 0.5, "must be finite and >= 1")
+        );
+        assert_eq!(
             c.validate().unwrap_err().to_string(),
-            "network config: layers[1].tau = 0.5: must be finite and >= 1"
+            "`layers[1].tau` = 0.5: must be finite and >= 1"
         );
         c.layers[1].tau = 10.0;
         c.layers[0].w = f64::NAN;
@@ -301,7 +297,7 @@ mod tests {
             .validate()
             .unwrap_err()
             .to_string()
-            .contains("layers[0].w = NaN"));
+            .contains("`layers[0].w` = NaN"));
         c.layers.clear();
         assert!(c.validate().is_err());
         c.layers = vec![NetworkConfig::paper(0.01).layers[0].clone(); 17];

@@ -75,7 +75,7 @@ pub enum ModelFileError {
         found: String,
     },
     /// The network configuration is invalid.
-    #[error("{path}: {source}")]
+    #[error("{path}: network config: {source}")]
     Config {
         /// The file.
         path: PathBuf,

@@ -1,7 +1,7 @@
 //! Training on the ELBO (spec section 3): every epoch one full-batch forward/backward over all
 //! sequences and one Adam step on all weights, biases and a-variables.
 
-use crate::config::NetworkConfig;
+use crate::config::{ConfigError, NetworkConfig};
 use crate::generate::generate_with_intention;
 use crate::network::{AVars, Network};
 use crate::workspace::{GradMode, Workspace};
@@ -42,19 +42,25 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
-    /// Checks every value; the error names the key.
-    pub fn validate(&self) -> Result<(), String> {
-        self.adam.validate()?;
-        if self.epochs == 0 {
-            return Err("train.epochs = 0 must be >= 1".into());
-        }
-        if self.log_every == 0 {
-            return Err("train.log_every = 0 must be >= 1".into());
-        }
-        if self.checkpoint_every == 0 {
-            return Err("train.checkpoint_every = 0 must be >= 1".into());
+    /// Checks every value; the error names the key as a training config file spells it
+    /// (`train.epochs`, `train.adam.alpha`).
+    pub fn check(&self) -> Result<(), ConfigError> {
+        self.adam.check().map_err(|e| e.within("train"))?;
+        for (key, v) in [
+            ("train.epochs", self.epochs),
+            ("train.log_every", self.log_every),
+            ("train.checkpoint_every", self.checkpoint_every),
+        ] {
+            if v == 0 {
+                return Err(ConfigError::new(key, v, "must be >= 1"));
+            }
         }
         Ok(())
+    }
+
+    /// [`TrainConfig::check`] with the error as its message ([`TrainError::Config`]).
+    pub fn validate(&self) -> Result<(), String> {
+        self.check().map_err(|e| e.to_string())
     }
 }
 
@@ -74,9 +80,12 @@ pub enum TrainError {
         /// The cause.
         source: CodeError,
     },
-    /// A configuration value is out of range.
+    /// A configuration error as text (what [`TrainConfig::validate`] returns).
     #[error("{0}")]
     Config(String),
+    /// A configuration value is out of range: a `train.*` or `network.*` key.
+    #[error("{0}")]
+    ConfigValue(#[from] ConfigError),
     /// A checkpoint does not fit this trainer.
     #[error("checkpoint does not match: {0}")]
     Checkpoint(String),
@@ -129,10 +138,8 @@ impl Trainer {
         postures: Vec<Vec<f64>>,
         config: TrainConfig,
     ) -> Result<Self, TrainError> {
-        config.validate().map_err(TrainError::Config)?;
-        net_config
-            .validate()
-            .map_err(|e| TrainError::Config(e.to_string()))?;
+        config.check()?;
+        net_config.validate().map_err(|e| e.within("network"))?;
         let j = code.n_joints();
         if postures.is_empty() {
             return Err(TrainError::Data("no sequences".into()));
@@ -160,8 +167,7 @@ impl Trainer {
         }
         let seqs = postures.len();
         let mut rng = rng_from_seed(config.seed);
-        let net = Network::new(net_config, code, &mut rng)
-            .map_err(|e| TrainError::Config(e.to_string()))?;
+        let net = Network::new(net_config, code, &mut rng).map_err(|e| e.within("network"))?;
         let mut a = AVars::zeros(net.config(), seqs, steps);
         a.init(net.config(), &mut rng);
         let mut ws = Workspace::new(&net, seqs, steps);
@@ -305,6 +311,40 @@ impl Trainer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn config_errors_name_the_key() {
+        let c = TrainConfig {
+            log_every: 0,
+            ..TrainConfig::default()
+        };
+        assert_eq!(
+            c.check().unwrap_err(),
+            ConfigError::new("train.log_every", 0, "must be >= 1")
+        );
+        assert_eq!(
+            c.validate().unwrap_err(),
+            "`train.log_every` = 0: must be >= 1"
+        );
+        let mut c = TrainConfig::default();
+        c.adam.alpha = -1.0;
+        assert_eq!(
+            c.validate().unwrap_err(),
+            "`train.adam.alpha` = -1: must be > 0"
+        );
+        assert!(TrainConfig::default().check().is_ok());
+        let mut net = NetworkConfig::paper(0.01);
+        net.layers[0].d = 0;
+        let code = SoftmaxCode::torobo();
+        let e = Trainer::new(net, code, data(12, 4), TrainConfig::default())
+            .err()
+            .unwrap();
+        assert!(matches!(e, TrainError::ConfigValue(_)), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "`network.layers[0].d` = 0: must be in 1..=100000"
+        );
+    }
 
     fn data(j: usize, steps: usize) -> Vec<Vec<f64>> {
         (0..2)

@@ -368,7 +368,7 @@ fn import_checks_the_metadata() {
     cfg.layers[0].w = -1.0;
     let e = with("config", Some(&serde_json::to_string(&cfg).unwrap()));
     assert!(
-        e.ends_with("network config: layers[0].w = -1: must be finite and >= 0"),
+        e.ends_with(": network config: `layers[0].w` = -1: must be finite and >= 0"),
         "{e}"
     );
     // A config that changes a size makes the tensors' shapes wrong, naming the first.
@@ -403,10 +403,7 @@ fn export_refuses_mismatched_a_variables() {
     let e = Network::from_parts(empty, net.code().clone(), net.params().to_vec())
         .unwrap_err()
         .to_string();
-    assert!(
-        e.ends_with("network config: layers = []: at least one layer is needed"),
-        "{e}"
-    );
+    assert_eq!(e, "`layers` = []: at least one layer is needed");
 }
 
 #[test]

@@ -270,7 +270,7 @@ fn invalid_config_is_rejected() {
     write_record(&p, &r);
     let e = load_err(&p);
     assert!(
-        e.ends_with("network config: layers[1].tau = 0.5: must be finite and >= 1"),
+        e.ends_with(": network config: `layers[1].tau` = 0.5: must be finite and >= 1"),
         "{e}"
     );
 }
