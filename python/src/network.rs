@@ -14,9 +14,7 @@ use mtrnn_cells::model_file::{load_model, save_model, Model};
 use mtrnn_cells::{ErPass, GenState, Generator, Regressor, RegressorConfig, Source};
 use numpy::ndarray::ArrayD;
 use numpy::{IntoPyArray, PyArray1};
-use pvrnn_core::kernels::matmul_nn;
-use pvrnn_core::rng::{fill_normal, substream};
-use pvrnn_core::Real;
+use pvrnn_core::rng::substream;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -223,12 +221,10 @@ struct Latent {
 }
 
 /// Generation as `mtrnn_cells::generate_with_intention` does it (same noise stream
-/// `substream(seed, b)`, same order of draws), recording the latent variables. `Generator`
-/// does not expose `mu`, `sigma`, `z`: they are recomputed from the state before the step with
-/// the generator's own kernels (`matmul_nn`, `tanh_fast`, `exp_fast`) and its noise.
+/// `substream(seed, b)`, same order of draws), recording the latent variables of every step
+/// (`Generator::latent`).
 fn generate_latent(m: &Model, b: usize, steps: usize, seed: u64, posterior_steps: usize) -> Latent {
     let net = &m.net;
-    let cfg = net.config();
     let nl = net.n_layers();
     let mut rng = substream(seed, b as u64);
     let mut gen = Generator::new(net);
@@ -242,7 +238,6 @@ fn generate_latent(m: &Model, b: usize, steps: usize, seed: u64, posterior_steps
         sigma: vec![Vec::new(); nl],
         posterior: Vec::with_capacity(steps),
     };
-    let mut head: Vec<Vec<f32>> = cfg.layers.iter().map(|l| vec![0.0; 4 * l.z]).collect();
     for t in 0..steps {
         let post = t < posterior_steps.min(m.a.layout.steps);
         let src = if post {
@@ -254,42 +249,13 @@ fn generate_latent(m: &Model, b: usize, steps: usize, seed: u64, posterior_steps
         } else {
             Source::Prior
         };
-        for (k, l) in cfg.layers.iter().enumerate() {
-            let ll = &net.layout().layers[k];
-            matmul_nn(
-                &mut head[k],
-                &net.params()[ll.w_head..],
-                &s.d[k],
-                4 * l.z,
-                l.d,
-                1,
-                false,
-            );
-            fill_normal(&mut rng, gen.eps_mut(k));
+        gen.step(net, &mut s, src, &mut rng);
+        for k in 0..nl {
+            let lat = gen.latent(k);
+            out.mu[k].extend(lat.mu.iter().map(|&v| f64::from(v)));
+            out.sigma[k].extend(lat.sigma.iter().map(|&v| f64::from(v)));
+            out.z[k].extend(lat.z.iter().map(|&v| f64::from(v)));
         }
-        for (k, l) in cfg.layers.iter().enumerate() {
-            let ll = &net.layout().layers[k];
-            let z = l.z;
-            let hd = &head[k];
-            let bh = &net.params()[ll.b_head..ll.b_head + 4 * z];
-            let eps = gen.eps_mut(k).to_vec();
-            for r in 0..z {
-                let (mu, ls) = if post {
-                    let (am, als) = m.a.at(cfg, k, t, b);
-                    (
-                        (hd[2 * z + r] + bh[2 * z + r] + am[r]).tanh_fast(),
-                        hd[3 * z + r] + bh[3 * z + r] + als[r],
-                    )
-                } else {
-                    ((hd[r] + bh[r]).tanh_fast(), hd[z + r] + bh[z + r])
-                };
-                let sigma = ls.exp_fast();
-                out.mu[k].push(f64::from(mu));
-                out.sigma[k].push(f64::from(sigma));
-                out.z[k].push(f64::from(mu + sigma * eps[r]));
-            }
-        }
-        gen.step_with_noise(net, &mut s, src);
         out.theta.extend_from_slice(gen.theta());
         for k in 0..nl {
             out.d[k].extend(s.d[k].iter().map(|&v| f64::from(v)));

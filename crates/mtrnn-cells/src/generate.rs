@@ -1,6 +1,7 @@
 //! Step-by-step generation of one sequence (spec section 3, "Generation with an intention"):
 //! the posterior with given a-variables for the first steps, then the prior.
 
+use crate::cell;
 use crate::network::{AVars, Network};
 use pvrnn_core::kernels::matmul_nn;
 use pvrnn_core::loss::softmax_groups;
@@ -53,16 +54,25 @@ pub enum Source<'a, T> {
     },
 }
 
-/// Preallocated scratch for generation; one step allocates nothing.
+/// Preallocated scratch for generation; one step allocates nothing. The step runs the
+/// kernels of the crate's one cell (`cell.rs`), as training and error regression do.
 #[derive(Clone, Debug)]
 pub struct Generator<T> {
     x_in: Vec<Vec<T>>,
+    /// Head products `W_head d_{t-1}`, `4z`.
+    pre: Vec<Vec<T>>,
+    /// Activated heads `[mu_p; ls_p; mu_q; ls_q]`, `4z`.
     head: Vec<Vec<T>>,
+    /// `[sigma of the sampled head; 1/sigma_p^2]`, `2z`.
+    cache: Vec<Vec<T>>,
+    /// Input products `W_in x_t`, `d`.
+    pre_h: Vec<Vec<T>>,
     h_new: Vec<Vec<T>>,
     eps: Vec<Vec<T>>,
     logits: Vec<T>,
     x: Vec<T>,
     theta: Vec<f64>,
+    posterior: bool,
 }
 
 impl<T: Real> Generator<T> {
@@ -70,18 +80,24 @@ impl<T: Real> Generator<T> {
     pub fn new(net: &Network<T>) -> Self {
         let cfg = net.config();
         let n = cfg.layers.len();
+        let per_layer = |f: &dyn Fn(usize, usize) -> usize| -> Vec<Vec<T>> {
+            cfg.layers
+                .iter()
+                .map(|l| vec![T::zero(); f(l.d, l.z)])
+                .collect()
+        };
         Self {
             x_in: (0..n).map(|k| vec![T::zero(); cfg.in_dim(k)]).collect(),
-            head: cfg
-                .layers
-                .iter()
-                .map(|l| vec![T::zero(); 4 * l.z])
-                .collect(),
-            h_new: cfg.layers.iter().map(|l| vec![T::zero(); l.d]).collect(),
-            eps: cfg.layers.iter().map(|l| vec![T::zero(); l.z]).collect(),
+            pre: per_layer(&|_, z| 4 * z),
+            head: per_layer(&|_, z| 4 * z),
+            cache: per_layer(&|_, z| 2 * z),
+            pre_h: per_layer(&|d, _| d),
+            h_new: per_layer(&|d, _| d),
+            eps: per_layer(&|_, z| z),
             logits: vec![T::zero(); net.layout().n_out],
             x: vec![T::zero(); net.layout().n_out],
             theta: vec![0.0; net.code().n_joints()],
+            posterior: false,
         }
     }
 
@@ -101,7 +117,8 @@ impl<T: Real> Generator<T> {
         &self.theta
     }
 
-    /// One step with the noise already in [`Generator::eps_mut`] (for reproducing a pass).
+    /// One step with the noise already in [`Generator::eps_mut`] (for reproducing a pass):
+    /// Eqs. 3-6 (z from `source`), Eq. 2 and the output of Eq. 10 decoded to a posture.
     pub fn step_with_noise(
         &mut self,
         net: &Network<T>,
@@ -111,59 +128,55 @@ impl<T: Real> Generator<T> {
         let cfg = net.config();
         let p = net.params();
         let nl = cfg.layers.len();
+        self.posterior = matches!(source, Source::Posterior { .. });
         for k in 0..nl {
             let l = &cfg.layers[k];
             let ll = &net.layout().layers[k];
             let (d, z) = (l.d, l.z);
-            let hd = &mut self.head[k];
-            matmul_nn(hd, &p[ll.w_head..], &state.d[k], 4 * z, d, 1, false);
+            let pre = &mut self.pre[k];
+            matmul_nn(pre, &p[ll.w_head..], &state.d[k], 4 * z, d, 1, false);
             let bh = &p[ll.b_head..ll.b_head + 4 * z];
+            let (hd, cache, eps) = (&mut self.head[k], &mut self.cache[k], &self.eps[k]);
             let xin = &mut self.x_in[k];
-            for r in 0..z {
-                let zr = match source {
-                    Source::Prior => {
-                        let mu = (hd[r] + bh[r]).tanh_fast();
-                        let ls = hd[z + r] + bh[z + r];
-                        mu + ls.exp_fast() * self.eps[k][r]
-                    }
-                    Source::Posterior { a, seq, step } => {
-                        let (am, als) = a.at(cfg, k, step, seq);
-                        let mu = (hd[2 * z + r] + bh[2 * z + r] + am[r]).tanh_fast();
-                        let ls = hd[3 * z + r] + bh[3 * z + r] + als[r];
-                        mu + ls.exp_fast() * self.eps[k][r]
-                    }
-                };
-                xin[d + r] = zr;
+            let z_out = &mut xin[d..d + z];
+            match source {
+                Source::Prior => cell::prior_forward(pre, bh, eps, hd, cache, z_out),
+                Source::Posterior { a, seq, step } => {
+                    let aoff = a.layout.offsets[k] + (step * a.layout.seqs + seq) * 2 * z;
+                    let av = &a.data[aoff..aoff + 2 * z];
+                    cell::posterior_forward(pre, bh, av, None, eps, hd, cache, z_out);
+                }
             }
-            xin[..d].copy_from_slice(&state.d[k]);
-            let mut off = d + z;
-            if k > 0 {
-                let below = &state.d[k - 1];
-                xin[off..off + below.len()].copy_from_slice(below);
-                off += below.len();
-            }
-            if k + 1 < nl {
-                let above = &state.d[k + 1];
-                xin[off..off + above.len()].copy_from_slice(above);
-            }
+            let below = k.checked_sub(1).map(|b| state.d[b].as_slice());
+            let above = state.d.get(k + 1).map(Vec::as_slice);
+            cell::gather_input(xin, z, &state.d[k], below, above);
         }
         for k in 0..nl {
             let l = &cfg.layers[k];
             let ll = &net.layout().layers[k];
-            let in_dim = cfg.in_dim(k);
-            let hn = &mut self.h_new[k];
-            matmul_nn(hn, &p[ll.w_in..], &self.x_in[k], l.d, in_dim, 1, false);
+            let pre_h = &mut self.pre_h[k];
+            matmul_nn(
+                pre_h,
+                &p[ll.w_in..],
+                &self.x_in[k],
+                l.d,
+                cfg.in_dim(k),
+                1,
+                false,
+            );
+            let bias = &p[ll.b_h..ll.b_h + l.d];
             let inv_tau = T::of(1.0 / l.tau);
-            let keep = T::one() - inv_tau;
-            for i in 0..l.d {
-                hn[i] = keep * state.h[k][i] + inv_tau * (hn[i] + p[ll.b_h + i]);
-            }
+            cell::leaky_forward(
+                inv_tau,
+                &state.h[k],
+                pre_h,
+                bias,
+                &mut self.h_new[k],
+                &mut state.d[k],
+            );
         }
         for k in 0..nl {
             std::mem::swap(&mut state.h[k], &mut self.h_new[k]);
-            for (d, &h) in state.d[k].iter_mut().zip(&state.h[k]) {
-                *d = h.tanh_fast();
-            }
         }
         let d0 = cfg.layers[0].d;
         let n_out = net.layout().n_out;
@@ -185,6 +198,24 @@ impl<T: Real> Generator<T> {
         }
         softmax_groups(net.code().offsets(), &self.logits, &mut self.x);
         net.code().decode(&self.x, &mut self.theta);
+    }
+
+    /// Layer `k`'s latent variables of the last step: the mean and standard deviation of the
+    /// distribution z was drawn from (the posterior's or the prior's, by the step's source),
+    /// and z itself.
+    pub fn latent(&self, k: usize) -> Latent<'_, T> {
+        let z = self.eps[k].len();
+        let mu = if self.posterior {
+            &self.head[k][2 * z..3 * z]
+        } else {
+            &self.head[k][..z]
+        };
+        let d = self.pre_h[k].len();
+        Latent {
+            mu,
+            sigma: &self.cache[k][..z],
+            z: &self.x_in[k][d..d + z],
+        }
     }
 
     /// The noise of the next [`Generator::step_with_noise`], per layer.
@@ -235,6 +266,17 @@ pub fn generate_with_intention<T: Real>(
     out
 }
 
+/// One layer's latent variables of the last generation step ([`Generator::latent`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Latent<'a, T> {
+    /// Mean of the distribution z was drawn from.
+    pub mu: &'a [T],
+    /// Its standard deviation.
+    pub sigma: &'a [T],
+    /// The sample `z = mu + sigma eps`.
+    pub z: &'a [T],
+}
+
 /// The result of [`generate_with_intention`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct Generated<T> {
@@ -251,7 +293,7 @@ mod tests {
     use pvrnn_core::{rng_from_seed, SoftmaxCode};
 
     /// With a-variables everywhere and the same noise, step-by-step generation along the
-    /// posterior equals the batched forward pass.
+    /// posterior equals the batched forward pass: outputs, states and latent variables.
     #[test]
     fn posterior_generation_matches_forward_pass() {
         let mut rng = rng_from_seed(3);
@@ -281,6 +323,19 @@ mod tests {
             }
             let dd = &ws.d(1, step + 1)[seq * 10..(seq + 1) * 10];
             assert!(s.d[1].iter().zip(dd).all(|(x, y)| (x - y).abs() < 1e-12));
+            for k in 0..net.n_layers() {
+                let z = net.config().layers[k].z;
+                let hd = &ws.head(k, step)[seq * 4 * z..(seq + 1) * 4 * z];
+                let lat = g.latent(k);
+                let eps = &ws.eps(k)[(step * b + seq) * z..(step * b + seq + 1) * z];
+                for r in 0..z {
+                    let sigma = hd[3 * z + r].exp();
+                    assert!((lat.mu[r] - hd[2 * z + r]).abs() < 1e-12, "mu layer {k}");
+                    assert!((lat.sigma[r] - sigma).abs() < 1e-12, "sigma layer {k}");
+                    let want = hd[2 * z + r] + sigma * eps[r];
+                    assert!((lat.z[r] - want).abs() < 1e-12, "z layer {k}");
+                }
+            }
         }
     }
 }

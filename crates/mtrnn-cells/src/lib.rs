@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 
+mod cell;
 pub mod config;
 pub mod export;
 pub mod generate;
@@ -16,7 +17,7 @@ mod window;
 pub mod workspace;
 
 pub use config::{ConfigError, GradientMode, LayerConfig, NetworkConfig, PriorMode};
-pub use generate::{generate_with_intention, GenState, Generated, Generator, Source};
+pub use generate::{generate_with_intention, GenState, Generated, Generator, Latent, Source};
 pub use network::{AVars, Network};
 pub use regressor::{ErPass, RegressError, Regressor, RegressorConfig, StepOutput};
 pub use train::{TrainConfig, TrainError, Trainer, TrainerState};

@@ -297,12 +297,7 @@ impl Regressor {
         }
         config.validate(a_train)?;
         let config_w = config.w;
-        let mut net = net.clone();
-        net.set_w(config.w).map_err(|e| RegressError::Config {
-            key: "w",
-            value: e.value,
-            why: e.why.into(),
-        })?;
+        let net = net.clone();
         let w = config.window;
         let pass = WindowPass::new(&net, w);
         let model_pass = (config.pass == ErPass::Model).then(|| Workspace::new(&net, 1, w));
@@ -361,7 +356,8 @@ impl Regressor {
         &self.config
     }
 
-    /// The network used (the trained one with meta-priors set to the config's `w`).
+    /// The trained network, unchanged: the regression's meta-prior [`RegressorConfig::w`] is an
+    /// argument of every window pass, not written into the network.
     pub fn network(&self) -> &Network<f32> {
         &self.net
     }
@@ -540,9 +536,7 @@ impl Regressor {
         let e_max = self.config.iterations;
         for e in 0..e_max {
             ws.sample_noise(&mut self.rng);
-            // The network copy carries the regression `w` (`Regressor::new`), so `forward` needs
-            // no override (whose loss terms would allocate).
-            let loss = ws.forward(&self.net, &self.a_win);
+            let loss = ws.forward_w(&self.net, &self.a_win, Some(&self.w_er));
             self.track(e, loss, &mut best);
             if loss < best || e == 0 {
                 best = loss;
@@ -551,7 +545,8 @@ impl Regressor {
                 copy_state(&mut self.best_first, &ws, 1);
                 self.record_sums(ws.recon_sum(), ws.kl_sums());
             }
-            ws.backward(&self.net, None, GradMode::AOnly, &mut [], &mut self.a_grad);
+            let w_er = Some(self.w_er.as_slice());
+            ws.backward(&self.net, w_er, GradMode::AOnly, &mut [], &mut self.a_grad);
             self.adam.begin_step();
             self.adam.update(0, &mut self.a_win.data, &self.a_grad);
         }

@@ -3,9 +3,10 @@
 //! specialised to frozen weights. Generic over [`Real`]: the regressor runs it in `f32`, the
 //! finite-difference check below in `f64`.
 
+use crate::cell;
 use crate::generate::GenState;
 use crate::network::{AVars, Network};
-use pvrnn_core::loss::{recon_batch, ReconScratch};
+use pvrnn_core::loss::{recon_batch, recon_fixed, ReconScratch};
 use pvrnn_core::rng::{fill_normal, SeededRng};
 use pvrnn_core::Real;
 
@@ -18,13 +19,13 @@ struct PassLayer<T> {
     /// `h`, `d x (W+1)`; column 0 is `s0`.
     h: Vec<T>,
     /// `d = tanh(h)`, `d x (W+1)`.
-    dst: Vec<T>,
+    d_out: Vec<T>,
     /// `[d_{t-1}; z_t; d_{t-1}^{k-1}; d_{t-1}^{k+1}]`, `in x W`.
     x_in: Vec<T>,
     /// `[mu_p; ls_p; mu_q; ls_q]`, `4z x W`.
     head: Vec<T>,
     /// `[sigma_q; 1/sigma_p^2]`, `2z x W`.
-    aux: Vec<T>,
+    cache: Vec<T>,
     /// Noise `eps`, `z x W`.
     eps: Vec<T>,
     /// `W_head`, `4z x d`, rows zero-padded to a multiple of [`LANES`] (as all four below).
@@ -156,10 +157,10 @@ impl<T: Real> WindowPass<T> {
                     z: l.z,
                     in_dim,
                     h: vec![T::zero(); l.d * (steps + 1)],
-                    dst: vec![T::zero(); l.d * (steps + 1)],
+                    d_out: vec![T::zero(); l.d * (steps + 1)],
                     x_in: vec![T::zero(); in_dim * steps],
                     head: vec![T::zero(); 4 * l.z * steps],
-                    aux: vec![T::zero(); 2 * l.z * steps],
+                    cache: vec![T::zero(); 2 * l.z * steps],
                     eps: vec![T::zero(); l.z * steps],
                     w_head_p,
                     w_in_p,
@@ -196,7 +197,7 @@ impl<T: Real> WindowPass<T> {
     pub(crate) fn set_initial_state(&mut self, s0: &GenState<T>) {
         for (l, h0) in self.layers.iter_mut().zip(&s0.h) {
             l.h[..l.d].copy_from_slice(h0);
-            for (d, &h) in l.dst[..l.d].iter_mut().zip(h0) {
+            for (d, &h) in l.d_out[..l.d].iter_mut().zip(h0) {
                 *d = h.tanh();
             }
         }
@@ -215,7 +216,7 @@ impl<T: Real> WindowPass<T> {
 
     pub(crate) fn d(&self, k: usize, t: usize) -> &[T] {
         let l = &self.layers[k];
-        &l.dst[t * l.d..(t + 1) * l.d]
+        &l.d_out[t * l.d..(t + 1) * l.d]
     }
 
     /// The window's targets: step `t`'s is FIFO column `(head + t) % W` of `y` (`n_out` each),
@@ -238,7 +239,6 @@ impl<T: Real> WindowPass<T> {
     pub(crate) fn forward(&mut self, net: &Network<T>, a: &AVars<T>, w: &[f64]) -> f64 {
         let p = net.params();
         let (steps, nl) = (self.steps, self.layers.len());
-        let (half, one) = (T::of(0.5), T::one());
         self.kl_sums.iter_mut().for_each(|s| *s = 0.0);
         for t in 0..steps {
             for k in 0..nl {
@@ -247,64 +247,33 @@ impl<T: Real> WindowPass<T> {
                 let (cur, upper) = rest.split_first_mut().unwrap();
                 let (d, z, in_dim) = (cur.d, cur.z, cur.in_dim);
                 let z4 = 4 * z;
-                let prev = &cur.dst[t * d..(t + 1) * d];
+                let prev = &cur.d_out[t * d..(t + 1) * d];
                 matvec(&mut cur.tmp, &cur.w_head_p, prev, padded(z4), d);
                 let bh = &p[ll.b_head..ll.b_head + z4];
                 let aoff = a.layout.offsets[k] + t * 2 * z;
                 let av = &a.data[aoff..aoff + 2 * z];
                 let hd = &mut cur.head[t * z4..(t + 1) * z4];
-                let ax = &mut cur.aux[t * 2 * z..(t + 1) * 2 * z];
+                let cache = &mut cur.cache[t * 2 * z..(t + 1) * 2 * z];
                 let eps = &cur.eps[t * z..(t + 1) * z];
                 let xin = &mut cur.x_in[t * in_dim..(t + 1) * in_dim];
-                let mut kl = T::zero();
-                for r in 0..z {
-                    let pre = &cur.tmp;
-                    let mu_p = (pre[r] + bh[r]).tanh_fast();
-                    let ls_p = pre[z + r] + bh[z + r];
-                    let mu_q = (pre[2 * z + r] + bh[2 * z + r] + av[r]).tanh_fast();
-                    let ls_q = pre[3 * z + r] + bh[3 * z + r] + av[z + r];
-                    hd[r] = mu_p;
-                    hd[z + r] = ls_p;
-                    hd[2 * z + r] = mu_q;
-                    hd[3 * z + r] = ls_q;
-                    let sq = ls_q.exp_fast();
-                    let ivp = (-(ls_p + ls_p)).exp_fast();
-                    ax[r] = sq;
-                    ax[z + r] = ivp;
-                    xin[d + r] = mu_q + sq * eps[r];
-                    let dm = mu_p - mu_q;
-                    kl += half * ((sq * sq + dm * dm) * ivp - one) - (ls_q - ls_p);
-                }
+                let z_out = &mut xin[d..d + z];
+                let kl = cell::posterior_forward(&cur.tmp, bh, av, None, eps, hd, cache, z_out);
                 self.kl_sums[k] += kl.to_f64_exact();
-                xin[..d].copy_from_slice(prev);
-                let mut off = d + z;
-                if let Some(lo) = lower.last() {
-                    xin[off..off + lo.d].copy_from_slice(&lo.dst[t * lo.d..(t + 1) * lo.d]);
-                    off += lo.d;
-                }
-                if let Some(up) = upper.first() {
-                    xin[off..off + up.d].copy_from_slice(&up.dst[t * up.d..(t + 1) * up.d]);
-                }
+                let below = lower.last().map(|lo| &lo.d_out[t * lo.d..(t + 1) * lo.d]);
+                let above = upper.first().map(|up| &up.d_out[t * up.d..(t + 1) * up.d]);
+                cell::gather_input(xin, z, prev, below, above);
             }
             for k in 0..nl {
                 let ll = &net.layout().layers[k];
                 let inv_tau = T::of(1.0 / net.config().layers[k].tau);
-                let keep = one - inv_tau;
                 let cur = &mut self.layers[k];
                 let (d, in_dim) = (cur.d, cur.in_dim);
                 let xin = &cur.x_in[t * in_dim..(t + 1) * in_dim];
                 matvec(&mut cur.tmp, &cur.w_in_p, xin, padded(d), in_dim);
                 let bias = &p[ll.b_h..ll.b_h + d];
                 let (h_old, h_new) = cur.h[t * d..(t + 2) * d].split_at_mut(d);
-                let d_new = &mut cur.dst[(t + 1) * d..(t + 2) * d];
-                // Zipped slices of one length, so the loop vectorises.
-                let pre = cur.tmp[..d].iter().zip(bias);
-                for (((hn, dn), &ho), (&x, &b)) in h_new.iter_mut().zip(d_new).zip(&*h_old).zip(pre)
-                {
-                    let h = keep * ho + inv_tau * (x + b);
-                    *hn = h;
-                    *dn = h.tanh_fast();
-                }
+                let d_new = &mut cur.d_out[(t + 1) * d..(t + 2) * d];
+                cell::leaky_forward(inv_tau, h_old, &cur.tmp, bias, h_new, d_new);
             }
         }
         let n_out = self.n_out;
@@ -313,7 +282,7 @@ impl<T: Real> WindowPass<T> {
             &mut self.logits_t,
             steps,
             n_out,
-            &self.layers[0].dst[d0..],
+            &self.layers[0].d_out[d0..],
             d0,
             steps,
             true,
@@ -375,7 +344,6 @@ impl<T: Real> WindowPass<T> {
             T::one(),
             false,
         );
-        let one = T::one();
         for l in &mut self.layers {
             l.dd.iter_mut().for_each(|v| *v = T::zero());
             l.dh.iter_mut().for_each(|v| *v = T::zero());
@@ -383,20 +351,14 @@ impl<T: Real> WindowPass<T> {
         for t in (0..steps).rev() {
             for k in 0..nl {
                 let inv_tau = T::of(1.0 / net.config().layers[k].tau);
-                let keep = one - inv_tau;
                 let l = &mut self.layers[k];
                 let d = l.d;
                 if k == 0 {
                     let src = &self.dd0[t * d..(t + 1) * d];
                     l.dd.iter_mut().zip(src).for_each(|(a, &b)| *a += b);
                 }
-                let d_new = &l.dst[(t + 1) * d..(t + 2) * d];
-                let dd_dn = l.dd.iter().zip(d_new);
-                for ((dh, dp), (&dd, &dn)) in l.dh.iter_mut().zip(&mut l.dpre).zip(dd_dn) {
-                    let v = dd * (one - dn * dn) + keep * *dh;
-                    *dh = v;
-                    *dp = v * inv_tau;
-                }
+                let d_new = &l.d_out[(t + 1) * d..(t + 2) * d];
+                cell::leaky_backward(inv_tau, &l.dd, d_new, &mut l.dh, &mut l.dpre);
                 matvec(&mut l.dx, &l.w_in_t, &l.dpre, padded(l.in_dim), d);
             }
             for k in 0..nl {
@@ -428,24 +390,12 @@ impl<T: Real> WindowPass<T> {
                 let (d, z) = (l.d, l.z);
                 let z4 = 4 * z;
                 let hd = &l.head[t * z4..(t + 1) * z4];
-                let ax = &l.aux[t * 2 * z..(t + 1) * 2 * z];
+                let cache = &l.cache[t * 2 * z..(t + 1) * 2 * z];
                 let eps = &l.eps[t * z..(t + 1) * z];
                 let dz = &l.dx[d..d + z];
                 let ag = &mut a_grad[aoff + t * 2 * z..aoff + (t + 1) * 2 * z];
-                for r in 0..z {
-                    let (mu_p, mu_q) = (hd[r], hd[2 * z + r]);
-                    let (sq, ivp) = (ax[r], ax[z + r]);
-                    let dm = (mu_p - mu_q) * ivp;
-                    let ratio = sq * sq * ivp;
-                    let dmu_q = dz[r] - ws * dm;
-                    let dls_q = dz[r] * sq * eps[r] + ws * (ratio - one);
-                    l.dhead[r] = ws * dm * (one - mu_p * mu_p);
-                    l.dhead[z + r] = ws * (one - ratio - dm * (mu_p - mu_q));
-                    l.dhead[2 * z + r] = dmu_q * (one - mu_q * mu_q);
-                    l.dhead[3 * z + r] = dls_q;
-                    ag[r] = l.dhead[2 * z + r];
-                    ag[z + r] = dls_q;
-                }
+                cell::posterior_backward(ws, hd, cache, eps, dz, &mut l.dhead);
+                ag.copy_from_slice(&l.dhead[2 * z..]);
                 matvec(&mut l.tmp, &l.w_head_t, &l.dhead, padded(d), z4);
                 l.dd_prev.iter_mut().zip(&l.tmp).for_each(|(a, &v)| *a += v);
                 std::mem::swap(&mut l.dd, &mut l.dd_prev);
@@ -453,69 +403,6 @@ impl<T: Real> WindowPass<T> {
             }
         }
     }
-}
-
-/// [`recon_batch`] for exactly `N` columns (the default window): the same per-joint softmax,
-/// KL(y || x) summed over joints and columns (returned) and gradient `scale (x - y)`, with every
-/// row a fixed-width `[f32; N]` so no pass over the 286 rows pays a loop over the columns.
-#[allow(clippy::too_many_arguments)]
-fn recon_fixed<T: Real, const N: usize>(
-    offsets: &[usize],
-    logits_t: &[T],
-    y_t: &[T],
-    y_log_y: &[T],
-    x_t: &mut [T],
-    g_t: &mut [T],
-    scale: T,
-) -> f64 {
-    let row = |v: &[T], r: usize| -> [T; N] { v[r * N..(r + 1) * N].try_into().unwrap() };
-    let mut cross = [T::zero(); N];
-    let mut prod = [1.0f64; N];
-    for w in offsets.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let mut m = row(logits_t, a);
-        for r in a + 1..b {
-            let l = row(logits_t, r);
-            for i in 0..N {
-                m[i] = if l[i] > m[i] { l[i] } else { m[i] };
-            }
-        }
-        for r in a..b {
-            let (l, y) = (row(logits_t, r), row(y_t, r));
-            let x = &mut x_t[r * N..(r + 1) * N];
-            for i in 0..N {
-                let v = l[i] - m[i];
-                x[i] = v;
-                cross[i] += y[i] * v;
-            }
-        }
-        T::exp_in_place(&mut x_t[a * N..b * N]);
-        let mut s = [T::zero(); N];
-        for r in a..b {
-            let x = row(x_t, r);
-            for i in 0..N {
-                s[i] += x[i];
-            }
-        }
-        let mut inv = [T::zero(); N];
-        for i in 0..N {
-            prod[i] *= s[i].to_f64_exact();
-            inv[i] = T::one() / s[i];
-        }
-        for r in a..b {
-            let y = row(y_t, r);
-            let x = &mut x_t[r * N..(r + 1) * N];
-            let g = &mut g_t[r * N..(r + 1) * N];
-            for i in 0..N {
-                x[i] *= inv[i];
-                g[i] = scale * (x[i] - y[i]);
-            }
-        }
-    }
-    // Per column: KL = sum y log y - sum y (l - m) + sum_j log s_j (targets sum to 1 per joint).
-    (0..N)
-        .map(|i| y_log_y[i].to_f64_exact() - cross[i].to_f64_exact() + prod[i].ln())
-        .sum()
 }
 
 #[cfg(test)]

@@ -14,6 +14,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
+use crate::cell;
 use crate::config::{GradientMode, PriorMode};
 use crate::network::{AVars, Network};
 use pvrnn_core::kernels::matmul_nn;
@@ -339,6 +340,14 @@ impl<T: Real> Workspace<T> {
         self.recon_sum / net.code().n_joints() as f64 + kl
     }
 
+    /// Eq. 8 of the last forward pass with the meta-priors `w` (one per layer) in place of the
+    /// network's; allocates nothing (error regression calls it every iteration).
+    pub fn loss_with(&self, net: &Network<T>, w: &[f64]) -> f64 {
+        let z = net.config().z_total() as f64;
+        let kl: f64 = self.kl_sums.iter().zip(w).map(|(s, w)| w * s / z).sum();
+        self.recon_sum / net.code().n_joints() as f64 + kl
+    }
+
     /// The loss terms of the last forward pass, with the network's meta-priors.
     pub fn terms(&self, net: &Network<T>) -> LossTerms {
         let w: Vec<f64> = net.config().layers.iter().map(|l| l.w).collect();
@@ -444,7 +453,7 @@ impl<T: Real> Workspace<T> {
         self.recon_sum = recon;
         match w {
             None => self.loss(net),
-            Some(w) => self.terms_with(net, w).total,
+            Some(w) => self.loss_with(net, w),
         }
     }
 
@@ -633,7 +642,6 @@ fn chain_forward<T: Real>(
             matmul_nn(&mut cur.tmp, &p[ll.w_head..], prev, z4, d, bsz, false);
             let bh = &p[ll.b_head..ll.b_head + z4];
             let mut kl_sum = T::zero();
-            let (half, one) = (T::of(0.5), T::one());
             for b in 0..bsz {
                 let col = t * bsz + b;
                 let pre = &cur.tmp[b * z4..(b + 1) * z4];
@@ -641,60 +649,23 @@ fn chain_forward<T: Real>(
                 let eps = &cur.eps[col * z..(col + 1) * z];
                 let xin = &mut cur.x_in[col * in_dim..(col + 1) * in_dim];
                 let sc = &mut cur.sigma_cache[col * 2 * z..(col + 1) * 2 * z];
+                let z_out = &mut xin[d..d + z];
                 match &z_from {
                     ZFrom::Posterior { a, prior_chain } => {
                         let aoff = a.layout.offsets[k];
                         let av = &a.data[aoff + col * 2 * z..aoff + (col + 1) * 2 * z];
                         let pc = prior_chain.map(|pc| &pc[k].head[col * z4..(col + 1) * z4]);
-                        for r in 0..z {
-                            let (mu_p, ls_p) = match pc {
-                                None => ((pre[r] + bh[r]).tanh_fast(), pre[z + r] + bh[z + r]),
-                                Some(ph) => (ph[r], ph[z + r]),
-                            };
-                            let mu_q = (pre[2 * z + r] + bh[2 * z + r] + av[r]).tanh_fast();
-                            let ls_q = pre[3 * z + r] + bh[3 * z + r] + av[z + r];
-                            hd[r] = mu_p;
-                            hd[z + r] = ls_p;
-                            hd[2 * z + r] = mu_q;
-                            hd[3 * z + r] = ls_q;
-                            let sigma_q = ls_q.exp_fast();
-                            let inv_var_p = (-(ls_p + ls_p)).exp_fast();
-                            sc[r] = sigma_q;
-                            sc[z + r] = inv_var_p;
-                            xin[d + r] = mu_q + sigma_q * eps[r];
-                            // KL(q || p), pvrnn_core::gaussian::kl, fused.
-                            let dm = mu_p - mu_q;
-                            kl_sum += half * ((sigma_q * sigma_q + dm * dm) * inv_var_p - one)
-                                - (ls_q - ls_p);
-                        }
+                        kl_sum += cell::posterior_forward(pre, bh, av, pc, eps, hd, sc, z_out);
                     }
-                    ZFrom::Prior => {
-                        for r in 0..z {
-                            let mu_p = (pre[r] + bh[r]).tanh_fast();
-                            let ls_p = pre[z + r] + bh[z + r];
-                            hd[r] = mu_p;
-                            hd[z + r] = ls_p;
-                            hd[2 * z + r] = T::zero();
-                            hd[3 * z + r] = T::zero();
-                            let sigma_p = ls_p.exp_fast();
-                            sc[r] = sigma_p;
-                            sc[z + r] = T::zero();
-                            xin[d + r] = mu_p + sigma_p * eps[r];
-                        }
-                    }
+                    ZFrom::Prior => cell::prior_forward(pre, bh, eps, hd, sc, z_out),
                 }
-                xin[..d].copy_from_slice(&prev[b * d..(b + 1) * d]);
-                let mut off = d + z;
-                if k > 0 {
-                    let lo = &lower[k - 1];
-                    let src = &lo.d_out[(t * bsz + b) * lo.d..(t * bsz + b + 1) * lo.d];
-                    xin[off..off + lo.d].copy_from_slice(src);
-                    off += lo.d;
-                }
-                if let Some(up) = upper.first() {
-                    let src = &up.d_out[(t * bsz + b) * up.d..(t * bsz + b + 1) * up.d];
-                    xin[off..off + up.d].copy_from_slice(src);
-                }
+                let below = lower
+                    .last()
+                    .map(|lo| &lo.d_out[col * lo.d..(col + 1) * lo.d]);
+                let above = upper
+                    .first()
+                    .map(|up| &up.d_out[col * up.d..(col + 1) * up.d]);
+                cell::gather_input(xin, z, &prev[b * d..(b + 1) * d], below, above);
             }
             if posterior {
                 kl_sums[k] += kl_sum.to_f64_exact();
@@ -707,25 +678,18 @@ fn chain_forward<T: Real>(
             let (d, d_p, in_dim) = (cur.d, cur.d_p, cur.in_dim);
             let x_t = &cur.x_in[t * bsz * in_dim..(t + 1) * bsz * in_dim];
             matmul_nn(&mut cur.tmp, &cur.w_in_p, x_t, d_p, in_dim, bsz, false);
-            let inv_tau = T::of(1.0 / tau);
-            let keep = T::one() - inv_tau;
-            let bias = &p[ll.b_h..ll.b_h + d];
+            let (bias, inv_tau) = (&p[ll.b_h..ll.b_h + d], T::of(1.0 / tau));
             let n = d * bsz;
             let (h_old, h_new) = cur.h[t * n..(t + 2) * n].split_at_mut(n);
             let d_new = &mut cur.d_out[(t + 1) * n..(t + 2) * n];
             let pre = &cur.tmp[..d_p * bsz];
-            // Eq. 2: leaky integration with 1/tau, then d = tanh(h).
             for (((hn, dn), ho), pr) in h_new
                 .chunks_exact_mut(d)
                 .zip(d_new.chunks_exact_mut(d))
                 .zip(h_old.chunks_exact(d))
                 .zip(pre.chunks_exact(d_p))
             {
-                for i in 0..d {
-                    let h = keep * ho[i] + inv_tau * (pr[i] + bias[i]);
-                    hn[i] = h;
-                    dn[i] = h.tanh_fast();
-                }
+                cell::leaky_forward(inv_tau, ho, pr, bias, hn, dn);
             }
         }
     }
@@ -754,8 +718,6 @@ fn chain_backward<T: Real>(
     for t in (0..steps).rev() {
         for k in 0..nl {
             let tau = net.config().layers[k].tau;
-            let inv_tau = T::of(1.0 / tau);
-            let keep = T::one() - inv_tau;
             let l = &mut layers[k];
             let n = l.d * bsz;
             if let (0, Some(dd0)) = (k, dd0) {
@@ -764,14 +726,7 @@ fn chain_backward<T: Real>(
             }
             let d_new = &l.d_out[(t + 1) * n..(t + 2) * n];
             let dpre = &mut l.dpre[t * n..(t + 1) * n];
-            for ((dh, dp), (&dd, &dn)) in
-                l.dh.iter_mut()
-                    .zip(dpre.iter_mut())
-                    .zip(l.dd.iter().zip(d_new))
-            {
-                *dh = dd * (T::one() - dn * dn) + keep * *dh;
-                *dp = *dh * inv_tau;
-            }
+            cell::leaky_backward(T::of(1.0 / tau), &l.dd, d_new, &mut l.dh, dpre);
             matmul_nn(&mut l.dx, &l.w_in_t, dpre, l.in_p, l.d, bsz, false);
         }
         // Route dL/dx_in back to the states of t-1 that fed it.
@@ -831,7 +786,6 @@ fn chain_backward<T: Real>(
             let l = &mut layers[k];
             let (d, z, in_p) = (l.d, l.z, l.in_p);
             let z4 = 4 * z;
-            let one = T::one();
             let mut push_all = true;
             match &head_grad {
                 HeadGrad::Posterior { ws, push_prior } => {
@@ -844,19 +798,7 @@ fn chain_backward<T: Real>(
                         let dz = &l.dx[b * in_p + d..b * in_p + d + z];
                         let dhd = &mut l.dhead[col * z4..(col + 1) * z4];
                         let sc = &l.sigma_cache[col * 2 * z..(col + 1) * 2 * z];
-                        for r in 0..z {
-                            let (mu_p, mu_q) = (hd[r], hd[2 * z + r]);
-                            let (sigma_q, inv_var_p) = (sc[r], sc[z + r]);
-                            // dKL/d(mu_q, ls_q, mu_p, ls_p), as pvrnn_core::gaussian::kl_grad.
-                            let dm = (mu_p - mu_q) * inv_var_p;
-                            let ratio = sigma_q * sigma_q * inv_var_p;
-                            let dmu_q = dz[r] - ws * dm;
-                            let dls_q = dz[r] * sigma_q * eps[r] + ws * (ratio - one);
-                            dhd[r] = ws * dm * (one - mu_p * mu_p);
-                            dhd[z + r] = ws * (one - ratio - dm * (mu_p - mu_q));
-                            dhd[2 * z + r] = dmu_q * (one - mu_q * mu_q);
-                            dhd[3 * z + r] = dls_q;
-                        }
+                        cell::posterior_backward(ws, hd, sc, eps, dz, dhd);
                     }
                 }
                 HeadGrad::Prior { posterior } => {
@@ -868,14 +810,8 @@ fn chain_backward<T: Real>(
                         let dz = &l.dx[b * in_p + d..b * in_p + d + z];
                         let kl = &q.dhead[col * z4..(col + 1) * z4];
                         let dhd = &mut l.dhead[col * z4..(col + 1) * z4];
-                        let sigma_p = &l.sigma_cache[col * 2 * z..col * 2 * z + z];
-                        for r in 0..z {
-                            let mu_p = hd[r];
-                            dhd[r] = kl[r] + dz[r] * (one - mu_p * mu_p);
-                            dhd[z + r] = kl[z + r] + dz[r] * sigma_p[r] * eps[r];
-                            dhd[2 * z + r] = T::zero();
-                            dhd[3 * z + r] = T::zero();
-                        }
+                        let sc = &l.sigma_cache[col * 2 * z..(col + 1) * 2 * z];
+                        cell::prior_backward(kl, hd, sc, eps, dz, dhd);
                     }
                 }
             }

@@ -263,7 +263,10 @@ fn window_slides_and_fills() {
         let (pm, _) = a.at(m.net.config(), k, w - 2, 0);
         assert!(pm.iter().any(|&v| v != 0.0), "regressed slot of layer {k}");
     }
-    assert!(reg.network().config().layers.iter().all(|l| l.w == 1e-5));
+    // The regression's w (1e-5) is an argument of the pass: the network is not rewritten.
+    assert_eq!(reg.network().config(), m.net.config());
+    assert!(m.net.config().layers.iter().all(|l| l.w != 1e-5));
+    assert_eq!(reg.network().params(), m.net.params());
 }
 
 #[test]

@@ -52,6 +52,30 @@ pub fn kl_grad<T: Real>(mu_q: T, ls_q: T, mu_p: T, ls_p: T) -> (T, KlGrad<T>) {
     (val, g)
 }
 
+/// Eq. 9's KL(q || p) of one unit in the hot paths' form, from the exponentials the cell
+/// computes anyway (`sigma_q = exp(ls_q)` to sample z, `inv_var_p = exp(-2 ls_p)` for the
+/// backward pass): `((sigma_q^2 + (mu_p - mu_q)^2) inv_var_p - 1)/2 - (ls_q - ls_p)`.
+/// Equal to [`kl`] up to rounding; [`kl`] is the accurate form when q is close to p.
+#[inline(always)]
+pub fn kl_cached<T: Real>(mu_q: T, ls_q: T, sigma_q: T, mu_p: T, ls_p: T, inv_var_p: T) -> T {
+    let dm = mu_p - mu_q;
+    T::of(0.5) * ((sigma_q * sigma_q + dm * dm) * inv_var_p - T::one()) - (ls_q - ls_p)
+}
+
+/// The gradient of [`kl_cached`] (the same partial derivatives as [`kl_grad`]) from the cached
+/// `sigma_q` and `inv_var_p`.
+#[inline(always)]
+pub fn kl_cached_grad<T: Real>(mu_q: T, sigma_q: T, mu_p: T, inv_var_p: T) -> KlGrad<T> {
+    let dm = (mu_p - mu_q) * inv_var_p;
+    let ratio = sigma_q * sigma_q * inv_var_p;
+    KlGrad {
+        mu_q: -dm,
+        ls_q: ratio - T::one(),
+        mu_p: dm,
+        ls_p: T::one() - ratio - dm * (mu_p - mu_q),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -85,6 +109,22 @@ mod tests {
             ];
             for (a, n) in checks {
                 prop_assert!((a - n).abs() <= 1e-6 * (1.0 + a.abs()), "{} vs {}", a, n);
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn kl_cached_agrees_with_kl_and_kl_grad(
+            mq in -2.0f64..2.0, lq in -2.0f64..1.0, mp in -2.0f64..2.0, lp in -2.0f64..1.0
+        ) {
+            let (sq, ivp) = (lq.exp(), (-2.0 * lp).exp());
+            let v = kl_cached(mq, lq, sq, mp, lp, ivp);
+            prop_assert!((v - kl(mq, lq, mp, lp)).abs() <= 1e-12 * (1.0 + v.abs()));
+            let (_, g) = kl_grad(mq, lq, mp, lp);
+            let c = kl_cached_grad(mq, sq, mp, ivp);
+            for (a, b) in [(g.mu_q, c.mu_q), (g.ls_q, c.ls_q), (g.mu_p, c.mu_p), (g.ls_p, c.ls_p)] {
+                prop_assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "{} vs {}", a, b);
             }
         }
     }

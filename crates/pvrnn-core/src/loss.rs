@@ -111,8 +111,8 @@ impl<T: Real> ReconScratch<T> {
 
 /// The reconstruction term of a batch of `cols` columns stored transposed (`cols x n_out`,
 /// column-major: unit `r` of every column is contiguous, so every operation runs across
-/// columns in vector lanes). Per joint group: softmax of `logits_t` into `x_t`, the gradient
-/// `g_t = scale * (x - y)`; returns `sum_col sum_j KL(y_j || x_j)`.
+/// columns in vector lanes). Per joint group: softmax of `logits_t` into `x_t` (Eq. 10), the
+/// gradient `g_t = scale * (x - y)`; returns `sum_col sum_j KL(y_j || x_j)` (Eq. 8's first term).
 /// Targets must be distributions per group (`sum_r y_r = 1`), as the gradient assumes.
 ///
 /// Three passes over the rows of a joint group: the maximum, then `exp(l - m)` fused with
@@ -130,8 +130,71 @@ pub fn recon_batch<T: Real>(
     sc: &mut ReconScratch<T>,
 ) -> f64 {
     let n = cols;
-    let (m, s, cross) = (&mut sc.m[..n], &mut sc.s[..n], &mut sc.cross[..n]);
-    let (prod, log_acc) = (&mut sc.prod[..n], &mut sc.log_acc[..n]);
+    let cols = ReconCols {
+        m: &mut sc.m[..n],
+        s: &mut sc.s[..n],
+        cross: &mut sc.cross[..n],
+        prod: &mut sc.prod[..n],
+        log_acc: &mut sc.log_acc[..n],
+    };
+    recon_cols(offsets, n, logits_t, y_t, y_log_y, x_t, g_t, scale, cols)
+}
+
+/// [`recon_batch`] for exactly `N` columns (the error-regression window): the same code with
+/// the column count a constant and its scratch on the stack, so every row pass has a fixed
+/// trip count. Equal to [`recon_batch`] bit for bit.
+pub fn recon_fixed<T: Real, const N: usize>(
+    offsets: &[usize],
+    logits_t: &[T],
+    y_t: &[T],
+    y_log_y: &[T],
+    x_t: &mut [T],
+    g_t: &mut [T],
+    scale: T,
+) -> f64 {
+    let (mut m, mut s, mut cross) = ([T::zero(); N], [T::zero(); N], [T::zero(); N]);
+    let (mut prod, mut log_acc) = ([1.0f64; N], [0.0f64; N]);
+    let cols = ReconCols {
+        m: &mut m,
+        s: &mut s,
+        cross: &mut cross,
+        prod: &mut prod,
+        log_acc: &mut log_acc,
+    };
+    recon_cols(offsets, N, logits_t, y_t, y_log_y, x_t, g_t, scale, cols)
+}
+
+/// Per-column scratch of [`recon_cols`]: running maximum, sum, cross term, the product of
+/// the sums and its logarithm's overflow accumulator.
+struct ReconCols<'a, T> {
+    m: &'a mut [T],
+    s: &'a mut [T],
+    cross: &'a mut [T],
+    prod: &'a mut [f64],
+    log_acc: &'a mut [f64],
+}
+
+/// The one implementation behind [`recon_batch`] and [`recon_fixed`] (`n` columns).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn recon_cols<T: Real>(
+    offsets: &[usize],
+    n: usize,
+    logits_t: &[T],
+    y_t: &[T],
+    y_log_y: &[T],
+    x_t: &mut [T],
+    g_t: &mut [T],
+    scale: T,
+    sc: ReconCols<'_, T>,
+) -> f64 {
+    let ReconCols {
+        m,
+        s,
+        cross,
+        prod,
+        log_acc,
+    } = sc;
     cross.fill(T::zero());
     prod.fill(1.0);
     log_acc.fill(0.0);
@@ -263,6 +326,40 @@ mod tests {
             }
         }
         assert!((tot - want).abs() < 1e-12, "{tot} vs {want}");
+    }
+
+    /// The fixed-width instance is the same code as the batch one: equal bit for bit (f32,
+    /// 20 columns, the regression window).
+    #[test]
+    fn fixed_width_equals_batch_bitwise() {
+        const N: usize = 20;
+        let offsets = [0, 5, 9, 16];
+        let nu = 16;
+        let lt: Vec<f32> = (0..nu * N).map(|i| (i as f32 * 0.61).cos() * 4.0).collect();
+        let mut yt = vec![0.0f32; nu * N];
+        for c in 0..N {
+            for w in offsets.windows(2) {
+                let s: f32 = (w[0]..w[1]).map(|r| 1.0 + ((r * c) % 5) as f32).sum();
+                for r in w[0]..w[1] {
+                    yt[r * N + c] = (1.0 + ((r * c) % 5) as f32) / s;
+                }
+            }
+        }
+        let yly: Vec<f32> = (0..N)
+            .map(|c| {
+                let col: Vec<f32> = (0..nu).map(|r| yt[r * N + c]).collect();
+                neg_entropy(&col)
+            })
+            .collect();
+        let (mut x1, mut g1) = (vec![0.0f32; nu * N], vec![0.0f32; nu * N]);
+        let (mut x2, mut g2) = (x1.clone(), g1.clone());
+        let mut sc = ReconScratch::new(N);
+        let a = recon_batch(&offsets, N, &lt, &yt, &yly, &mut x1, &mut g1, 0.25, &mut sc);
+        let b = recon_fixed::<f32, N>(&offsets, &lt, &yt, &yly, &mut x2, &mut g2, 0.25);
+        assert_eq!(a.to_bits(), b.to_bits());
+        assert!(a > 0.0);
+        assert!(x1.iter().zip(&x2).all(|(p, q)| p.to_bits() == q.to_bits()));
+        assert!(g1.iter().zip(&g2).all(|(p, q)| p.to_bits() == q.to_bits()));
     }
 
     #[test]
