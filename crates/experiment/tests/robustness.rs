@@ -368,11 +368,11 @@ fn a_bad_plant_table_in_the_protocol_config_names_the_file() {
     for (text, key) in [
         (
             "[plant]\nviscous = [0.1, 0.2]\n",
-            "viscous: expected 16 values, got 2",
+            "`viscous` = 2 values, the robot has 16 joints: must have one value per joint",
         ),
         (
             "[plant]\nservo_damping = -1.0\n",
-            "servo_damping must be > 0",
+            "`servo_damping` = -1: must be finite and > 0",
         ),
         ("[plant]\nmodel_perturbation = 2.0\n", "model_perturbation"),
     ] {

@@ -185,7 +185,15 @@ pub enum PlantError {
         /// Index of the bad value.
         index: usize,
     },
-    /// A bad configuration.
+    /// An external force on a frame the model does not have.
+    #[error("{what}: unknown frame #{index}")]
+    UnknownFrame {
+        /// Argument name.
+        what: &'static str,
+        /// The frame index given.
+        index: usize,
+    },
+    /// A configuration value out of range; names the key.
     #[error("plant config: {0}")]
-    Config(String),
+    Config(#[from] hri_common::ConfigError),
 }

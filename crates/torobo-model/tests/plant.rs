@@ -247,19 +247,48 @@ fn bad_inputs_are_errors() {
         Err(PlantError::NonFinite { index: 4, .. })
     ));
     assert!(plant.reset(&[0.0; 15]).is_err());
+    let nowhere = ExtForce::at_point(torobo_model::FrameId(9999), V3::zeros(), V3::zeros());
+    let e = plant.step(&[nowhere]).unwrap_err();
+    assert_eq!(
+        e,
+        PlantError::UnknownFrame {
+            what: "step wrench",
+            index: 9999
+        }
+    );
+    assert_eq!(e.to_string(), "step wrench: unknown frame #9999");
     let cfg = PlantConfig {
         viscous: vec![0.1; 3],
         ..PlantConfig::default()
     };
-    assert!(matches!(
-        Plant::new(Model::torobo(), cfg),
-        Err(PlantError::Config(_))
-    ));
+    match Plant::new(Model::torobo(), cfg) {
+        Err(PlantError::Config(e)) => {
+            assert_eq!(e.key, "viscous");
+            assert_eq!(
+                e.to_string(),
+                "`viscous` = 3 values, the robot has 16 joints: must have one value per joint"
+            );
+        }
+        other => panic!("{:?}", other.err()),
+    }
     let cfg = PlantConfig {
         dt: 0.0,
         ..PlantConfig::default()
     };
-    assert!(Plant::new(Model::torobo(), cfg).is_err());
+    assert_eq!(
+        Plant::new(Model::torobo(), cfg).err().unwrap().to_string(),
+        "plant config: `dt` = 0: must be finite and > 0"
+    );
+    let mut cfg = PlantConfig::default();
+    cfg.coulomb[5] = -0.1;
+    assert_eq!(
+        cfg.validate(16).unwrap_err(),
+        PlantError::Config(hri_common::ConfigError::new(
+            "coulomb[5]",
+            -0.1,
+            "must be finite and >= 0"
+        ))
+    );
 }
 
 #[test]

@@ -6,6 +6,7 @@ pub mod planner;
 pub mod sensors;
 pub mod servo;
 
+use hri_common::ConfigError;
 use nalgebra::Matrix6xX;
 use serde::{Deserialize, Serialize};
 
@@ -78,12 +79,12 @@ impl Default for PlantConfig {
 impl PlantConfig {
     /// Checks every value for a robot of `n` joints (the Torobo: 16); the error names the key.
     pub fn validate(&self, n: usize) -> Result<(), PlantError> {
-        let bad = |m: String| Err(PlantError::Config(m));
+        let bad = |key: String, value: String, why| Err(ConfigError::new(key, value, why).into());
         if !(self.dt.is_finite() && self.dt > 0.0) {
-            return bad(format!("dt must be > 0, got {}", self.dt));
+            return bad("dt".into(), self.dt.to_string(), "must be finite and > 0");
         }
         if self.controller_ticks == 0 {
-            return bad("controller_ticks must be >= 1".into());
+            return bad("controller_ticks".into(), "0".into(), "must be >= 1");
         }
         for (name, v) in [
             ("viscous", &self.viscous),
@@ -91,10 +92,18 @@ impl PlantConfig {
             ("torque_noise_std", &self.torque_noise_std),
         ] {
             if v.len() != n {
-                return bad(format!("{name}: expected {n} values, got {}", v.len()));
+                return bad(
+                    name.into(),
+                    format!("{} values, the robot has {n} joints", v.len()),
+                    "must have one value per joint",
+                );
             }
             if let Some(i) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
-                return bad(format!("{name}[{i}] must be finite and >= 0"));
+                return bad(
+                    format!("{name}[{i}]"),
+                    v[i].to_string(),
+                    "must be finite and >= 0",
+                );
             }
         }
         for (name, x) in [
@@ -104,14 +113,15 @@ impl PlantConfig {
             ("encoder_counts_per_rev", self.encoder_counts_per_rev),
         ] {
             if !(x.is_finite() && x > 0.0) {
-                return bad(format!("{name} must be > 0, got {x}"));
+                return bad(name.into(), x.to_string(), "must be finite and > 0");
             }
         }
         if !(self.model_perturbation.is_finite() && (0.0..0.5).contains(&self.model_perturbation)) {
-            return bad(format!(
-                "model_perturbation must be in [0, 0.5), got {}",
-                self.model_perturbation
-            ));
+            return bad(
+                "model_perturbation".into(),
+                self.model_perturbation.to_string(),
+                "must be finite and in [0, 0.5)",
+            );
         }
         Ok(())
     }
@@ -252,7 +262,10 @@ impl Plant {
         let nf = self.model.frames().len();
         for w in wrenches {
             if w.frame.0 >= nf {
-                return Err(PlantError::Config(format!("unknown frame #{}", w.frame.0)));
+                return Err(PlantError::UnknownFrame {
+                    what: "step wrench",
+                    index: w.frame.0,
+                });
             }
             if !(w.force.iter().chain(w.torque.iter()).chain(w.point.iter())).all(|x| x.is_finite())
             {
