@@ -7,6 +7,7 @@
 
 use std::path::Path;
 
+use hri_common::ConfigError;
 use serde::{Deserialize, Serialize};
 
 use crate::{CtrlError, N_HELD, N_LEARNED};
@@ -150,15 +151,77 @@ impl Default for ControllerConfig {
     }
 }
 
-fn check(
-    key: &str,
-    j: Option<usize>,
-    v: f64,
+/// The range a value must lie in, `(lo, hi]` or `[lo, hi]`, with the rule in words.
+struct Range {
     lo: f64,
     hi: f64,
     incl_lo: bool,
-) -> Result<(), CtrlError> {
-    let ok = v.is_finite() && (if incl_lo { v >= lo } else { v > lo }) && v <= hi;
+    why: &'static str,
+}
+
+const RATE: Range = Range {
+    lo: 0.0,
+    hi: 1.0e5,
+    incl_lo: false,
+    why: "must be a finite value in (0, 100000]",
+};
+const TICKS_1E5: Range = Range {
+    lo: 0.0,
+    hi: 1.0e5,
+    incl_lo: true,
+    why: "must be a finite value in [0, 100000]",
+};
+const TICKS_1E6: Range = Range {
+    lo: 0.0,
+    hi: 1.0e6,
+    incl_lo: true,
+    why: "must be a finite value in [0, 1000000]",
+};
+const POSITIVE_1E3: Range = Range {
+    lo: 0.0,
+    hi: 1.0e3,
+    incl_lo: false,
+    why: "must be a finite value in (0, 1000]",
+};
+const NONNEG_1E3: Range = Range {
+    lo: 0.0,
+    hi: 1.0e3,
+    incl_lo: true,
+    why: "must be a finite value in [0, 1000]",
+};
+const POSITIVE_10: Range = Range {
+    lo: 0.0,
+    hi: 10.0,
+    incl_lo: false,
+    why: "must be a finite value in (0, 10]",
+};
+const NONNEG_10: Range = Range {
+    lo: 0.0,
+    hi: 10.0,
+    incl_lo: true,
+    why: "must be a finite value in [0, 10]",
+};
+const POSITIVE_1: Range = Range {
+    lo: 0.0,
+    hi: 1.0,
+    incl_lo: false,
+    why: "must be a finite value in (0, 1]",
+};
+const UNIT: Range = Range {
+    lo: 0.0,
+    hi: 1.0,
+    incl_lo: true,
+    why: "must be a finite value in [0, 1]",
+};
+const HELD_RAD: Range = Range {
+    lo: -10.0,
+    hi: 10.0,
+    incl_lo: true,
+    why: "must be a finite value in [-10, 10]",
+};
+
+fn check(key: &str, j: Option<usize>, v: f64, r: &Range) -> Result<(), ConfigError> {
+    let ok = v.is_finite() && (if r.incl_lo { v >= r.lo } else { v > r.lo }) && v <= r.hi;
     if ok {
         return Ok(());
     }
@@ -166,19 +229,13 @@ fn check(
         Some(j) => format!("{key}[{j}]"),
         None => key.to_string(),
     };
-    let open = if incl_lo { '[' } else { '(' };
-    Err(CtrlError::InvalidValue {
-        origin: String::new(),
-        key,
-        value: v,
-        expected: format!("a finite value in {open}{lo}, {hi}]"),
-    })
+    Err(ConfigError::new(key, v, r.why))
 }
 
-fn check_all(key: &str, a: &PerJoint, lo: f64, hi: f64, incl_lo: bool) -> Result<(), CtrlError> {
+fn check_all(key: &str, a: &PerJoint, r: &Range) -> Result<(), ConfigError> {
     a.iter()
         .enumerate()
-        .try_for_each(|(j, &v)| check(key, Some(j), v, lo, hi, incl_lo))
+        .try_for_each(|(j, &v)| check(key, Some(j), v, r))
 }
 
 impl ControllerConfig {
@@ -202,16 +259,9 @@ impl ControllerConfig {
             message: e.to_string(),
         })?;
         cfg.validate().map_err(|e| match e {
-            CtrlError::InvalidValue {
-                key,
-                value,
-                expected,
-                ..
-            } => CtrlError::InvalidValue {
+            CtrlError::Config { source, .. } => CtrlError::Config {
                 origin: origin.to_string(),
-                key,
-                value,
-                expected,
+                source,
             },
             other => other,
         })?;
@@ -223,63 +273,51 @@ impl ControllerConfig {
         toml::to_string(self).expect("a config of numbers always serialises")
     }
 
-    /// Check every value's range; the error names the first offending key.
+    /// Check every value's range; the error ([`CtrlError::Config`]) names the first offending
+    /// key.
     pub fn validate(&self) -> Result<(), CtrlError> {
-        check("tick_rate_hz", None, self.tick_rate_hz, 0.0, 1.0e5, false)?;
+        check("tick_rate_hz", None, self.tick_rate_hz, &RATE)?;
         let nyquist = self.tick_rate_hz / 2.0;
         if !(self.filter_cutoff_hz.is_finite()
             && self.filter_cutoff_hz > 0.0
             && self.filter_cutoff_hz < nyquist)
         {
-            return Err(CtrlError::InvalidValue {
-                origin: String::new(),
-                key: "filter_cutoff_hz".into(),
-                value: self.filter_cutoff_hz,
-                expected: format!("a finite value in (0, tick_rate_hz / 2 = {nyquist})"),
-            });
+            return Err(ConfigError::new(
+                "filter_cutoff_hz",
+                format!("{} (tick_rate_hz / 2 = {nyquist})", self.filter_cutoff_hz),
+                "must be a finite value in (0, tick_rate_hz / 2)",
+            )
+            .into());
         }
-        check(
-            "calibration_ticks",
-            None,
-            f64::from(self.calibration_ticks),
-            0.0,
-            1.0e6,
-            true,
-        )?;
-        check_all("tau_th", &self.tau_th, 0.0, 1.0e3, false)?;
-        check_all("tau_th_teach", &self.tau_th_teach, 0.0, 1.0e3, false)?;
-        check_all("hysteresis", &self.hysteresis, 0.0, 1.0e3, true)?;
-        check(
-            "dwell_ticks",
-            None,
-            f64::from(self.dwell_ticks),
-            0.0,
-            1.0e5,
-            true,
-        )?;
-        check_all("eta_min", &self.eta_min, 0.0, 1.0, true)?;
-        check_all("eta_max", &self.eta_max, 0.0, 1.0, true)?;
+        let calibration_ticks = f64::from(self.calibration_ticks);
+        check("calibration_ticks", None, calibration_ticks, &TICKS_1E6)?;
+        check_all("tau_th", &self.tau_th, &POSITIVE_1E3)?;
+        check_all("tau_th_teach", &self.tau_th_teach, &POSITIVE_1E3)?;
+        check_all("hysteresis", &self.hysteresis, &NONNEG_1E3)?;
+        check("dwell_ticks", None, f64::from(self.dwell_ticks), &TICKS_1E5)?;
+        check_all("eta_min", &self.eta_min, &UNIT)?;
+        check_all("eta_max", &self.eta_max, &UNIT)?;
         for j in 0..N_LEARNED {
             if self.eta_max[j] < self.eta_min[j] {
-                return Err(CtrlError::InvalidValue {
-                    origin: String::new(),
-                    key: format!("eta_max[{j}]"),
-                    value: self.eta_max[j],
-                    expected: format!("a value >= eta_min[{j}] = {}", self.eta_min[j]),
-                });
+                return Err(ConfigError::new(
+                    format!("eta_max[{j}]"),
+                    format!("{} (eta_min[{j}] = {})", self.eta_max[j], self.eta_min[j]),
+                    "must be >= the joint's eta_min",
+                )
+                .into());
             }
         }
-        check_all("e_c", &self.e_c, 0.0, 10.0, false)?;
-        check_all("eta_p", &self.eta_p, 0.0, 1.0, true)?;
-        check_all("eta_i", &self.eta_i, 0.0, 1.0, true)?;
-        check_all("u_max", &self.u_max, 0.0, 1.0, true)?;
-        check_all("eta_n", &self.eta_n, 0.0, 1.0, true)?;
-        check_all("s_max", &self.s_max, 0.0, 10.0, true)?;
-        check_all("delta", &self.delta, 0.0, 1.0, false)?;
+        check_all("e_c", &self.e_c, &POSITIVE_10)?;
+        check_all("eta_p", &self.eta_p, &UNIT)?;
+        check_all("eta_i", &self.eta_i, &UNIT)?;
+        check_all("u_max", &self.u_max, &UNIT)?;
+        check_all("eta_n", &self.eta_n, &UNIT)?;
+        check_all("s_max", &self.s_max, &NONNEG_10)?;
+        check_all("delta", &self.delta, &POSITIVE_1)?;
         for (i, &v) in self.held_reference.iter().enumerate() {
-            check("held_reference", Some(i), v, -10.0, 10.0, true)?;
+            check("held_reference", Some(i), v, &HELD_RAD)?;
         }
-        check("held_delta", None, self.held_delta, 0.0, 1.0, false)?;
+        check("held_delta", None, self.held_delta, &POSITIVE_1)?;
         Ok(())
     }
 
@@ -397,6 +435,63 @@ mod tests {
         assert!(
             e.contains("ctrl.toml") && e.contains("`eta_n[0]` = 2"),
             "{e}"
+        );
+    }
+
+    #[test]
+    fn range_rules_say_their_bounds() {
+        for r in [
+            &RATE,
+            &TICKS_1E5,
+            &TICKS_1E6,
+            &POSITIVE_1E3,
+            &NONNEG_1E3,
+            &POSITIVE_10,
+            &NONNEG_10,
+            &POSITIVE_1,
+            &UNIT,
+            &HELD_RAD,
+        ] {
+            let open = if r.incl_lo { '[' } else { '(' };
+            let words = format!("must be a finite value in {open}{}, {}]", r.lo, r.hi);
+            assert_eq!(r.why, words);
+        }
+    }
+
+    #[test]
+    fn config_errors_show_key_value_and_range() {
+        let mut c = ControllerConfig::default();
+        c.tau_th[9] = 5000.0;
+        let e = c.validate().unwrap_err();
+        match &e {
+            CtrlError::Config { origin, source } => {
+                assert_eq!(origin, "");
+                assert_eq!(
+                    *source,
+                    ConfigError::new("tau_th[9]", 5000, "must be a finite value in (0, 1000]")
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(
+            e.to_string(),
+            "controller config: `tau_th[9]` = 5000: must be a finite value in (0, 1000]"
+        );
+        let mut c = ControllerConfig::default();
+        c.eta_max[4] = 0.005;
+        c.eta_min[4] = 0.01;
+        assert_eq!(
+            c.validate().unwrap_err().to_string(),
+            "controller config: `eta_max[4]` = 0.005 (eta_min[4] = 0.01): \
+             must be >= the joint's eta_min"
+        );
+        let e = ControllerConfig::from_toml_str("held_reference = [0.0, 0.0, 11.0, 0.0]")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "controller config <string>: `held_reference[2]` = 11: \
+             must be a finite value in [-10, 10]"
         );
     }
 

@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use hri_common::ConfigError;
+
 /// " <origin>" or nothing.
 fn at(origin: &str) -> String {
     if origin.is_empty() {
@@ -16,20 +18,14 @@ fn at(origin: &str) -> String {
 /// A running controller never fails: bad sensed values are handled by the fault path.
 #[derive(Debug, thiserror::Error)]
 pub enum CtrlError {
-    /// A configuration value is out of its range or not finite; `key` names the TOML key.
-    #[error(
-        "controller config{}: `{key}` = {value} is invalid: expected {expected}",
-        at(origin)
-    )]
-    InvalidValue {
+    /// A configuration value is out of its range or not finite; the error names the TOML key,
+    /// with the joint index for per-joint arrays (e.g. `tau_th[9]`).
+    #[error("controller config{}: {source}", at(origin))]
+    Config {
         /// The file the value came from (empty when validating a config built in memory).
         origin: String,
-        /// TOML key, with the joint index for per-joint arrays (e.g. `tau_th[9]`).
-        key: String,
-        /// The rejected value.
-        value: f64,
-        /// The accepted range, in words.
-        expected: String,
+        /// The key, the rejected value and the accepted range.
+        source: ConfigError,
     },
     /// The configuration file could not be read.
     #[error("controller config {}: cannot read: {source}", path.display())]
@@ -91,4 +87,14 @@ pub enum CtrlError {
         /// The required length.
         expected: usize,
     },
+}
+
+impl From<ConfigError> for CtrlError {
+    /// A config error of a config built in memory (no file).
+    fn from(source: ConfigError) -> Self {
+        CtrlError::Config {
+            origin: String::new(),
+            source,
+        }
+    }
 }
