@@ -1,0 +1,119 @@
+//! The simulate stage's config ([`SimulateConfig`]) and the grid's default axis and data set.
+
+use mtrnn_cells::regressor::RegressorConfig;
+use serde::{Deserialize, Serialize};
+use serde_json::Value as Json;
+
+use crate::sim::human::HumanConfig;
+use crate::studies::simulate::{validate_preroll, Intentions, DEFAULT_PREROLL};
+
+/// The axis of the training seed: summaries group over every other axis.
+pub const SEED_AXIS: &str = "train.seed";
+
+/// The default data set of a sweep.
+pub const DEFAULT_DATASET: &str = crate::io::DEFAULT_DATASET;
+
+/// The simulate stage of a job: the simulation study of one trained model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulateConfig {
+    /// Network steps (regressor calls) per run (paper: 300).
+    pub steps: usize,
+    /// Calls during which the intention's own recording is played back.
+    pub preroll: usize,
+    /// Error-regression seeds per pair: `seed_base .. seed_base + seeds`.
+    pub seeds: u64,
+    /// First error-regression seed.
+    pub seed_base: u64,
+    /// The pairs run (default: all 6 pairs i != h).
+    pub intentions: Intentions,
+    /// Error regression (the intention and seed are set per run).
+    pub regressor: RegressorConfig,
+    /// Playback trials per pairing of the protocol's Simulation row (the plant, the hybrid
+    /// controller and the observer in the loop, `experiment::studies::protocol` defaults otherwise, the
+    /// same steps, preroll and regression); 0 (default) runs none. Trial seeds derive from
+    /// `seed_base + k`.
+    pub protocol_seeds: u64,
+    /// Trials with the simulated human per pairing (the protocol's trials 1..=`protocol_trials`,
+    /// Tables II and III: p(I), p(B) and the effort `E_t`); 0 (default) runs none. Trial seeds
+    /// derive from `seed_base`, the pairing and the trial. Left out of the job's config (and
+    /// its id) while 0, so grids that do not use it keep their ids.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub protocol_trials: usize,
+    /// The simulated human of those trials (`docs/human.md`); left out of the job's config
+    /// while it is the default.
+    #[serde(skip_serializing_if = "is_default_human")]
+    pub human: HumanConfig,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+fn is_default_human(h: &HumanConfig) -> bool {
+    *h == HumanConfig::default()
+}
+
+impl Default for SimulateConfig {
+    fn default() -> Self {
+        Self {
+            steps: 300,
+            preroll: DEFAULT_PREROLL,
+            seeds: 5,
+            seed_base: 0,
+            intentions: Intentions::All,
+            regressor: RegressorConfig::default(),
+            protocol_seeds: 0,
+            protocol_trials: 0,
+            human: HumanConfig::default(),
+        }
+    }
+}
+
+impl SimulateConfig {
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.steps == 0 || self.steps > 100_000 {
+            return Err(format!(
+                "simulate.steps = {}: must be in 1..=100000",
+                self.steps
+            ));
+        }
+        if self.seeds == 0 || self.seeds > 10_000 {
+            return Err(format!(
+                "simulate.seeds = {}: must be in 1..=10000",
+                self.seeds
+            ));
+        }
+        if self.protocol_seeds > 1000 {
+            return Err(format!(
+                "simulate.protocol_seeds = {}: must be in 0..=1000",
+                self.protocol_seeds
+            ));
+        }
+        if self.protocol_trials > 3 {
+            return Err(format!(
+                "simulate.protocol_trials = {}: must be in 0..=3 (the human's trials 1, 2, 3)",
+                self.protocol_trials
+            ));
+        }
+        self.human
+            .validate()
+            .map_err(|e| format!("simulate.human: {e}"))?;
+        validate_preroll("simulate.preroll", self.preroll, self.steps)
+    }
+
+    /// The config as JSON with every key, also those left out of the job's config while they
+    /// have their defaults (`protocol_trials`, `human`): what grid keys are checked against
+    /// and read from.
+    pub fn full_json(&self) -> Json {
+        let mut v = serde_json::to_value(self).unwrap_or(Json::Null);
+        if let Json::Object(o) = &mut v {
+            o.entry("protocol_trials")
+                .or_insert_with(|| Json::from(self.protocol_trials));
+            o.entry("human")
+                .or_insert_with(|| serde_json::to_value(&self.human).unwrap_or(Json::Null));
+        }
+        v
+    }
+}
