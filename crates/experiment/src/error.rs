@@ -115,9 +115,10 @@ pub enum Error {
     /// Error regression failed.
     #[error(transparent)]
     Regress(Box<mtrnn_cells::RegressError>),
-    /// A network configuration is out of range.
+    /// A configuration value is out of range (the workspace's one shape of a config error,
+    /// naming the key and the value; e.g. a network config rejected by mtrnn-cells).
     #[error(transparent)]
-    NetworkConfig(Box<mtrnn_cells::ConfigError>),
+    ConfigValue(Box<hri_common::ConfigError>),
     /// The robot model failed.
     #[error(transparent)]
     Model(Box<torobo_model::ModelError>),
@@ -303,9 +304,9 @@ impl From<hybrid_ctrl::CtrlError> for Error {
     }
 }
 
-impl From<mtrnn_cells::ConfigError> for Error {
-    fn from(e: mtrnn_cells::ConfigError) -> Self {
-        Error::NetworkConfig(Box::new(e))
+impl From<hri_common::ConfigError> for Error {
+    fn from(e: hri_common::ConfigError) -> Self {
+        Error::ConfigValue(Box::new(e))
     }
 }
 

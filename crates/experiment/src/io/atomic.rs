@@ -39,21 +39,11 @@ pub(crate) fn make_readable(path: &Path) -> io::Result<()> {
 }
 
 /// Writes `bytes` to `path` atomically: the workspace's one atomic writer,
-/// [`pvrnn_core::fileio::write_atomic`] (temporary file in the same directory, fsync, rename,
-/// fsync of the directory). The parent directory must exist: a missing one is an error (a
-/// mistyped output path is not silently created).
+/// [`hri_common::write_atomic`] (temporary file in the same directory, fsync, rename, fsync of
+/// the directory). The parent directory must exist: a missing one is an error (a mistyped
+/// output path is not silently created). The error is the bare cause; callers name the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    let dir = parent_dir(path);
-    if !dir.is_dir() {
-        return Err(io::Error::new(
-            io::ErrorKind::NotFound,
-            format!("directory {} does not exist", dir.display()),
-        ));
-    }
-    pvrnn_core::fileio::write_atomic(path, bytes).map_err(|e| match e {
-        pvrnn_core::fileio::FileError::Io { source, .. } => source,
-        other => io::Error::other(other.to_string()),
-    })
+    hri_common::write_atomic(path, bytes).map_err(hri_common::strip_path)
 }
 
 #[cfg(test)]
@@ -84,6 +74,11 @@ mod tests {
     fn missing_directory_is_an_error_not_a_panic() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("no/such/dir/a.txt");
-        assert!(write_atomic(&p, b"x").is_err());
+        let e = write_atomic(&p, b"x").unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::NotFound);
+        let msg = e.to_string();
+        assert!(msg.starts_with("directory ") && msg.ends_with("no/such/dir does not exist"));
+        assert!(!msg.contains("a.txt"), "the caller names the file: {msg}");
+        assert!(!dir.path().join("no").exists());
     }
 }
