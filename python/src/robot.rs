@@ -4,8 +4,7 @@
 use std::path::PathBuf;
 
 use hybrid_ctrl::{
-    spec_joint_limits, Controller, ControllerConfig, JointMode, RobotMode, TickInput, N_JOINTS,
-    N_LEARNED,
+    Controller, ControllerConfig, JointMode, RobotMode, TickInput, N_JOINTS, N_LEARNED,
 };
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -272,7 +271,7 @@ impl PyController {
             }
             Some(c) => from_py(c, "controller config")?,
         };
-        let (mut lo, mut hi) = spec_joint_limits();
+        let (mut lo, mut hi) = torobo_model::joints::limits_rad();
         if let Some(l) = limits_lo {
             lo.copy_from_slice(&vec_f64(l, "limits_lo", Some(N_JOINTS))?);
         }

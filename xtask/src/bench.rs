@@ -157,7 +157,9 @@ fn flops_of(id: &str, throughput: Option<&Throughput>) -> Option<f64> {
     (id == "train_epoch").then(|| {
         train_epoch_flops(
             &mtrnn_cells::NetworkConfig::paper(0.001),
-            pvrnn_core::SoftmaxCode::torobo().n_units(),
+            pvrnn_core::SoftmaxCode::with_defaults(experiment::data::dataset::torobo_arm_joints())
+                .expect("the learned joints' limits are valid")
+                .n_units(),
             3 * 90,
         )
     })

@@ -44,8 +44,12 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -
         .map(|l| ds.sequence(l).expect("primitive").values().to_vec())
         .collect();
     let mut rng = rng_from_seed(3);
-    let net = Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng)
-        .expect("network");
+    let net = Network::<f32>::new(
+        NetworkConfig::paper(0.001),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .expect("network");
     let mut a = AVars::zeros(net.config(), 3, 90);
     a.init(net.config(), &mut rng);
     let model = Model {

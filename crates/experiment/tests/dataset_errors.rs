@@ -5,8 +5,13 @@ use std::path::{Path, PathBuf};
 
 use experiment::data::dataset::{
     torobo_arm_joints, write_dataset, Dataset, DatasetError, Manifest, Provenance, Sequence,
-    SequenceEntry, LEARNED_JOINT_NAMES,
+    SequenceEntry,
 };
+
+/// The 12 learned joint names in the network's order (the robot model's).
+fn learned_names() -> Vec<String> {
+    torobo_arm_joints().into_iter().map(|j| j.name).collect()
+}
 
 fn manifest(files: &[(&str, &str)]) -> Manifest {
     Manifest {
@@ -48,7 +53,7 @@ fn valid(steps: usize) -> (tempfile::TempDir, Dataset) {
 }
 
 fn header() -> String {
-    LEARNED_JOINT_NAMES.join(",")
+    learned_names().join(",")
 }
 
 fn row(v: f64) -> String {
@@ -76,7 +81,7 @@ fn round_trip_is_exact() {
     assert_eq!(back.dir(), Some(dir.path()));
     assert_eq!(back.steps(), 5);
     assert_eq!(back.labels(), vec!["A", "B"]);
-    assert_eq!(back.joint_names(), LEARNED_JOINT_NAMES.to_vec());
+    assert_eq!(back.joint_names(), learned_names());
     assert_eq!(back.rate_hz(), 4.0);
     let (lo, hi) = back.joint_limits()[7];
     assert!((lo - (-40f64).to_radians()).abs() < 1e-15 && (hi - 100f64.to_radians()).abs() < 1e-15);
@@ -85,7 +90,8 @@ fn round_trip_is_exact() {
 #[test]
 fn columns_in_any_order_are_mapped_to_manifest_order() {
     let (dir, _) = valid(3);
-    let mut names: Vec<&str> = LEARNED_JOINT_NAMES.to_vec();
+    let all = learned_names();
+    let mut names: Vec<&str> = all.iter().map(String::as_str).collect();
     names.reverse();
     let vals: Vec<String> = (0..12).map(|i| format!("{}", 0.1 * i as f64)).collect();
     let text = format!(
@@ -106,7 +112,8 @@ fn columns_in_any_order_are_mapped_to_manifest_order() {
 #[test]
 fn missing_joint_column() {
     let (dir, _) = valid(2);
-    let names = &LEARNED_JOINT_NAMES[..11];
+    let all = learned_names();
+    let names = &all[..11];
     let text = format!("{}\n{}\n", names.join(","), ["0"; 11].join(","));
     let (e, msg) = load_err_with_a(dir.path(), &text);
     assert!(matches!(e, DatasetError::MissingColumns { .. }), "{msg}");
@@ -136,7 +143,8 @@ fn unknown_joint_column() {
 #[test]
 fn duplicate_joint_column() {
     let (dir, _) = valid(2);
-    let mut names: Vec<&str> = LEARNED_JOINT_NAMES.to_vec();
+    let all = learned_names();
+    let mut names: Vec<&str> = all.iter().map(String::as_str).collect();
     names[3] = "left_arm/joint_1";
     let text = format!("{}\n{}\n", names.join(","), row(0.0));
     let (_, msg) = load_err_with_a(dir.path(), &text);

@@ -42,7 +42,7 @@ proptest! {
                     .map(|i| {
                         let j = &limits[i % 12];
                         let u = unit[(s * 60 + i) % unit.len()];
-                        (j.min_rad + u * (j.max_rad - j.min_rad)).clamp(j.min_rad, j.max_rad)
+                        (j.min + u * (j.max - j.min)).clamp(j.min, j.max)
                     })
                     .collect();
                 Sequence::new(format!("L{s}"), format!("s{s}.csv"), 12, values).unwrap()

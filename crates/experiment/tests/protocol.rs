@@ -21,8 +21,12 @@ fn dataset() -> Dataset {
 /// under test.
 fn model() -> Model {
     let mut rng = rng_from_seed(3);
-    let net =
-        Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let net = Network::<f32>::new(
+        NetworkConfig::paper(0.001),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .unwrap();
     let mut a = AVars::zeros(net.config(), 3, 90);
     a.init(net.config(), &mut rng);
     Model {

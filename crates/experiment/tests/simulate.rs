@@ -105,8 +105,12 @@ fn short_simulation_writes_csv_table_and_figure() {
 /// under test).
 fn untrained() -> Model {
     let mut rng = rng_from_seed(3);
-    let net =
-        Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let net = Network::<f32>::new(
+        NetworkConfig::paper(0.001),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .unwrap();
     let mut a = AVars::zeros(net.config(), 3, 90);
     a.init(net.config(), &mut rng);
     Model {

@@ -5,12 +5,15 @@
 //! - [`ConfigError`]: the one shape of a configuration value out of range (`key`, `value`,
 //!   `why`), built by every `validate()`;
 //! - [`write_atomic`] and [`AtomicFile`]: the one atomic file writer (a temporary file in the
-//!   target's directory, synced, renamed over the target, the directory synced).
+//!   target's directory, synced, renamed over the target, the directory synced);
+//! - [`JointSpec`]: the one joint type (name and limits).
 
 #![warn(missing_docs)]
 
 pub mod atomic;
 pub mod config;
+pub mod joint;
 
 pub use atomic::{strip_path, sync_dir, write_atomic, AtomicFile, PathError};
 pub use config::ConfigError;
+pub use joint::JointSpec;

@@ -5,13 +5,12 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hybrid_ctrl::{
-    spec_joint_limits, Controller, ControllerConfig, MotionEstimator, TickInput, TorqueAverager,
-    N_JOINTS, N_LEARNED,
+    Controller, ControllerConfig, MotionEstimator, TickInput, TorqueAverager, N_JOINTS, N_LEARNED,
 };
 use torobo_model::{rnea, Data, Plant};
 
 fn controller() -> (Controller, TickInput) {
-    let (lo, hi) = spec_joint_limits();
+    let (lo, hi) = torobo_model::joints::limits_rad();
     let cfg = ControllerConfig {
         calibration_ticks: 0,
         ..ControllerConfig::default()

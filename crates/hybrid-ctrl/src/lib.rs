@@ -18,9 +18,12 @@
 //! "spec section N" and "spec N.M" (item M of section N) in these docs refer to the
 //! repository's `docs/spec.md`.
 //!
+//! The controller takes the joint limits as configuration (the robot's: `torobo-model` holds
+//! Torobo's, `torobo_model::joints::limits_rad()`); the example uses symmetric ones.
+//!
 //! ```
-//! use hybrid_ctrl::{spec_joint_limits, Controller, ControllerConfig, TickInput};
-//! let (lo, hi) = spec_joint_limits();
+//! use hybrid_ctrl::{Controller, ControllerConfig, TickInput, N_JOINTS};
+//! let (lo, hi) = ([-2.5; N_JOINTS], [2.5; N_JOINTS]);
 //! let mut ctrl = Controller::new(ControllerConfig::default(), lo, hi).unwrap();
 //! let mut input = TickInput::default();
 //! input.theta_net[9] = 0.3; // right elbow reference
@@ -55,24 +58,3 @@ pub const N_HELD: usize = N_JOINTS - N_LEARNED;
 /// Index of the right elbow (right arm joint 4), the joint of the paper's Fig. 7.
 pub const RIGHT_ELBOW: usize = 9;
 
-/// The joint limits of spec section 1 (NRL's table), rad, as (lo, hi).
-///
-/// A convenience for tests and examples; a real setup passes the limits of its robot model.
-pub fn spec_joint_limits() -> ([f64; N_JOINTS], [f64; N_JOINTS]) {
-    const ARM_LO: [f64; 6] = [-65.0, -40.0, -155.0, -45.0, -155.0, -100.0];
-    const ARM_HI: [f64; 6] = [245.0, 100.0, 155.0, 110.0, 155.0, 100.0];
-    const TH_LO: [f64; 4] = [-75.0, -20.0, -85.0, -40.0];
-    const TH_HI: [f64; 4] = [75.0, 50.0, 85.0, 40.0];
-    let mut lo = [0.0; N_JOINTS];
-    let mut hi = [0.0; N_JOINTS];
-    for j in 0..N_JOINTS {
-        let (l, h) = if j < N_LEARNED {
-            (ARM_LO[j % 6], ARM_HI[j % 6])
-        } else {
-            (TH_LO[j - N_LEARNED], TH_HI[j - N_LEARNED])
-        };
-        lo[j] = l.to_radians();
-        hi[j] = h.to_radians();
-    }
-    (lo, hi)
-}

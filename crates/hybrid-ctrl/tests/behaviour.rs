@@ -1,12 +1,12 @@
 //! Behaviour of the controller against an ideal plant (theta_hat = last theta*).
 
 use hybrid_ctrl::{
-    spec_joint_limits, Controller, ControllerConfig, CtrlError, Fault, JointMode, RobotMode,
-    TickInput, N_JOINTS, N_LEARNED, RIGHT_ELBOW,
+    Controller, ControllerConfig, CtrlError, Fault, JointMode, RobotMode, TickInput, N_JOINTS,
+    N_LEARNED, RIGHT_ELBOW,
 };
 
 fn controller(cfg: ControllerConfig) -> Controller {
-    let (lo, hi) = spec_joint_limits();
+    let (lo, hi) = torobo_model::joints::limits_rad();
     Controller::new(cfg, lo, hi).unwrap()
 }
 
@@ -256,11 +256,11 @@ fn the_first_tick_faulty_uses_the_reset_posture() {
 
 #[test]
 fn bad_limits_and_references_are_rejected() {
-    let (mut lo, hi) = spec_joint_limits();
+    let (mut lo, hi) = torobo_model::joints::limits_rad();
     lo[7] = hi[7];
     let e = Controller::new(ControllerConfig::default(), lo, hi).unwrap_err();
     assert!(e.to_string().contains("joint 7"), "{e}");
-    let (lo, hi) = spec_joint_limits();
+    let (lo, hi) = torobo_model::joints::limits_rad();
     let mut cfg = ControllerConfig::default();
     cfg.held_reference[1] = -1.0;
     let e = Controller::new(cfg, lo, hi).unwrap_err().to_string();

@@ -1,6 +1,6 @@
 //! `Controller::tick` does not allocate (counting global allocator).
 
-use hybrid_ctrl::{spec_joint_limits, Controller, ControllerConfig, RobotMode, TickInput};
+use hybrid_ctrl::{Controller, ControllerConfig, RobotMode, TickInput};
 use test_support::{count_allocs, CountingAlloc};
 
 #[global_allocator]
@@ -8,7 +8,7 @@ static GLOBAL: CountingAlloc = CountingAlloc;
 
 #[test]
 fn tick_does_not_allocate() {
-    let (lo, hi) = spec_joint_limits();
+    let (lo, hi) = torobo_model::joints::limits_rad();
     let mut ctrl = Controller::new(ControllerConfig::default(), lo, hi).unwrap();
     let mut input = TickInput::default();
     let ((), n) = count_allocs(|| {

@@ -1,8 +1,7 @@
 //! Property tests of the safety invariants over random gains, states and inputs (spec 5.6).
 
 use hybrid_ctrl::{
-    spec_joint_limits, Controller, ControllerConfig, JointMode, RobotMode, TickInput, N_JOINTS,
-    N_LEARNED, THETA_SANE,
+    Controller, ControllerConfig, JointMode, RobotMode, TickInput, N_JOINTS, N_LEARNED, THETA_SANE,
 };
 use proptest::prelude::*;
 
@@ -95,7 +94,7 @@ proptest! {
         teach in any::<bool>(),
         inputs in prop::collection::vec(tick_input(), 1..40),
     ) {
-        let (lo, hi) = spec_joint_limits();
+        let (lo, hi) = torobo_model::joints::limits_rad();
         let mut ctrl = Controller::new(cfg.clone(), lo, hi).unwrap();
         if teach {
             ctrl.set_robot_mode(RobotMode::Teach);
@@ -143,7 +142,7 @@ proptest! {
         cfg in config(),
         inputs in prop::collection::vec(tick_input(), 1..30),
     ) {
-        let (lo, hi) = spec_joint_limits();
+        let (lo, hi) = torobo_model::joints::limits_rad();
         let mut a = Controller::new(cfg.clone(), lo, hi).unwrap();
         let mut b = Controller::new(cfg, lo, hi).unwrap();
         for input in &inputs {

@@ -18,8 +18,12 @@ fn evidence(code: &SoftmaxCode, t: usize) -> Vec<f64> {
 
 fn er_step(c: &mut Criterion) {
     let mut rng = rng_from_seed(1);
-    let net =
-        Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let net = Network::<f32>::new(
+        NetworkConfig::paper(0.001),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .unwrap();
     let mut a = AVars::zeros(net.config(), 3, 90);
     a.init(net.config(), &mut rng);
     let mut reg = Regressor::new(&net, &a, RegressorConfig::default()).unwrap();

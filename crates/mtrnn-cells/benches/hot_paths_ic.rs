@@ -27,8 +27,12 @@ struct Epoch {
 
 fn epoch_setup() -> Epoch {
     let mut rng = rng_from_seed(1);
-    let net = Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng)
-        .expect("paper config");
+    let net = Network::<f32>::new(
+        NetworkConfig::paper(0.001),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .expect("paper config");
     let (b, t) = (3, 90);
     let mut a = AVars::zeros(net.config(), b, t);
     a.init(net.config(), &mut rng);
@@ -93,8 +97,12 @@ fn evidence(code: &SoftmaxCode, t: usize) -> Vec<f64> {
 /// A regressor with a full window and the next evidence.
 fn regressor_setup() -> (Regressor, Vec<f64>) {
     let mut rng = rng_from_seed(1);
-    let net = Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng)
-        .expect("paper config");
+    let net = Network::<f32>::new(
+        NetworkConfig::paper(0.001),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .expect("paper config");
     let mut a = AVars::zeros(net.config(), 3, 90);
     a.init(net.config(), &mut rng);
     let mut reg = Regressor::new(&net, &a, RegressorConfig::default()).expect("regressor");

@@ -42,7 +42,12 @@ fn point(
 ) {
     let mut rng = rng_from_seed(1);
     let cfg = config(d_low);
-    let mut net = Network::<f32>::new(cfg, SoftmaxCode::torobo(), &mut rng).expect("valid config");
+    let mut net = Network::<f32>::new(
+        cfg,
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .expect("valid config");
     let mut a = AVars::zeros(net.config(), b, t);
     a.init(net.config(), &mut rng);
     let mut ws = Workspace::new(&net, b, t);

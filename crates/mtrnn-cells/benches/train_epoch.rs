@@ -12,7 +12,12 @@ fn train_epoch(c: &mut Criterion) {
 
 fn epoch(c: &mut Criterion, name: &str, config: NetworkConfig) {
     let mut rng = rng_from_seed(1);
-    let mut net = Network::<f32>::new(config, SoftmaxCode::torobo(), &mut rng).unwrap();
+    let mut net = Network::<f32>::new(
+        config,
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .unwrap();
     let (b, t) = (3, 90);
     let mut a = AVars::zeros(net.config(), b, t);
     a.init(net.config(), &mut rng);

@@ -11,8 +11,12 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(2000);
     let mut rng = rng_from_seed(1);
-    let mut net =
-        Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let mut net = Network::<f32>::new(
+        NetworkConfig::paper(0.001),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .unwrap();
     let (b, t) = (3, 90);
     let mut a = AVars::zeros(net.config(), b, t);
     a.init(net.config(), &mut rng);

@@ -27,8 +27,12 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(4000);
     let mut rng = rng_from_seed(1);
-    let net =
-        Network::<f32>::new(NetworkConfig::paper(0.001), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let net = Network::<f32>::new(
+        NetworkConfig::paper(0.001),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .unwrap();
     let mut a = AVars::zeros(net.config(), 3, 90);
     a.init(net.config(), &mut rng);
     let cfg = RegressorConfig::default();

@@ -297,8 +297,12 @@ mod tests {
     #[test]
     fn posterior_generation_matches_forward_pass() {
         let mut rng = rng_from_seed(3);
-        let net = Network::<f64>::new(NetworkConfig::paper(0.01), SoftmaxCode::torobo(), &mut rng)
-            .unwrap();
+        let net = Network::<f64>::new(
+            NetworkConfig::paper(0.01),
+            SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+            &mut rng,
+        )
+        .unwrap();
         let (b, t) = (2, 6);
         let mut a = AVars::zeros(net.config(), b, t);
         a.init(net.config(), &mut rng);

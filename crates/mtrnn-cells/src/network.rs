@@ -236,8 +236,12 @@ mod tests {
     #[test]
     fn from_parts_checks_the_parameter_count() {
         let mut rng = rng_from_seed(1);
-        let net = Network::<f32>::new(NetworkConfig::paper(0.01), SoftmaxCode::torobo(), &mut rng)
-            .unwrap();
+        let net = Network::<f32>::new(
+            NetworkConfig::paper(0.01),
+            SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+            &mut rng,
+        )
+        .unwrap();
         let (config, code, params) = net.clone().into_parts();
         let n = params.len();
         assert_eq!(
@@ -252,9 +256,12 @@ mod tests {
     #[test]
     fn set_w_validates_and_keeps_the_network_on_error() {
         let mut rng = rng_from_seed(1);
-        let mut net =
-            Network::<f32>::new(NetworkConfig::paper(0.01), SoftmaxCode::torobo(), &mut rng)
-                .unwrap();
+        let mut net = Network::<f32>::new(
+            NetworkConfig::paper(0.01),
+            SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+            &mut rng,
+        )
+        .unwrap();
         net.set_w(1e-5).unwrap();
         assert!(net.config().layers.iter().all(|l| l.w == 1e-5));
         let before = net.clone();

@@ -335,7 +335,7 @@ mod tests {
         assert!(TrainConfig::default().check().is_ok());
         let mut net = NetworkConfig::paper(0.01);
         net.layers[0].d = 0;
-        let code = SoftmaxCode::torobo();
+        let code = SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap();
         let e = Trainer::new(net, code, data(12, 4), TrainConfig::default())
             .err()
             .unwrap();
@@ -361,7 +361,7 @@ mod tests {
 
     #[test]
     fn loss_falls_and_resume_is_exact() {
-        let code = SoftmaxCode::torobo();
+        let code = SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap();
         let cfg = TrainConfig {
             epochs: 60,
             ..Default::default()
@@ -405,7 +405,7 @@ mod tests {
 
     #[test]
     fn bad_data_is_rejected() {
-        let code = SoftmaxCode::torobo();
+        let code = SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap();
         let cfg = TrainConfig::default();
         let e = Trainer::new(
             NetworkConfig::paper(0.01),

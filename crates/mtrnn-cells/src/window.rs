@@ -428,7 +428,12 @@ mod tests {
         let mut rng = rng_from_seed(5);
         let mut config = NetworkConfig::paper(0.01);
         config.layers[1].w = 0.3;
-        let net = Network::<f32>::new(config, SoftmaxCode::torobo(), &mut rng).unwrap();
+        let net = Network::<f32>::new(
+            config,
+            SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+            &mut rng,
+        )
+        .unwrap();
         let mut a = AVars::zeros(net.config(), 1, w);
         a.init(net.config(), &mut rng);
         let n_out = net.layout().n_out;
@@ -503,7 +508,12 @@ mod tests {
         let mut cfg = NetworkConfig::paper(0.01);
         cfg.layers[0].d = 8;
         cfg.layers[1].d = 4;
-        let net = Network::<f64>::new(cfg, SoftmaxCode::torobo(), &mut rng).unwrap();
+        let net = Network::<f64>::new(
+            cfg,
+            SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+            &mut rng,
+        )
+        .unwrap();
         let wk = [0.02, 0.3];
         let mut a = AVars::zeros(net.config(), 1, w);
         a.init(net.config(), &mut rng);

@@ -122,8 +122,12 @@ fn export_import_round_trips_bit_for_bit() {
     assert_eq!(bits(net3.params()), bits(net.params()));
     // The paper's network too.
     let mut rng = rng_from_seed(2);
-    let paper =
-        Network::<f32>::new(NetworkConfig::paper(1e-4), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let paper = Network::<f32>::new(
+        NetworkConfig::paper(1e-4),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .unwrap();
     export_safetensors(&p, &paper, None, &BTreeMap::new()).unwrap();
     assert_eq!(import_safetensors(&p).unwrap().0, paper);
 }

@@ -195,7 +195,7 @@ fn paper_configuration_sampled_parameters() {
     // The paper's network and code, 3 sequences; 6 parameters per group, all groups.
     let worst = check(
         NetworkConfig::paper(0.01),
-        SoftmaxCode::torobo(),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
         3,
         12,
         Some(6),

@@ -128,7 +128,12 @@ fn paper_model_round_trips() {
     let (_dir, p) = tmp();
     let mut rng = rng_from_seed(3);
     let cfg = NetworkConfig::paper(0.001);
-    let net = Network::<f32>::new(cfg.clone(), SoftmaxCode::torobo(), &mut rng).unwrap();
+    let net = Network::<f32>::new(
+        cfg.clone(),
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .unwrap();
     let mut a = AVars::<f32>::zeros(&cfg, 2, 5);
     a.init(&cfg, &mut rng);
     let labels = vec!["wave".to_string(), "reach".to_string()];

@@ -29,7 +29,12 @@ fn setup(seed: u64, b: usize, t: usize) -> Case {
         ],
         ..NetworkConfig::paper(0.0)
     };
-    let net = Network::<f64>::new(cfg, SoftmaxCode::torobo(), &mut rng).unwrap();
+    let net = Network::<f64>::new(
+        cfg,
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
+        &mut rng,
+    )
+    .unwrap();
     let mut a = AVars::zeros(net.config(), b, t);
     a.init(net.config(), &mut rng);
     let mut post = vec![0.0; 12];

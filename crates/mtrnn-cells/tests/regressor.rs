@@ -52,7 +52,7 @@ struct Model {
 fn model() -> &'static Model {
     static M: OnceLock<Model> = OnceLock::new();
     M.get_or_init(|| {
-        let code = SoftmaxCode::torobo();
+        let code = SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap();
         let prims: Vec<Vec<Vec<f64>>> = (0..3)
             .map(|p| (0..STEPS).map(|t| primitive(&code, p, t)).collect())
             .collect();

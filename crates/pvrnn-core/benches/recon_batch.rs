@@ -5,7 +5,7 @@ use pvrnn_core::loss::{neg_entropy, recon_batch, ReconScratch};
 use pvrnn_core::SoftmaxCode;
 
 fn bench(c: &mut Criterion) {
-    let code = SoftmaxCode::torobo();
+    let code = SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap();
     let (n, cols) = (code.n_units(), 270);
     let logits: Vec<f32> = (0..n * cols)
         .map(|i| (i as f32 * 0.37).sin() * 3.0)

@@ -4,16 +4,7 @@ use crate::Real;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
-/// One coded joint: its name and limits in radians.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct JointSpec {
-    /// Joint name as the robot's driver spells it, e.g. `left_arm/joint_1`.
-    pub name: String,
-    /// Lower limit `min_j` (rad).
-    pub min: f64,
-    /// Upper limit `max_j` (rad).
-    pub max: f64,
-}
+pub use hri_common::JointSpec;
 
 /// Errors of building or using the code.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -68,33 +59,6 @@ pub struct SoftmaxCode {
     offsets: Vec<usize>,
 }
 
-/// Learned-joint limits of NRL's Torobo in degrees (spec section 1), indices 0-5; 6-11 repeat them.
-pub const TOROBO_ARM_LIMITS_DEG: [(f64, f64); 6] = [
-    (-65.0, 245.0),
-    (-40.0, 100.0),
-    (-155.0, 155.0),
-    (-45.0, 110.0),
-    (-155.0, 155.0),
-    (-100.0, 100.0),
-];
-
-/// The 12 learned joints of Torobo, left arm then right arm (spec section 1).
-pub fn torobo_arm_joints() -> Vec<JointSpec> {
-    ["left_arm", "right_arm"]
-        .iter()
-        .flat_map(|arm| {
-            TOROBO_ARM_LIMITS_DEG
-                .iter()
-                .enumerate()
-                .map(move |(i, &(lo, hi))| JointSpec {
-                    name: format!("{arm}/joint_{}", i + 1),
-                    min: lo.to_radians(),
-                    max: hi.to_radians(),
-                })
-        })
-        .collect()
-}
-
 /// Counts of clamped angles seen by [`SoftmaxCode::encode`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct EncodeStats {
@@ -106,11 +70,6 @@ impl SoftmaxCode {
     /// The spec's code: `dsoft` = 10 deg, `sigma` = 0.2, on the given joints.
     pub fn with_defaults(joints: Vec<JointSpec>) -> Result<Self, CodeError> {
         Self::new(joints, 10f64.to_radians(), 0.2)
-    }
-
-    /// The paper's 12-joint, 286-unit code.
-    pub fn torobo() -> Self {
-        Self::with_defaults(torobo_arm_joints()).expect("built-in limits are valid")
     }
 
     /// Builds the layout: `n_j = ceil(R_j / dsoft)` units per joint.
@@ -261,9 +220,14 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// The paper's 12-joint, 286-unit code on the robot's learned joints.
+    fn torobo() -> SoftmaxCode {
+        SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap()
+    }
+
     #[test]
     fn torobo_layout_has_286_units() {
-        let c = SoftmaxCode::torobo();
+        let c = torobo();
         let per_arm: Vec<usize> = (0..6).map(|j| c.group(j).len()).collect();
         assert_eq!(per_arm, vec![31, 14, 31, 16, 31, 20]);
         assert_eq!(c.n_units(), 286);
@@ -272,7 +236,7 @@ mod tests {
 
     #[test]
     fn encode_rejects_nan_and_wrong_length() {
-        let c = SoftmaxCode::torobo();
+        let c = torobo();
         let mut y = vec![0.0f32; 286];
         let mut st = EncodeStats::default();
         let mut p = vec![0.0; 12];
@@ -291,7 +255,7 @@ mod tests {
 
     #[test]
     fn encode_clamps_and_counts() {
-        let c = SoftmaxCode::torobo();
+        let c = torobo();
         let mut y = vec![0.0f64; 286];
         let mut st = EncodeStats::default();
         let mut p = vec![0.5; 12];
@@ -300,8 +264,8 @@ mod tests {
         c.encode(&p, &mut y, &mut st).unwrap();
         assert_eq!(st.clamped, 2);
         let mut y2 = vec![0.0f64; 286];
-        p[0] = TOROBO_ARM_LIMITS_DEG[0].1.to_radians();
-        p[7] = TOROBO_ARM_LIMITS_DEG[1].0.to_radians();
+        p[0] = torobo_model::joints::LIMITS_DEG[0].1.to_radians();
+        p[7] = torobo_model::joints::LIMITS_DEG[1].0.to_radians();
         c.encode(&p, &mut y2, &mut st).unwrap();
         assert_eq!(y, y2);
     }
@@ -317,7 +281,7 @@ mod tests {
             SoftmaxCode::with_defaults(j).unwrap_err().to_string(),
             "joint 'a': limits [1, 0.5] must be finite with min < max"
         );
-        let e = SoftmaxCode::new(torobo_arm_joints(), 0.1, f64::NAN).unwrap_err();
+        let e = SoftmaxCode::new(torobo_model::learned_joints(), 0.1, f64::NAN).unwrap_err();
         assert!(e.to_string().contains("sigma = NaN"));
         assert_eq!(SoftmaxCode::new(vec![], 0.1, 0.2), Err(CodeError::NoJoints));
     }
@@ -325,7 +289,7 @@ mod tests {
     #[test]
     fn near_limit_bias_matches_nrl() {
         // NRL: -65 deg decodes to about -33 deg.
-        let c = SoftmaxCode::torobo();
+        let c = torobo();
         let lo = -65f64.to_radians();
         let back = (lo + c.round_trip_error(0, lo)).to_degrees();
         assert!((back - -33.0).abs() < 3.0, "decoded {back}");
@@ -334,7 +298,7 @@ mod tests {
     proptest! {
         #[test]
         fn round_trip_inside_limits(j in 0usize..12, u in 0.0f64..=1.0, du in 1e-3f64..0.1) {
-            let c = SoftmaxCode::torobo();
+            let c = torobo();
             let s = &c.joints()[j];
             let range = s.max - s.min;
             let th = s.min + u * range;
@@ -355,7 +319,7 @@ mod tests {
 
         #[test]
         fn encoding_is_a_distribution(u in proptest::collection::vec(-0.2f64..1.2, 12)) {
-            let c = SoftmaxCode::torobo();
+            let c = torobo();
             let p: Vec<f64> = c.joints().iter().zip(&u).map(|(s, u)| s.min + u * (s.max - s.min)).collect();
             let mut y = vec![0.0f64; 286];
             c.encode(&p, &mut y, &mut EncodeStats::default()).unwrap();

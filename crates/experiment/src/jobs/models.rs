@@ -46,8 +46,8 @@ pub fn check_model_fits(
                 )))
             }
             (Some(m), Some(d)) => {
-                if (m.min - d.min_rad).abs() > LIMIT_TOLERANCE
-                    || (m.max - d.max_rad).abs() > LIMIT_TOLERANCE
+                if (m.min - d.min).abs() > LIMIT_TOLERANCE
+                    || (m.max - d.max).abs() > LIMIT_TOLERANCE
                 {
                     return Err(mismatch(format!(
                         "joint {} ({}) has limits [{}, {}] rad in the model, [{}, {}] rad in the \
@@ -56,8 +56,8 @@ pub fn check_model_fits(
                         m.name,
                         m.min,
                         m.max,
-                        d.min_rad,
-                        d.max_rad
+                        d.min,
+                        d.max
                     )));
                 }
             }

@@ -159,15 +159,15 @@ pub(super) fn read_sequence_csv(
                     text: text.to_owned(),
                 });
             }
-            if v < spec.min_rad || v > spec.max_rad {
+            if v < spec.min || v > spec.max {
                 return Err(DatasetError::OutOfLimits {
                     path: path.to_path_buf(),
                     line,
                     column: c + 1,
                     joint: spec.name.clone(),
                     value: v,
-                    min: spec.min_rad,
-                    max: spec.max_rad,
+                    min: spec.min,
+                    max: spec.max,
                 });
             }
             values[k * nj + j] = v;

@@ -26,40 +26,10 @@ pub const MANIFEST_FILE: &str = "manifest.toml";
 /// used by the study.
 pub const MIN_STEPS: usize = 3;
 
-/// Names of the 12 learned joints, in the network's order (spec section 1: left arm 1-6, then
-/// right arm 1-6).
-pub const LEARNED_JOINT_NAMES: [&str; 12] = [
-    "left_arm/joint_1",
-    "left_arm/joint_2",
-    "left_arm/joint_3",
-    "left_arm/joint_4",
-    "left_arm/joint_5",
-    "left_arm/joint_6",
-    "right_arm/joint_1",
-    "right_arm/joint_2",
-    "right_arm/joint_3",
-    "right_arm/joint_4",
-    "right_arm/joint_5",
-    "right_arm/joint_6",
-];
-
-/// Limits of arm joints 1-6 in degrees (spec section 1 table, from NRL); both arms share them.
-pub const ARM_JOINT_LIMITS_DEG: [(f64, f64); 6] = pvrnn_core::softmax::TOROBO_ARM_LIMITS_DEG;
-
-/// The 12 learned joints with their limits in radians (indices 6-11 repeat 0-5).
+/// The 12 learned joints with their limits in radians (spec section 1), from the robot model
+/// ([`torobo_model::learned_joints`]).
 pub fn torobo_arm_joints() -> Vec<JointSpec> {
-    LEARNED_JOINT_NAMES
-        .iter()
-        .enumerate()
-        .map(|(i, name)| {
-            let (lo, hi) = ARM_JOINT_LIMITS_DEG[i % 6];
-            JointSpec {
-                name: (*name).to_owned(),
-                min_rad: lo.to_radians(),
-                max_rad: hi.to_radians(),
-            }
-        })
-        .collect()
+    torobo_model::learned_joints()
 }
 
 /// How the files of a data set were made.
@@ -74,16 +44,45 @@ pub struct Provenance {
     pub version: String,
 }
 
-/// One learned joint: its name (the CSV column) and limits in radians.
+pub use hri_common::JointSpec;
+
+/// A `[[joints]]` table of `manifest.toml`: a [`JointSpec`] with the unit in its keys.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct JointSpec {
-    /// Joint name as used by the robot's driver, e.g. `left_arm/joint_2`.
-    pub name: String,
-    /// Lower limit, rad.
-    pub min_rad: f64,
-    /// Upper limit, rad.
-    pub max_rad: f64,
+struct ManifestJoint {
+    name: String,
+    min_rad: f64,
+    max_rad: f64,
+}
+
+/// `Manifest::joints` as `[[joints]]` tables of [`ManifestJoint`].
+mod manifest_joints {
+    use super::{JointSpec, ManifestJoint};
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub(super) fn serialize<S: Serializer>(joints: &[JointSpec], s: S) -> Result<S::Ok, S::Error> {
+        let rows: Vec<ManifestJoint> = joints
+            .iter()
+            .map(|j| ManifestJoint {
+                name: j.name.clone(),
+                min_rad: j.min,
+                max_rad: j.max,
+            })
+            .collect();
+        rows.serialize(s)
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<JointSpec>, D::Error> {
+        let rows = Vec::<ManifestJoint>::deserialize(d)?;
+        Ok(rows
+            .into_iter()
+            .map(|j| JointSpec {
+                name: j.name,
+                min: j.min_rad,
+                max: j.max_rad,
+            })
+            .collect())
+    }
 }
 
 /// One sequence file and its primitive label.
@@ -109,7 +108,9 @@ pub struct Manifest {
     pub rate_hz: f64,
     /// How the files were made.
     pub provenance: Provenance,
-    /// The learned joints in the network's order, with the limits of the softmax code.
+    /// The learned joints in the network's order, with the limits of the softmax code
+    /// (`[[joints]]` tables with `name`, `min_rad`, `max_rad`).
+    #[serde(with = "manifest_joints")]
     pub joints: Vec<JointSpec>,
     /// The sequence files in order.
     pub sequences: Vec<SequenceEntry>,
@@ -151,10 +152,10 @@ impl Manifest {
             if !names.insert(j.name.as_str()) {
                 return Err(bad(format!("joints[{i}]: joint '{}' listed twice", j.name)));
             }
-            if !(j.min_rad.is_finite() && j.max_rad.is_finite() && j.min_rad < j.max_rad) {
+            if !(j.min.is_finite() && j.max.is_finite() && j.min < j.max) {
                 return Err(bad(format!(
                     "joints[{i}] ({}): limits [{}, {}] must be finite with min < max",
-                    j.name, j.min_rad, j.max_rad
+                    j.name, j.min, j.max
                 )));
             }
         }
@@ -198,7 +199,7 @@ impl Manifest {
 
     /// Joint limits as (min, max) pairs, rad.
     pub fn joint_limits(&self) -> Vec<(f64, f64)> {
-        self.joints.iter().map(|j| (j.min_rad, j.max_rad)).collect()
+        self.joints.iter().map(|j| (j.min, j.max)).collect()
     }
 }
 
@@ -404,15 +405,15 @@ impl Dataset {
                             text: v.to_string(),
                         });
                     }
-                    if v < spec.min_rad || v > spec.max_rad {
+                    if v < spec.min || v > spec.max {
                         return Err(DatasetError::OutOfLimits {
                             path,
                             line,
                             column: j + 1,
                             joint: spec.name.clone(),
                             value: v,
-                            min: spec.min_rad,
-                            max: spec.max_rad,
+                            min: spec.min,
+                            max: spec.max,
                         });
                     }
                 }
