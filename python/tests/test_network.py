@@ -201,7 +201,17 @@ def test_progress_exception_stops_the_job(tmp_path, dataset):
     assert s["finished"] and s["epoch"] == 100
 
 
-def test_keyboard_interrupt_leaves_a_resumable_run(tmp_path, dataset):
+@pytest.fixture
+def ctrl_c_handler():
+    """Python's own SIGINT handler, as in an interactive session: a process started in the
+    background by a non-interactive shell inherits SIGINT ignored, and Python then installs no
+    handler, so Ctrl-C would do nothing at all."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
+def test_keyboard_interrupt_leaves_a_resumable_run(tmp_path, dataset, ctrl_c_handler):
     cfg = {"train": {"epochs": 300, "seed": 5, "log_every": 25, "checkpoint_every": 50}}
     whole = ph.train(cfg, dataset, tmp_path / "whole", profile="flex")
 
@@ -274,6 +284,8 @@ def test_ctrl_c_from_outside_stops_at_a_checkpoint(tmp_path, dataset):
 
     out = tmp_path / "run"
     script = (
+        "import signal\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         "import pvrnn_hri as ph\n"
         f"ph.train({{'train': {{'epochs': 1000000, 'seed': 2, 'log_every': 20, "
         f"'checkpoint_every': 20}}}}, {str(DATASET)!r}, {str(out)!r}, profile='rigid')\n"
