@@ -384,7 +384,11 @@ fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, String> {
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RecordError> {
     pvrnn_core::fileio::write_atomic(path, bytes).map_err(|e| RecordError::Io {
         path: path.to_path_buf(),
-        msg: e.to_string(),
+        // The bare cause: RecordError::Io names the file.
+        msg: match e {
+            pvrnn_core::fileio::FileError::Io { source, .. } => source.to_string(),
+            other => other.to_string(),
+        },
     })
 }
 

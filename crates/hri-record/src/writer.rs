@@ -3,17 +3,18 @@
 //! records, in LZ4-compressed chunks with the summary section readers use to seek. A writer
 //! thread per file does the chunking, compression and I/O.
 //!
-//! The file is written to a temporary file beside its destination and renamed onto it by
-//! [`McapFile::finish`]: a reader never sees a half-written recording, and an unfinished one
-//! (an error, a panic, an interrupted run) leaves no file behind.
+//! The file is written atomically ([`hri_common::AtomicFile`]): to a temporary file beside its
+//! destination, synced and renamed onto it by [`McapFile::finish`]. A reader never sees a
+//! half-written recording, and an unfinished one (an error, a panic, an interrupted run) leaves
+//! no file behind.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::BufWriter;
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
+use hri_common::{strip_path, AtomicFile};
 use serde::Serialize;
 
 use crate::msg::{append_cdr, JointState, JointStateCdr, RosMessage, Time};
@@ -73,7 +74,7 @@ enum Cmd {
     Drain(mpsc::Sender<()>),
 }
 
-type McapWriter = mcap::Writer<BufWriter<File>>;
+type McapWriter = mcap::Writer<BufWriter<AtomicFile>>;
 
 /// The writer thread: applies the commands to the MCAP writer (chunking, CRC, LZ4 and file
 /// I/O happen here, off the control loop) and returns spent batches for reuse. On the first
@@ -151,7 +152,6 @@ pub struct McapFile {
     worker: Option<std::thread::JoinHandle<Result<McapWriter, String>>>,
     spent: mpsc::Receiver<Batch>,
     batch: Batch,
-    tmp: Option<tempfile::TempPath>,
     dst: PathBuf,
 }
 
@@ -163,7 +163,7 @@ impl std::fmt::Debug for McapFile {
 
 impl Drop for McapFile {
     /// An unfinished recording: the writer thread is stopped and joined, the temporary file
-    /// removed.
+    /// removed (with the [`AtomicFile`] the writer owns).
     fn drop(&mut self) {
         self.tx.take();
         if let Some(h) = self.worker.take() {
@@ -175,20 +175,11 @@ impl Drop for McapFile {
 impl McapFile {
     /// Starts a recording that [`McapFile::finish`] will move to `dst` (its folder must exist).
     pub fn create(dst: &Path) -> Result<McapFile, RecordError> {
-        let dir = match dst.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
         let io = |e: std::io::Error| RecordError::Io {
             path: dst.to_path_buf(),
-            msg: e.to_string(),
+            msg: strip_path(e).to_string(),
         };
-        let tmp = tempfile::Builder::new()
-            .prefix(".recording-")
-            .suffix(".mcap.tmp")
-            .tempfile_in(&dir)
-            .map_err(io)?;
-        let (file, path) = tmp.into_parts();
+        let file = AtomicFile::create(dst).map_err(io)?;
         let opts = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("pvrnn-hri hri-record ", env!("CARGO_PKG_VERSION")))
@@ -208,7 +199,6 @@ impl McapFile {
             worker: Some(worker),
             spent,
             batch: Batch::default(),
-            tmp: Some(path),
             dst: dst.to_path_buf(),
         })
     }
@@ -417,8 +407,8 @@ impl McapFile {
         }))
     }
 
-    /// Writes the pending messages and the summary, syncs the file and renames it onto the
-    /// destination.
+    /// Writes the pending messages and the summary, syncs the file, renames it onto the
+    /// destination and syncs the folder ([`AtomicFile::commit`]).
     pub fn finish(mut self) -> Result<PathBuf, RecordError> {
         self.flush()?;
         self.tx.take();
@@ -439,15 +429,9 @@ impl McapFile {
             path: dst.clone(),
             msg: e.error().to_string(),
         })?;
-        file.sync_all().map_err(|e| RecordError::Io {
+        file.commit().map_err(|e| RecordError::Io {
             path: dst.clone(),
-            msg: e.to_string(),
-        })?;
-        drop(file);
-        let tmp = self.tmp.take().expect("temp path present until finish");
-        tmp.persist(&dst).map_err(|e| RecordError::Io {
-            path: dst.clone(),
-            msg: e.error.to_string(),
+            msg: strip_path(e).to_string(),
         })?;
         Ok(dst)
     }
@@ -465,6 +449,29 @@ mod tests {
     use super::*;
     use crate::msg::{JointState, StringMsg};
     use crate::read::Recording;
+
+    /// A finished recording is readable like any file written by `File::create` (not the
+    /// owner-only mode of a temporary file); a missing folder is named once.
+    #[test]
+    fn the_recording_gets_a_plain_mode_and_a_missing_folder_is_named_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let dst = dir.path().join("r.mcap");
+        McapFile::create(&dst).unwrap().finish().unwrap();
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let plain = dir.path().join("plain");
+            std::fs::File::create(&plain).unwrap();
+            let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode(&dst), mode(&plain));
+        }
+        let missing = dir.path().join("no/r.mcap");
+        let e = McapFile::create(&missing).unwrap_err().to_string();
+        let shown = missing.display().to_string();
+        assert!(e.starts_with(&format!("{shown}: ")), "{e}");
+        assert_eq!(e.matches(&shown).count(), 1, "{e}");
+        assert!(e.ends_with("does not exist"), "{e}");
+    }
 
     /// Several batches (2.2 MB, about 8 x [`BATCH_BYTES`]) on two channels, a channel added and a
     /// metadata record written between them after a drain: every message reads back, in order, unchanged.
