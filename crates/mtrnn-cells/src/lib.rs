@@ -7,9 +7,8 @@
 
 mod cell;
 pub mod config;
-pub mod export;
 pub mod generate;
-pub mod model_file;
+pub mod io;
 pub mod network;
 pub mod regressor;
 pub mod train;
@@ -18,6 +17,7 @@ pub mod workspace;
 
 pub use config::{ConfigError, GradientMode, LayerConfig, NetworkConfig, PriorMode};
 pub use generate::{generate_with_intention, GenState, Generated, Generator, Latent, Source};
+pub use io::{model_file, safetensors as export};
 pub use network::{AVars, Network};
 pub use regressor::{ErPass, RegressError, Regressor, RegressorConfig, StepOutput};
 pub use train::{TrainConfig, TrainError, Trainer, TrainerState};
