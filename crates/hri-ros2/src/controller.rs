@@ -30,12 +30,14 @@
 
 use std::time::Instant;
 
+use hri_common::ConfigError;
 use hybrid_ctrl::laws::safe_target;
 use hybrid_ctrl::{
-    Controller, ControllerConfig, JointMode, TickInput, TorqueAverager, N_JOINTS, N_LEARNED,
+    Controller, ControllerConfig, CtrlError, JointMode, TickInput, TorqueAverager, N_JOINTS,
+    N_LEARNED,
 };
 use serde::{Deserialize, Serialize};
-use torobo_model::{rnea, Data, Model, Plant, PlantConfig};
+use torobo_model::{rnea, Data, Model, Plant, PlantConfig, PlantError};
 
 use crate::joints::{arm_joint_names, torobo_joint_names, JointMap, MessageError, Needs, Sample};
 use crate::msg::{Float64MultiArray, Header, JointState, StringMsg, Time};
@@ -127,19 +129,18 @@ impl Default for ControllerNodeConfig {
 }
 
 impl ControllerNodeConfig {
-    /// Checks every value; the error names the key.
+    /// Checks every value; the error ([`Ros2Error::ConfigValue`]) names the key, nested keys
+    /// with their table (`controller.tau_th[9]`, `plant_model.viscous`).
     pub fn validate(&self) -> Result<(), Ros2Error> {
-        self.controller
-            .validate()
-            .map_err(|e| Ros2Error::config("controller", e.to_string()))?;
+        self.controller.validate().map_err(|e| match e {
+            CtrlError::Config { source, .. } => source.within("controller"),
+            other => ConfigError::new("controller", other, "must be a valid controller config"),
+        })?;
         let pos = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Ros2Error::config(
-                    key,
-                    format!("{v} must be finite and > 0"),
-                ))
+                Err(ConfigError::new(key, v, "must be finite and > 0"))
             }
         };
         pos("stale_timeout_s", self.stale_timeout_s)?;
@@ -147,14 +148,18 @@ impl ControllerNodeConfig {
         pos("network_period_s", self.network_period_s)?;
         pos("theta_net_wait_s", self.theta_net_wait_s)?;
         if !(self.network_start_s.is_finite() && self.network_start_s >= 0.0) {
-            return Err(Ros2Error::config(
+            return Err(ConfigError::new(
                 "network_start_s",
-                format!("{} must be finite and >= 0", self.network_start_s),
-            ));
+                self.network_start_s,
+                "must be finite and >= 0",
+            )
+            .into());
         }
         if let Some(p) = &self.plant_model {
-            p.validate(N_JOINTS)
-                .map_err(|e| Ros2Error::config("plant_model", e.to_string()))?;
+            p.validate(N_JOINTS).map_err(|e| match e {
+                PlantError::Config(source) => source.within("plant_model"),
+                other => ConfigError::new("plant_model", other, "must be a valid plant config"),
+            })?;
         }
         Ok(())
     }
@@ -823,6 +828,44 @@ mod tests {
             }
         }
         outs
+    }
+
+    #[test]
+    fn config_errors_name_the_nested_key() {
+        let err = |f: &dyn Fn(&mut ControllerNodeConfig)| {
+            let mut c = ControllerNodeConfig::default();
+            f(&mut c);
+            match c.validate() {
+                Err(Ros2Error::ConfigValue(e)) => e,
+                other => panic!("{other:?}"),
+            }
+        };
+        let e = err(&|c| c.controller.delta[3] = 2.0);
+        assert_eq!(
+            e,
+            ConfigError::new("controller.delta[3]", 2, "must be a finite value in (0, 1]")
+        );
+        let e = err(&|c| c.stale_timeout_s = 0.0);
+        assert_eq!(
+            Ros2Error::from(e).to_string(),
+            "ros2 config: `stale_timeout_s` = 0: must be finite and > 0"
+        );
+        let e = err(&|c| c.network_start_s = -1.0);
+        assert_eq!(
+            e.to_string(),
+            "`network_start_s` = -1: must be finite and >= 0"
+        );
+        let e = err(&|c| {
+            c.plant_model = Some(PlantConfig {
+                servo_damping: f64::NAN,
+                ..PlantConfig::default()
+            })
+        });
+        assert_eq!(
+            e,
+            ConfigError::new("plant_model.servo_damping", "NaN", "must be finite and > 0")
+        );
+        assert!(ControllerNodeConfig::default().validate().is_ok());
     }
 
     #[test]

@@ -19,6 +19,10 @@ pub enum Ros2Error {
         /// Why it is invalid.
         message: String,
     },
+    /// A configuration value is out of range: the workspace's one shape of a config error,
+    /// naming the key and the value.
+    #[error("ros2 config: {0}")]
+    ConfigValue(#[from] hri_common::ConfigError),
     /// A library component rejected its configuration or failed while running.
     #[error("ros2 {component}: {message}")]
     Component {
