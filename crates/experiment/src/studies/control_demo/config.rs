@@ -1,0 +1,145 @@
+//! The demo's fixed reference, timing and human, the interaction conditions, the error and
+//! the per-condition summary.
+
+use std::f64::consts::PI;
+use std::path::PathBuf;
+
+use hybrid_ctrl::CtrlError;
+use torobo_model::{ModelError, PlantError};
+
+use crate::io::run::RunError;
+use crate::plot::PlotError;
+use crate::sim::control_loop::LoopError;
+
+/// Elbow reference: centre, rad.
+pub const REF_CENTRE: f64 = 0.8;
+
+/// Elbow reference: amplitude, rad.
+pub const REF_AMPLITUDE: f64 = 0.4;
+
+/// Elbow reference: frequency, Hz.
+pub const REF_FREQUENCY_HZ: f64 = 0.2;
+
+/// Plotted duration after the start-up calibration, s.
+pub const DURATION_S: f64 = 15.0;
+
+/// The person takes hold of the wrist, s.
+pub const PUSH_ON_S: f64 = 5.0;
+
+/// The person lets go, s.
+pub const PUSH_OFF_S: f64 = 10.0;
+
+/// Grip ramp (on and off), s.
+pub const GRIP_RAMP_S: f64 = 0.3;
+
+/// The person's stiffness toward the angle they want, N m/rad (at the elbow).
+pub const HUMAN_STIFFNESS: f64 = 6.0;
+
+/// The person's damping, N m s/rad.
+pub const HUMAN_DAMPING: f64 = 0.2;
+
+/// Largest elbow torque the person applies, N m.
+pub const HUMAN_MAX_TORQUE: f64 = 1.5;
+
+/// Congruent person: phase lead over the robot's reference, s.
+pub const CONGRUENT_LEAD_S: f64 = 0.4;
+
+/// Congruent person: amplitude of the wanted motion, rad.
+pub const CONGRUENT_AMPLITUDE: f64 = 0.5;
+
+/// What the person wants relative to the robot's reference.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Interaction {
+    /// The same motion, slightly ahead and wider: the push helps.
+    Congruent,
+    /// The mirrored motion (anti-phase): the push opposes.
+    Incongruent,
+}
+
+impl Interaction {
+    /// File-name tag.
+    pub fn name(self) -> &'static str {
+        match self {
+            Interaction::Congruent => "congruent",
+            Interaction::Incongruent => "incongruent",
+        }
+    }
+
+    /// The elbow angle the person wants at time t, rad.
+    pub fn wanted(self, t: f64) -> f64 {
+        let w = 2.0 * PI * REF_FREQUENCY_HZ;
+        match self {
+            Interaction::Congruent => {
+                REF_CENTRE + CONGRUENT_AMPLITUDE * (w * (t + CONGRUENT_LEAD_S)).sin()
+            }
+            Interaction::Incongruent => REF_CENTRE - REF_AMPLITUDE * (w * t).sin(),
+        }
+    }
+}
+
+/// Errors of the demo.
+#[derive(Debug, thiserror::Error)]
+pub enum ControlDemoError {
+    /// The robot model could not be built.
+    #[error("control demo: robot model: {0}")]
+    Model(#[from] ModelError),
+    /// The plant rejected a configuration or diverged.
+    #[error("control demo: plant: {0}")]
+    Plant(#[from] PlantError),
+    /// The controller rejected its configuration.
+    #[error("control demo: controller: {0}")]
+    Ctrl(#[from] CtrlError),
+    /// A figure could not be drawn or written.
+    #[error("control demo: {0}")]
+    Plot(#[from] PlotError),
+    /// A CSV could not be written.
+    #[error("control demo: {0}")]
+    Csv(#[from] RunError),
+    /// The closed loop failed.
+    #[error("control demo: {0}")]
+    Loop(#[from] LoopError),
+    /// A recording could not be written (`docs/recordings.md`).
+    #[error("control demo: {0}")]
+    Record(#[from] hri_record::RecordError),
+}
+
+/// Numbers of one condition (elbow only).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConditionSummary {
+    /// The interaction.
+    pub interaction: Interaction,
+    /// The figure (PNG).
+    pub png: PathBuf,
+    /// The figure (SVG).
+    pub svg: PathBuf,
+    /// The traces.
+    pub csv: PathBuf,
+    /// RMS of theta_hat - theta_net without the person (after the first second), rad.
+    pub rms_free: f64,
+    /// Largest |tau_ext_hat| without the person, N m.
+    pub max_tau_ext_free: f64,
+    /// Share of the grip time the elbow was compliant.
+    pub compliant_share: f64,
+    /// Mean |elbow torque| the person applied while holding, N m.
+    pub mean_human_torque: f64,
+    /// Largest |theta_hat - theta_net| while held, rad.
+    pub max_deviation_held: f64,
+    /// Active <-> compliant switches of the elbow while held.
+    pub switches_held: usize,
+    /// RMS of tau_ext_hat - the person's elbow torque while held (after the grip ramp), N m.
+    pub estimate_rms_error_held: f64,
+}
+
+/// One sample per controller period.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Sample {
+    pub(super) t: f64,
+    pub(super) theta_net: f64,
+    pub(super) theta_hat: f64,
+    pub(super) theta_star: f64,
+    pub(super) tau_ext_hat: f64,
+    pub(super) tau_human: f64,
+    pub(super) wanted: f64,
+    pub(super) grip: f64,
+    pub(super) compliant: bool,
+}

@@ -1,0 +1,118 @@
+//! Running the demo: every condition, the summaries, the figure and the run directory.
+
+use std::path::Path;
+
+use hybrid_ctrl::{ControllerConfig, N_LEARNED, RIGHT_ELBOW};
+
+use super::config::{ConditionSummary, ControlDemoError, Interaction};
+use super::output::{figure, summarise};
+use super::simulate::simulate;
+use crate::io::run::{write_csv_table, RunError};
+use crate::sim::record::{RecordPlan, TrialSelection};
+
+/// Run both conditions with the default controller configuration, write
+/// `fig7_<condition>.png|svg|csv` into `out_dir`, return the numbers.
+pub fn run_control_demo(
+    out_dir: &Path,
+    seed: u64,
+) -> Result<Vec<ConditionSummary>, ControlDemoError> {
+    run_control_demo_with(out_dir, seed, &ControllerConfig::default())
+}
+
+/// [`run_control_demo`] with a given controller configuration (e.g. loaded from TOML).
+pub fn run_control_demo_with(
+    out_dir: &Path,
+    seed: u64,
+    cfg: &ControllerConfig,
+) -> Result<Vec<ConditionSummary>, ControlDemoError> {
+    run_control_demo_recorded(out_dir, seed, cfg, None)
+}
+
+/// [`run_control_demo_with`], recording each condition as `<record>/control_demo_<condition>.mcap`
+/// when `record` is given (`docs/recordings.md`; no network channels: the reference is fixed).
+pub fn run_control_demo_recorded(
+    out_dir: &Path,
+    seed: u64,
+    cfg: &ControllerConfig,
+    record: Option<&Path>,
+) -> Result<Vec<ConditionSummary>, ControlDemoError> {
+    let plan = record.map(|d| RecordPlan::new(d, TrialSelection::all()));
+    if let Some(p) = &plan {
+        p.create_dir()?;
+    }
+    std::fs::create_dir_all(out_dir).map_err(|source| RunError::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
+    let tau_th = cfg.tau_th[RIGHT_ELBOW];
+    let mut summaries = Vec::with_capacity(2);
+    for (i, interaction) in [Interaction::Congruent, Interaction::Incongruent]
+        .into_iter()
+        .enumerate()
+    {
+        let mut probe = match &plan {
+            Some(p) => {
+                let mut meta = std::collections::BTreeMap::new();
+                meta.insert("study".to_string(), "control-demo".to_string());
+                meta.insert("condition".to_string(), interaction.name().to_string());
+                meta.insert("seed".to_string(), seed.wrapping_add(i as u64).to_string());
+                meta.insert(
+                    "manifest".to_string(),
+                    serde_json::to_string(cfg).expect("a config serialises"),
+                );
+                Some(p.start(
+                    &format!("control_demo_{}", interaction.name()),
+                    N_LEARNED,
+                    meta,
+                )?)
+            }
+            None => None,
+        };
+        let samples = simulate(
+            interaction,
+            seed.wrapping_add(i as u64),
+            cfg,
+            probe.as_mut(),
+        )?;
+        if let Some(p) = probe {
+            p.finish()?;
+        }
+        let stem = out_dir.join(format!("fig7_{}", interaction.name()));
+        let saved = figure(interaction, &samples, tau_th).save(&stem)?;
+        let csv = stem.with_extension("csv");
+        let headers = [
+            "t_s",
+            "theta_net_rad",
+            "theta_hat_rad",
+            "theta_star_rad",
+            "tau_ext_hat_nm",
+            "tau_human_nm",
+            "wanted_rad",
+            "grip",
+            "compliant",
+        ];
+        write_csv_table(
+            &csv,
+            &headers,
+            samples.iter().map(|x| {
+                [
+                    x.t,
+                    x.theta_net,
+                    x.theta_hat,
+                    x.theta_star,
+                    x.tau_ext_hat,
+                    x.tau_human,
+                    x.wanted,
+                    x.grip,
+                    f64::from(u8::from(x.compliant)),
+                ]
+            }),
+        )?;
+        summaries.push(summarise(
+            interaction,
+            &samples,
+            (saved.png, saved.svg, csv),
+        ));
+    }
+    Ok(summaries)
+}

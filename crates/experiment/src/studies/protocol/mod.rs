@@ -1,0 +1,31 @@
+//! The interaction protocol of the paper (spec sections 8 and 9, Tables II and III, Fig. 8): for
+//! each cognitive profile, each of the 6 pairings of the robot's intention `i` with the human's
+//! target `h != i`, and trials 1 to 3, one trial of 300 network steps in closed loop:
+//!
+//! ```text
+//! every 250 ms   Regressor.step(theta_hat)                   -> theta_net (12 arm joints)
+//!                Human.observe(theta_hat)                    (phase lock)
+//! every 10 ms    ControlLoop.period(theta_net)               hybrid controller, M_inter
+//! every 1 ms     Human.act -> wrist wrenches; planner, servo, physics, sensors
+//! ```
+//!
+//! plus a "Simulation" trial per pairing with no human, the target primitive played back as the
+//! regressor's evidence. The regression observer classifies `theta_net` and the measured
+//! posture `theta_hat` at every network step: `p(I)` and `p(B)` are the fractions of steps
+//! classified as the human's target; `E_t` is the summed `|tau_ext_hat|` over the 12 arm joints.
+//!
+//! Documentation: `docs/protocol.md`.
+
+mod config;
+mod figure;
+mod output;
+mod run;
+mod trace;
+mod trial;
+
+pub use crate::paper::NETWORK_HZ;
+pub use crate::paper::{PAIRINGS, PAPER_EFFORT, PAPER_TABLE2};
+pub use config::ProtocolConfig;
+pub use run::{run_protocol, run_protocol_recorded, ProtocolReport};
+pub use trace::{trial_seed, StepRecord, TrialKind, TrialSpec, TrialSummary, TrialTrace};
+pub use trial::{run_trial, run_trial_recorded, Trial};

@@ -1,0 +1,141 @@
+//! What one trial is and records: its kind, spec, seed and start posture, the per-step
+//! record and the trace with its summary.
+
+use hybrid_ctrl::{N_HELD, N_JOINTS, N_LEARNED};
+use serde::{Deserialize, Serialize};
+
+/// Who drives the regressor's evidence in a trial.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum TrialKind {
+    /// The simulated human leads toward the target; the evidence is the measured posture.
+    Human,
+    /// No human; the target primitive is played back as the evidence (Table II "Simulation").
+    Playback,
+}
+
+/// One network step of a trial.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepRecord {
+    /// Network output for the next step, rad (12).
+    pub theta_net: [f64; N_LEARNED],
+    /// Measured arm posture the step started from, rad (12).
+    pub theta_hat: [f64; N_LEARNED],
+    /// Observer class of `theta_net`.
+    pub class_net: usize,
+    /// Observer class of `theta_hat`.
+    pub class_hat: usize,
+    /// `E_t`: sum over the 12 arm joints of `|tau_ext_hat|` at the step, N m.
+    pub effort: f64,
+    /// Arm joints in the compliant scheme at the step.
+    pub compliant: usize,
+    /// Mean summed force magnitude of the human's two hands over the step, N.
+    pub human_force: f64,
+    /// Whether the window was regressed at this step.
+    pub regressed: bool,
+}
+
+/// One trial: its identity and its steps.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrialTrace {
+    /// Profile index into [`PROFILES`](crate::paper::PROFILES).
+    pub profile: usize,
+    /// Pairing index into [`PAIRINGS`](super::PAIRINGS).
+    pub pairing: usize,
+    /// Trial index 1..=3, or 0 for the playback simulation.
+    pub trial: usize,
+    /// The trial's seed.
+    pub seed: u64,
+    /// The steps.
+    pub steps: Vec<StepRecord>,
+}
+
+/// Summary numbers of one trial.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TrialSummary {
+    /// p(I): fraction of steps whose `theta_net` is classified as the target.
+    pub p_i: f64,
+    /// p(B): fraction of steps whose `theta_hat` is classified as the target.
+    pub p_b: f64,
+    /// Mean of `E_t` over the steps, N m.
+    pub effort_mean: f64,
+    /// Standard deviation of `E_t` over the steps, N m.
+    pub effort_sd: f64,
+    /// Mean share of arm joints in the compliant scheme.
+    pub compliant_share: f64,
+    /// p(I) over the steps after the first `from` ([`TrialTrace::summary_from`]; a playback
+    /// trial's preroll), NaN if there are none.
+    pub p_i_after: f64,
+    /// p(B) over the steps after the first `from`, NaN if there are none.
+    pub p_b_after: f64,
+}
+
+impl TrialTrace {
+    /// The trial's p(I), p(B) and effort statistics for the target class `target`.
+    pub fn summary(&self, target: usize) -> TrialSummary {
+        self.summary_from(target, 0)
+    }
+
+    /// [`TrialTrace::summary`], with `p_i_after` and `p_b_after` counted over the steps after
+    /// the first `from` (the preroll of a playback trial).
+    pub fn summary_from(&self, target: usize, from: usize) -> TrialSummary {
+        let after = &self.steps[from.min(self.steps.len())..];
+        let frac_after = |f: &dyn Fn(&StepRecord) -> bool| {
+            if after.is_empty() {
+                f64::NAN
+            } else {
+                after.iter().filter(|s| f(s)).count() as f64 / after.len() as f64
+            }
+        };
+        let n = self.steps.len().max(1) as f64;
+        let frac =
+            |f: &dyn Fn(&StepRecord) -> bool| self.steps.iter().filter(|s| f(s)).count() as f64 / n;
+        let mean = self.steps.iter().map(|s| s.effort).sum::<f64>() / n;
+        let var = self
+            .steps
+            .iter()
+            .map(|s| (s.effort - mean).powi(2))
+            .sum::<f64>()
+            / n;
+        TrialSummary {
+            p_i: frac(&|s| s.class_net == target),
+            p_b: frac(&|s| s.class_hat == target),
+            effort_mean: mean,
+            effort_sd: var.sqrt(),
+            compliant_share: self.steps.iter().map(|s| s.compliant as f64).sum::<f64>()
+                / (n * N_LEARNED as f64),
+            p_i_after: frac_after(&|s| s.class_net == target),
+            p_b_after: frac_after(&|s| s.class_hat == target),
+        }
+    }
+}
+
+/// The seed of a trial: distinct for every (base seed, profile, pairing, trial).
+pub fn trial_seed(base: u64, profile: usize, pairing: usize, trial: usize) -> u64 {
+    base.wrapping_mul(1_000_003)
+        .wrapping_add((profile * 100 + pairing * 10 + trial) as u64)
+}
+
+/// The robot's start posture: the intention's first posture on the arms, the controller's held
+/// reference on the torso and head.
+pub(super) fn start_posture(first: &[f64], held: &[f64; N_HELD]) -> [f64; N_JOINTS] {
+    let mut q = [0.0; N_JOINTS];
+    q[..N_LEARNED].copy_from_slice(&first[..N_LEARNED]);
+    q[N_LEARNED..].copy_from_slice(held);
+    q
+}
+
+/// What a trial is: who intends what, who wants what, which trial, which seed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TrialSpec {
+    /// The robot's intention, an index into the model's sequences.
+    pub intention: usize,
+    /// The human's (or the playback's) target, an index into the primitives (the observer's
+    /// label order).
+    pub target: usize,
+    /// Human or playback.
+    pub kind: TrialKind,
+    /// Trial index 1..=3 (the human's learning schedule); 0 for the playback simulation.
+    pub trial: usize,
+    /// Seed of the plant's noise, the regressor's noise and the human's tremor.
+    pub seed: u64,
+}

@@ -1,0 +1,154 @@
+//! The study's options: the intentions, the preroll and its bounds, the regression's `w`,
+//! the primitives' names.
+
+use crate::error::Error;
+use crate::paper::PROFILES;
+use mtrnn_cells::regressor::RegressorConfig;
+use serde::{Deserialize, Serialize};
+
+/// The intention of every simulated run (spec section 9, Fig. 6).
+pub const INTENTION: &str = "B";
+
+/// The evidence primitives played back, in order.
+pub const EVIDENCE: [&str; 3] = ["A", "B", "C"];
+
+/// Generation steps of the left column of Fig. 6.
+pub const GENERATION_STEPS: usize = 90;
+
+/// The meta-prior `w` of both layers during error regression.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RegressW {
+    /// The spec's 1e-5 for every profile (section 4).
+    Spec,
+    /// Each profile's training `w` ([`PROFILES`]), a sensitivity check.
+    Training,
+    /// One value for every profile.
+    Fixed(f64),
+}
+
+impl RegressW {
+    /// The `w` of profile `p` (index into [`PROFILES`]).
+    pub fn of_profile(self, p: usize) -> f64 {
+        match self {
+            RegressW::Spec => RegressorConfig::default().w,
+            RegressW::Training => PROFILES[p].1,
+            RegressW::Fixed(w) => w,
+        }
+    }
+}
+
+/// The default preroll of the simulation study and of the protocol's Simulation row \[D\]
+/// (`docs/decisions.md`): the evidence is the intention's own recording for the first 20
+/// regressor calls, so the first regression window holds the intention's postures and the
+/// evidence changes as regression starts.
+pub const DEFAULT_PREROLL: usize = 20;
+
+/// Largest accepted preroll (a typo guard; runs are 300 steps in the paper).
+pub const MAX_PREROLL: usize = 100_000;
+
+/// Which (intention, evidence) pairs the simulation study runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Intentions {
+    /// Intention B against evidence A, B and C (the paper's Fig. 6 and the study so far).
+    #[serde(alias = "B")]
+    B,
+    /// All 6 ordered pairs (i, h), i != h, of A, B, C (the "Sim row" of Table II).
+    All,
+}
+
+impl Intentions {
+    /// The pairs `(intention, evidence)`, indices into [`EVIDENCE`]; for `All` in the
+    /// protocol's order (AB, AC, BA, BC, CA, CB).
+    pub fn pairs(self) -> Vec<(usize, usize)> {
+        match self {
+            Intentions::B => (0..EVIDENCE.len()).map(|h| (1, h)).collect(),
+            Intentions::All => (0..EVIDENCE.len())
+                .flat_map(|i| {
+                    (0..EVIDENCE.len())
+                        .filter(move |&h| h != i)
+                        .map(move |h| (i, h))
+                })
+                .collect(),
+        }
+    }
+}
+
+impl std::str::FromStr for Intentions {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "B" | "b" => Ok(Intentions::B),
+            "all" => Ok(Intentions::All),
+            _ => Err(format!("intentions '{s}': expected B or all")),
+        }
+    }
+}
+
+/// Options of the simulation study ([`run_simulation_opts`](super::run_simulation_opts)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimOptions {
+    /// Regressor seeds `0..seeds` per (profile, pair).
+    pub seeds: u64,
+    /// Network steps (regressor calls) per run.
+    pub steps: usize,
+    /// The regression meta-prior.
+    pub regress_w: RegressW,
+    /// Calls during which the intention's own recording is played back (see
+    /// [`playback_posture`](super::playback_posture)).
+    pub preroll: usize,
+    /// The pairs run.
+    pub intentions: Intentions,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+impl Default for SimOptions {
+    /// 10 seeds, 300 steps, the spec's regression `w`, [`DEFAULT_PREROLL`], intention B, 2 threads.
+    fn default() -> Self {
+        Self {
+            seeds: 10,
+            steps: 300,
+            regress_w: RegressW::Spec,
+            preroll: DEFAULT_PREROLL,
+            intentions: Intentions::B,
+            threads: 2,
+        }
+    }
+}
+
+/// Checks a preroll against the run length; the error names `key`.
+pub fn validate_preroll(key: &str, preroll: usize, steps: usize) -> Result<(), String> {
+    if preroll > MAX_PREROLL {
+        return Err(format!("{key} = {preroll}: must be <= {MAX_PREROLL}"));
+    }
+    if preroll >= steps {
+        return Err(format!(
+            "{key} = {preroll}: must be smaller than the {steps} steps of a run (steps after the preroll are measured)"
+        ));
+    }
+    Ok(())
+}
+
+impl SimOptions {
+    /// Checks every value; the error names the option.
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.seeds == 0 || self.steps == 0 {
+            return Err(Error::value(
+                "simulation",
+                format!(
+                    "seeds = {}, steps = {}: both must be >= 1",
+                    self.seeds, self.steps
+                ),
+            ));
+        }
+        if self.threads == 0 || self.threads > 64 {
+            return Err(Error::value(
+                "simulation",
+                format!("threads = {}: must be in 1..=64", self.threads),
+            ));
+        }
+        validate_preroll("preroll", self.preroll, self.steps)
+            .map_err(|e| Error::value("simulation", e))
+    }
+}
