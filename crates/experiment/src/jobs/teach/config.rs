@@ -1,0 +1,228 @@
+//! The teaching config ([`TeachConfig`]): the demonstrator, defaults, the errors and the checks.
+
+use std::path::Path;
+
+use hybrid_ctrl::{ControllerConfig, CtrlError};
+use serde::{Deserialize, Serialize};
+use torobo_model::{Model, Plant, PlantConfig, PlantError};
+
+use crate::data::dataset::{Dataset, DatasetError};
+use crate::data::primitives;
+use crate::sim::control_loop::LoopError;
+use crate::sim::human::{HumanConfig, HumanError};
+
+/// Generator name recorded in the manifest.
+pub const GENERATOR: &str = "experiment::jobs::teach::teach_primitives";
+
+/// Seed of the committed `datasets/taught`.
+pub const DEFAULT_SEED: u64 = 1;
+
+/// Name of the report written next to the data set by [`run_teach`](super::run_teach).
+pub const REPORT_FILE: &str = "teach_report.json";
+
+/// Recorded angles are rounded to 1 / `PER_RAD` rad (1 micro-rad), as in `datasets/primitives`.
+pub(super) const PER_RAD: f64 = 1e6;
+
+/// Largest phase shift searched for the best alignment of recorded and designed motion, steps.
+pub(super) const MAX_SHIFT: i64 = 6;
+
+/// The demonstrator: the spec-8 human made firmer (the robot is fully compliant in `M_teach`,
+/// so a firm grip costs little force) and time-locked (it leads at its own tempo).
+pub fn demonstrator_default() -> HumanConfig {
+    HumanConfig {
+        stiffness: 150.0,
+        damping: 10.0,
+        max_force: 25.0,
+        joint_stiffness: [90.0, 90.0, 37.5, 37.5, 11.25, 11.25],
+        joint_damping: [3.0, 3.0, 1.2, 1.2, 0.3, 0.3],
+        rot_stiffness: 4.0,
+        rot_damping: 0.2,
+        max_torque: 4.0,
+        phase_lead_steps: [0.5; 3],
+        stiffness_gain: [1.0; 3],
+        tremor_sd: 0.2,
+        time_locked: true,
+        ..HumanConfig::default()
+    }
+}
+
+/// Configuration of the recording. Every key is optional in a file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TeachConfig {
+    /// Seed of the recording (plant sensor noise and model perturbation, demonstrator tremor),
+    /// one derived seed per primitive; `plant.seed` is replaced by it (1).
+    pub seed: u64,
+    /// Seed of the designed primitives [`run_teach`](super::run_teach) records
+    /// ([`primitives::DEFAULT_SEED`]).
+    pub designed_seed: u64,
+    /// Recorded network steps per primitive (90; spec section 7).
+    pub steps: usize,
+    /// Lead-in: the demonstrator guides this long before the recording starts, s; a whole
+    /// number of network steps (11.25 s = 45 steps: one cycle of B, 1.5 of A and C).
+    pub lead_in_s: f64,
+    /// The demonstrator ([`demonstrator_default`]).
+    pub demonstrator: HumanConfig,
+    /// The simulated robot.
+    pub plant: PlantConfig,
+    /// The controller (put in `M_teach`); `held_reference` is the torso/head posture.
+    pub controller: ControllerConfig,
+}
+
+impl Default for TeachConfig {
+    fn default() -> Self {
+        TeachConfig {
+            seed: DEFAULT_SEED,
+            designed_seed: primitives::DEFAULT_SEED,
+            steps: primitives::STEPS,
+            lead_in_s: 11.25,
+            demonstrator: demonstrator_default(),
+            plant: PlantConfig::default(),
+            controller: ControllerConfig::default(),
+        }
+    }
+}
+
+/// Errors of the recording.
+#[derive(Debug, thiserror::Error)]
+pub enum TeachError {
+    /// A recording could not be written (`docs/recordings.md`).
+    #[error("teach: {0}")]
+    Record(#[from] hri_record::RecordError),
+    /// A configuration value is out of range.
+    #[error("teach config: `{key}` = {value} is invalid: expected {expected}")]
+    Config {
+        /// The key (dotted for nested tables).
+        key: String,
+        /// The offending value.
+        value: String,
+        /// The accepted range.
+        expected: String,
+    },
+    /// A configuration file could not be read or parsed.
+    #[error("teach config {origin}: {message}")]
+    Parse {
+        /// File name or other origin.
+        origin: String,
+        /// The parser's or the file system's message.
+        message: String,
+    },
+    /// The controller configuration is invalid.
+    #[error("teach config: controller: {0}")]
+    Controller(#[from] CtrlError),
+    /// The plant configuration is invalid.
+    #[error("teach config: plant: {0}")]
+    Plant(#[from] PlantError),
+    /// The designed data set cannot be taught.
+    #[error("teach: designed data set `{name}`: {reason}")]
+    Designed {
+        /// Data-set name.
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The demonstrator could not be built.
+    #[error("teach: primitive {label}: demonstrator: {source}")]
+    Human {
+        /// Primitive label.
+        label: String,
+        /// The cause.
+        source: HumanError,
+    },
+    /// The closed loop failed (plant divergence, bad posture).
+    #[error("teach: primitive {label}: {source}")]
+    Loop {
+        /// Primitive label.
+        label: String,
+        /// The cause.
+        source: LoopError,
+    },
+    /// The recording is not a valid data set, or could not be written.
+    #[error("teach: {0}")]
+    Dataset(#[from] DatasetError),
+    /// The report could not be written.
+    #[error("teach: {path}: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+pub(super) fn bad(key: impl Into<String>, value: impl ToString, expected: &str) -> TeachError {
+    TeachError::Config {
+        key: key.into(),
+        value: value.to_string(),
+        expected: expected.into(),
+    }
+}
+
+impl TeachConfig {
+    /// Check every value; the error names the key (`demonstrator.*` for the demonstrator).
+    pub fn validate(&self) -> Result<(), TeachError> {
+        if !(2..=100_000).contains(&self.steps) {
+            return Err(bad("steps", self.steps, "an integer in [2, 100000]"));
+        }
+        if !(self.lead_in_s.is_finite() && (0.0..=600.0).contains(&self.lead_in_s)) {
+            return Err(bad(
+                "lead_in_s",
+                self.lead_in_s,
+                "a finite value in [0, 600] s",
+            ));
+        }
+        self.demonstrator.validate().map_err(|e| match e {
+            HumanError::Config {
+                key,
+                value,
+                expected,
+            } => bad(format!("demonstrator.{key}"), value, expected),
+            other => bad("demonstrator", other, "a valid human config"),
+        })?;
+        self.controller.validate()?;
+        Plant::new(Model::torobo(), self.plant.clone())?;
+        Ok(())
+    }
+
+    /// Parse a TOML table (every key optional) and validate it; `origin` names the file.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<TeachConfig, TeachError> {
+        let cfg: TeachConfig = toml::from_str(text).map_err(|e| TeachError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Read and parse a TOML file ([`TeachConfig::from_toml_str`]).
+    pub fn from_toml_file(path: &Path) -> Result<TeachConfig, TeachError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TeachError::Parse {
+            origin: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// One-line summary for the manifest.
+    pub(super) fn summary(&self, designed: &Dataset) -> String {
+        let d = &self.demonstrator;
+        format!(
+            "Primitives recorded by kinesthetic teaching in M_teach (spec section 7 [D]): a \
+             simulated demonstrator (time-locked {}; wrist K {} N/m, joint K {:?} N m/rad, max \
+             force {} N, lead {} steps, tremor {} N) guided the compliant robot along `{}` \
+             (seed {}) for a {} s lead-in, then the sensed arm angles were sampled at {} Hz; \
+             recording seed {}; docs/teaching.md",
+            d.time_locked,
+            d.stiffness,
+            d.joint_stiffness,
+            d.max_force,
+            d.phase_lead_steps[0],
+            d.tremor_sd,
+            designed.manifest.name,
+            designed.manifest.provenance.seed,
+            self.lead_in_s,
+            designed.rate_hz(),
+            self.seed,
+        )
+    }
+}

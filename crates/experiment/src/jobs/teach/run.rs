@@ -1,0 +1,166 @@
+//! Teaching every primitive: the data set, the report and the run directory.
+
+use std::path::Path;
+
+use hybrid_ctrl::N_LEARNED;
+
+use super::config::{bad, TeachConfig, TeachError, GENERATOR, REPORT_FILE};
+use super::record::{record_one, report_one};
+use super::report::TeachReport;
+use crate::data::dataset::SequenceEntry;
+use crate::data::dataset::{write_dataset, Dataset, Manifest, Provenance, Sequence};
+use crate::data::primitives;
+use crate::io::atomic::write_atomic;
+use crate::sim::record::{RecordPlan, TrialSelection};
+
+/// Records the three primitives by kinesthetic teaching: for each designed primitive of
+/// `designed` (the output of [`primitives::generate_primitives`]), a demonstrator guides the robot
+/// in `M_teach` along it; the sensed arm angles at the data set's rate (4 Hz), `cfg.steps` steps,
+/// are the recorded sequence. Deterministic from `cfg.seed`.
+pub fn teach_primitives(
+    designed: &Dataset,
+    cfg: &TeachConfig,
+) -> Result<(Dataset, TeachReport), TeachError> {
+    teach_primitives_recorded(designed, cfg, None)
+}
+
+/// [`teach_primitives`], recording each demonstration as `<record>/teach_<label>.mcap` when
+/// `record` is given (`docs/recordings.md`; no network channels: there is no network).
+pub fn teach_primitives_recorded(
+    designed: &Dataset,
+    cfg: &TeachConfig,
+    record: Option<&Path>,
+) -> Result<(Dataset, TeachReport), TeachError> {
+    cfg.validate()?;
+    let plan = record.map(|d| RecordPlan::new(d, TrialSelection::all()));
+    if let Some(p) = &plan {
+        p.create_dir()?;
+    }
+    let name = designed.manifest.name.clone();
+    let bad_designed = |reason: String| TeachError::Designed {
+        name: name.clone(),
+        reason,
+    };
+    if designed.n_joints() != N_LEARNED {
+        return Err(bad_designed(format!(
+            "{} joints, expected the {N_LEARNED} arm joints",
+            designed.n_joints()
+        )));
+    }
+    if designed.sequences.is_empty() || designed.steps() < 2 {
+        return Err(bad_designed(
+            "needs at least one sequence of at least 2 steps".into(),
+        ));
+    }
+    let rate = designed.rate_hz();
+    if (cfg.demonstrator.steps_per_s - rate).abs() > 1e-12 {
+        return Err(bad(
+            "demonstrator.steps_per_s",
+            cfg.demonstrator.steps_per_s,
+            &format!("the designed data set's rate, {rate} steps/s"),
+        ));
+    }
+    let ratio = cfg.controller.tick_rate_hz / rate;
+    if (ratio - ratio.round()).abs() > 1e-9 || ratio < 1.0 {
+        return Err(bad(
+            "controller.tick_rate_hz",
+            cfg.controller.tick_rate_hz,
+            &format!("a whole multiple of the data set's rate, {rate} Hz"),
+        ));
+    }
+    let lead = cfg.lead_in_s * rate;
+    if (lead - lead.round()).abs() > 1e-9 {
+        return Err(bad(
+            "lead_in_s",
+            cfg.lead_in_s,
+            &format!("a whole number of network steps (1/{rate} s)"),
+        ));
+    }
+    let (periods_per_step, lead_steps) = (ratio.round() as usize, lead.round() as usize);
+    let limits = designed.joint_limits();
+    let mut sequences = Vec::with_capacity(designed.sequences.len());
+    let mut entries = Vec::with_capacity(designed.sequences.len());
+    let mut reports = Vec::with_capacity(designed.sequences.len());
+    for (i, seq) in designed.sequences.iter().enumerate() {
+        let mut probe = match &plan {
+            Some(p) => {
+                let mut meta = std::collections::BTreeMap::new();
+                meta.insert("study".to_string(), "teach".to_string());
+                meta.insert("primitive".to_string(), seq.label.clone());
+                meta.insert("seed".to_string(), cfg.seed.to_string());
+                meta.insert(
+                    "manifest".to_string(),
+                    serde_json::to_string(cfg).expect("a config serialises"),
+                );
+                Some(p.start(&format!("teach_{}", seq.label), N_LEARNED, meta)?)
+            }
+            None => None,
+        };
+        let (values, stats) = record_one(
+            &seq.label,
+            seq.values(),
+            i,
+            periods_per_step,
+            lead_steps,
+            cfg,
+            probe.as_mut(),
+        )?;
+        if let Some(p) = probe {
+            p.finish()?;
+        }
+        reports.push(report_one(
+            &seq.label,
+            &values,
+            seq.values(),
+            &limits,
+            &stats,
+        ));
+        sequences.push(Sequence::new(&seq.label, &seq.file, N_LEARNED, values)?);
+        entries.push(SequenceEntry {
+            file: seq.file.clone(),
+            label: seq.label.clone(),
+        });
+    }
+    let manifest = Manifest {
+        name: "taught".into(),
+        description: Some(cfg.summary(designed)),
+        rate_hz: rate,
+        provenance: Provenance {
+            generator: GENERATOR.into(),
+            seed: cfg.seed,
+            version: env!("CARGO_PKG_VERSION").into(),
+        },
+        joints: designed.manifest.joints.clone(),
+        sequences: entries,
+    };
+    let ds = Dataset::new(manifest, sequences)?;
+    let report = TeachReport {
+        seed: cfg.seed,
+        steps: cfg.steps,
+        lead_in_s: cfg.lead_in_s,
+        primitives: reports,
+    };
+    Ok((ds, report))
+}
+
+/// The recording command (`cargo xtask teach --out datasets/taught`): teaches
+/// `generate_primitives(cfg.designed_seed)`, writes the data set to `out` and the report to
+/// `out/teach_report.json`, and returns the report.
+pub fn run_teach(out: &Path, cfg: &TeachConfig) -> Result<TeachReport, TeachError> {
+    run_teach_recorded(out, cfg, None)
+}
+
+/// [`run_teach`], recording each demonstration into `record` ([`teach_primitives_recorded`]).
+pub fn run_teach_recorded(
+    out: &Path,
+    cfg: &TeachConfig,
+    record: Option<&Path>,
+) -> Result<TeachReport, TeachError> {
+    let designed = primitives::generate_primitives(cfg.designed_seed);
+    let (ds, report) = teach_primitives_recorded(&designed, cfg, record)?;
+    write_dataset(out, &ds)?;
+    let path = out.join(REPORT_FILE);
+    let json = serde_json::to_string_pretty(&report).expect("the report serialises");
+    write_atomic(&path, json.as_bytes()).map_err(|source| TeachError::Io { path, source })?;
+    Ok(report)
+}

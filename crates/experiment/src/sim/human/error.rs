@@ -1,0 +1,69 @@
+//! The errors of a human config ([`HumanError`]) and the range check of one key.
+
+use super::config::{N_ARM, N_TRIALS};
+use torobo_model::ModelError;
+
+/// Errors of the simulated human.
+#[derive(Debug, thiserror::Error)]
+pub enum HumanError {
+    /// A configuration value is out of range.
+    #[error("human config: `{key}` = {value} is invalid: expected {expected}")]
+    Config {
+        /// The key (with index for arrays).
+        key: String,
+        /// The offending value.
+        value: f64,
+        /// The accepted range.
+        expected: &'static str,
+    },
+    /// A configuration file could not be parsed.
+    #[error("human config {origin}: {message}")]
+    Parse {
+        /// File name or other origin.
+        origin: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// The target is not a whole number (>= 2) of 12-joint rows.
+    #[error("human target: {len} values is not a whole number (>= 2) of {N_ARM}-joint rows")]
+    TargetShape {
+        /// Number of values given.
+        len: usize,
+    },
+    /// The target holds a non-finite value.
+    #[error("human target: step {step}, joint {joint} is {value} (not finite)")]
+    TargetNonFinite {
+        /// Row.
+        step: usize,
+        /// Column.
+        joint: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The trial index is not in 1..=3.
+    #[error("human: trial {0} is not in 1..={N_TRIALS}")]
+    Trial(usize),
+    /// The robot model has fewer joints than the 12 arm joints.
+    #[error("human: robot model has {0} joints, need at least {N_ARM}")]
+    Joints(usize),
+    /// A wrist frame is missing from the robot model.
+    #[error("human: wrist frame: {0}")]
+    Frame(#[from] ModelError),
+}
+
+pub(super) fn check(
+    key: impl Into<String>,
+    value: f64,
+    ok: bool,
+    expected: &'static str,
+) -> Result<(), HumanError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(HumanError::Config {
+            key: key.into(),
+            value,
+            expected,
+        })
+    }
+}
