@@ -104,7 +104,7 @@ fn the_robot_follows_the_demonstrator_and_a_limp_one_fails() {
 #[test]
 fn config_validation_names_the_key() {
     let key = |cfg: TeachConfig| match cfg.validate() {
-        Err(TeachError::Config { key, .. }) => key,
+        Err(TeachError::Config { source, .. }) => source.key,
         other => panic!("{other:?}"),
     };
     assert_eq!(
@@ -131,7 +131,10 @@ fn config_validation_names_the_key() {
         ..quick(1)
     };
     match teach_primitives(&designed, &cfg) {
-        Err(TeachError::Config { key, .. }) => assert_eq!(key, "lead_in_s"),
+        Err(TeachError::Config { source, .. }) => {
+            assert_eq!(source.key, "lead_in_s");
+            assert!(source.value.starts_with("0.3"), "{source}");
+        }
         other => panic!("{other:?}"),
     }
     let mut cfg = quick(1);
@@ -157,7 +160,11 @@ fn config_validation_names_the_key() {
         "{e}"
     );
     let e = TeachConfig::from_toml_str("[demonstrator]\ndamping = -2.0", "t.toml").unwrap_err();
-    assert!(e.to_string().contains("demonstrator.damping"), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("teach config t.toml: `demonstrator.damping` = -2: must be"),
+        "{e}"
+    );
 }
 
 #[test]

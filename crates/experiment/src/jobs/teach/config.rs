@@ -2,6 +2,7 @@
 
 use std::path::Path;
 
+use hri_common::ConfigError;
 use hybrid_ctrl::{ControllerConfig, CtrlError};
 use serde::{Deserialize, Serialize};
 use torobo_model::{Model, Plant, PlantConfig, PlantError};
@@ -89,15 +90,14 @@ pub enum TeachError {
     /// A recording could not be written (`docs/recordings.md`).
     #[error("teach: {0}")]
     Record(#[from] hri_record::RecordError),
-    /// A configuration value is out of range.
-    #[error("teach config: `{key}` = {value} is invalid: expected {expected}")]
+    /// A configuration value is out of range; the key is dotted for nested tables
+    /// (`demonstrator.max_force`).
+    #[error("teach config{}: {source}", at(origin))]
     Config {
-        /// The key (dotted for nested tables).
-        key: String,
-        /// The offending value.
-        value: String,
-        /// The accepted range.
-        expected: String,
+        /// The file the value came from (empty when validating a config built in memory).
+        origin: String,
+        /// The key, the rejected value and the accepted range.
+        source: ConfigError,
     },
     /// A configuration file could not be read or parsed.
     #[error("teach config {origin}: {message}")]
@@ -150,11 +150,35 @@ pub enum TeachError {
     },
 }
 
-pub(super) fn bad(key: impl Into<String>, value: impl ToString, expected: &str) -> TeachError {
-    TeachError::Config {
-        key: key.into(),
-        value: value.to_string(),
-        expected: expected.into(),
+/// " <origin>" or nothing.
+fn at(origin: &str) -> String {
+    if origin.is_empty() {
+        String::new()
+    } else {
+        format!(" {origin}")
+    }
+}
+
+impl From<ConfigError> for TeachError {
+    /// A value out of range of a config built in memory (no origin).
+    fn from(source: ConfigError) -> Self {
+        TeachError::Config {
+            origin: String::new(),
+            source,
+        }
+    }
+}
+
+impl TeachError {
+    /// The same error, a [`TeachError::Config`] naming the file `origin`.
+    fn in_file(self, origin: &str) -> Self {
+        match self {
+            TeachError::Config { source, .. } => TeachError::Config {
+                origin: origin.to_string(),
+                source,
+            },
+            other => other,
+        }
     }
 }
 
@@ -162,23 +186,21 @@ impl TeachConfig {
     /// Check every value; the error names the key (`demonstrator.*` for the demonstrator).
     pub fn validate(&self) -> Result<(), TeachError> {
         if !(2..=100_000).contains(&self.steps) {
-            return Err(bad("steps", self.steps, "an integer in [2, 100000]"));
+            return Err(
+                ConfigError::new("steps", self.steps, "must be an integer in [2, 100000]").into(),
+            );
         }
         if !(self.lead_in_s.is_finite() && (0.0..=600.0).contains(&self.lead_in_s)) {
-            return Err(bad(
+            return Err(ConfigError::new(
                 "lead_in_s",
                 self.lead_in_s,
-                "a finite value in [0, 600] s",
-            ));
+                "must be a finite value in [0, 600] s",
+            )
+            .into());
         }
-        self.demonstrator.validate().map_err(|e| match e {
-            HumanError::Config {
-                key,
-                value,
-                expected,
-            } => bad(format!("demonstrator.{key}"), value, expected),
-            other => bad("demonstrator", other, "a valid human config"),
-        })?;
+        self.demonstrator
+            .check()
+            .map_err(|e| e.within("demonstrator"))?;
         self.controller.validate()?;
         Plant::new(Model::torobo(), self.plant.clone())?;
         Ok(())
@@ -190,7 +212,7 @@ impl TeachConfig {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
-        cfg.validate()?;
+        cfg.validate().map_err(|e| e.in_file(origin))?;
         Ok(cfg)
     }
 

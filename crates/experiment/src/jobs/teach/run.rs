@@ -2,9 +2,10 @@
 
 use std::path::Path;
 
+use hri_common::ConfigError;
 use hybrid_ctrl::N_LEARNED;
 
-use super::config::{bad, TeachConfig, TeachError, GENERATOR, REPORT_FILE};
+use super::config::{TeachConfig, TeachError, GENERATOR, REPORT_FILE};
 use super::record::{record_one, report_one};
 use super::report::TeachReport;
 use crate::data::dataset::SequenceEntry;
@@ -54,27 +55,36 @@ pub fn teach_primitives_recorded(
     }
     let rate = designed.rate_hz();
     if (cfg.demonstrator.steps_per_s - rate).abs() > 1e-12 {
-        return Err(bad(
+        return Err(ConfigError::new(
             "demonstrator.steps_per_s",
-            cfg.demonstrator.steps_per_s,
-            &format!("the designed data set's rate, {rate} steps/s"),
-        ));
+            format!(
+                "{} (the designed data set's rate is {rate} steps/s)",
+                cfg.demonstrator.steps_per_s
+            ),
+            "must equal the designed data set's rate",
+        )
+        .into());
     }
     let ratio = cfg.controller.tick_rate_hz / rate;
     if (ratio - ratio.round()).abs() > 1e-9 || ratio < 1.0 {
-        return Err(bad(
+        return Err(ConfigError::new(
             "controller.tick_rate_hz",
-            cfg.controller.tick_rate_hz,
-            &format!("a whole multiple of the data set's rate, {rate} Hz"),
-        ));
+            format!(
+                "{} (the data set's rate is {rate} Hz)",
+                cfg.controller.tick_rate_hz
+            ),
+            "must be a whole multiple of the data set's rate",
+        )
+        .into());
     }
     let lead = cfg.lead_in_s * rate;
     if (lead - lead.round()).abs() > 1e-9 {
-        return Err(bad(
+        return Err(ConfigError::new(
             "lead_in_s",
-            cfg.lead_in_s,
-            &format!("a whole number of network steps (1/{rate} s)"),
-        ));
+            format!("{} (a network step is 1/{rate} s)", cfg.lead_in_s),
+            "must be a whole number of network steps",
+        )
+        .into());
     }
     let (periods_per_step, lead_steps) = (ratio.round() as usize, lead.round() as usize);
     let limits = designed.joint_limits();

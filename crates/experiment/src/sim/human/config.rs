@@ -1,6 +1,7 @@
 //! The simulated human's config ([`HumanConfig`]): defaults, validation and TOML loading.
 
 use super::error::{check, HumanError};
+use hri_common::ConfigError;
 use serde::{Deserialize, Serialize};
 
 /// Learned arm joints (6 per arm: left 0..6, right 6..12).
@@ -99,31 +100,36 @@ impl Default for HumanConfig {
 impl HumanConfig {
     /// Check every value; the error names the key and the value.
     pub fn validate(&self) -> Result<(), HumanError> {
+        self.check().map_err(HumanError::from)
+    }
+
+    /// The range checks of [`HumanConfig::validate`], as the workspace's [`ConfigError`].
+    pub fn check(&self) -> Result<(), ConfigError> {
         let s = self;
         check(
             "stiffness",
             s.stiffness,
             s.stiffness > 0.0 && s.stiffness <= 1e4,
-            "a finite value in (0, 1e4] N/m",
+            "must be a finite value in (0, 1e4] N/m",
         )?;
         check(
             "damping",
             s.damping,
             (0.0..=1e3).contains(&s.damping),
-            "a finite value in [0, 1e3] N s/m",
+            "must be a finite value in [0, 1e3] N s/m",
         )?;
         check(
             "max_force",
             s.max_force,
             s.max_force > 0.0 && s.max_force <= 100.0,
-            "a finite value in (0, 100] N",
+            "must be a finite value in (0, 100] N",
         )?;
         for (i, &x) in s.joint_stiffness.iter().enumerate() {
             check(
                 format!("joint_stiffness[{i}]"),
                 x,
                 (0.0..=1e3).contains(&x),
-                "a finite value in [0, 1e3] N m/rad",
+                "must be a finite value in [0, 1e3] N m/rad",
             )?;
         }
         for (i, &x) in s.joint_damping.iter().enumerate() {
@@ -131,45 +137,45 @@ impl HumanConfig {
                 format!("joint_damping[{i}]"),
                 x,
                 (0.0..=1e2).contains(&x),
-                "a finite value in [0, 1e2] N m s/rad",
+                "must be a finite value in [0, 1e2] N m s/rad",
             )?;
         }
         check(
             "rot_stiffness",
             s.rot_stiffness,
             (0.0..=1e3).contains(&s.rot_stiffness),
-            "a finite value in [0, 1e3] N m/rad",
+            "must be a finite value in [0, 1e3] N m/rad",
         )?;
         check(
             "rot_damping",
             s.rot_damping,
             (0.0..=1e2).contains(&s.rot_damping),
-            "a finite value in [0, 1e2] N m s/rad",
+            "must be a finite value in [0, 1e2] N m s/rad",
         )?;
         check(
             "max_torque",
             s.max_torque,
             s.max_torque > 0.0 && s.max_torque <= 100.0,
-            "a finite value in (0, 100] N m",
+            "must be a finite value in (0, 100] N m",
         )?;
         check(
             "dead_band",
             s.dead_band,
             (0.0..=10.0).contains(&s.dead_band),
-            "a finite value in [0, 10]",
+            "must be a finite value in [0, 10]",
         )?;
         check(
             "dead_band_width",
             s.dead_band_width,
             s.dead_band_width > 0.0 && s.dead_band_width <= 10.0,
-            "a finite value in (0, 10]",
+            "must be a finite value in (0, 10]",
         )?;
         for (i, &x) in s.phase_lead_steps.iter().enumerate() {
             check(
                 format!("phase_lead_steps[{i}]"),
                 x,
                 (0.0..=45.0).contains(&x),
-                "a finite value in [0, 45] steps",
+                "must be a finite value in [0, 45] steps",
             )?;
         }
         for (i, &x) in s.stiffness_gain.iter().enumerate() {
@@ -177,38 +183,38 @@ impl HumanConfig {
                 format!("stiffness_gain[{i}]"),
                 x,
                 x > 0.0 && x <= 10.0,
-                "a finite value in (0, 10]",
+                "must be a finite value in (0, 10]",
             )?;
         }
         check(
             "continuity_weight",
             s.continuity_weight,
             (0.0..=1.0).contains(&s.continuity_weight),
-            "a finite value in [0, 1] rad^2/step^2",
+            "must be a finite value in [0, 1] rad^2/step^2",
         )?;
         check(
             "steps_per_s",
             s.steps_per_s,
             s.steps_per_s > 0.0 && s.steps_per_s <= 100.0,
-            "a finite value in (0, 100] steps/s",
+            "must be a finite value in (0, 100] steps/s",
         )?;
         check(
             "tremor_sd",
             s.tremor_sd,
             (0.0..=10.0).contains(&s.tremor_sd),
-            "a finite value in [0, 10] N",
+            "must be a finite value in [0, 10] N",
         )?;
         check(
             "tremor_cutoff_hz",
             s.tremor_cutoff_hz,
             s.tremor_cutoff_hz > 0.0 && s.tremor_cutoff_hz <= 500.0,
-            "a finite value in (0, 500] Hz",
+            "must be a finite value in (0, 500] Hz",
         )?;
         check(
             "grip_ramp_s",
             s.grip_ramp_s,
             (0.0..=60.0).contains(&s.grip_ramp_s),
-            "a finite value in [0, 60] s",
+            "must be a finite value in [0, 60] s",
         )?;
         Ok(())
     }
@@ -219,7 +225,10 @@ impl HumanConfig {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
-        cfg.validate()?;
+        cfg.check().map_err(|source| HumanError::Config {
+            origin: origin.to_string(),
+            source,
+        })?;
         Ok(cfg)
     }
 }

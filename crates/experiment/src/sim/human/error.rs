@@ -1,20 +1,29 @@
 //! The errors of a human config ([`HumanError`]) and the range check of one key.
 
 use super::config::{N_ARM, N_TRIALS};
+use hri_common::ConfigError;
 use torobo_model::ModelError;
+
+/// " <origin>" or nothing.
+fn at(origin: &str) -> String {
+    if origin.is_empty() {
+        String::new()
+    } else {
+        format!(" {origin}")
+    }
+}
 
 /// Errors of the simulated human.
 #[derive(Debug, thiserror::Error)]
 pub enum HumanError {
-    /// A configuration value is out of range.
-    #[error("human config: `{key}` = {value} is invalid: expected {expected}")]
+    /// A configuration value is out of range; the key has its index for arrays (e.g.
+    /// `phase_lead_steps[2]`).
+    #[error("human config{}: {source}", at(origin))]
     Config {
-        /// The key (with index for arrays).
-        key: String,
-        /// The offending value.
-        value: f64,
-        /// The accepted range.
-        expected: &'static str,
+        /// The file the value came from (empty when validating a config built in memory).
+        origin: String,
+        /// The key, the rejected value and the accepted range.
+        source: ConfigError,
     },
     /// A configuration file could not be parsed.
     #[error("human config {origin}: {message}")]
@@ -51,19 +60,26 @@ pub enum HumanError {
     Frame(#[from] ModelError),
 }
 
+impl From<ConfigError> for HumanError {
+    /// A value out of range of a config built in memory (no origin).
+    fn from(source: ConfigError) -> Self {
+        HumanError::Config {
+            origin: String::new(),
+            source,
+        }
+    }
+}
+
+/// `Ok` if `ok` and `value` is finite, else the [`ConfigError`] of `key`.
 pub(super) fn check(
     key: impl Into<String>,
     value: f64,
     ok: bool,
-    expected: &'static str,
-) -> Result<(), HumanError> {
+    why: &'static str,
+) -> Result<(), ConfigError> {
     if ok && value.is_finite() {
         Ok(())
     } else {
-        Err(HumanError::Config {
-            key: key.into(),
-            value,
-            expected,
-        })
+        Err(ConfigError::new(key, value, why))
     }
 }
