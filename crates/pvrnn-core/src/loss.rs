@@ -115,8 +115,9 @@ impl<T: Real> ReconScratch<T> {
 /// gradient `g_t = scale * (x - y)`; returns `sum_col sum_j KL(y_j || x_j)` (Eq. 8's first term).
 /// Targets must be distributions per group (`sum_r y_r = 1`), as the gradient assumes.
 ///
-/// Three passes over the rows of a joint group: the maximum, then `exp(l - m)` fused with
-/// the cross term and the sum, then the normalisation fused with the gradient.
+/// Passes over the rows of a joint group: the maximum, then `exp(l - m)` with the cross term and
+/// the sum (fused for wide batches, `exp` over the group's block for narrow ones), then the
+/// normalisation fused with the gradient.
 #[allow(clippy::too_many_arguments)]
 pub fn recon_batch<T: Real>(
     offsets: &[usize],
@@ -174,6 +175,10 @@ struct ReconCols<'a, T> {
     log_acc: &'a mut [f64],
 }
 
+/// Above this many columns [`recon_cols`] fuses `exp` into the row pass; at or below it, `exp`
+/// runs over each joint group's block (the regression window's 20 columns).
+const FUSED_EXP_COLS: usize = 64;
+
 /// The one implementation behind [`recon_batch`] and [`recon_fixed`] (`n` columns).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
@@ -207,22 +212,50 @@ fn recon_cols<T: Real>(
                 .for_each(|(m, &v)| *m = if v > *m { v } else { *m });
         }
         s.fill(T::zero());
-        for r in a..b {
-            let x = &mut x_t[r * n..(r + 1) * n];
-            for ((x, (&l, &y)), ((&m, c), s)) in x
-                .iter_mut()
-                .zip(
-                    logits_t[r * n..(r + 1) * n]
-                        .iter()
-                        .zip(&y_t[r * n..(r + 1) * n]),
-                )
-                .zip(m.iter().zip(cross.iter_mut()).zip(s.iter_mut()))
-            {
-                let v = l - m;
-                *c += y * v;
-                let e = v.exp_fast();
-                *s += e;
-                *x = e;
+        if n > FUSED_EXP_COLS {
+            // Wide batches: exp fused with the cross term and the sum, one pass over the group.
+            for r in a..b {
+                let x = &mut x_t[r * n..(r + 1) * n];
+                for ((x, (&l, &y)), ((&m, c), s)) in x
+                    .iter_mut()
+                    .zip(
+                        logits_t[r * n..(r + 1) * n]
+                            .iter()
+                            .zip(&y_t[r * n..(r + 1) * n]),
+                    )
+                    .zip(m.iter().zip(cross.iter_mut()).zip(s.iter_mut()))
+                {
+                    let v = l - m;
+                    *c += y * v;
+                    let e = v.exp_fast();
+                    *s += e;
+                    *x = e;
+                }
+            }
+        } else {
+            // Narrow windows: rows of a few columns vectorise poorly, so exp runs over the whole
+            // group at once. The same exp and the same order of sums: equal bit for bit.
+            for r in a..b {
+                let x = &mut x_t[r * n..(r + 1) * n];
+                for ((x, (&l, &y)), (&m, c)) in x
+                    .iter_mut()
+                    .zip(
+                        logits_t[r * n..(r + 1) * n]
+                            .iter()
+                            .zip(&y_t[r * n..(r + 1) * n]),
+                    )
+                    .zip(m.iter().zip(cross.iter_mut()))
+                {
+                    let v = l - m;
+                    *c += y * v;
+                    *x = v;
+                }
+            }
+            T::exp_in_place(&mut x_t[a * n..b * n]);
+            for r in a..b {
+                s.iter_mut()
+                    .zip(&x_t[r * n..(r + 1) * n])
+                    .for_each(|(s, &e)| *s += e);
             }
         }
         for (p, s) in prod.iter_mut().zip(s.iter_mut()) {
@@ -329,10 +362,57 @@ mod tests {
     }
 
     /// The fixed-width instance is the same code as the batch one: equal bit for bit (f32,
-    /// 20 columns, the regression window).
+    /// 20 columns, the regression window); and the two exp strategies agree bit for bit.
     #[test]
     fn fixed_width_equals_batch_bitwise() {
-        const N: usize = 20;
+        fixed_equals_batch::<20>();
+        fixed_equals_batch::<{ FUSED_EXP_COLS + 1 }>();
+    }
+
+    /// The wide (fused) and narrow (block) exp paths give the same softmax and gradient bit for
+    /// bit: 65 columns at once against the same columns in chunks of 13.
+    #[test]
+    fn exp_strategies_agree_bitwise() {
+        let (nu, n, chunk) = (16, FUSED_EXP_COLS + 1, 13);
+        let offsets = [0, 5, 9, 16];
+        let lt: Vec<f32> = (0..nu * n).map(|i| (i as f32 * 0.37).sin() * 5.0).collect();
+        let yt: Vec<f32> = vec![0.25; nu * n];
+        let yly = vec![0.0f32; n];
+        let (mut x, mut g) = (vec![0.0f32; nu * n], vec![0.0f32; nu * n]);
+        let mut sc = ReconScratch::new(n);
+        recon_batch(&offsets, n, &lt, &yt, &yly, &mut x, &mut g, 0.5, &mut sc);
+        for c0 in (0..n).step_by(chunk) {
+            let sub = |m: &[f32]| -> Vec<f32> {
+                (0..nu)
+                    .flat_map(|r| m[r * n + c0..r * n + c0 + chunk].to_vec())
+                    .collect()
+            };
+            let (mut xs, mut gs) = (vec![0.0f32; nu * chunk], vec![0.0f32; nu * chunk]);
+            let mut sc = ReconScratch::new(chunk);
+            let (l, y) = (sub(&lt), sub(&yt));
+            recon_batch(
+                &offsets,
+                chunk,
+                &l,
+                &y,
+                &yly[..chunk],
+                &mut xs,
+                &mut gs,
+                0.5,
+                &mut sc,
+            );
+            assert_eq!(
+                sub(&x).iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                xs.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+            assert_eq!(
+                sub(&g).iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                gs.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
+    }
+
+    fn fixed_equals_batch<const N: usize>() {
         let offsets = [0, 5, 9, 16];
         let nu = 16;
         let lt: Vec<f32> = (0..nu * N).map(|i| (i as f32 * 0.61).cos() * 4.0).collect();
