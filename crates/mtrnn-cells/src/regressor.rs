@@ -16,7 +16,7 @@
 //! [`crate::Workspace`] specialised to one sequence and frozen weights (checked against it, and
 //! in `f64` against finite differences, in its unit tests).
 
-use crate::config::ALayout;
+use crate::config::{ALayout, ConfigError};
 use crate::generate::{GenState, Generator, Source};
 use crate::network::{AVars, Network};
 use crate::window::WindowPass;
@@ -86,16 +86,9 @@ impl Default for RegressorConfig {
 /// Errors of building or stepping a [`Regressor`].
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum RegressError {
-    /// A configuration value is out of range; names the key.
-    #[error("regressor config: {key} = {value}: {why}")]
-    Config {
-        /// The key, e.g. `window`.
-        key: &'static str,
-        /// Its value.
-        value: String,
-        /// What is required.
-        why: String,
-    },
+    /// A configuration value is out of range; names the key and the value.
+    #[error("regressor config: {0}")]
+    Config(#[from] ConfigError),
     /// The intention's a-variables do not belong to the network.
     #[error("regressor: intention a-variables: {0}")]
     AVars(String),
@@ -107,40 +100,38 @@ pub enum RegressError {
 impl RegressorConfig {
     /// Checks every value against the intention's a-variables `a`; the error names the key.
     pub fn validate(&self, a: &AVars<f32>) -> Result<(), RegressError> {
-        let bad = |key, value: String, why: String| Err(RegressError::Config { key, value, why });
+        let bad = |key, value: String, why| Err(ConfigError::new(key, value, why).into());
         if self.window == 0 || self.window > 100_000 {
-            return bad(
-                "window",
-                self.window.to_string(),
-                "must be in 1..=100000".into(),
-            );
+            return bad("window", self.window.to_string(), "must be in 1..=100000");
         }
         if self.iterations == 0 || self.iterations > 100_000 {
             return bad(
                 "iterations",
                 self.iterations.to_string(),
-                "must be in 1..=100000".into(),
+                "must be in 1..=100000",
             );
         }
         if !(self.w.is_finite() && self.w >= 0.0) {
-            return bad("w", self.w.to_string(), "must be finite and >= 0".into());
+            return bad("w", self.w.to_string(), "must be finite and >= 0");
         }
-        if let Err(e) = self.adam.validate() {
-            return bad("adam", format!("{:?}", self.adam), e);
-        }
+        self.adam.check()?;
         if self.intention >= a.layout.seqs {
+            let value = format!(
+                "{} (the model has {} training sequences)",
+                self.intention, a.layout.seqs
+            );
             return bad(
                 "intention",
-                self.intention.to_string(),
-                format!("must be < {} (the training sequences)", a.layout.seqs),
+                value,
+                "must be < the number of training sequences",
             );
         }
         if self.posterior_steps > a.layout.steps {
-            return bad(
-                "posterior_steps",
-                self.posterior_steps.to_string(),
-                format!("must be <= {} (the training steps)", a.layout.steps),
+            let value = format!(
+                "{} (the training sequences have {} steps)",
+                self.posterior_steps, a.layout.steps
             );
+            return bad("posterior_steps", value, "must be <= the training steps");
         }
         Ok(())
     }

@@ -392,28 +392,28 @@ fn config_errors_name_the_key() {
             window: 0,
             ..d.clone()
         }),
-        "regressor config: window = 0: must be in 1..=100000"
+        "regressor config: `window` = 0: must be in 1..=100000"
     );
     assert!(bad(RegressorConfig {
         iterations: 0,
         ..d.clone()
     })
-    .contains("iterations = 0"));
+    .contains("`iterations` = 0"));
     assert!(bad(RegressorConfig {
         w: f64::NAN,
         ..d.clone()
     })
-    .contains("w = NaN"));
+    .contains("`w` = NaN"));
     assert!(bad(RegressorConfig {
         intention: 3,
         ..d.clone()
     })
-    .contains("intention = 3: must be < 3"));
+    .contains("`intention` = 3 (the model has 3 training sequences): must be <"));
     assert!(bad(RegressorConfig {
         posterior_steps: 41,
         ..d.clone()
     })
-    .contains("posterior_steps"));
+    .contains("`posterior_steps` = 41"));
     let mut adam = d.adam;
     adam.beta2 = 1.0;
     assert!(bad(RegressorConfig { adam, ..d.clone() }).contains("adam.beta2"));
