@@ -119,6 +119,15 @@ pub enum Error {
     /// naming the key and the value; e.g. a network config rejected by mtrnn-cells).
     #[error(transparent)]
     ConfigValue(Box<hri_common::ConfigError>),
+    /// A configuration value is out of range, in the config `origin` names: its file, or the
+    /// options it belongs to (e.g. `protocol config`, `simulation`).
+    #[error("{origin}: {source}")]
+    ConfigValueIn {
+        /// The config file, or the options.
+        origin: String,
+        /// The key, its value and the rule it breaks.
+        source: Box<hri_common::ConfigError>,
+    },
     /// The robot model failed.
     #[error(transparent)]
     Model(Box<torobo_model::ModelError>),
@@ -188,6 +197,15 @@ impl Error {
         Error::Value {
             what: what.into(),
             why,
+        }
+    }
+
+    /// [`Error::ConfigValueIn`]: the value of `source` in `origin` (a file or the options) is
+    /// out of range.
+    pub fn config_in(origin: impl std::fmt::Display, source: hri_common::ConfigError) -> Self {
+        Error::ConfigValueIn {
+            origin: origin.to_string(),
+            source: Box::new(source),
         }
     }
 

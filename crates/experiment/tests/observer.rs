@@ -226,49 +226,49 @@ fn config_validation_names_the_key_and_value() {
     ObserverConfig::default().validate().unwrap();
     let d = ObserverConfig::default;
     let cases: Vec<(ObserverConfig, &str)> = vec![
-        (ObserverConfig { hidden1: 0, ..d() }, "hidden1 = 0"),
+        (ObserverConfig { hidden1: 0, ..d() }, "`hidden1` = 0"),
         (
             ObserverConfig {
                 hidden2: 5000,
                 ..d()
             },
-            "hidden2 = 5000",
+            "`hidden2` = 5000",
         ),
-        (ObserverConfig { epochs: 0, ..d() }, "epochs = 0"),
+        (ObserverConfig { epochs: 0, ..d() }, "`epochs` = 0"),
         (
             ObserverConfig {
                 learning_rate: -0.1,
                 ..d()
             },
-            "learning_rate = -0.1",
+            "`learning_rate` = -0.1",
         ),
         (
             ObserverConfig {
                 learning_rate: f64::NAN,
                 ..d()
             },
-            "learning_rate = NaN",
+            "`learning_rate` = NaN",
         ),
         (
             ObserverConfig {
                 augment_copies: 101,
                 ..d()
             },
-            "augment_copies = 101",
+            "`augment_copies` = 101",
         ),
         (
             ObserverConfig {
                 train_noise_sd_rad: -1.0,
                 ..d()
             },
-            "train_noise_sd_rad = -1",
+            "`train_noise_sd_rad` = -1",
         ),
         (
             ObserverConfig {
                 holdout_every: 1,
                 ..d()
             },
-            "holdout_every = 1",
+            "`holdout_every` = 1",
         ),
         (
             ObserverConfig {
@@ -276,21 +276,21 @@ fn config_validation_names_the_key_and_value() {
                 test_copies: 0,
                 ..d()
             },
-            "test_copies = 0",
+            "`test_copies` = 0",
         ),
         (
             ObserverConfig {
                 test_noise_sd_rad: 2.0,
                 ..d()
             },
-            "test_noise_sd_rad = 2",
+            "`test_noise_sd_rad` = 2",
         ),
         (
             ObserverConfig {
                 min_input_sd_rad: 0.0,
                 ..d()
             },
-            "min_input_sd_rad = 0",
+            "`min_input_sd_rad` = 0",
         ),
     ];
     for (cfg, want) in cases {
@@ -380,7 +380,7 @@ fn load_errors_name_the_file_and_the_problem() {
     );
     check(
         &edit(&|w| w["observer"]["config"]["epochs"] = 0.into()),
-        "epochs = 0",
+        "config: observer config: `epochs` = 0: ",
     );
     std::fs::remove_file(&path).unwrap();
     let err = Observer::load(&path).unwrap_err().to_string();

@@ -159,12 +159,17 @@ fn config_errors_name_the_key() {
         let mut c = ProtocolConfig::default();
         f(&mut c);
         let e = c.validate().unwrap_err().to_string();
-        assert!(e.contains(key), "{e}");
+        assert!(e.starts_with(&format!("protocol config: {key}")), "{e}");
     };
-    bad(&|c| c.steps = 0, "steps");
-    bad(&|c| c.trials = 4, "trials");
-    bad(&|c| c.threads = 0, "threads");
-    bad(&|c| c.controller.tick_rate_hz = 90.0, "tick_rate_hz");
+    bad(&|c| c.steps = 0, "`steps` = 0:");
+    bad(&|c| c.trials = 4, "`trials` = 4:");
+    bad(&|c| c.threads = 0, "`threads` = 0:");
+    bad(
+        &|c| c.controller.tick_rate_hz = 90.0,
+        "`controller.tick_rate_hz` = 90 ",
+    );
+    bad(&|c| c.human.stiffness = -1.0, "`human.stiffness` = -1:");
+    bad(&|c| c.observer.epochs = 0, "`observer.epochs` = 0:");
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("protocol.toml");
     std::fs::write(&p, "steps = 10\nbogus = 1\n").unwrap();
@@ -174,13 +179,13 @@ fn config_errors_name_the_key() {
     let c = ProtocolConfig::from_toml_file(&p).unwrap();
     assert_eq!((c.steps, c.trials), (30, 2));
     // the preroll must leave steps to measure
-    bad(&|c| c.playback_preroll = c.steps, "playback_preroll");
+    bad(
+        &|c| c.playback_preroll = c.steps,
+        "`playback_preroll` = 300 ",
+    );
     std::fs::write(&p, "steps = 30\nplayback_preroll = 40\n").unwrap();
     let e = ProtocolConfig::from_toml_file(&p).unwrap_err().to_string();
-    assert!(
-        e.contains("protocol.toml") && e.contains("playback_preroll = 40"),
-        "{e}"
-    );
+    assert!(e.contains("protocol.toml: `playback_preroll` = 40 "), "{e}");
     std::fs::write(&p, "playback_preroll = 0\n").unwrap();
     assert_eq!(
         ProtocolConfig::from_toml_file(&p).unwrap().playback_preroll,

@@ -368,20 +368,22 @@ fn a_bad_plant_table_in_the_protocol_config_names_the_file() {
     for (text, key) in [
         (
             "[plant]\nviscous = [0.1, 0.2]\n",
-            "`viscous` = 2 values, the robot has 16 joints: must have one value per joint",
+            "`plant.viscous` = 2 values, the robot has 16 joints: must have one value per joint",
         ),
         (
             "[plant]\nservo_damping = -1.0\n",
-            "`servo_damping` = -1: must be finite and > 0",
+            "`plant.servo_damping` = -1: must be finite and > 0",
         ),
-        ("[plant]\nmodel_perturbation = 2.0\n", "model_perturbation"),
+        (
+            "[plant]\nmodel_perturbation = 2.0\n",
+            "`plant.model_perturbation` = 2:",
+        ),
     ] {
         fs::write(&p, text).unwrap();
         let e = experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)
             .unwrap_err()
             .to_string();
-        assert!(e.starts_with(&p.display().to_string()), "{e}");
-        assert!(e.contains("plant: ") && e.contains(key), "{e}");
+        assert!(e.starts_with(&format!("{}: {key}", p.display())), "{e}");
         assert!(!e.contains("control demo"), "{e}");
     }
 }
@@ -444,10 +446,10 @@ fn values_a_profile_or_the_protocol_would_replace_are_reported() {
         let e = experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)
             .unwrap_err()
             .to_string();
-        let k = key.split(' ').next().unwrap();
+        let (k, v) = key.split_once(" = ").unwrap();
         assert!(
-            e.starts_with(&p.display().to_string())
-                && e.contains(&format!("regressor.{k} is set per trial")),
+            e.starts_with(&format!("{}: `regressor.{k}` = {v}: ", p.display()))
+                && e.contains("the protocol sets it per trial"),
             "{e}"
         );
     }

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use hri_common::ConfigError;
 use serde::{Deserialize, Serialize};
 
 use super::{MAX_HIDDEN, OBSERVER_FORMAT, OBSERVER_VERSION};
@@ -9,16 +10,10 @@ use super::{MAX_HIDDEN, OBSERVER_FORMAT, OBSERVER_VERSION};
 /// Everything that can go wrong when training, using, saving or loading an observer.
 #[derive(Debug, thiserror::Error)]
 pub enum ObserverError {
-    /// A configuration value is out of range.
-    #[error("observer config: {key} = {value}: {reason}")]
-    Config {
-        /// The key, as in the config file.
-        key: &'static str,
-        /// The offending value.
-        value: String,
-        /// The allowed range.
-        reason: &'static str,
-    },
+    /// A configuration value is out of range: the key as in the config file, its value and
+    /// the allowed range.
+    #[error("observer config: {0}")]
+    Config(#[from] ConfigError),
     /// The training data set cannot train an observer.
     #[error("observer training data {dataset}: {reason}")]
     Dataset {
@@ -168,38 +163,47 @@ impl Default for ObserverConfig {
     }
 }
 
-fn config_err(key: &'static str, value: impl ToString, reason: &'static str) -> ObserverError {
-    ObserverError::Config {
-        key,
-        value: value.to_string(),
-        reason,
-    }
-}
-
 impl ObserverConfig {
     /// Checks every value's range; the error names the key and the value.
     pub fn validate(&self) -> Result<(), ObserverError> {
+        Ok(self.check()?)
+    }
+
+    /// The range checks of [`ObserverConfig::validate`], as the workspace's [`ConfigError`].
+    pub fn check(&self) -> Result<(), ConfigError> {
         if !(1..=MAX_HIDDEN).contains(&self.hidden1) {
-            return Err(config_err("hidden1", self.hidden1, "must be in 1..=1024"));
+            return Err(ConfigError::new(
+                "hidden1",
+                self.hidden1,
+                "must be in 1..=1024",
+            ));
         }
         if !(1..=MAX_HIDDEN).contains(&self.hidden2) {
-            return Err(config_err("hidden2", self.hidden2, "must be in 1..=1024"));
+            return Err(ConfigError::new(
+                "hidden2",
+                self.hidden2,
+                "must be in 1..=1024",
+            ));
         }
         if !(1..=1_000_000).contains(&self.epochs) {
-            return Err(config_err("epochs", self.epochs, "must be in 1..=1000000"));
+            return Err(ConfigError::new(
+                "epochs",
+                self.epochs,
+                "must be in 1..=1000000",
+            ));
         }
         if !(self.learning_rate.is_finite()
             && self.learning_rate > 0.0
             && self.learning_rate <= 1.0)
         {
-            return Err(config_err(
+            return Err(ConfigError::new(
                 "learning_rate",
                 self.learning_rate,
                 "must be in (0, 1]",
             ));
         }
         if self.augment_copies > 100 {
-            return Err(config_err(
+            return Err(ConfigError::new(
                 "augment_copies",
                 self.augment_copies,
                 "must be in 0..=100",
@@ -207,35 +211,35 @@ impl ObserverConfig {
         }
         if !(self.train_noise_sd_rad.is_finite() && (0.0..=1.0).contains(&self.train_noise_sd_rad))
         {
-            return Err(config_err(
+            return Err(ConfigError::new(
                 "train_noise_sd_rad",
                 self.train_noise_sd_rad,
                 "must be in [0, 1] rad",
             ));
         }
         if self.holdout_every == 1 || self.holdout_every > 1000 {
-            return Err(config_err(
+            return Err(ConfigError::new(
                 "holdout_every",
                 self.holdout_every,
                 "must be 0 (no held-out steps) or in 2..=1000",
             ));
         }
         if self.test_copies > 1000 {
-            return Err(config_err(
+            return Err(ConfigError::new(
                 "test_copies",
                 self.test_copies,
                 "must be in 0..=1000",
             ));
         }
         if self.holdout_every == 0 && self.test_copies == 0 {
-            return Err(config_err(
+            return Err(ConfigError::new(
                 "test_copies",
                 self.test_copies,
                 "must be at least 1 when holdout_every = 0 (else the test set is empty)",
             ));
         }
         if !(self.test_noise_sd_rad.is_finite() && (0.0..=1.0).contains(&self.test_noise_sd_rad)) {
-            return Err(config_err(
+            return Err(ConfigError::new(
                 "test_noise_sd_rad",
                 self.test_noise_sd_rad,
                 "must be in [0, 1] rad",
@@ -245,7 +249,7 @@ impl ObserverConfig {
             && self.min_input_sd_rad > 0.0
             && self.min_input_sd_rad <= 10.0)
         {
-            return Err(config_err(
+            return Err(ConfigError::new(
                 "min_input_sd_rad",
                 self.min_input_sd_rad,
                 "must be in (0, 10] rad",

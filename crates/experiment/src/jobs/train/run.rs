@@ -8,7 +8,7 @@ use crate::io::run::{RunDir, RunError};
 use crate::paper::profile_w;
 use indicatif::{ProgressBar, ProgressStyle};
 use mtrnn_cells::model_file::{load_checkpoint, save_checkpoint};
-use mtrnn_cells::{TrainError, Trainer};
+use mtrnn_cells::Trainer;
 use std::path::Path;
 use std::time::Instant;
 
@@ -61,10 +61,8 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
         }
     }
     let ds = Dataset::load(&job.dataset)?;
-    cfg.train.validate().map_err(TrainError::Config)?;
-    cfg.network
-        .validate()
-        .map_err(|e| TrainError::Config(e.to_string()))?;
+    cfg.train.check()?;
+    cfg.network.validate().map_err(|e| e.within("network"))?;
     if cfg.dsoft_deg.is_finite() && cfg.dsoft_deg > 0.0 {
         let units =
             crate::io::memory::softmax_units(&ds.joint_limits(), cfg.dsoft_deg.to_radians());

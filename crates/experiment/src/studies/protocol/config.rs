@@ -3,10 +3,11 @@
 
 use std::path::Path;
 
-use hybrid_ctrl::ControllerConfig;
+use hri_common::ConfigError;
+use hybrid_ctrl::{ControllerConfig, CtrlError};
 use mtrnn_cells::regressor::RegressorConfig;
 use serde::{Deserialize, Serialize};
-use torobo_model::PlantConfig;
+use torobo_model::{PlantConfig, PlantError};
 
 use crate::error::Error;
 use crate::observer::ObserverConfig;
@@ -59,69 +60,70 @@ impl Default for ProtocolConfig {
 }
 
 impl ProtocolConfig {
-    /// Checks every value; the error names the key.
+    /// Checks every value; the error ([`Error::ConfigValueIn`], `protocol config`) names the
+    /// key, nested keys with their table (`controller.tau_th[9]`, `human.stiffness`).
     pub fn validate(&self) -> Result<(), Error> {
-        let bad = |key: &str, why: String| {
-            Err(Error::Value {
-                what: format!("protocol config: {key}"),
-                why,
-            })
-        };
+        self.check()
+            .map_err(|e| Error::config_in("protocol config", e))
+    }
+
+    /// The checks of [`ProtocolConfig::validate`], as the workspace's [`ConfigError`].
+    pub fn check(&self) -> Result<(), ConfigError> {
         if self.steps == 0 || self.steps > 100_000 {
-            return bad("steps", format!("{} must be in 1..=100000", self.steps));
+            return Err(ConfigError::new(
+                "steps",
+                self.steps,
+                "must be in 1..=100000",
+            ));
         }
         if self.trials == 0 || self.trials > 3 {
-            return bad("trials", format!("{} must be in 1..=3", self.trials));
+            return Err(ConfigError::new("trials", self.trials, "must be in 1..=3"));
         }
         if self.threads == 0 || self.threads > 64 {
-            return bad("threads", format!("{} must be in 1..=64", self.threads));
+            return Err(ConfigError::new(
+                "threads",
+                self.threads,
+                "must be in 1..=64",
+            ));
         }
         crate::studies::simulate::validate_preroll(
             "playback_preroll",
             self.playback_preroll,
             self.steps,
-        )
-        .map_err(|e| Error::Value {
-            what: "protocol config".into(),
-            why: e,
+        )?;
+        self.controller.validate().map_err(|e| match e {
+            CtrlError::Config { source, .. } => source.within("controller"),
+            other => ConfigError::new("controller", other, "must be a valid controller config"),
         })?;
-        self.controller.validate().map_err(|e| Error::Value {
-            what: "protocol config: controller".into(),
-            why: e.to_string(),
-        })?;
-        self.human.validate().map_err(|e| Error::Value {
-            what: "protocol config: human".into(),
-            why: e.to_string(),
-        })?;
-        self.observer.validate().map_err(|e| Error::Value {
-            what: "protocol config: observer".into(),
-            why: e.to_string(),
-        })?;
+        self.human.check().map_err(|e| e.within("human"))?;
+        self.observer.check().map_err(|e| e.within("observer"))?;
         self.plant
             .validate(torobo_model::Model::torobo().nq())
-            .map_err(|e| Error::Value {
-                what: "protocol config: plant".into(),
-                why: e.to_string(),
+            .map_err(|e| match e {
+                PlantError::Config(source) => source.within("plant"),
+                other => ConfigError::new("plant", other, "must be a valid plant config"),
             })?;
         let rate = self.controller.tick_rate_hz / NETWORK_HZ;
         if (rate - rate.round()).abs() > 1e-9 || rate < 1.0 {
-            return bad(
+            return Err(ConfigError::new(
                 "controller.tick_rate_hz",
                 format!(
-                    "{} must be a whole multiple of the network rate {NETWORK_HZ} Hz",
+                    "{} (the network runs at {NETWORK_HZ} Hz)",
                     self.controller.tick_rate_hz
                 ),
-            );
+                "must be a whole multiple of the network rate",
+            ));
         }
         let period = self.plant.dt * self.plant.controller_ticks as f64;
         if (period * self.controller.tick_rate_hz - 1.0).abs() > 1e-6 {
-            return bad(
+            return Err(ConfigError::new(
                 "plant.controller_ticks",
                 format!(
-                    "{} ticks of {} s do not make one period of the controller's {} Hz",
+                    "{} (ticks of plant.dt = {} s; the controller runs at {} Hz)",
                     self.plant.controller_ticks, self.plant.dt, self.controller.tick_rate_hz
                 ),
-            );
+                "must make one period of the controller",
+            ));
         }
         Ok(())
     }
@@ -144,23 +146,22 @@ impl ProtocolConfig {
         for (key, why) in [
             (
                 "intention",
-                "each trial's intention is its pairing's (Table II)",
+                "must not be set: the protocol sets it per trial (each trial's intention is its \
+                 pairing's, Table II); remove it",
             ),
-            ("seed", "trial seeds derive from the top-level `seed`"),
+            (
+                "seed",
+                "must not be set: the protocol sets it per trial (trial seeds derive from the \
+                 top-level `seed`); remove it",
+            ),
         ] {
-            if raw.get("regressor").and_then(|r| r.get(key)).is_some() {
-                return Err(Error::Config {
-                    path: path.to_path_buf(),
-                    message: format!(
-                        "regressor.{key} is set per trial by the protocol ({why}); remove it"
-                    ),
-                });
+            if let Some(v) = raw.get("regressor").and_then(|r| r.get(key)) {
+                let e = ConfigError::new(format!("regressor.{key}"), v, why);
+                return Err(Error::config_in(path.display(), e));
             }
         }
-        cfg.validate().map_err(|e| Error::Config {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        cfg.check()
+            .map_err(|e| Error::config_in(path.display(), e))?;
         Ok(cfg)
     }
 }

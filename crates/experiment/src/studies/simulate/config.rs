@@ -1,6 +1,8 @@
 //! The study's options: the intentions, the preroll and its bounds, the regression's `w`,
 //! the primitives' names.
 
+use hri_common::ConfigError;
+
 use crate::error::Error;
 use crate::paper::PROFILES;
 use mtrnn_cells::regressor::RegressorConfig;
@@ -118,37 +120,44 @@ impl Default for SimOptions {
 }
 
 /// Checks a preroll against the run length; the error names `key`.
-pub fn validate_preroll(key: &str, preroll: usize, steps: usize) -> Result<(), String> {
+pub fn validate_preroll(key: &str, preroll: usize, steps: usize) -> Result<(), ConfigError> {
     if preroll > MAX_PREROLL {
-        return Err(format!("{key} = {preroll}: must be <= {MAX_PREROLL}"));
+        return Err(ConfigError::new(key, preroll, MAX_PREROLL_RULE));
     }
     if preroll >= steps {
-        return Err(format!(
-            "{key} = {preroll}: must be smaller than the {steps} steps of a run (steps after the preroll are measured)"
+        return Err(ConfigError::new(
+            key,
+            format!("{preroll} (a run has {steps} steps)"),
+            "must be smaller than the steps of a run (steps after the preroll are measured)",
         ));
     }
     Ok(())
 }
 
+/// The rule of [`MAX_PREROLL`] (a test checks that the two agree).
+pub(super) const MAX_PREROLL_RULE: &str = "must be <= 100000";
+
 impl SimOptions {
     /// Checks every value; the error names the option.
     pub fn validate(&self) -> Result<(), Error> {
-        if self.seeds == 0 || self.steps == 0 {
-            return Err(Error::value(
-                "simulation",
-                format!(
-                    "seeds = {}, steps = {}: both must be >= 1",
-                    self.seeds, self.steps
-                ),
-            ));
+        self.check().map_err(|e| Error::config_in("simulation", e))
+    }
+
+    /// The checks of [`SimOptions::validate`], as the workspace's [`ConfigError`].
+    pub fn check(&self) -> Result<(), ConfigError> {
+        if self.seeds == 0 {
+            return Err(ConfigError::new("seeds", self.seeds, "must be >= 1"));
+        }
+        if self.steps == 0 {
+            return Err(ConfigError::new("steps", self.steps, "must be >= 1"));
         }
         if self.threads == 0 || self.threads > 64 {
-            return Err(Error::value(
-                "simulation",
-                format!("threads = {}: must be in 1..=64", self.threads),
+            return Err(ConfigError::new(
+                "threads",
+                self.threads,
+                "must be in 1..=64",
             ));
         }
         validate_preroll("preroll", self.preroll, self.steps)
-            .map_err(|e| Error::value("simulation", e))
     }
 }

@@ -92,8 +92,12 @@ fn a_bad_preroll_is_an_error_naming_the_option() {
         ..SimOptions::default()
     };
     let e = o.validate().unwrap_err().to_string();
-    assert!(e.contains("preroll = 300"), "{e}");
+    assert!(e.starts_with("simulation: `preroll` = 300 "), "{e}");
     assert!(SimOptions::default().validate().is_ok());
+    let e = validate_preroll("p", MAX_PREROLL + 1, usize::MAX).unwrap_err();
+    assert_eq!(e.value, (MAX_PREROLL + 1).to_string());
+    assert_eq!(e.why, format!("must be <= {MAX_PREROLL}"));
+    assert_eq!(e.why, super::config::MAX_PREROLL_RULE);
     assert_eq!(SimOptions::default().preroll, DEFAULT_PREROLL);
 }
 

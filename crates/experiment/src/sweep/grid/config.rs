@@ -1,5 +1,6 @@
 //! The simulate stage's config ([`SimulateConfig`]) and the grid's default axis and data set.
 
+use hri_common::ConfigError;
 use mtrnn_cells::regressor::RegressorConfig;
 use serde::{Deserialize, Serialize};
 use serde_json::Value as Json;
@@ -71,35 +72,38 @@ impl Default for SimulateConfig {
 }
 
 impl SimulateConfig {
-    /// Checks every value; the error names the key.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks every value; the error names the key as a grid spells it (`simulate.steps`,
+    /// `simulate.human.max_force`).
+    pub fn validate(&self) -> Result<(), ConfigError> {
         if self.steps == 0 || self.steps > 100_000 {
-            return Err(format!(
-                "simulate.steps = {}: must be in 1..=100000",
-                self.steps
+            return Err(ConfigError::new(
+                "simulate.steps",
+                self.steps,
+                "must be in 1..=100000",
             ));
         }
         if self.seeds == 0 || self.seeds > 10_000 {
-            return Err(format!(
-                "simulate.seeds = {}: must be in 1..=10000",
-                self.seeds
+            return Err(ConfigError::new(
+                "simulate.seeds",
+                self.seeds,
+                "must be in 1..=10000",
             ));
         }
         if self.protocol_seeds > 1000 {
-            return Err(format!(
-                "simulate.protocol_seeds = {}: must be in 0..=1000",
-                self.protocol_seeds
+            return Err(ConfigError::new(
+                "simulate.protocol_seeds",
+                self.protocol_seeds,
+                "must be in 0..=1000",
             ));
         }
         if self.protocol_trials > 3 {
-            return Err(format!(
-                "simulate.protocol_trials = {}: must be in 0..=3 (the human's trials 1, 2, 3)",
-                self.protocol_trials
+            return Err(ConfigError::new(
+                "simulate.protocol_trials",
+                self.protocol_trials,
+                "must be in 0..=3 (the human's trials 1, 2, 3)",
             ));
         }
-        self.human
-            .validate()
-            .map_err(|e| format!("simulate.human: {e}"))?;
+        self.human.check().map_err(|e| e.within("simulate.human"))?;
         validate_preroll("simulate.preroll", self.preroll, self.steps)
     }
 

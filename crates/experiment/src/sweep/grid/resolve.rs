@@ -275,12 +275,12 @@ pub(super) fn resolve(
     }
     train
         .train
-        .validate()
-        .map_err(|m| ("train".to_string(), m))?;
-    train
-        .network
-        .validate()
-        .map_err(|e| ("network".to_string(), e.to_string()))?;
+        .check()
+        .map_err(|e| (e.key.clone(), e.to_string()))?;
+    train.network.validate().map_err(|e| {
+        let e = e.within("network");
+        (e.key.clone(), e.to_string())
+    })?;
     if !(train.dsoft_deg > 0.0 && train.sigma > 0.0) {
         return Err((
             "dsoft_deg".into(),
@@ -292,7 +292,7 @@ pub(super) fn resolve(
     }
     simulate
         .validate()
-        .map_err(|m| (m.split(' ').next().unwrap_or("simulate").to_string(), m))?;
+        .map_err(|e| (e.key.clone(), e.to_string()))?;
     Ok(Cell {
         assigned: assign.iter().cloned().collect(),
         profile,

@@ -134,7 +134,7 @@ fn unknown_keys_and_bad_values_name_the_file_and_the_key() {
     let m = e("[axes]\n\"train.seed\" = [\"one\"]\n");
     assert!(m.contains("train.seed"), "{m}");
     let m = e("[axes]\n\"simulate.preroll\" = [400]\n");
-    assert!(m.contains("simulate.preroll = 400"), "{m}");
+    assert!(m.contains("`simulate.preroll` = 400 "), "{m}");
     let m = e("[axes]\n\"train.epochs\" = 3\n");
     assert!(m.contains("train.epochs") && m.contains("array"), "{m}");
     let m = e("[axes]\nprofile = [\"rigid\"]\n\"network.w\" = [0.1]\n");
