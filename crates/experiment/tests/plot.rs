@@ -244,10 +244,11 @@ fn invalid_figures_are_reported_not_drawn() {
         .with_title("T")
         .render_svg()
         .unwrap_err();
-    assert!(matches!(e, PlotError::Invalid { .. }));
+    assert!(matches!(e, PlotError::Config { .. }));
     assert_eq!(
         e.to_string(),
-        "figure 'T': panel 0 ('p'), series 's1': 2 x values but 1 y values"
+        "figure 'T': `panels[0].series[0].y` = 1 values, x has 2 (panel 'p', series 's1'): \
+         must have one value per x value"
     );
 
     let bad_band = LineChart {
@@ -258,7 +259,10 @@ fn invalid_figures_are_reported_not_drawn() {
         .render_svg()
         .unwrap_err()
         .to_string();
-    assert!(e.contains("band has 1 values but y has 2"), "{e}");
+    assert!(
+        e.contains("`panels[0].series[0].band` = 1 values, y has 2 "),
+        "{e}"
+    );
 
     let log = LineChart {
         log_y: true,
@@ -266,20 +270,26 @@ fn invalid_figures_are_reported_not_drawn() {
         ..LineChart::default()
     };
     let e = Figure::single(log).render_svg().unwrap_err().to_string();
-    assert!(e.contains("log y range must be positive"), "{e}");
+    assert!(
+        e.contains("`panels[0].y_range` = (0, 1) (panel ''): must have min > 0 on a log axis"),
+        "{e}"
+    );
 
     let e = Figure::grid("G", 1, 1, vec![Panel::Empty, Panel::Empty])
         .render_svg()
         .unwrap_err()
         .to_string();
-    assert_eq!(e, "figure 'G': 2 panels do not fit a 1 x 1 grid");
+    assert_eq!(
+        e,
+        "figure 'G': `panels` = 2 panels, the grid is 1 x 1: must fit the grid (rows x cols)"
+    );
 
     let e = Figure::single(LineChart::default())
         .with_size(10, 10)
         .render_svg()
         .unwrap_err()
         .to_string();
-    assert!(e.contains("size 10 x 10 px"), "{e}");
+    assert!(e.contains("`width` = 10: must be in 200..=20000 px"), "{e}");
 
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("file"), b"x").unwrap();

@@ -12,32 +12,6 @@ pub(crate) fn parent_dir(path: &Path) -> PathBuf {
     }
 }
 
-/// A temporary file next to `path` whose name ends in `suffix` (some writers pick their format
-/// from the extension), to be renamed over `path` with [`tempfile::NamedTempFile::persist`].
-pub(crate) fn temp_beside(path: &Path, suffix: &str) -> io::Result<tempfile::NamedTempFile> {
-    let stem = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "file".to_owned());
-    tempfile::Builder::new()
-        .prefix(&format!(".{stem}."))
-        .suffix(suffix)
-        .tempfile_in(parent_dir(path))
-}
-
-/// Gives a finished temporary file the usual `rw-r--r--` mode (temporary files start as
-/// `rw-------`).
-pub(crate) fn make_readable(path: &Path) -> io::Result<()> {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o644))?;
-    }
-    #[cfg(not(unix))]
-    let _ = path;
-    Ok(())
-}
-
 /// Writes `bytes` to `path` atomically: the workspace's one atomic writer,
 /// [`hri_common::write_atomic`] (temporary file in the same directory, fsync, rename, fsync of
 /// the directory). The parent directory must exist: a missing one is an error (a mistyped

@@ -2,10 +2,12 @@
 
 use std::path::{Path, PathBuf};
 
+use hri_common::ConfigError;
 use plotters::prelude::*;
 
 use super::style::ensure_font;
-use crate::io::atomic::{temp_beside, write_atomic};
+use crate::io::atomic::write_atomic;
+use hri_common::{strip_path, AtomicFile};
 
 use super::chart::{LineChart, Panel};
 use super::PlotError;
@@ -106,54 +108,67 @@ impl Figure {
         self
     }
 
-    fn invalid(&self, reason: String) -> PlotError {
-        PlotError::Invalid {
+    /// Checks sizes and series lengths; the error ([`PlotError::Config`]) names the figure and
+    /// the key (`panels[0].series[1].y`), with the panel's title and the series' label.
+    pub fn validate(&self) -> Result<(), PlotError> {
+        self.check().map_err(|source| PlotError::Config {
             figure: self.title.clone(),
-            reason,
-        }
+            source,
+        })
     }
 
-    /// Checks sizes and series lengths; errors name the panel and series.
-    pub fn validate(&self) -> Result<(), PlotError> {
-        if self.rows == 0 || self.cols == 0 {
-            return Err(self.invalid(format!("grid {} x {} is empty", self.rows, self.cols)));
+    /// The checks of [`Figure::validate`], as the workspace's [`ConfigError`].
+    pub fn check(&self) -> Result<(), ConfigError> {
+        for (key, n) in [("rows", self.rows), ("cols", self.cols)] {
+            if n == 0 {
+                return Err(ConfigError::new(key, n, "must be >= 1"));
+            }
         }
         if self.panels.len() > self.rows * self.cols {
-            return Err(self.invalid(format!(
-                "{} panels do not fit a {} x {} grid",
-                self.panels.len(),
-                self.rows,
-                self.cols
-            )));
+            return Err(ConfigError::new(
+                "panels",
+                format!(
+                    "{} panels, the grid is {} x {}",
+                    self.panels.len(),
+                    self.rows,
+                    self.cols
+                ),
+                "must fit the grid (rows x cols)",
+            ));
         }
-        if self.width < 200 || self.height < 150 || self.width > 20_000 || self.height > 20_000 {
-            return Err(self.invalid(format!(
-                "size {} x {} px is outside 200 x 150 .. 20000 x 20000",
-                self.width, self.height
-            )));
+        if !(200..=20_000).contains(&self.width) {
+            return Err(ConfigError::new(
+                "width",
+                self.width,
+                "must be in 200..=20000 px",
+            ));
+        }
+        if !(150..=20_000).contains(&self.height) {
+            return Err(ConfigError::new(
+                "height",
+                self.height,
+                "must be in 150..=20000 px",
+            ));
         }
         for (p, panel) in self.panels.iter().enumerate() {
             let ranges = match panel {
                 Panel::Line(c) => {
-                    for s in &c.series {
+                    for (i, s) in c.series.iter().enumerate() {
+                        let at = || format!("(panel '{}', series '{}')", c.title, s.label);
                         if s.x.len() != s.y.len() {
-                            return Err(self.invalid(format!(
-                                "panel {p} ('{}'), series '{}': {} x values but {} y values",
-                                c.title,
-                                s.label,
-                                s.x.len(),
-                                s.y.len()
-                            )));
+                            return Err(ConfigError::new(
+                                format!("panels[{p}].series[{i}].y"),
+                                format!("{} values, x has {} {}", s.y.len(), s.x.len(), at()),
+                                "must have one value per x value",
+                            ));
                         }
                         if let Some(b) = &s.band {
                             if b.len() != s.y.len() {
-                                return Err(self.invalid(format!(
-                                    "panel {p} ('{}'), series '{}': band has {} values but y has {}",
-                                    c.title,
-                                    s.label,
-                                    b.len(),
-                                    s.y.len()
-                                )));
+                                return Err(ConfigError::new(
+                                    format!("panels[{p}].series[{i}].band"),
+                                    format!("{} values, y has {} {}", b.len(), s.y.len(), at()),
+                                    "must have one value per y value",
+                                ));
                             }
                         }
                     }
@@ -162,29 +177,30 @@ impl Figure {
                 Panel::Scatter(c) => [c.x_range, c.y_range],
                 Panel::Empty => [None, None],
             };
-            for r in ranges.into_iter().flatten() {
-                if !(r.0.is_finite() && r.1.is_finite() && r.0 < r.1) {
-                    return Err(self.invalid(format!(
-                        "panel {p}: axis range ({}, {}) must be finite with min < max",
-                        r.0, r.1
-                    )));
+            for (axis, r) in ["x_range", "y_range"].into_iter().zip(ranges) {
+                if let Some((lo, hi)) = r {
+                    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                        return Err(ConfigError::new(
+                            format!("panels[{p}].{axis}"),
+                            format!("({lo}, {hi})"),
+                            "must be finite with min < max",
+                        ));
+                    }
                 }
             }
             if let Panel::Line(c) = panel {
-                if let (true, Some((lo, _))) = (c.log_y, c.y_range) {
-                    if lo <= 0.0 {
-                        return Err(self.invalid(format!(
-                            "panel {p} ('{}'): log y range must be positive, got min {lo}",
-                            c.title
-                        )));
-                    }
-                }
-                if let (true, Some((lo, _))) = (c.log_x, c.x_range) {
-                    if lo <= 0.0 {
-                        return Err(self.invalid(format!(
-                            "panel {p} ('{}'): log x range must be positive, got min {lo}",
-                            c.title
-                        )));
+                for (axis, log, r) in [
+                    ("y_range", c.log_y, c.y_range),
+                    ("x_range", c.log_x, c.x_range),
+                ] {
+                    if let (true, Some((lo, hi))) = (log, r) {
+                        if lo <= 0.0 {
+                            return Err(ConfigError::new(
+                                format!("panels[{p}].{axis}"),
+                                format!("({lo}, {hi}) (panel '{}')", c.title),
+                                "must have min > 0 on a log axis",
+                            ));
+                        }
                     }
                 }
             }
@@ -229,13 +245,11 @@ impl Figure {
             let path = path.to_path_buf();
             move |source| PlotError::Io { path, source }
         };
-        let tmp = temp_beside(&png, ".png").map_err(io(&png))?;
-        self.render_png_to(tmp.path())?;
-        crate::io::atomic::make_readable(tmp.path()).map_err(io(&png))?;
-        tmp.persist(&png).map_err(|e| PlotError::Io {
-            path: png.clone(),
-            source: e.error,
-        })?;
+        let tmp = AtomicFile::with_suffix(&png, ".png")
+            .map_err(strip_path)
+            .map_err(io(&png))?;
+        self.render_png_to(tmp.temp_path())?;
+        tmp.commit().map_err(strip_path).map_err(io(&png))?;
         let text = self.render_svg()?;
         write_atomic(&svg, text.as_bytes()).map_err(io(&svg))?;
         Ok(SavedFigure { png, svg })

@@ -26,13 +26,14 @@ pub use ticks::{format_log_tick, format_tick, steps};
 /// What can go wrong when making a figure.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
-    /// The figure description is inconsistent.
-    #[error("figure '{figure}': {reason}")]
-    Invalid {
+    /// The figure description is inconsistent: the key (`panels[0].series[1].y`), its value
+    /// (with the panel's title and the series' label) and the rule.
+    #[error("figure '{figure}': {source}")]
+    Config {
         /// The figure's title.
         figure: String,
-        /// What is wrong (names the panel and series).
-        reason: String,
+        /// The key, its value and the rule it breaks.
+        source: hri_common::ConfigError,
     },
     /// The embedded font could not be registered.
     #[error("cannot register the embedded DejaVu Sans font with plotters")]

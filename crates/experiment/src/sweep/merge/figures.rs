@@ -375,13 +375,14 @@ impl HeatMap {
         if let Some(dir) = png.parent() {
             std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
         }
-        let tmp = crate::io::atomic::temp_beside(&png, ".png").map_err(|e| io(&png, e))?;
+        let tmp = hri_common::AtomicFile::with_suffix(&png, ".png")
+            .map_err(|e| io(&png, hri_common::strip_path(e)))?;
         {
-            let root = BitMapBackend::new(tmp.path(), size).into_drawing_area();
+            let root = BitMapBackend::new(tmp.temp_path(), size).into_drawing_area();
             self.draw(&root).map_err(|e| io(&png, e))?;
         }
-        crate::io::atomic::make_readable(tmp.path()).map_err(|e| io(&png, e))?;
-        tmp.persist(&png).map_err(|e| io(&png, e.error))?;
+        tmp.commit()
+            .map_err(|e| io(&png, hri_common::strip_path(e)))?;
         let mut text = String::new();
         {
             let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
