@@ -242,8 +242,8 @@ fn duplicate_labels_and_a_changed_resume_are_refused() {
         &o,
         1,
         &[
-            "manifest.toml",
-            "label 'A' is used by both 'A.csv' and 'B.csv'",
+            "manifest.toml: invalid manifest: ",
+            "`sequences[1].label` = \"A\" (file \"B.csv\"; \"A.csv\" has it too)",
         ],
     );
     assert!(!runs.exists());

@@ -417,29 +417,29 @@ fn invalid_manifest_content() {
     let cases = [
         (
             orig.replace("rate_hz = 4.0", "rate_hz = -4.0"),
-            "`rate_hz` = -4 must be finite and positive",
+            "`rate_hz` = -4: must be finite and > 0",
         ),
         (
             orig.replace("file = \"B.csv\"", "file = \"../B.csv\""),
-            "sequences[1]: file '../B.csv' must be a relative path",
+            "`sequences[1].file` = \"../B.csv\": must be a relative path",
         ),
         (
             orig.replace("file = \"B.csv\"", "file = \"A.csv\""),
-            "sequences[1]: file 'A.csv' listed twice",
+            "`sequences[1].file` = \"A.csv\": must not be listed twice",
         ),
         (
             orig.replace("label = \"B\"", "label = \"\""),
-            "sequences[1] (B.csv): `label` is empty",
+            "`sequences[1].label` = \"\" (file \"B.csv\"): must not be empty",
         ),
         (
             orig.replace("right_arm/joint_6", "left_arm/joint_6"),
-            "joints[11]: joint 'left_arm/joint_6' listed twice",
+            "`joints[11].name` = \"left_arm/joint_6\": must not be listed twice",
         ),
     ];
     for (text, want) in cases {
         fs::write(&mpath, &text).unwrap();
         let e = Dataset::load(dir.path()).unwrap_err();
-        assert!(matches!(e, DatasetError::ManifestInvalid { .. }), "{e}");
+        assert!(matches!(e, DatasetError::ManifestValue { .. }), "{e}");
         let msg = e.to_string();
         assert!(
             msg.starts_with(&format!("{}: invalid manifest: ", mpath.display())),
@@ -480,11 +480,13 @@ fn duplicate_labels_are_rejected_naming_both_files() {
     let orig = fs::read_to_string(&mpath).unwrap();
     fs::write(&mpath, orig.replace("label = \"B\"", "label = \"A\"")).unwrap();
     let e = Dataset::load(dir.path()).unwrap_err();
-    assert!(matches!(e, DatasetError::ManifestInvalid { .. }), "{e}");
+    assert!(matches!(e, DatasetError::ManifestValue { .. }), "{e}");
     let msg = e.to_string();
     assert!(msg.starts_with(&mpath.display().to_string()), "{msg}");
     assert!(
-        msg.contains("label 'A' is used by both 'A.csv' and 'B.csv'"),
+        msg.contains(
+            "`sequences[1].label` = \"A\" (file \"B.csv\"; \"A.csv\" has it too): must be unique"
+        ),
         "{msg}"
     );
     // The in-memory check refuses it too (nothing is written).
@@ -494,7 +496,11 @@ fn duplicate_labels_are_rejected_naming_both_files() {
         .map(|(l, f)| Sequence::new(*l, f, 12, vec![0.1; 36]).unwrap())
         .collect();
     let e = Dataset::new(manifest(&[("A.csv", "A"), ("B.csv", "A")]), seqs).unwrap_err();
-    assert!(e.to_string().contains("is used by both"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("`sequences[1].label` = \"A\" (file \"B.csv\"; \"A.csv\" has it too)"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -2,6 +2,8 @@
 
 use std::path::PathBuf;
 
+use hri_common::ConfigError;
+
 /// Everything that can be wrong with a data set on disk or in memory.
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
@@ -21,13 +23,14 @@ pub enum DatasetError {
         /// The parser's message, with line and column.
         message: String,
     },
-    /// The manifest parses but its content is inconsistent.
-    #[error("{}: invalid manifest: {reason}", .path.display())]
-    ManifestInvalid {
+    /// The manifest parses but a value is out of range or inconsistent: the key
+    /// (`rate_hz`, `sequences[1].label`), its value and the rule.
+    #[error("{}: invalid manifest: {source}", .path.display())]
+    ManifestValue {
         /// The manifest file.
         path: PathBuf,
-        /// What is wrong.
-        reason: String,
+        /// The key, its value and the rule it breaks.
+        source: ConfigError,
     },
     /// The manifest lists a sequence file that does not exist.
     #[error("{}: lists sequence file '{file}', which does not exist ({})", .manifest.display(), .missing.display())]

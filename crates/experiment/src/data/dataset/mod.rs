@@ -9,6 +9,7 @@
 use std::collections::HashSet;
 use std::path::{Component, Path, PathBuf};
 
+use hri_common::ConfigError;
 use serde::{Deserialize, Serialize};
 
 mod error;
@@ -117,50 +118,78 @@ pub struct Manifest {
 }
 
 impl Manifest {
-    /// Checks the manifest's own consistency; `path` names it in the error.
+    /// Checks the manifest's own consistency; `path` names it in the error
+    /// ([`DatasetError::ManifestValue`]).
     pub fn validate(&self, path: &Path) -> Result<(), DatasetError> {
-        let bad = |reason: String| DatasetError::ManifestInvalid {
+        self.check().map_err(|source| DatasetError::ManifestValue {
             path: path.to_path_buf(),
-            reason,
-        };
+            source,
+        })
+    }
+
+    /// The checks of [`Manifest::validate`], as the workspace's [`ConfigError`]; string values
+    /// are shown quoted.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        let err = |key: String, value: String, why| Err(ConfigError::new(key, value, why));
         if self.name.trim().is_empty() {
-            return Err(bad("`name` is empty".into()));
+            return err(
+                "name".into(),
+                format!("{:?}", self.name),
+                "must not be empty",
+            );
         }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
-            return Err(bad(format!(
-                "`rate_hz` = {} must be finite and positive",
-                self.rate_hz
-            )));
+            return err(
+                "rate_hz".into(),
+                self.rate_hz.to_string(),
+                "must be finite and > 0",
+            );
         }
-        if self.provenance.generator.trim().is_empty() {
-            return Err(bad("`provenance.generator` is empty".into()));
-        }
-        if self.provenance.version.trim().is_empty() {
-            return Err(bad("`provenance.version` is empty".into()));
+        for (key, v) in [
+            ("provenance.generator", &self.provenance.generator),
+            ("provenance.version", &self.provenance.version),
+        ] {
+            if v.trim().is_empty() {
+                return err(key.into(), format!("{v:?}"), "must not be empty");
+            }
         }
         if self.joints.is_empty() {
-            return Err(bad("no `[[joints]]`".into()));
+            return err(
+                "joints".into(),
+                "none".into(),
+                "must list at least one joint (`[[joints]]`)",
+            );
         }
         let mut names = HashSet::new();
         for (i, j) in self.joints.iter().enumerate() {
             if j.name.trim().is_empty() || j.name.contains([',', '"', '\n', '\r']) {
-                return Err(bad(format!(
-                    "joints[{i}]: name '{}' is empty or contains ',', '\"' or a line break",
-                    j.name
-                )));
+                return err(
+                    format!("joints[{i}].name"),
+                    format!("{:?}", j.name),
+                    "must not be empty nor contain ',', '\"' or a line break",
+                );
             }
             if !names.insert(j.name.as_str()) {
-                return Err(bad(format!("joints[{i}]: joint '{}' listed twice", j.name)));
+                return err(
+                    format!("joints[{i}].name"),
+                    format!("{:?}", j.name),
+                    "must not be listed twice",
+                );
             }
             if !(j.min.is_finite() && j.max.is_finite() && j.min < j.max) {
-                return Err(bad(format!(
-                    "joints[{i}] ({}): limits [{}, {}] must be finite with min < max",
-                    j.name, j.min, j.max
-                )));
+                return err(
+                    format!("joints[{i}]"),
+                    format!("[{}, {}] ({})", j.min, j.max, j.name),
+                    "limits must be finite with min < max",
+                );
             }
         }
         if self.sequences.is_empty() {
-            return Err(bad("no `[[sequences]]`".into()));
+            return err(
+                "sequences".into(),
+                "none".into(),
+                "must list at least one sequence (`[[sequences]]`)",
+            );
         }
         let mut files = HashSet::new();
         let mut labels: std::collections::HashMap<&str, &str> = std::collections::HashMap::new();
@@ -169,29 +198,32 @@ impl Manifest {
             let plain = !s.file.trim().is_empty()
                 && p.components().all(|c| matches!(c, Component::Normal(_)));
             if !plain {
-                return Err(bad(format!(
-                    "sequences[{i}]: file '{}' must be a relative path inside the data-set directory",
-                    s.file
-                )));
+                return err(
+                    format!("sequences[{i}].file"),
+                    format!("{:?}", s.file),
+                    "must be a relative path inside the data-set directory",
+                );
             }
             if !files.insert(s.file.as_str()) {
-                return Err(bad(format!(
-                    "sequences[{i}]: file '{}' listed twice",
-                    s.file
-                )));
+                return err(
+                    format!("sequences[{i}].file"),
+                    format!("{:?}", s.file),
+                    "must not be listed twice",
+                );
             }
             if s.label.trim().is_empty() {
-                return Err(bad(format!(
-                    "sequences[{i}] ({}): `label` is empty",
-                    s.file
-                )));
+                return err(
+                    format!("sequences[{i}].label"),
+                    format!("{:?} (file {:?})", s.label, s.file),
+                    "must not be empty",
+                );
             }
             if let Some(first) = labels.insert(s.label.as_str(), s.file.as_str()) {
-                return Err(bad(format!(
-                    "sequences[{i}]: label '{}' is used by both '{first}' and '{}' (one sequence \
-                     per primitive label; docs/datasets.md)",
-                    s.label, s.file
-                )));
+                return err(
+                    format!("sequences[{i}].label"),
+                    format!("{:?} (file {:?}; {first:?} has it too)", s.label, s.file),
+                    "must be unique (one sequence per primitive label; docs/datasets.md)",
+                );
             }
         }
         Ok(())
