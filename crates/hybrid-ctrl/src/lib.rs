@@ -57,4 +57,3 @@ pub const N_LEARNED: usize = 12;
 pub const N_HELD: usize = N_JOINTS - N_LEARNED;
 /// Index of the right elbow (right arm joint 4), the joint of the paper's Fig. 7.
 pub const RIGHT_ELBOW: usize = 9;
-
