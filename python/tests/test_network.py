@@ -291,13 +291,19 @@ def test_ctrl_c_from_outside_stops_at_a_checkpoint(tmp_path, dataset):
         f"'checkpoint_every': 20}}}}, {str(DATASET)!r}, {str(out)!r}, profile='rigid')\n"
     )
     proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while not (out / "checkpoint.bin").exists():
-        assert proc.poll() is None and time.time() < deadline
-        time.sleep(0.05)
-    t0 = time.time()
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    try:
+        deadline = time.time() + 120
+        while not (out / "checkpoint.bin").exists():
+            assert proc.poll() is None and time.time() < deadline
+            time.sleep(0.05)
+        t0 = time.time()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        # A failed check must not leave the million-epoch job running after the test.
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     assert proc.returncode != 0 and "KeyboardInterrupt" in err, err
     assert time.time() - t0 < 30
     assert not (out / "model.bin").exists()
