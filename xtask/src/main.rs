@@ -291,8 +291,12 @@ fn train(a: &TrainArgs) -> Res {
                     s.epoch,
                     s.dir.display(),
                     last.map_or("-".into(), |r| format!(
-                        "recon {:.4e}, KL {:?}, weighted {:?}, loss {:.4e}, gen MSE {:.3e} rad^2",
-                        r.recon, r.kl, r.kl_weighted, r.loss, r.gen_mse
+                        "recon {:.4e}, KL per layer {}, weighted {}, loss {:.4e}, gen MSE {:.3e} rad^2",
+                        r.recon,
+                        experiment::io::run::sci_list(&r.kl),
+                        experiment::io::run::sci_list(&r.kl_weighted),
+                        r.loss,
+                        r.gen_mse
                     ))
                 );
             }

@@ -483,6 +483,14 @@ pub fn rfc3339_utc(t: SystemTime) -> String {
     )
 }
 
+/// `v` as `a / b / c` in 4-digit scientific notation (per-layer values in console reports).
+pub fn sci_list(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.4e}"))
+        .collect::<Vec<_>>()
+        .join(" / ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

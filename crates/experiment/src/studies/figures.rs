@@ -84,8 +84,13 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
         if let Some(last) = log.last() {
             let _ = writeln!(
                 report,
-                "{label}: epoch {} recon {:.4e} KL {:?} weighted {:?} loss {:.4e} gen MSE {:.3e}",
-                last.epoch, last.recon, last.kl, last.kl_weighted, last.loss, last.gen_mse
+                "{label}: epoch {} recon {:.4e} KL per layer {} weighted {} loss {:.4e} gen MSE {:.3e}",
+                last.epoch,
+                last.recon,
+                crate::io::run::sci_list(&last.kl),
+                crate::io::run::sci_list(&last.kl_weighted),
+                last.loss,
+                last.gen_mse
             );
         }
         let model = load_run_model(&dir)?;
