@@ -1,7 +1,8 @@
 //! CPU time (user, this thread) per error-regression network step on the paper's
 //! configuration, robust to a loaded machine:
-//! `cargo run --release -p mtrnn-cells --example er_cpu -- 4000`.
-use mtrnn_cells::{AVars, Network, NetworkConfig, Regressor, RegressorConfig};
+//! `cargo run --release -p mtrnn-cells --example er_cpu -- 4000 [spec|model]` (the window pass:
+//! the one-column schedule, default, or the batched training schedule on a one-sequence window).
+use mtrnn_cells::{AVars, ErPass, Network, NetworkConfig, Regressor, RegressorConfig};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};
 
 use test_support::thread_cpu_seconds;
@@ -35,7 +36,14 @@ fn main() {
     .unwrap();
     let mut a = AVars::zeros(net.config(), 3, 90);
     a.init(net.config(), &mut rng);
-    let cfg = RegressorConfig::default();
+    let pass = match std::env::args().nth(2).as_deref() {
+        Some("model") => ErPass::Model,
+        _ => ErPass::Spec,
+    };
+    let cfg = RegressorConfig {
+        pass,
+        ..RegressorConfig::default()
+    };
     let mut reg = Regressor::new(&net, &a, cfg.clone()).unwrap();
     let ev: Vec<Vec<f64>> = (0..90)
         .map(|t| {
@@ -66,7 +74,7 @@ fn main() {
     let wall = w0.elapsed().as_secs_f64() / n as f64;
     let fl = flops_per_step(&net, &cfg);
     println!(
-        "{n} steps: {:.3} ms cpu/step, {:.3} ms wall/step, {:.1} MFLOP/step, {:.2} GFLOP/s (cpu), last loss {loss:.4}",
+        "{n} steps ({pass:?} pass): {:.3} ms cpu/step, {:.3} ms wall/step, {:.1} MFLOP/step, {:.2} GFLOP/s (cpu), last loss {loss:.4}",
         1e3 * cpu,
         1e3 * wall,
         fl / 1e6,
