@@ -45,6 +45,16 @@ impl ConfigError {
     }
 }
 
+/// `" {origin}"`, or nothing for an empty origin: where a config came from, for an error message
+/// such as `"controller config ctrl.toml: ..."` (an in-memory config has no origin).
+pub fn origin_suffix(origin: &str) -> String {
+    if origin.is_empty() {
+        String::new()
+    } else {
+        format!(" {origin}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

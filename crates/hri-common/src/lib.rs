@@ -15,5 +15,5 @@ pub mod config;
 pub mod joint;
 
 pub use atomic::{strip_path, sync_dir, write_atomic, AtomicFile, PathError};
-pub use config::ConfigError;
+pub use config::{origin_suffix, ConfigError};
 pub use joint::JointSpec;

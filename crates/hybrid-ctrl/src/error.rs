@@ -4,15 +4,6 @@ use std::path::PathBuf;
 
 use hri_common::ConfigError;
 
-/// " <origin>" or nothing.
-fn at(origin: &str) -> String {
-    if origin.is_empty() {
-        String::new()
-    } else {
-        format!(" {origin}")
-    }
-}
-
 /// Everything that can go wrong when building or configuring a [`crate::Controller`].
 ///
 /// A running controller never fails: bad sensed values are handled by the fault path.
@@ -20,7 +11,7 @@ fn at(origin: &str) -> String {
 pub enum CtrlError {
     /// A configuration value is out of its range or not finite; the error names the TOML key,
     /// with the joint index for per-joint arrays (e.g. `tau_th[9]`).
-    #[error("controller config{}: {source}", at(origin))]
+    #[error("controller config{}: {source}", hri_common::origin_suffix(origin))]
     Config {
         /// The file the value came from (empty when validating a config built in memory).
         origin: String,

@@ -92,7 +92,7 @@ pub enum TeachError {
     Record(#[from] hri_record::RecordError),
     /// A configuration value is out of range; the key is dotted for nested tables
     /// (`demonstrator.max_force`).
-    #[error("teach config{}: {source}", at(origin))]
+    #[error("teach config{}: {source}", hri_common::origin_suffix(origin))]
     Config {
         /// The file the value came from (empty when validating a config built in memory).
         origin: String,
@@ -148,15 +148,6 @@ pub enum TeachError {
         /// The cause.
         source: std::io::Error,
     },
-}
-
-/// " <origin>" or nothing.
-fn at(origin: &str) -> String {
-    if origin.is_empty() {
-        String::new()
-    } else {
-        format!(" {origin}")
-    }
 }
 
 impl From<ConfigError> for TeachError {

@@ -4,21 +4,12 @@ use super::config::{N_ARM, N_TRIALS};
 use hri_common::ConfigError;
 use torobo_model::ModelError;
 
-/// " <origin>" or nothing.
-fn at(origin: &str) -> String {
-    if origin.is_empty() {
-        String::new()
-    } else {
-        format!(" {origin}")
-    }
-}
-
 /// Errors of the simulated human.
 #[derive(Debug, thiserror::Error)]
 pub enum HumanError {
     /// A configuration value is out of range; the key has its index for arrays (e.g.
     /// `phase_lead_steps[2]`).
-    #[error("human config{}: {source}", at(origin))]
+    #[error("human config{}: {source}", hri_common::origin_suffix(origin))]
     Config {
         /// The file the value came from (empty when validating a config built in memory).
         origin: String,
