@@ -291,6 +291,10 @@ pub struct Summary {
     pub wall_s: f64,
     /// The cost of a feature: a bench with it against the same bench without.
     pub overheads: Vec<Overhead>,
+    /// The gungraun instruction counts (`--ic`).
+    pub ic: Vec<crate::ic::IcRow>,
+    /// The build of the reference counts compared with, when there were any.
+    pub ic_reference: Option<String>,
 }
 
 /// A bench with a feature against the same bench without it, under one measurement.
@@ -422,6 +426,13 @@ pub fn criterion_args(o: &BenchOptions) -> Vec<String> {
     a
 }
 
+/// The instruction-count benches build for a fixed x86-64 level that valgrind decodes (it has no
+/// AVX-512, which the workspace's `target-cpu=native` emits on such hosts), in a target folder
+/// of their own so the native build is not invalidated. The counts then compare across machines.
+const IC_RUSTFLAGS: &str = "-C target-cpu=x86-64-v3";
+/// Under the workspace's target directory.
+const IC_TARGET_DIR: &str = "ic";
+
 /// Runs the benches and writes the summary; the error lists the bench targets that failed.
 pub fn run(o: &BenchOptions) -> Result<Summary, String> {
     let (targets, target_dir) = metadata()?;
@@ -450,6 +461,7 @@ pub fn run(o: &BenchOptions) -> Result<Summary, String> {
         SystemTime::now() - std::time::Duration::from_secs(1)
     };
     let mut failed = Vec::new();
+    let mut ic_rows = Vec::new();
     let args = criterion_args(o);
     let selected = |t: &&Target| !o.report_only && (o.only.is_empty() || o.only.contains(&t.name));
     if o.ic && !o.report_only {
@@ -468,15 +480,33 @@ pub fn run(o: &BenchOptions) -> Result<Summary, String> {
         .filter(|t| o.ic && is_ic(&t.name))
     {
         eprintln!("== gungraun {}/{} ({profile})", t.package, t.name);
-        let status = cargo()
+        let out = cargo()
             .args(["bench", "-p", &t.package, "--bench", &t.name, "--profile"])
             .arg(&profile)
-            .status();
-        match status {
-            Ok(s) if s.success() => {}
-            Ok(s) => failed.push(format!("{}/{}: {s}", t.package, t.name)),
+            .env("CARGO_TARGET_DIR", target_dir.join(IC_TARGET_DIR))
+            .env("RUSTFLAGS", IC_RUSTFLAGS)
+            .stderr(std::process::Stdio::inherit())
+            .output();
+        match out {
+            Ok(o) => {
+                let text = String::from_utf8_lossy(&o.stdout);
+                print!("{text}");
+                ic_rows.extend(crate::ic::parse_report(&text));
+                if !o.status.success() {
+                    failed.push(format!("{}/{}: {}", t.package, t.name, o.status));
+                }
+            }
             Err(e) => failed.push(format!("{}/{}: {e}", t.package, t.name)),
         }
+    }
+    let reference_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/ic-reference.json");
+    let ic_reference = if ic_rows.is_empty() {
+        None
+    } else {
+        crate::ic::read_reference(&reference_path)?
+    };
+    if let Some(r) = &ic_reference {
+        crate::ic::compare(&mut ic_rows, r);
     }
     for t in targets.iter().filter(selected).filter(|t| !is_ic(&t.name)) {
         eprintln!("== bench {}/{} ({profile})", t.package, t.name);
@@ -503,6 +533,8 @@ pub fn run(o: &BenchOptions) -> Result<Summary, String> {
         rows,
         failed,
         wall_s: t0.elapsed().as_secs_f64(),
+        ic: ic_rows,
+        ic_reference: ic_reference.map(|r| r.build),
     };
     write_summary(&summary, &target_dir)?;
     Ok(summary)
@@ -740,6 +772,9 @@ pub fn markdown(s: &Summary) -> String {
             }
         ));
     }
+    if !s.ic.is_empty() {
+        m.push_str(&crate::ic::markdown(&s.ic, s.ic_reference.as_deref()));
+    }
     if !s.failed.is_empty() {
         m.push_str(&format!(
             "\nFailed bench targets: {}.\n",
@@ -957,6 +992,8 @@ mod tests {
             rows,
             failed: vec!["x/y: exit status: 101".into()],
             wall_s: 1.0,
+            ic: Vec::new(),
+            ic_reference: None,
         };
         let md = markdown(&sum);
         assert!(

@@ -9,6 +9,7 @@ use std::process::ExitCode;
 
 mod bench;
 mod draw;
+mod ic;
 mod record;
 mod ros;
 mod sweep;

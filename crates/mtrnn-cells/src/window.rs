@@ -414,6 +414,32 @@ mod tests {
     use pvrnn_core::rng::fill_uniform;
     use pvrnn_core::{rng_from_seed, SoftmaxCode};
 
+    /// Every row of [`matvec`] is its even columns' products plus its odd columns', each summed
+    /// in order with fused multiply-adds.
+    #[test]
+    fn matvec_rows_sum_even_and_odd_columns_in_order() {
+        for blocks in 1..=5 {
+            let rp = blocks * LANES;
+            for k in [1, 2, 7, 40, 51] {
+                let a: Vec<f32> = (0..rp * k).map(|i| (i as f32 * 0.29).sin()).collect();
+                let x: Vec<f32> = (0..k).map(|i| (i as f32 * 0.83).cos()).collect();
+                let mut y = vec![0.0f32; rp];
+                matvec(&mut y, &a, &x, rp, k);
+                for (r, &yr) in y.iter().enumerate() {
+                    let (mut s0, mut s1) = (0.0f32, 0.0f32);
+                    for (c, &xc) in x.iter().enumerate() {
+                        if c % 2 == 0 {
+                            s0 = a[c * rp + r].mul_add(xc, s0);
+                        } else {
+                            s1 = a[c * rp + r].mul_add(xc, s1);
+                        }
+                    }
+                    assert_eq!(yr.to_bits(), (s0 + s1).to_bits(), "rp {rp} k {k} row {r}");
+                }
+            }
+        }
+    }
+
     /// The specialised window pass equals the workspace (`B = 1`, `T = W`) up to rounding (its
     /// products sum in another order): states, loss terms and the a-variable gradient, with the
     /// same noise, targets and start state.

@@ -120,6 +120,9 @@ mod tests {
             (54, 40, 3),
             (71, 9, 5),
             (56, 40, 3),
+            (130, 7, 4),
+            (120, 3, 2),
+            (47, 5, 2),
         ] {
             let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.13).sin()).collect();
             let b: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.71).cos()).collect();
@@ -128,6 +131,36 @@ mod tests {
             matmul_nn(&mut c1, &a, &b, m, k, n, true);
             f64::gemm(&mut c2, m, n, &a, m, k, false, &b, k, n, false, 1.0, true);
             assert!(c1.iter().zip(&c2).all(|(x, y)| (x - y).abs() < 1e-12));
+        }
+    }
+
+    /// Every element, in every tile shape, is its `k` products summed in order with one fused
+    /// multiply-add each: equal bit for bit to the scalar loop.
+    #[test]
+    fn every_element_sums_in_order() {
+        for m in [1, 3, 4, 8, 16, 23, 40, 54, 63, 64, 65, 100, 130] {
+            for n in 1..=5 {
+                let k = 11;
+                let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+                let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.53).cos()).collect();
+                let c0: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.11).cos()).collect();
+                let mut c = c0.clone();
+                matmul_nn(&mut c, &a, &b, m, k, n, true);
+                for j in 0..n {
+                    for i in 0..m {
+                        let mut s = 0.0f32;
+                        for l in 0..k {
+                            s = a[l * m + i].mul_add(b[j * k + l], s);
+                        }
+                        let want = c0[j * m + i] + s;
+                        assert_eq!(
+                            c[j * m + i].to_bits(),
+                            want.to_bits(),
+                            "m {m} n {n} ({i}, {j})"
+                        );
+                    }
+                }
+            }
         }
     }
 }

@@ -207,6 +207,32 @@ impl_real!(f64, "f64");
 mod tests {
     use super::*;
 
+    /// faer sums every element of a product in order of `k` with one fused multiply-add each,
+    /// on the shapes of the network's output layer (training: 270 columns; the regression
+    /// window: 20), both ways round. So the hand-written kernels that also sum in order
+    /// ([`crate::kernels::matmul_nn`]) agree with it bit for bit, and a faer upgrade that
+    /// changed the order (and with it every trained model's bits) fails here first.
+    #[test]
+    fn gemm_sums_each_element_in_order() {
+        for (m, n, k) in [(20, 286, 40), (40, 20, 286), (270, 286, 40), (40, 270, 286)] {
+            let a: Vec<f32> = (0..k * m).map(|i| (i as f32 * 0.377).sin()).collect();
+            let b: Vec<f32> = (0..n * k).map(|i| (i as f32 * 0.913).cos()).collect();
+            let mut c = vec![0f32; m * n];
+            // c = a^T b^T with a stored k x m and b stored n x k, as the window pass calls it.
+            f32::gemm(&mut c, m, n, &a, k, m, true, &b, n, k, true, 1.0, false);
+            for j in 0..n {
+                for i in 0..m {
+                    let s = (0..k).fold(0f32, |s, l| a[i * k + l].mul_add(b[l * n + j], s));
+                    assert_eq!(
+                        c[j * m + i].to_bits(),
+                        s.to_bits(),
+                        "{m}x{n}x{k} ({i}, {j})"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn fast_exp_and_tanh_are_accurate() {
         let mut worst_exp = 0.0f64;

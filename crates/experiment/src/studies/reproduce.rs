@@ -66,6 +66,9 @@ pub struct ReproduceReport {
     pub control_demo: Vec<ConditionSummary>,
     /// Tables II-III and Fig. 8.
     pub protocol: ProtocolReport,
+    /// Wall time of each phase in seconds, in the order run (trainings, training figures,
+    /// simulation, control demo, protocol).
+    pub phase_seconds: Vec<(&'static str, f64)>,
 }
 
 impl ReproduceReport {
@@ -90,6 +93,12 @@ impl ReproduceReport {
         let _ = writeln!(s, "{}", self.simulation);
         s.push_str(&control_demo_table(&self.control_demo));
         let _ = writeln!(s, "\n{}", self.protocol.markdown);
+        let phases: Vec<String> = self
+            .phase_seconds
+            .iter()
+            .map(|(name, t)| format!("{name} {t:.1} s"))
+            .collect();
+        let _ = writeln!(s, "Wall time per phase: {}.", phases.join(", "));
         s
     }
 }
@@ -122,6 +131,12 @@ pub fn reproduce(
     cfg: &ReproduceConfig,
     progress: Option<&indicatif::MultiProgress>,
 ) -> Result<ReproduceReport, Error> {
+    let mut phase_seconds = Vec::new();
+    let mut clock = std::time::Instant::now();
+    let mut lap = |name: &'static str| {
+        phase_seconds.push((name, clock.elapsed().as_secs_f64()));
+        clock = std::time::Instant::now();
+    };
     let profiles: Vec<String> = PROFILES.iter().map(|(p, _)| p.to_string()).collect();
     let results = train_profiles(
         &profiles,
@@ -132,9 +147,13 @@ pub fn reproduce(
         progress,
     )?;
     let trainings = results.into_iter().collect::<Result<Vec<_>, _>>()?;
+    lap("trainings");
     let training_figures = training_figures(&cfg.runs, &cfg.figures, cfg.generation_seeds)?;
+    lap("training figures");
     let simulation = run_simulation_opts(&cfg.runs, &cfg.dataset, &cfg.figures, &cfg.simulate)?;
+    lap("simulation");
     let control_demo = run_control_demo(&cfg.figures, cfg.control_demo_seed)?;
+    lap("control demo");
     let protocol = run_protocol(
         &cfg.runs,
         &cfg.dataset,
@@ -142,11 +161,13 @@ pub fn reproduce(
         &cfg.figures,
         &cfg.protocol,
     )?;
+    lap("protocol");
     Ok(ReproduceReport {
         trainings,
         training_figures,
         simulation,
         control_demo,
         protocol,
+        phase_seconds,
     })
 }
