@@ -65,6 +65,8 @@ pub(crate) struct WindowPass<T> {
     recon_scratch: ReconScratch<T>,
     /// dL/dd^Low from the output, `d_0 x W`.
     dd0: Vec<T>,
+    /// `W_out^T`, `d_0 x n_out` (weights are frozen: transposed once).
+    w_out_t: Vec<T>,
     /// The reconstruction sum of the last forward pass (before the `1/J`).
     pub(crate) recon_sum: f64,
     /// The unweighted KL sum per layer of the last forward pass.
@@ -177,7 +179,11 @@ impl<T: Real> WindowPass<T> {
             })
             .collect();
         let n_out = net.layout().n_out;
+        let d0 = net.config().layers[0].d;
+        let mut w_out_t = vec![T::zero(); d0 * n_out];
+        transpose(&p[net.layout().w_out..], n_out, d0, &mut w_out_t);
         Self {
+            w_out_t,
             steps,
             n_out,
             layers,
@@ -286,10 +292,10 @@ impl<T: Real> WindowPass<T> {
             d0,
             steps,
             true,
-            &p[net.layout().w_out..],
-            n_out,
+            &self.w_out_t,
             d0,
-            true,
+            n_out,
+            false,
             T::one(),
             false,
         );
@@ -325,7 +331,6 @@ impl<T: Real> WindowPass<T> {
     /// Eq. 7's gradient: BPTT of the last forward pass to the a-variables (weights frozen) into
     /// `a_grad`, with the same meta-priors `w` as the forward pass.
     pub(crate) fn backward(&mut self, net: &Network<T>, w: &[f64], a_grad: &mut [T]) {
-        let p = net.params();
         let (steps, nl) = (self.steps, self.layers.len());
         let (n_out, d0) = (self.n_out, self.layers[0].d);
         let z_total = net.config().z_total() as f64;
@@ -333,10 +338,10 @@ impl<T: Real> WindowPass<T> {
             &mut self.dd0,
             d0,
             steps,
-            &p[net.layout().w_out..],
-            n_out,
+            &self.w_out_t,
             d0,
-            true,
+            n_out,
+            false,
             &self.g_t,
             steps,
             n_out,

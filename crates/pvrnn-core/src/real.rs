@@ -209,25 +209,36 @@ mod tests {
 
     /// faer sums every element of a product in order of `k` with one fused multiply-add each,
     /// on the shapes of the network's output layer (training: 270 columns; the regression
-    /// window: 20), both ways round. So the hand-written kernels that also sum in order
-    /// ([`crate::kernels::matmul_nn`]) agree with it bit for bit, and a faer upgrade that
-    /// changed the order (and with it every trained model's bits) fails here first.
+    /// window: 20), both ways round and with either operand transposed. So the hand-written
+    /// kernels that also sum in order ([`crate::kernels::matmul_nn`]) agree with it bit for
+    /// bit, a caller may store a frozen operand transposed without changing a result, and a
+    /// faer upgrade that changed the order (and with it every trained model's bits) fails here.
     #[test]
     fn gemm_sums_each_element_in_order() {
         for (m, n, k) in [(20, 286, 40), (40, 20, 286), (270, 286, 40), (40, 270, 286)] {
-            let a: Vec<f32> = (0..k * m).map(|i| (i as f32 * 0.377).sin()).collect();
-            let b: Vec<f32> = (0..n * k).map(|i| (i as f32 * 0.913).cos()).collect();
-            let mut c = vec![0f32; m * n];
-            // c = a^T b^T with a stored k x m and b stored n x k, as the window pass calls it.
-            f32::gemm(&mut c, m, n, &a, k, m, true, &b, n, k, true, 1.0, false);
-            for j in 0..n {
-                for i in 0..m {
-                    let s = (0..k).fold(0f32, |s, l| a[i * k + l].mul_add(b[l * n + j], s));
-                    assert_eq!(
-                        c[j * m + i].to_bits(),
-                        s.to_bits(),
-                        "{m}x{n}x{k} ({i}, {j})"
-                    );
+            // op(a) is m x k, op(b) k x n; element (i, l) of op(a) is av(i, l), and so on.
+            let av = |i: usize, l: usize| ((i * k + l) as f32 * 0.377).sin();
+            let bv = |l: usize, j: usize| ((l * n + j) as f32 * 0.913).cos();
+            let want: Vec<f32> = (0..m * n)
+                .map(|e| (0..k).fold(0f32, |s, l| av(e % m, l).mul_add(bv(l, e / m), s)))
+                .collect();
+            for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
+                let a: Vec<f32> = if ta {
+                    (0..k * m).map(|e| av(e / k, e % k)).collect()
+                } else {
+                    (0..m * k).map(|e| av(e % m, e / m)).collect()
+                };
+                let b: Vec<f32> = if tb {
+                    (0..n * k).map(|e| bv(e / n, e % n)).collect()
+                } else {
+                    (0..k * n).map(|e| bv(e % k, e / k)).collect()
+                };
+                let (ar, ac) = if ta { (k, m) } else { (m, k) };
+                let (br, bc) = if tb { (n, k) } else { (k, n) };
+                let mut c = vec![0f32; m * n];
+                f32::gemm(&mut c, m, n, &a, ar, ac, ta, &b, br, bc, tb, 1.0, false);
+                for (e, (x, y)) in c.iter().zip(&want).enumerate() {
+                    assert_eq!(x.to_bits(), y.to_bits(), "{m}x{n}x{k} {ta} {tb} at {e}");
                 }
             }
         }
