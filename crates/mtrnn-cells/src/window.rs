@@ -6,6 +6,7 @@
 use crate::cell;
 use crate::generate::GenState;
 use crate::network::{AVars, Network};
+use pvrnn_core::kernels::{matvec_padded as matvec, LANES};
 use pvrnn_core::loss::{recon_batch, recon_fixed, ReconScratch};
 use pvrnn_core::rng::{fill_normal, SeededRng};
 use pvrnn_core::Real;
@@ -73,9 +74,6 @@ pub(crate) struct WindowPass<T> {
     pub(crate) kl_sums: Vec<f64>,
 }
 
-/// Rows per block of [`matvec`]: one 512-bit vector of `f32`.
-const LANES: usize = 16;
-
 /// `n` rounded up to a multiple of [`LANES`].
 fn padded(n: usize) -> usize {
     n.div_ceil(LANES) * LANES
@@ -89,40 +87,6 @@ fn pad_rows<T: Real>(m: &[T], rows: usize, cols: usize) -> Vec<T> {
         out[c * rp..c * rp + rows].copy_from_slice(&m[c * rows..(c + 1) * rows]);
     }
     out
-}
-
-/// `y[..rp] = A x` for a row-padded column-major `rp x k` matrix `a` (`rp` a multiple of
-/// [`LANES`]): blocks of 16 rows with two independent accumulators over the columns, so the
-/// one-column products of the recurrence are not bound by one FMA chain.
-#[inline]
-fn matvec<T: Real>(y: &mut [T], a: &[T], x: &[T], rp: usize, k: usize) {
-    debug_assert!(rp.is_multiple_of(LANES) && a.len() >= rp * k && x.len() >= k);
-    for (blk, out) in y[..rp].chunks_exact_mut(LANES).enumerate() {
-        let (mut s0, mut s1) = ([T::zero(); LANES], [T::zero(); LANES]);
-        let col = |c: usize| -> &[T; LANES] {
-            a[c * rp + blk * LANES..c * rp + (blk + 1) * LANES]
-                .try_into()
-                .unwrap()
-        };
-        let mut c = 0;
-        while c + 1 < k {
-            let (a0, a1, x0, x1) = (col(c), col(c + 1), x[c], x[c + 1]);
-            for i in 0..LANES {
-                s0[i] = a0[i].mul_add(x0, s0[i]);
-                s1[i] = a1[i].mul_add(x1, s1[i]);
-            }
-            c += 2;
-        }
-        if c < k {
-            let (a0, x0) = (col(c), x[c]);
-            for i in 0..LANES {
-                s0[i] = a0[i].mul_add(x0, s0[i]);
-            }
-        }
-        for i in 0..LANES {
-            out[i] = s0[i] + s1[i];
-        }
-    }
 }
 
 fn transpose<T: Real>(m: &[T], rows: usize, cols: usize, out: &mut [T]) {
@@ -418,32 +382,6 @@ mod tests {
     use pvrnn_core::loss::neg_entropy;
     use pvrnn_core::rng::fill_uniform;
     use pvrnn_core::{rng_from_seed, SoftmaxCode};
-
-    /// Every row of [`matvec`] is its even columns' products plus its odd columns', each summed
-    /// in order with fused multiply-adds.
-    #[test]
-    fn matvec_rows_sum_even_and_odd_columns_in_order() {
-        for blocks in 1..=5 {
-            let rp = blocks * LANES;
-            for k in [1, 2, 7, 40, 51] {
-                let a: Vec<f32> = (0..rp * k).map(|i| (i as f32 * 0.29).sin()).collect();
-                let x: Vec<f32> = (0..k).map(|i| (i as f32 * 0.83).cos()).collect();
-                let mut y = vec![0.0f32; rp];
-                matvec(&mut y, &a, &x, rp, k);
-                for (r, &yr) in y.iter().enumerate() {
-                    let (mut s0, mut s1) = (0.0f32, 0.0f32);
-                    for (c, &xc) in x.iter().enumerate() {
-                        if c % 2 == 0 {
-                            s0 = a[c * rp + r].mul_add(xc, s0);
-                        } else {
-                            s1 = a[c * rp + r].mul_add(xc, s1);
-                        }
-                    }
-                    assert_eq!(yr.to_bits(), (s0 + s1).to_bits(), "rp {rp} k {k} row {r}");
-                }
-            }
-        }
-    }
 
     /// The specialised window pass equals the workspace (`B = 1`, `T = W`) up to rounding (its
     /// products sum in another order): states, loss terms and the a-variable gradient, with the

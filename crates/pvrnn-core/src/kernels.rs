@@ -4,6 +4,133 @@
 
 use crate::Real;
 
+/// Rows per block of [`matvec_padded`]: one 512-bit vector of `f32`.
+pub const LANES: usize = 16;
+
+/// `y[..rp] = A x` for a row-padded column-major `rp x k` matrix `a` (`rp` a multiple of
+/// [`LANES`], the padding rows zero): the one-column product of a recurrence (the regression
+/// window's Eqs. 2 and 4 and their transposes). Every row sums its even columns' products and
+/// its odd columns' products, each in order with one fused multiply-add, then adds the two: two
+/// independent chains a row, and the same bits on every path. `f32` on a CPU with AVX-512 runs
+/// explicit 512-bit code with up to four blocks of 16 rows interleaved (up to eight chains);
+/// everything else runs the portable loop, which the compiler vectorises at its preferred width.
+///
+/// # Panics
+/// If `rp` is not a multiple of [`LANES`] or a slice is shorter than its dimensions.
+#[inline]
+pub fn matvec_padded<T: Real>(y: &mut [T], a: &[T], x: &[T], rp: usize, k: usize) {
+    assert!(rp.is_multiple_of(LANES) && a.len() >= rp * k && x.len() >= k && y.len() >= rp);
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    if let (Some(y), Some(a), Some(x)) = (T::as_f32_mut(y), T::as_f32(a), T::as_f32(x)) {
+        // SAFETY: this build targets AVX-512 (`target_feature = "avx512f"`, checked by the cfg).
+        unsafe { avx512::matvec(y, a, x, rp, k) };
+        return;
+    }
+    matvec_portable(y, a, x, rp, k);
+}
+
+/// The portable [`matvec_padded`]: blocks of [`LANES`] rows, one after the other.
+fn matvec_portable<T: Real>(y: &mut [T], a: &[T], x: &[T], rp: usize, k: usize) {
+    for (blk, out) in y[..rp].chunks_exact_mut(LANES).enumerate() {
+        let (mut s0, mut s1) = ([T::zero(); LANES], [T::zero(); LANES]);
+        let col = |c: usize| -> &[T; LANES] {
+            a[c * rp + blk * LANES..c * rp + (blk + 1) * LANES]
+                .try_into()
+                .unwrap()
+        };
+        let mut c = 0;
+        while c + 1 < k {
+            let (a0, a1, x0, x1) = (col(c), col(c + 1), x[c], x[c + 1]);
+            for i in 0..LANES {
+                s0[i] = a0[i].mul_add(x0, s0[i]);
+                s1[i] = a1[i].mul_add(x1, s1[i]);
+            }
+            c += 2;
+        }
+        if c < k {
+            let (a0, x0) = (col(c), x[c]);
+            for i in 0..LANES {
+                s0[i] = a0[i].mul_add(x0, s0[i]);
+            }
+        }
+        for i in 0..LANES {
+            out[i] = s0[i] + s1[i];
+        }
+    }
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+mod avx512 {
+    use super::LANES;
+    use std::arch::x86_64::{
+        __m512, _mm512_add_ps, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_set1_ps, _mm512_setzero_ps,
+        _mm512_storeu_ps,
+    };
+
+    /// [`super::matvec_padded`] for `f32` (the caller checked the dimensions).
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn matvec(y: &mut [f32], a: &[f32], x: &[f32], rp: usize, k: usize) {
+        let mut b0 = 0;
+        while b0 < rp {
+            let nb = ((rp - b0) / LANES).min(4);
+            match nb {
+                1 => blocks::<1>(y, a, x, rp, b0, k),
+                2 => blocks::<2>(y, a, x, rp, b0, k),
+                3 => blocks::<3>(y, a, x, rp, b0, k),
+                _ => blocks::<4>(y, a, x, rp, b0, k),
+            }
+            b0 += LANES * nb;
+        }
+    }
+
+    /// Rows `b0..b0 + 16 NB`, the `NB` blocks interleaved over the columns.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn blocks<const NB: usize>(
+        y: &mut [f32],
+        a: &[f32],
+        x: &[f32],
+        rp: usize,
+        b0: usize,
+        k: usize,
+    ) {
+        assert!(b0 + NB * LANES <= rp && a.len() >= rp * k && x.len() >= k && y.len() >= rp);
+        let (mut s0, mut s1): ([__m512; NB], [__m512; NB]) =
+            ([_mm512_setzero_ps(); NB], [_mm512_setzero_ps(); NB]);
+        let base = a.as_ptr();
+        let mut c = 0;
+        while c + 1 < k {
+            let (x0, x1) = (_mm512_set1_ps(x[c]), _mm512_set1_ps(x[c + 1]));
+            for b in 0..NB {
+                // SAFETY: rows b0 + 16 b .. b0 + 16 (b + 1) <= rp of columns c, c + 1 < k lie
+                // inside `a` (length >= rp k, asserted above).
+                let (a0, a1) = unsafe {
+                    (
+                        _mm512_loadu_ps(base.add(c * rp + b0 + b * LANES)),
+                        _mm512_loadu_ps(base.add((c + 1) * rp + b0 + b * LANES)),
+                    )
+                };
+                s0[b] = _mm512_fmadd_ps(a0, x0, s0[b]);
+                s1[b] = _mm512_fmadd_ps(a1, x1, s1[b]);
+            }
+            c += 2;
+        }
+        if c < k {
+            let x0 = _mm512_set1_ps(x[c]);
+            for (b, s) in s0.iter_mut().enumerate() {
+                // SAFETY: as above, column c < k.
+                let a0 = unsafe { _mm512_loadu_ps(base.add(c * rp + b0 + b * LANES)) };
+                *s = _mm512_fmadd_ps(a0, x0, *s);
+            }
+        }
+        let out = y.as_mut_ptr();
+        for b in 0..NB {
+            // SAFETY: b0 + 16 (b + 1) <= rp <= y.len().
+            unsafe { _mm512_storeu_ps(out.add(b0 + b * LANES), _mm512_add_ps(s0[b], s1[b])) };
+        }
+    }
+}
+
 /// `c (m x n) = a (m x k) * b (k x n)`, or `c += ...` when `accumulate`.
 ///
 /// Register-blocked: a tile of up to 32 rows by up to 4 columns of `c` stays in accumulators
@@ -160,6 +287,45 @@ mod tests {
                         );
                     }
                 }
+            }
+        }
+    }
+
+    /// Every row of [`matvec_padded`] is its even columns' products plus its odd columns',
+    /// each summed in order with fused multiply-adds: the same bits as the scalar loop on the
+    /// AVX-512 path (f32 on such a CPU) and on the portable one (f64 here, and [`matvec_portable`]).
+    #[test]
+    fn matvec_rows_sum_even_and_odd_columns_in_order() {
+        fn check<T: Real>(blocks: usize, k: usize, portable: bool) {
+            let rp = blocks * LANES;
+            let a: Vec<T> = (0..rp * k)
+                .map(|i| T::of((i as f64 * 0.29).sin()))
+                .collect();
+            let x: Vec<T> = (0..k).map(|i| T::of((i as f64 * 0.83).cos())).collect();
+            let mut y = vec![T::zero(); rp + 3];
+            if portable {
+                matvec_portable(&mut y, &a, &x, rp, k);
+            } else {
+                matvec_padded(&mut y, &a, &x, rp, k);
+            }
+            for (r, &yr) in y[..rp].iter().enumerate() {
+                let (mut s0, mut s1) = (T::zero(), T::zero());
+                for (c, &xc) in x.iter().enumerate() {
+                    if c % 2 == 0 {
+                        s0 = a[c * rp + r].mul_add(xc, s0);
+                    } else {
+                        s1 = a[c * rp + r].mul_add(xc, s1);
+                    }
+                }
+                assert!(yr == s0 + s1, "rp {rp} k {k} row {r}: {yr:?}");
+            }
+            assert!(y[rp..].iter().all(|&v| v == T::zero()), "wrote past rp");
+        }
+        for blocks in 1..=9 {
+            for k in [1, 2, 7, 40, 51] {
+                check::<f32>(blocks, k, false);
+                check::<f32>(blocks, k, true);
+                check::<f64>(blocks, k, false);
             }
         }
     }

@@ -31,6 +31,13 @@ pub trait Real:
     /// Converts to `f64` exactly.
     fn to_f64_exact(self) -> f64;
 
+    /// The slice as `f32` when `Self` is `f32`: lets a generic kernel dispatch to explicit
+    /// `f32` code ([`crate::kernels::matvec_padded`]).
+    fn as_f32(xs: &[Self]) -> Option<&[f32]>;
+
+    /// [`Real::as_f32`] for a mutable slice.
+    fn as_f32_mut(xs: &mut [Self]) -> Option<&mut [f32]>;
+
     /// `c = alpha * op(a) * op(b) (+ c if accumulate)`, all column-major with the leading
     /// dimension equal to the row count; `op` transposes when the flag is set.
     /// `a` is stored as `a_rows x a_cols` before `op`, likewise `b`.
@@ -119,6 +126,14 @@ macro_rules! impl_real {
             fn to_f64_exact(self) -> f64 {
                 self as f64
             }
+            #[inline(always)]
+            fn as_f32(xs: &[Self]) -> Option<&[f32]> {
+                <$t as Kernels>::as_f32(xs)
+            }
+            #[inline(always)]
+            fn as_f32_mut(xs: &mut [Self]) -> Option<&mut [f32]> {
+                <$t as Kernels>::as_f32_mut(xs)
+            }
             fn gemm(
                 c: &mut [Self],
                 c_rows: usize,
@@ -163,14 +178,24 @@ macro_rules! impl_real {
     };
 }
 
-/// Per-type kernels behind [`Real::exp_in_place`] and [`Real::tanh_fast`].
+/// Per-type kernels behind [`Real::exp_in_place`], [`Real::tanh_fast`] and [`Real::as_f32`].
 trait Kernels: Sized {
+    fn as_f32(xs: &[Self]) -> Option<&[f32]>;
+    fn as_f32_mut(xs: &mut [Self]) -> Option<&mut [f32]>;
     fn exp_impl(xs: &mut [Self]);
     fn exp_one(x: Self) -> Self;
     fn tanh_impl(x: Self) -> Self;
 }
 
 impl Kernels for f32 {
+    #[inline(always)]
+    fn as_f32(xs: &[f32]) -> Option<&[f32]> {
+        Some(xs)
+    }
+    #[inline(always)]
+    fn as_f32_mut(xs: &mut [f32]) -> Option<&mut [f32]> {
+        Some(xs)
+    }
     #[inline]
     fn exp_impl(xs: &mut [f32]) {
         xs.iter_mut().for_each(|x| *x = exp_f32(*x));
@@ -186,6 +211,14 @@ impl Kernels for f32 {
 }
 
 impl Kernels for f64 {
+    #[inline(always)]
+    fn as_f32(_: &[f64]) -> Option<&[f32]> {
+        None
+    }
+    #[inline(always)]
+    fn as_f32_mut(_: &mut [f64]) -> Option<&mut [f32]> {
+        None
+    }
     #[inline]
     fn exp_impl(xs: &mut [f64]) {
         xs.iter_mut().for_each(|x| *x = x.exp());
