@@ -63,8 +63,8 @@ fn matvec_portable<T: Real>(y: &mut [T], a: &[T], x: &[T], rp: usize, k: usize) 
 mod avx512 {
     use super::LANES;
     use std::arch::x86_64::{
-        __m512, _mm512_add_ps, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_set1_ps, _mm512_setzero_ps,
-        _mm512_storeu_ps,
+        __m512, __mmask16, _mm512_add_ps, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_mask_storeu_ps,
+        _mm512_maskz_loadu_ps, _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
     };
 
     /// [`super::matvec_padded`] for `f32` (the caller checked the dimensions).
@@ -80,6 +80,116 @@ mod avx512 {
                 _ => blocks::<4>(y, a, x, rp, b0, k),
             }
             b0 += LANES * nb;
+        }
+    }
+
+    /// [`super::matmul_nn`] for `f32` (the caller sliced `a`, `b`, `c` to `m k`, `k n`, `m n`).
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn matmul_nn(
+        c: &mut [f32],
+        a: &[f32],
+        b: &[f32],
+        m: usize,
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
+        assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+        let nblk = m.div_ceil(LANES);
+        let mut j0 = 0;
+        while j0 < n {
+            let nj = (n - j0).min(4);
+            let mut blk0 = 0;
+            while blk0 < nblk {
+                let nb = (nblk - blk0).min(4);
+                let t = Tile {
+                    m,
+                    k,
+                    blk0,
+                    j0,
+                    acc,
+                };
+                match (nb, nj) {
+                    (1, 1) => t.run::<1, 1>(c, a, b),
+                    (1, 2) => t.run::<1, 2>(c, a, b),
+                    (1, 3) => t.run::<1, 3>(c, a, b),
+                    (1, _) => t.run::<1, 4>(c, a, b),
+                    (2, 1) => t.run::<2, 1>(c, a, b),
+                    (2, 2) => t.run::<2, 2>(c, a, b),
+                    (2, 3) => t.run::<2, 3>(c, a, b),
+                    (2, _) => t.run::<2, 4>(c, a, b),
+                    (3, 1) => t.run::<3, 1>(c, a, b),
+                    (3, 2) => t.run::<3, 2>(c, a, b),
+                    (3, 3) => t.run::<3, 3>(c, a, b),
+                    (3, _) => t.run::<3, 4>(c, a, b),
+                    (_, 1) => t.run::<4, 1>(c, a, b),
+                    (_, 2) => t.run::<4, 2>(c, a, b),
+                    (_, 3) => t.run::<4, 3>(c, a, b),
+                    (_, _) => t.run::<4, 4>(c, a, b),
+                }
+                blk0 += nb;
+            }
+            j0 += nj;
+        }
+    }
+
+    /// One tile of [`matmul_nn`]: row blocks `blk0..blk0 + NB` (16 rows each, the block that
+    /// crosses `m` masked) by columns `j0..j0 + NJ`.
+    struct Tile {
+        m: usize,
+        k: usize,
+        blk0: usize,
+        j0: usize,
+        acc: bool,
+    }
+
+    impl Tile {
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        fn run<const NB: usize, const NJ: usize>(&self, c: &mut [f32], a: &[f32], b: &[f32]) {
+            let Tile {
+                m,
+                k,
+                blk0,
+                j0,
+                acc,
+            } = *self;
+            assert!(
+                (blk0 + NB - 1) * LANES < m && b.len() >= k * (j0 + NJ) && c.len() >= m * (j0 + NJ)
+            );
+            let mask: [__mmask16; NB] = std::array::from_fn(|bb| {
+                let rows = (m - (blk0 + bb) * LANES).min(LANES);
+                ((1u32 << rows) - 1) as __mmask16
+            });
+            let mut t = [[_mm512_setzero_ps(); NB]; NJ];
+            let (pa, pc) = (a.as_ptr(), c.as_mut_ptr());
+            for l in 0..k {
+                // SAFETY: the unmasked lanes are rows < m of column l < k of `a` (m k long);
+                // masked-off lanes are not read.
+                let al: [__m512; NB] = std::array::from_fn(|bb| unsafe {
+                    _mm512_maskz_loadu_ps(mask[bb], pa.add(l * m + (blk0 + bb) * LANES))
+                });
+                for (jj, tj) in t.iter_mut().enumerate() {
+                    let bv = _mm512_set1_ps(b[(j0 + jj) * k + l]);
+                    for (s, &av) in tj.iter_mut().zip(&al) {
+                        *s = _mm512_fmadd_ps(av, bv, *s);
+                    }
+                }
+            }
+            for (jj, tj) in t.iter().enumerate() {
+                for (bb, &v) in tj.iter().enumerate() {
+                    let off = (j0 + jj) * m + (blk0 + bb) * LANES;
+                    // SAFETY: as for `a`: rows < m of column j0 + jj < n of `c`.
+                    unsafe {
+                        let v = if acc {
+                            _mm512_add_ps(_mm512_maskz_loadu_ps(mask[bb], pc.add(off)), v)
+                        } else {
+                            v
+                        };
+                        _mm512_mask_storeu_ps(pc.add(off), mask[bb], v);
+                    }
+                }
+            }
         }
     }
 
@@ -136,6 +246,9 @@ mod avx512 {
 /// Register-blocked: a tile of up to 32 rows by up to 4 columns of `c` stays in accumulators
 /// while the `k` columns of `a` stream past. Rows go in tiles of 32, 16, 8, 4 and then one at
 /// a time; a caller on the hot path pads `m` to a multiple of 4 (zero rows) to avoid the last.
+/// `f32` on an AVX-512 build runs explicit 512-bit code instead: tiles of up to 64 rows (four
+/// vectors, the last one masked) by up to 4 columns. Either way every element sums its `k`
+/// products in order with one fused multiply-add each, so the two agree bit for bit.
 ///
 /// # Panics
 /// If a slice is shorter than its dimensions.
@@ -150,6 +263,12 @@ pub fn matmul_nn<T: Real>(
     accumulate: bool,
 ) {
     let (a, b, c) = (&a[..m * k], &b[..k * n], &mut c[..m * n]);
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    if let (Some(c), Some(a), Some(b)) = (T::as_f32_mut(c), T::as_f32(a), T::as_f32(b)) {
+        // SAFETY: this build targets AVX-512 (`target_feature = "avx512f"`, checked by the cfg).
+        unsafe { avx512::matmul_nn(c, a, b, m, k, n, accumulate) };
+        return;
+    }
     let mut j0 = 0;
     while j0 < n {
         match n - j0 {

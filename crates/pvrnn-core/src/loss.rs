@@ -176,7 +176,9 @@ struct ReconCols<'a, T> {
 }
 
 /// Above this many columns [`recon_cols`] fuses `exp` into the row pass; at or below it, `exp`
-/// runs over each joint group's block (the regression window's 20 columns).
+/// runs over each joint group's block (the regression window's 20 columns). With `exp` over
+/// the block in 512-bit code (AVX-512 builds), the fused pass is still the faster for the
+/// training batch (`epoch_cpu 3000`: 0.450 against 0.463 ms an epoch, 2026-12-15).
 const FUSED_EXP_COLS: usize = 64;
 
 /// The one implementation behind [`recon_batch`] and [`recon_fixed`] (`n` columns).

@@ -70,28 +70,90 @@ pub trait Real:
     fn tanh_fast(self) -> Self;
 }
 
+/// Constants of [`exp_f32`] (and of its 512-bit copy).
+const EXP_LOG2E: f32 = std::f32::consts::LOG2_E;
+const EXP_LN2_HI: f32 = 0.693_359_4;
+const EXP_LN2_LO: f32 = -2.121_944_4e-4;
+const EXP_LO: f32 = -87.336_55;
+const EXP_HI: f32 = 88.376_26;
+/// 1.5 * 2^23: adding it rounds to an integer held in the low mantissa bits.
+const EXP_SHIFT: f32 = 12_582_912.0;
+const EXP_P: [f32; 6] = [
+    1.987_569_1e-4,
+    1.398_199_9e-3,
+    8.333_452e-3,
+    4.166_579_6e-2,
+    1.666_666_5e-1,
+    0.5,
+];
+
 /// Vectorisable `exp` for `f32` (Cephes polynomial on the reduced argument).
 #[inline(always)]
 fn exp_f32(x: f32) -> f32 {
-    const LOG2E: f32 = std::f32::consts::LOG2_E;
-    const LN2_HI: f32 = 0.693_359_4;
-    const LN2_LO: f32 = -2.121_944_4e-4;
-    let x = x.clamp(-87.336_55, 88.376_26);
+    let x = x.clamp(EXP_LO, EXP_HI);
     // Round to nearest with the 1.5 * 2^23 trick (vectorises without a rounding instruction).
-    let shifted = x * LOG2E + 12_582_912.0;
-    let n = shifted - 12_582_912.0;
-    let r = x - n * LN2_HI - n * LN2_LO;
-    let mut p = 1.987_569_1e-4f32;
-    p = p.mul_add(r, 1.398_199_9e-3);
-    p = p.mul_add(r, 8.333_452e-3);
-    p = p.mul_add(r, 4.166_579_6e-2);
-    p = p.mul_add(r, 1.666_666_5e-1);
-    p = p.mul_add(r, 0.5);
+    let shifted = x * EXP_LOG2E + EXP_SHIFT;
+    let n = shifted - EXP_SHIFT;
+    let r = x - n * EXP_LN2_HI - n * EXP_LN2_LO;
+    let mut p = EXP_P[0];
+    for &c in &EXP_P[1..] {
+        p = p.mul_add(r, c);
+    }
     let e = (p * r).mul_add(r, r) + 1.0;
     // The integer n sits in the low mantissa bits of the shifted float: no conversion.
-    let k = shifted.to_bits().wrapping_sub(12_582_912f32.to_bits());
+    let k = shifted.to_bits().wrapping_sub(EXP_SHIFT.to_bits());
     let scale = f32::from_bits(k.wrapping_add(127) << 23);
     e * scale
+}
+
+/// [`exp_f32`] over a slice in explicit 512-bit code: the same operations in the same order
+/// (so the same bits), 16 lanes at a time, the tail masked. The compiler's own vectorisation
+/// of [`exp_f32`] stays at 256 bits on this target (its tuning prefers them).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+#[target_feature(enable = "avx512f")]
+fn exp_f32_avx512(xs: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let set = _mm512_set1_ps;
+    let exp16 = |x: __m512| -> __m512 {
+        // `clamp`: below EXP_LO -> EXP_LO, then above EXP_HI -> EXP_HI (NaN passes through).
+        let x = _mm512_min_ps(set(EXP_HI), _mm512_max_ps(set(EXP_LO), x));
+        let shifted = _mm512_add_ps(_mm512_mul_ps(x, set(EXP_LOG2E)), set(EXP_SHIFT));
+        let n = _mm512_sub_ps(shifted, set(EXP_SHIFT));
+        let r = _mm512_sub_ps(
+            _mm512_sub_ps(x, _mm512_mul_ps(n, set(EXP_LN2_HI))),
+            _mm512_mul_ps(n, set(EXP_LN2_LO)),
+        );
+        let mut p = set(EXP_P[0]);
+        for &c in &EXP_P[1..] {
+            p = _mm512_fmadd_ps(p, r, set(c));
+        }
+        let e = _mm512_add_ps(_mm512_fmadd_ps(_mm512_mul_ps(p, r), r, r), set(1.0));
+        let k = _mm512_sub_epi32(
+            _mm512_castps_si512(shifted),
+            _mm512_set1_epi32(EXP_SHIFT.to_bits() as i32),
+        );
+        let scale = _mm512_castsi512_ps(_mm512_slli_epi32::<23>(_mm512_add_epi32(
+            k,
+            _mm512_set1_epi32(127),
+        )));
+        _mm512_mul_ps(e, scale)
+    };
+    let (n, ptr) = (xs.len(), xs.as_mut_ptr());
+    let mut i = 0;
+    while i + 16 <= n {
+        // SAFETY: elements i .. i + 16 <= n of `xs`.
+        unsafe { _mm512_storeu_ps(ptr.add(i), exp16(_mm512_loadu_ps(ptr.add(i)))) };
+        i += 16;
+    }
+    if i < n {
+        let mask = ((1u32 << (n - i)) - 1) as __mmask16;
+        // SAFETY: the unmasked lanes are elements i .. n of `xs`; masked-off lanes are not
+        // touched.
+        unsafe {
+            let v = exp16(_mm512_maskz_loadu_ps(mask, ptr.add(i)));
+            _mm512_mask_storeu_ps(ptr.add(i), mask, v);
+        }
+    }
 }
 
 /// Branch-free rational `tanh` for `f32` (odd 13/6 minimax form, clamped where it saturates).
@@ -198,6 +260,12 @@ impl Kernels for f32 {
     }
     #[inline]
     fn exp_impl(xs: &mut [f32]) {
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        // SAFETY: this build targets AVX-512 (`target_feature = "avx512f"`, checked by the cfg).
+        unsafe {
+            exp_f32_avx512(xs)
+        }
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
         xs.iter_mut().for_each(|x| *x = exp_f32(*x));
     }
     #[inline(always)]
@@ -273,6 +341,33 @@ mod tests {
                 for (e, (x, y)) in c.iter().zip(&want).enumerate() {
                     assert_eq!(x.to_bits(), y.to_bits(), "{m}x{n}x{k} {ta} {tb} at {e}");
                 }
+            }
+        }
+    }
+
+    /// `exp_in_place` (512-bit code on an AVX-512 build) gives the bits of the scalar
+    /// `exp_fast` on every length (tails masked), across the clamp and on NaN and infinities.
+    #[test]
+    fn exp_in_place_equals_the_scalar_exp() {
+        let mut xs: Vec<f32> = (0..4000).map(|i| (i as f32 - 2000.0) * 0.0517).collect();
+        xs.extend([
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -87.4,
+            88.4,
+            0.0,
+            -0.0,
+        ]);
+        for len in [0, 1, 5, 15, 16, 17, 31, 33, 220, xs.len()] {
+            let mut v = xs[..len].to_vec();
+            f32::exp_in_place(&mut v);
+            for (&got, &x) in v.iter().zip(&xs) {
+                let want = x.exp_fast();
+                assert!(
+                    got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                    "exp({x}) = {got} vs {want}"
+                );
             }
         }
     }
