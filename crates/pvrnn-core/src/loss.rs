@@ -181,6 +181,75 @@ struct ReconCols<'a, T> {
 /// training batch (`epoch_cpu 3000`: 0.450 against 0.463 ms an epoch, 2026-12-15).
 const FUSED_EXP_COLS: usize = 64;
 
+/// One row of a joint group in the fused pass of [`recon_cols`]: `v = l - m`, the cross term
+/// `c += y v`, `x = exp(v)` and its sum `s += x`, over the row's columns. `f32` on an AVX-512
+/// build runs it in 512-bit code (the same operations, the same bits).
+#[inline(always)]
+fn fused_row<T: Real>(x: &mut [T], l: &[T], y: &[T], m: &[T], c: &mut [T], s: &mut [T]) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    if let (Some(x), Some(l), Some(y), Some(m), Some(c), Some(s)) = (
+        T::as_f32_mut(x),
+        T::as_f32(l),
+        T::as_f32(y),
+        T::as_f32(m),
+        T::as_f32_mut(c),
+        T::as_f32_mut(s),
+    ) {
+        // SAFETY: this build targets AVX-512 (`target_feature = "avx512f"`, checked by the cfg).
+        unsafe { fused_row_avx512(x, l, y, m, c, s) };
+        return;
+    }
+    for ((x, (&l, &y)), ((&m, c), s)) in x
+        .iter_mut()
+        .zip(l.iter().zip(y))
+        .zip(m.iter().zip(c.iter_mut()).zip(s.iter_mut()))
+    {
+        let v = l - m;
+        *c += y * v;
+        let e = v.exp_fast();
+        *s += e;
+        *x = e;
+    }
+}
+
+/// [`fused_row`] for `f32` in 512-bit code, 16 columns at a time, the tail masked.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+#[target_feature(enable = "avx512f")]
+fn fused_row_avx512(x: &mut [f32], l: &[f32], y: &[f32], m: &[f32], c: &mut [f32], s: &mut [f32]) {
+    use crate::real::avx512::{exp16, tail_mask};
+    use std::arch::x86_64::*;
+    let n = x.len();
+    assert!(l.len() >= n && y.len() >= n && m.len() >= n && c.len() >= n && s.len() >= n);
+    let (px, pl, py, pm, pc, ps) = (
+        x.as_mut_ptr(),
+        l.as_ptr(),
+        y.as_ptr(),
+        m.as_ptr(),
+        c.as_mut_ptr(),
+        s.as_mut_ptr(),
+    );
+    let mut i = 0;
+    while i < n {
+        let mask = if i + 16 <= n { !0 } else { tail_mask(n - i) };
+        // SAFETY: the unmasked lanes are columns i .. min(i + 16, n) of slices at least n long
+        // (asserted above); masked-off lanes are not touched.
+        unsafe {
+            let v = _mm512_sub_ps(
+                _mm512_maskz_loadu_ps(mask, pl.add(i)),
+                _mm512_maskz_loadu_ps(mask, pm.add(i)),
+            );
+            let cy = _mm512_mul_ps(_mm512_maskz_loadu_ps(mask, py.add(i)), v);
+            let cv = _mm512_add_ps(_mm512_maskz_loadu_ps(mask, pc.add(i)), cy);
+            _mm512_mask_storeu_ps(pc.add(i), mask, cv);
+            let e = exp16(v);
+            let sv = _mm512_add_ps(_mm512_maskz_loadu_ps(mask, ps.add(i)), e);
+            _mm512_mask_storeu_ps(ps.add(i), mask, sv);
+            _mm512_mask_storeu_ps(px.add(i), mask, e);
+        }
+        i += 16;
+    }
+}
+
 /// The one implementation behind [`recon_batch`] and [`recon_fixed`] (`n` columns).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
@@ -217,22 +286,9 @@ fn recon_cols<T: Real>(
         if n > FUSED_EXP_COLS {
             // Wide batches: exp fused with the cross term and the sum, one pass over the group.
             for r in a..b {
-                let x = &mut x_t[r * n..(r + 1) * n];
-                for ((x, (&l, &y)), ((&m, c), s)) in x
-                    .iter_mut()
-                    .zip(
-                        logits_t[r * n..(r + 1) * n]
-                            .iter()
-                            .zip(&y_t[r * n..(r + 1) * n]),
-                    )
-                    .zip(m.iter().zip(cross.iter_mut()).zip(s.iter_mut()))
-                {
-                    let v = l - m;
-                    *c += y * v;
-                    let e = v.exp_fast();
-                    *s += e;
-                    *x = e;
-                }
+                let rows = r * n..(r + 1) * n;
+                let (x, l, y) = (&mut x_t[rows.clone()], &logits_t[rows.clone()], &y_t[rows]);
+                fused_row(x, l, y, m, cross, s);
             }
         } else {
             // Narrow windows: rows of a few columns vectorise poorly, so exp runs over the whole

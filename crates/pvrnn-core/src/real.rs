@@ -106,15 +106,19 @@ fn exp_f32(x: f32) -> f32 {
     e * scale
 }
 
-/// [`exp_f32`] over a slice in explicit 512-bit code: the same operations in the same order
-/// (so the same bits), 16 lanes at a time, the tail masked. The compiler's own vectorisation
-/// of [`exp_f32`] stays at 256 bits on this target (its tuning prefers them).
+/// 512-bit copies of the `f32` kernels (AVX-512 builds): the same operations in the same
+/// order, so the same bits. The compiler's own vectorisation of [`exp_f32`] stays at 256 bits
+/// on this target (its tuning prefers them).
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-#[target_feature(enable = "avx512f")]
-fn exp_f32_avx512(xs: &mut [f32]) {
+pub(crate) mod avx512 {
+    use super::{EXP_HI, EXP_LN2_HI, EXP_LN2_LO, EXP_LO, EXP_LOG2E, EXP_P, EXP_SHIFT};
     use std::arch::x86_64::*;
-    let set = _mm512_set1_ps;
-    let exp16 = |x: __m512| -> __m512 {
+
+    /// [`super::exp_f32`] on 16 lanes.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    pub(crate) fn exp16(x: __m512) -> __m512 {
+        let set = _mm512_set1_ps;
         // `clamp`: below EXP_LO -> EXP_LO, then above EXP_HI -> EXP_HI (NaN passes through).
         let x = _mm512_min_ps(set(EXP_HI), _mm512_max_ps(set(EXP_LO), x));
         let shifted = _mm512_add_ps(_mm512_mul_ps(x, set(EXP_LOG2E)), set(EXP_SHIFT));
@@ -137,21 +141,32 @@ fn exp_f32_avx512(xs: &mut [f32]) {
             _mm512_set1_epi32(127),
         )));
         _mm512_mul_ps(e, scale)
-    };
-    let (n, ptr) = (xs.len(), xs.as_mut_ptr());
-    let mut i = 0;
-    while i + 16 <= n {
-        // SAFETY: elements i .. i + 16 <= n of `xs`.
-        unsafe { _mm512_storeu_ps(ptr.add(i), exp16(_mm512_loadu_ps(ptr.add(i)))) };
-        i += 16;
     }
-    if i < n {
-        let mask = ((1u32 << (n - i)) - 1) as __mmask16;
-        // SAFETY: the unmasked lanes are elements i .. n of `xs`; masked-off lanes are not
-        // touched.
-        unsafe {
-            let v = exp16(_mm512_maskz_loadu_ps(mask, ptr.add(i)));
-            _mm512_mask_storeu_ps(ptr.add(i), mask, v);
+
+    /// The mask of the first `n` (< 16) lanes.
+    #[inline(always)]
+    pub(crate) fn tail_mask(n: usize) -> __mmask16 {
+        ((1u32 << n) - 1) as __mmask16
+    }
+
+    /// `xs <- exp(xs)`, 16 lanes at a time, the tail masked.
+    #[target_feature(enable = "avx512f")]
+    pub(crate) fn exp_in_place(xs: &mut [f32]) {
+        let (n, ptr) = (xs.len(), xs.as_mut_ptr());
+        let mut i = 0;
+        while i + 16 <= n {
+            // SAFETY: elements i .. i + 16 <= n of `xs`.
+            unsafe { _mm512_storeu_ps(ptr.add(i), exp16(_mm512_loadu_ps(ptr.add(i)))) };
+            i += 16;
+        }
+        if i < n {
+            let mask = tail_mask(n - i);
+            // SAFETY: the unmasked lanes are elements i .. n of `xs`; masked-off lanes are not
+            // touched.
+            unsafe {
+                let v = exp16(_mm512_maskz_loadu_ps(mask, ptr.add(i)));
+                _mm512_mask_storeu_ps(ptr.add(i), mask, v);
+            }
         }
     }
 }
@@ -263,7 +278,7 @@ impl Kernels for f32 {
         #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
         // SAFETY: this build targets AVX-512 (`target_feature = "avx512f"`, checked by the cfg).
         unsafe {
-            exp_f32_avx512(xs)
+            avx512::exp_in_place(xs)
         }
         #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
         xs.iter_mut().for_each(|x| *x = exp_f32(*x));
