@@ -155,7 +155,10 @@ mod avx512 {
                 acc,
             } = *self;
             assert!(
-                (blk0 + NB - 1) * LANES < m && b.len() >= k * (j0 + NJ) && c.len() >= m * (j0 + NJ)
+                (blk0 + NB - 1) * LANES < m
+                    && a.len() >= m * k
+                    && b.len() >= k * (j0 + NJ)
+                    && c.len() >= m * (j0 + NJ)
             );
             let mask: [__mmask16; NB] = std::array::from_fn(|bb| {
                 let rows = (m - (blk0 + bb) * LANES).min(LANES);
