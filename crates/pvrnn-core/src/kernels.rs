@@ -62,6 +62,7 @@ fn matvec_portable<T: Real>(y: &mut [T], a: &[T], x: &[T], rp: usize, k: usize) 
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
 mod avx512 {
     use super::LANES;
+    use crate::real::avx512::tail_mask;
     use std::arch::x86_64::{
         __m512, __mmask16, _mm512_add_ps, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_mask_storeu_ps,
         _mm512_maskz_loadu_ps, _mm512_set1_ps, _mm512_setzero_ps, _mm512_storeu_ps,
@@ -160,10 +161,8 @@ mod avx512 {
                     && b.len() >= k * (j0 + NJ)
                     && c.len() >= m * (j0 + NJ)
             );
-            let mask: [__mmask16; NB] = std::array::from_fn(|bb| {
-                let rows = (m - (blk0 + bb) * LANES).min(LANES);
-                ((1u32 << rows) - 1) as __mmask16
-            });
+            let mask: [__mmask16; NB] =
+                std::array::from_fn(|bb| tail_mask((m - (blk0 + bb) * LANES).min(LANES)));
             let mut t = [[_mm512_setzero_ps(); NB]; NJ];
             let (pa, pc) = (a.as_ptr(), c.as_mut_ptr());
             for l in 0..k {
@@ -383,8 +382,8 @@ mod tests {
         }
     }
 
-    /// Every element, in every tile shape, is its `k` products summed in order with one fused
-    /// multiply-add each: equal bit for bit to the scalar loop.
+    /// Every element, in every tile shape, with and without accumulation, is its `k` products
+    /// summed in order with one fused multiply-add each: equal bit for bit to the scalar loop.
     #[test]
     fn every_element_sums_in_order() {
         for m in [1, 3, 4, 8, 16, 23, 40, 54, 63, 64, 65, 100, 130] {
@@ -393,21 +392,25 @@ mod tests {
                 let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
                 let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.53).cos()).collect();
                 let c0: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.11).cos()).collect();
-                let mut c = c0.clone();
-                matmul_nn(&mut c, &a, &b, m, k, n, true);
-                for j in 0..n {
-                    for i in 0..m {
-                        let mut s = 0.0f32;
-                        for l in 0..k {
-                            s = a[l * m + i].mul_add(b[j * k + l], s);
+                for acc in [false, true] {
+                    let mut c = c0.clone();
+                    c.push(7.0);
+                    matmul_nn(&mut c, &a, &b, m, k, n, acc);
+                    for j in 0..n {
+                        for i in 0..m {
+                            let mut s = 0.0f32;
+                            for l in 0..k {
+                                s = a[l * m + i].mul_add(b[j * k + l], s);
+                            }
+                            let want = if acc { c0[j * m + i] + s } else { s };
+                            assert_eq!(
+                                c[j * m + i].to_bits(),
+                                want.to_bits(),
+                                "m {m} n {n} acc {acc} ({i}, {j})"
+                            );
                         }
-                        let want = c0[j * m + i] + s;
-                        assert_eq!(
-                            c[j * m + i].to_bits(),
-                            want.to_bits(),
-                            "m {m} n {n} ({i}, {j})"
-                        );
                     }
+                    assert_eq!(c[m * n], 7.0, "wrote past m n");
                 }
             }
         }

@@ -143,7 +143,7 @@ pub(crate) mod avx512 {
         _mm512_mul_ps(e, scale)
     }
 
-    /// The mask of the first `n` (< 16) lanes.
+    /// The mask of the first `n` (at most 16) lanes.
     #[inline(always)]
     pub(crate) fn tail_mask(n: usize) -> __mmask16 {
         ((1u32 << n) - 1) as __mmask16
