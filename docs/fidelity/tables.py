@@ -50,10 +50,15 @@ def paired(d, short=False):
     ds = stats(d)
     if ds is None or math.isnan(ds[1]):
         return "-"
-    t = ds[0] / (ds[1] / math.sqrt(len(d))) if ds[1] > 0 else float("inf")
+    if ds[1] > 0:
+        tt = f"t = {ds[0] / (ds[1] / math.sqrt(len(d))):.2f}"
+    elif ds[0] == 0:
+        tt = "no difference in any seed, t undefined"
+    else:
+        tt = "the same difference in every seed, t undefined"
     if short:
-        return f"{ds[0]:+.3f} (t = {t:.2f})"
-    return f"{ds[0]:+.3f} [{ds[0] - ds[2]:+.3f}, {ds[0] + ds[2]:+.3f}], t = {t:.2f}"
+        return f"{ds[0]:+.3f} ({tt})"
+    return f"{ds[0]:+.3f} [{ds[0] - ds[2]:+.3f}, {ds[0] + ds[2]:+.3f}], {tt}"
 
 
 def main(path, measure="p_i_after"):
