@@ -13,8 +13,8 @@ pub struct Series {
     /// y values (same length as `x`); non-finite values (and non-positive ones on a log axis)
     /// leave a gap.
     pub y: Vec<f64>,
-    /// Half-width of a shaded band `y +- band` (e.g. one standard deviation), same length as `y`.
-    pub band: Option<Vec<f64>>,
+    /// A shaded band around the line, one value (or pair) per `y` value.
+    pub band: Option<Band>,
     /// Colour; `None` takes the next [`PALETTE`](super::PALETTE) entry.
     pub color: Option<RGBColor>,
     /// Line pattern.
@@ -46,9 +46,15 @@ impl Series {
         Self::line(label, x, y)
     }
 
-    /// Adds a shaded band `y +- half_width`.
+    /// Adds a shaded band `y +- half_width` (e.g. a 95 % CI's half-width).
     pub fn with_band(mut self, half_width: Vec<f64>) -> Self {
-        self.band = Some(half_width);
+        self.band = Some(Band::HalfWidth(half_width));
+        self
+    }
+
+    /// Adds a shaded band from `lo` to `hi` (e.g. percentiles of a non-negative measure).
+    pub fn with_range(mut self, lo: Vec<f64>, hi: Vec<f64>) -> Self {
+        self.band = Some(Band::Range { lo, hi });
         self
     }
 
@@ -74,6 +80,43 @@ impl Series {
     pub fn with_marker(mut self, r: u32) -> Self {
         self.marker = Some(r);
         self
+    }
+}
+
+/// The shaded band of a [`Series`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum Band {
+    /// `y +- half_width` (the sign of a half-width is ignored).
+    HalfWidth(Vec<f64>),
+    /// From `lo` to `hi`, independent of `y`.
+    Range {
+        /// Lower edge.
+        lo: Vec<f64>,
+        /// Upper edge.
+        hi: Vec<f64>,
+    },
+}
+
+impl Band {
+    /// The number of values (the shorter edge's for a range).
+    pub fn len(&self) -> usize {
+        match self {
+            Band::HalfWidth(h) => h.len(),
+            Band::Range { lo, hi } => lo.len().min(hi.len()),
+        }
+    }
+
+    /// Whether the band has no values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The band's lower and upper edge at index `i` around the value `y`.
+    pub fn edges(&self, i: usize, y: f64) -> (f64, f64) {
+        match self {
+            Band::HalfWidth(h) => (y - h[i].abs(), y + h[i].abs()),
+            Band::Range { lo, hi } => (lo[i].min(hi[i]), lo[i].max(hi[i])),
+        }
     }
 }
 

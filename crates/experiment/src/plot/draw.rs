@@ -185,13 +185,11 @@ impl Figure {
         for (k, s) in c.series.iter().enumerate() {
             let Some(band) = &s.band else { continue };
             let color = s.color.unwrap_or(PALETTE[k % PALETTE.len()]);
-            let pts: Vec<(f64, f64, f64)> =
-                s.x.iter()
-                    .zip(&s.y)
-                    .zip(band)
-                    .filter(|((x, y), b)| valid_x(**x) && y.is_finite() && b.is_finite())
-                    .map(|((&x, &y), &b)| (x, clamp_y(y - b.abs()), clamp_y(y + b.abs())))
-                    .collect();
+            let pts: Vec<(f64, f64, f64)> = (0..band.len().min(s.x.len()).min(s.y.len()))
+                .map(|i| (s.x[i], band.edges(i, s.y[i])))
+                .filter(|(x, (lo, hi))| valid_x(*x) && lo.is_finite() && hi.is_finite())
+                .map(|(x, (lo, hi))| (x, clamp_y(lo), clamp_y(hi)))
+                .collect();
             if pts.len() < 2 {
                 continue;
             }

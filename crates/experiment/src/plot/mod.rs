@@ -16,7 +16,7 @@ mod ticks;
 
 use std::path::PathBuf;
 
-pub use chart::{LineChart, Panel, ScatterChart, Series, Trajectory};
+pub use chart::{Band, LineChart, Panel, ScatterChart, Series, Trajectory};
 pub use figure::{Figure, SavedFigure};
 pub use plotters::style::RGBColor;
 pub use style::{ensure_font, named_color, PALETTE, PRIMITIVE_COLORS, PROFILE_COLORS};

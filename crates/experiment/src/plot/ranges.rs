@@ -56,11 +56,12 @@ pub(super) fn line_x_range(c: &LineChart) -> (f64, f64) {
 /// The data's y extent including bands, with a 5 % margin (multiplicative on a log axis).
 pub(super) fn line_y_range(c: &LineChart) -> (f64, f64) {
     let vals = c.series.iter().flat_map(|s| {
-        let band = s.band.as_deref();
+        let band = s.band.as_ref();
         s.y.iter().enumerate().flat_map(move |(i, &y)| {
-            let b = band.map_or(0.0, |b| b[i].abs());
-            let b = if b.is_finite() { b } else { 0.0 };
-            [y - b, y + b, y]
+            let (lo, hi) = band.map_or((y, y), |b| b.edges(i, y));
+            let lo = if lo.is_finite() { lo } else { y };
+            let hi = if hi.is_finite() { hi } else { y };
+            [lo, hi, y]
         })
     });
     if c.log_y {

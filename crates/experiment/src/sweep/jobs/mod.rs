@@ -27,5 +27,5 @@ pub use manifest::{
     MANIFEST, RESULTS, SWEEP_FILE,
 };
 pub use options::{default_jobs, parse_shard, shard_train_ids, RunOptions};
-pub use results::{HumanTrial, ProtocolPair, ProtocolRow, RunRecord, SimResults};
+pub use results::{HumanTrial, PlaybackTrial, ProtocolPair, ProtocolRow, RunRecord, SimResults};
 pub use run::{run_grid, status, RunReport};

@@ -1,7 +1,7 @@
 //! The protocol stage of a simulate job: playback trials and trials with the simulated
 //! human, classified by the regression observer.
 
-use super::results::{HumanTrial, ProtocolPair, ProtocolRow};
+use super::results::{HumanTrial, PlaybackTrial, ProtocolPair, ProtocolRow};
 use crate::jobs::pool::par_map;
 use crate::sweep::grid::Cell;
 
@@ -139,6 +139,19 @@ pub(super) fn protocol_stage(
             }
         })
         .collect();
+    let trials: Vec<PlaybackTrial> = sums
+        .iter()
+        .filter(|(_, t, _, _)| *t == 0)
+        .map(|&(k, _, seed, x)| PlaybackTrial {
+            intention: PAIRINGS[k].0.to_string(),
+            target: PAIRINGS[k].1.to_string(),
+            seed,
+            p_i: x.p_i,
+            p_b: x.p_b,
+            p_i_after: x.p_i_after,
+            p_b_after: x.p_b_after,
+        })
+        .collect();
     let m = |f: &dyn Fn(&ProtocolPair) -> f64| mean(&pairs.iter().map(f).collect::<Vec<_>>());
     Ok((
         Some(ProtocolRow {
@@ -148,6 +161,7 @@ pub(super) fn protocol_stage(
             p_i_after: m(&|p| p.p_i_after),
             p_b_after: m(&|p| p.p_b_after),
             pairs,
+            trials,
         }),
         human,
     ))

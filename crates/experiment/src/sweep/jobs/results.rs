@@ -120,6 +120,29 @@ pub struct ProtocolRow {
     pub p_b_after: f64,
     /// Per pairing, in the protocol's order.
     pub pairs: Vec<ProtocolPair>,
+    /// Every playback trial (pairing x trial seed), in the order run: the trial-to-trial spread
+    /// within one model (empty in results written before this field existed).
+    #[serde(default)]
+    pub trials: Vec<PlaybackTrial>,
+}
+
+/// One playback trial of the protocol's Simulation row.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlaybackTrial {
+    /// The robot's intention.
+    pub intention: String,
+    /// The played-back target.
+    pub target: String,
+    /// The trial's seed.
+    pub seed: u64,
+    /// p(I) over all steps.
+    pub p_i: f64,
+    /// p(B) over all steps.
+    pub p_b: f64,
+    /// p(I) after the preroll.
+    pub p_i_after: f64,
+    /// p(B) after the preroll.
+    pub p_b_after: f64,
 }
 
 /// The per-run records of a simulate job.
