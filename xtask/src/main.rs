@@ -470,7 +470,31 @@ fn run(cli: Cli) -> Res {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    // The commands that hold run locks checkpoint and release them on SIGINT/SIGTERM.
+    if matches!(
+        cli.cmd,
+        Cmd::Train(_)
+            | Cmd::Reproduce { .. }
+            | Cmd::Sweep {
+                cmd: sweep::SweepCmd::Run { .. }
+            }
+    ) {
+        experiment::io::signals::install();
+    }
+    let r = run(cli);
+    if let Some(sig) = experiment::io::signals::received() {
+        if let Err(e) = r {
+            eprintln!("error: {e}");
+        }
+        eprintln!(
+            "error: interrupted by {}; checkpoints written and run locks released; run the \
+             same command again (train: with --resume) to continue",
+            experiment::io::signals::name(sig)
+        );
+        return ExitCode::from(experiment::io::signals::exit_code(sig));
+    }
+    match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

@@ -125,3 +125,213 @@ fn killed_training_resumes_to_the_same_model_byte_for_byte() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+/// The model of an uninterrupted run of [`train`], computed once per test binary.
+fn reference_model() -> &'static [u8] {
+    static REF: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    REF.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let runs = tmp.path().join("full");
+        let out = train(&runs, false, None).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        fs::read(runs.join("train-mod/model.bin")).unwrap()
+    })
+}
+
+/// Sends `sig` (`TERM`, `INT`) to `child` with kill(1).
+fn signal(child: &Child, sig: &str) {
+    let st = Command::new("kill")
+        .args([&format!("-{sig}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+}
+
+/// `cmd` run under another host name in a new UTS namespace (`unshare --uts`, as root), or
+/// `None` (with a note on stderr) where that is unavailable.
+fn on_another_host(cmd: &Command, host: &str) -> Option<Command> {
+    let probe = Command::new("unshare")
+        .args(["--uts", "sh", "-c", &format!("hostname {host}")])
+        .stderr(Stdio::null())
+        .status();
+    if !probe.is_ok_and(|s| s.success()) {
+        eprintln!("SKIPPED: `unshare --uts` is unavailable (needs root and util-linux)");
+        return None;
+    }
+    let mut c = Command::new("unshare");
+    c.args([
+        "--uts",
+        "sh",
+        "-c",
+        &format!("hostname {host} && exec \"$0\" \"$@\""),
+    ])
+    .arg(cmd.get_program())
+    .args(cmd.get_args());
+    for (k, v) in cmd.get_envs() {
+        if let Some(v) = v {
+            c.env(k, v);
+        }
+    }
+    if let Some(d) = cmd.get_current_dir() {
+        c.current_dir(d);
+    }
+    c.stdout(Stdio::null()).stderr(Stdio::piped());
+    Some(c)
+}
+
+fn stderr_of(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn sigint_checkpoints_releases_the_lock_and_exits_130() {
+    // Issue 24, R1.
+    let tmp = tempfile::tempdir().unwrap();
+    let runs = tmp.path().join("int");
+    let dir = runs.join("train-mod");
+    let mut c = train(&runs, false, None).spawn().unwrap();
+    assert!(wait_for(
+        &dir.join("checkpoint.bin"),
+        &mut c,
+        Duration::from_secs(60)
+    ));
+    std::thread::sleep(Duration::from_millis(100));
+    signal(&c, "INT");
+    let out = c.wait_with_output().unwrap();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted by SIGINT"), "{err}");
+    assert!(!dir.join("run.lock").exists(), "the lock outlived SIGINT");
+    assert!(!dir.join("model.bin").exists(), "finished before the signal");
+    finish(&runs);
+    assert_eq!(fs::read(dir.join("model.bin")).unwrap(), reference_model());
+}
+
+#[test]
+fn a_sigkilled_holders_lock_is_stale_elsewhere_after_the_heartbeat_timeout() {
+    // Issue 24, R1: kill -9 leaves the lock; on another host it is respected while its
+    // heartbeat is fresh and taken over once it is older than PVRNN_LOCK_TIMEOUT_SECONDS.
+    let tmp = tempfile::tempdir().unwrap();
+    let runs = tmp.path().join("k9");
+    let dir = runs.join("train-mod");
+    let mut c = train(&runs, false, None).spawn().unwrap();
+    assert!(wait_for(
+        &dir.join("checkpoint.bin"),
+        &mut c,
+        Duration::from_secs(60)
+    ));
+    kill(c);
+    assert!(dir.join("run.lock").exists(), "kill -9 cannot release it");
+    let mut resume = train(&runs, true, None);
+    resume.env("PVRNN_LOCK_TIMEOUT_SECONDS", "3");
+    let Some(mut elsewhere) = on_another_host(&resume, "other-node") else {
+        return;
+    };
+    let out = elsewhere.output().unwrap();
+    let err = stderr_of(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    for n in ["in use by process", "heartbeat", "older than 3 s"] {
+        assert!(err.contains(n), "lacks '{n}': {err}");
+    }
+    std::thread::sleep(Duration::from_millis(3500));
+    let out = elsewhere.output().unwrap();
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    assert!(!dir.join("run.lock").exists());
+    assert_eq!(fs::read(dir.join("model.bin")).unwrap(), reference_model());
+}
+
+/// A sweep of one training long enough to be signalled mid-way and two simulate jobs.
+fn small_grid(dir: &Path) -> PathBuf {
+    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../datasets/primitives");
+    let grid = dir.join("grid.toml");
+    fs::write(
+        &grid,
+        format!(
+            "[base]\ndataset = {:?}\n\n[base.train.train]\nepochs = 3000\nlog_every = 100\n\
+             checkpoint_every = 500\n\n[base.simulate]\nsteps = 12\nseeds = 1\n\
+             intentions = \"b\"\n\n[base.simulate.regressor]\nwindow = 4\niterations = 2\n\n\
+             [axes]\nprofile = [\"mod\"]\n\"simulate.preroll\" = [0, 4]\n",
+            data.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    grid
+}
+
+fn sweep(grid: &Path, out: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_xtask"));
+    c.args([
+        "sweep",
+        "run",
+        "--grid",
+        grid.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "1",
+    ])
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped());
+    c
+}
+
+#[test]
+fn a_sigtermed_sweep_resumes_on_another_host_and_completes() {
+    // Issue 24, R1: Slurm's time limit, preemption and scancel send SIGTERM; the requeued task
+    // runs on another node.
+    let tmp = tempfile::tempdir().unwrap();
+    let grid = small_grid(tmp.path());
+    let out = tmp.path().join("sweep");
+    let mut c = sweep(&grid, &out).spawn().unwrap();
+    let train_dir = |out: &Path| -> PathBuf {
+        let t = out.join("train");
+        let id = fs::read_dir(&t).unwrap().next().unwrap().unwrap().file_name();
+        t.join(id).join("run")
+    };
+    let t0 = Instant::now();
+    while !(out.join("train").exists()
+        && fs::read_dir(out.join("train")).unwrap().next().is_some()
+        && train_dir(&out).join("checkpoint.bin").exists())
+    {
+        assert!(c.try_wait().unwrap().is_none(), "finished before the signal");
+        assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let run = train_dir(&out);
+    let started = fs::read_to_string(run.join("manifest.json")).unwrap();
+    signal(&c, "TERM");
+    let res = c.wait_with_output().unwrap();
+    let err = stderr_of(&res);
+    assert_eq!(res.status.code(), Some(143), "{err}");
+    assert!(err.contains("interrupted by SIGTERM"), "{err}");
+    assert!(!run.join("run.lock").exists(), "the lock outlived SIGTERM");
+    assert!(!run.join("model.bin").exists(), "finished before the signal");
+    std::thread::sleep(Duration::from_millis(1100)); // a restart would get another start_time
+    let Some(mut again) = on_another_host(&sweep(&grid, &out), "requeued-node") else {
+        return;
+    };
+    let res = again.output().unwrap();
+    assert!(res.status.success(), "{}", stderr_of(&res));
+    // resumed from the checkpoint, not started again: the run directory's manifest is the
+    // first attempt's (same start time), and the model is the uninterrupted one's
+    let after: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    let before: serde_json::Value = serde_json::from_str(&started).unwrap();
+    assert_eq!(after["start_time"], before["start_time"]);
+    assert_eq!(after["status"], "finished");
+    let full = tmp.path().join("full");
+    let res = sweep(&grid, &full).output().unwrap();
+    assert!(res.status.success(), "{}", stderr_of(&res));
+    assert_eq!(
+        fs::read(run.join("model.bin")).unwrap(),
+        fs::read(train_dir(&full).join("model.bin")).unwrap()
+    );
+    for f in ["per_seed.csv", "summary.csv"] {
+        let a = fs::read_to_string(out.join(f)).unwrap();
+        assert_eq!(a.matches(",done,").count(), 2, "{f}: {a}");
+    }
+}

@@ -78,9 +78,26 @@ pub enum Error {
         /// The epoch of the checkpoint on disk, if any.
         last_checkpoint: Option<u64>,
     },
+    /// SIGINT or SIGTERM stopped the training ([`crate::io::signals`]); its lock is released.
+    #[error("{}: interrupted by {signal} at epoch {epoch}; {}",
+        .dir.display(),
+        match .last_checkpoint {
+            Some(e) => format!("checkpoint.bin holds epoch {e}: resume continues from it"),
+            None => "no checkpoint was written: the run starts again".to_owned(),
+        })]
+    Interrupted {
+        /// The run directory.
+        dir: PathBuf,
+        /// The signal's name.
+        signal: String,
+        /// The epochs done.
+        epoch: u64,
+        /// The epoch of the checkpoint on disk, if any.
+        last_checkpoint: Option<u64>,
+    },
     /// `--resume` with a configuration that differs from the run's.
     #[error("{}: cannot resume: the configuration differs from the run's ({}): {}; start a new \
-             run with another --out, or resume with the run's configuration",
+             run in another directory (`train --runs DIR`), or resume with the run's configuration",
         .dir.display(), crate::io::run::MANIFEST_FILE, .differences.join("; "))]
     ResumeMismatch {
         /// The run directory.

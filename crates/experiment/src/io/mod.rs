@@ -2,8 +2,10 @@
 //! memory estimates checked before allocating.
 
 pub mod atomic;
+pub mod lock;
 pub mod memory;
 pub mod run;
+pub mod signals;
 
 /// The data set every command reads by default.
 pub const DEFAULT_DATASET: &str = "datasets/primitives";

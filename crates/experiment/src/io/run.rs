@@ -2,7 +2,8 @@
 //! times) and the job's outputs, every file written atomically (docs/figures.md).
 //!
 //! [`RunDir::create`] writes the manifest with `status = "running"`; [`RunDir::finish`] rewrites
-//! it with `status = "finished"` and the end time, so a finished job is one whose manifest says so.
+//! it with `status = "finished"` and the end time, so a finished job is one whose manifest says so;
+//! [`RunDir::fail`] with `status = "failed"` and the error.
 
 use std::fmt::Display;
 use std::path::{Component, Path, PathBuf};
@@ -59,10 +60,12 @@ pub enum RunError {
         /// The name given.
         name: String,
     },
-    /// Another live process holds the run directory's lock.
-    #[error("{}: the run directory is in use by process {pid} on {host} (lock file {LOCK_FILE}); \
-             wait for it to finish or choose another directory (a lock left by a dead process \
-             is removed automatically)", .path.display())]
+    /// A process that may be alive holds the run directory's lock ([`RunLock`]).
+    #[error("{}: the run directory is in use by process {pid} on {host} (lock file {LOCK_FILE}{}); \
+             wait for it to finish or choose another directory. The lock is taken over \
+             automatically once its process is gone (same host), its Slurm job no longer runs, \
+             or its heartbeat is older than {timeout_s} s (PVRNN_LOCK_TIMEOUT_SECONDS)",
+        .path.display(), if .detail.is_empty() { String::new() } else { format!(": {}", .detail) })]
     Locked {
         /// The run directory.
         path: PathBuf,
@@ -70,102 +73,14 @@ pub enum RunError {
         pid: u32,
         /// Its host.
         host: String,
+        /// What was found: the heartbeat's age, the Slurm job's state.
+        detail: String,
+        /// The heartbeat timeout, seconds.
+        timeout_s: f64,
     },
 }
 
-/// File name of a run directory's advisory lock ([`RunLock`]).
-pub const LOCK_FILE: &str = "run.lock";
-
-/// An advisory lock on a run directory, held for the life of a job: the file [`LOCK_FILE`]
-/// holding the owner's pid and host, created exclusively and removed on drop. A lock whose
-/// process no longer exists on this host (killed, crashed) is stale and is taken over.
-#[derive(Debug)]
-pub struct RunLock {
-    path: PathBuf,
-}
-
-/// Whether process `pid` exists on this host (`/proc/<pid>`; assumed alive where `/proc` is
-/// unavailable).
-fn process_alive(pid: u32) -> bool {
-    let proc = Path::new("/proc");
-    !proc.join("self").exists() || proc.join(pid.to_string()).exists()
-}
-
-impl RunLock {
-    /// Takes the lock of `dir` (created if needed); fails with [`RunError::Locked`] if a live
-    /// process holds it.
-    pub fn acquire(dir: impl AsRef<Path>) -> Result<Self, RunError> {
-        use std::io::Write as _;
-        let dir = dir.as_ref();
-        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-        let path = dir.join(LOCK_FILE);
-        let me = std::process::id();
-        let host = hostname();
-        for _ in 0..3 {
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&path)
-            {
-                Ok(mut f) => {
-                    f.write_all(format!("{me}\n{host}\n").as_bytes())
-                        .and_then(|()| f.sync_all())
-                        .map_err(io_err(&path))?;
-                    return Ok(Self { path });
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let text = std::fs::read_to_string(&path).unwrap_or_default();
-                    let mut lines = text.lines();
-                    let pid = lines.next().and_then(|l| l.trim().parse::<u32>().ok());
-                    let owner_host = lines.next().unwrap_or("").trim().to_owned();
-                    let young = std::fs::metadata(&path)
-                        .and_then(|m| m.modified())
-                        .ok()
-                        .and_then(|t| t.elapsed().ok())
-                        .is_some_and(|age| age.as_secs() < 5);
-                    let live = match pid {
-                        Some(pid) => owner_host != host || process_alive(pid),
-                        // being written right now by another process, or garbage
-                        None => young,
-                    };
-                    if live {
-                        return Err(RunError::Locked {
-                            path: dir.to_path_buf(),
-                            pid: pid.unwrap_or(0),
-                            host: if owner_host.is_empty() {
-                                "unknown host".into()
-                            } else {
-                                owner_host
-                            },
-                        });
-                    }
-                    // stale: its process is gone
-                    match std::fs::remove_file(&path) {
-                        Ok(()) => {}
-                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                        Err(e) => return Err(io_err(&path)(e)),
-                    }
-                }
-                Err(e) => return Err(io_err(&path)(e)),
-            }
-        }
-        Err(RunError::Io {
-            path,
-            source: std::io::Error::other("could not take the lock (contended)"),
-        })
-    }
-
-    /// The lock file.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-}
-
-impl Drop for RunLock {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.path);
-    }
-}
+pub use super::lock::{RunLock, LOCK_FILE};
 
 /// Removes the temporary files an interrupted atomic write leaves in `dir` (hidden files whose
 /// name ends in `.tmp`, e.g. `.checkpoint.bin.<pid>.tmp`); returns the paths removed. Call it
@@ -190,6 +105,39 @@ pub fn clean_temporaries(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
     Ok(removed)
 }
 
+/// Removes the temporary files an interrupted atomic write of `target` left beside it (hidden
+/// siblings named `.<file name>.*`: [`write_atomic`]'s and `AtomicFile`'s temporaries); returns
+/// the paths removed. For outputs one process writes at a time (a figure, a summary).
+pub fn remove_temporaries_of(target: &Path) -> Result<Vec<PathBuf>, RunError> {
+    let mut removed = Vec::new();
+    let (Some(dir), Some(name)) = (target.parent(), target.file_name()) else {
+        return Ok(removed);
+    };
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    let prefix = format!(".{}.", name.to_string_lossy());
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(removed),
+        Err(e) => return Err(io_err(dir)(e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(io_err(dir))?;
+        if entry.file_name().to_string_lossy().starts_with(&prefix) && entry.path().is_file() {
+            let p = entry.path();
+            match std::fs::remove_file(&p) {
+                Ok(()) => removed.push(p),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(io_err(&p)(e)),
+            }
+        }
+    }
+    Ok(removed)
+}
+
 /// Whether a run has finished.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -198,6 +146,8 @@ pub enum RunStatus {
     Running,
     /// [`RunDir::finish`] was called.
     Finished,
+    /// The job stopped with an error ([`RunDir::fail`]; the manifest's `error`).
+    Failed,
 }
 
 /// The content of `manifest.json`.
@@ -226,6 +176,9 @@ pub struct RunManifest {
     /// Changes of the configuration accepted on resume (e.g. more epochs), oldest first.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub changes: Vec<String>,
+    /// The error a failed job stopped with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 /// A run directory with its manifest.
@@ -268,6 +221,7 @@ impl RunDir {
             start_time: rfc3339_utc(SystemTime::now()),
             end_time: None,
             changes: Vec::new(),
+            error: None,
         };
         let run = Self { path, manifest };
         run.write_manifest()?;
@@ -367,6 +321,14 @@ impl RunDir {
     /// Marks the run finished: sets the end time and rewrites the manifest.
     pub fn finish(&mut self) -> Result<(), RunError> {
         self.manifest.status = RunStatus::Finished;
+        self.manifest.end_time = Some(rfc3339_utc(SystemTime::now()));
+        self.write_manifest()
+    }
+
+    /// Marks the run failed with `error`: sets the end time and rewrites the manifest.
+    pub fn fail(&mut self, error: &str) -> Result<(), RunError> {
+        self.manifest.status = RunStatus::Failed;
+        self.manifest.error = Some(error.to_owned());
         self.manifest.end_time = Some(rfc3339_utc(SystemTime::now()));
         self.write_manifest()
     }

@@ -1,13 +1,13 @@
 //! Running a training: checkpoints, resume, the progress bar, and the three profiles.
 
 use super::config::{config_differences, TrainFile, TrainJob, CONFIGURED_W};
-use super::log::{code_for, write_log, Checkpoint, LogRow, TrainSummary};
+use super::log::{code_for, run_identity, write_log, Checkpoint, LogRow, TrainSummary};
 use crate::data::dataset::Dataset;
 use crate::error::Error;
 use crate::io::run::{RunDir, RunError};
 use crate::paper::profile_w;
 use indicatif::{ProgressBar, ProgressStyle};
-use mtrnn_cells::model_file::{load_checkpoint, save_checkpoint};
+use mtrnn_cells::model_file::save_checkpoint;
 use mtrnn_cells::Trainer;
 use std::path::Path;
 use std::time::Instant;
@@ -26,6 +26,16 @@ fn checkpoint_interval() -> std::time::Duration {
         .filter(|v| v.is_finite() && *v >= 0.0)
         .unwrap_or(CHECKPOINT_SECONDS);
     std::time::Duration::from_secs_f64(secs.min(1e9))
+}
+
+/// Whether every parameter and a-variable is finite (checked before a checkpoint).
+fn params_finite(trainer: &Trainer) -> bool {
+    trainer
+        .net
+        .params()
+        .iter()
+        .chain(&trainer.a.data)
+        .all(|v| v.is_finite())
 }
 
 /// The first non-finite loss term of an epoch, with its value.
@@ -49,7 +59,8 @@ fn non_finite_term(t: &pvrnn_core::LossTerms) -> (String, f64) {
 /// change is recorded in the manifest; `--resume` on a run interrupted before its first
 /// checkpoint starts it again; a checkpoint is written at least every
 /// [`CHECKPOINT_SECONDS`] of wall time; the first non-finite loss stops the job
-/// ([`Error::Diverged`]) and keeps the last finite checkpoint.
+/// ([`Error::Diverged`]) and keeps the last finite checkpoint; a SIGINT or SIGTERM
+/// ([`crate::io::signals`]) writes a checkpoint and stops it ([`Error::Interrupted`]).
 /// The profile [`CONFIGURED_W`] keeps the `w` of the config's layers; any other profile name
 /// sets both layers' `w` to the profile's ([`profile_w`]).
 pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
@@ -108,6 +119,15 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
         "config": cfg,
         "labels": labels,
     });
+    let run_id = run_identity(&config_json);
+    if let Some(sig) = crate::io::signals::received() {
+        return Err(Error::Interrupted {
+            dir: job.out.clone(),
+            signal: crate::io::signals::name(sig),
+            epoch: 0,
+            last_checkpoint: None,
+        });
+    }
     std::fs::create_dir_all(&job.out).map_err(|source| RunError::Io {
         path: job.out.clone(),
         source,
@@ -121,7 +141,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
             return Err(Error::RunState {
                 dir: job.out.clone(),
                 why: "the run is finished but has no checkpoint.bin; cannot resume it (choose \
-                      another --out to train again)"
+                      another run directory, `train --runs DIR`, to train again)"
                     .into(),
             });
         }
@@ -135,7 +155,20 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
     let mut last_checkpoint: Option<u64> = None;
     let (run, mut log, mut elapsed0) = if job.resume && ck_path.exists() {
         let mut run = RunDir::open(&job.out)?;
-        let ck: Checkpoint = load_checkpoint(&ck_path)?;
+        let ck = Checkpoint::load(&ck_path)?;
+        // The checkpoint must be this run's (not one copied from a run of another seed, data
+        // set or config); a checkpoint without an identity (older files) is checked below.
+        if !ck.run_id.is_empty() && ck.run_id != run_id {
+            return Err(Error::Value {
+                what: ck_path.display().to_string(),
+                why: format!(
+                    "this checkpoint is of another run (run identity {}; this run's is \
+                     {run_id}: another seed, data set or configuration); resume with the \
+                     checkpoint of this run, or start again without --resume in a new directory",
+                    ck.run_id
+                ),
+            });
+        }
         // A profile's checkpoint continues under `custom` with the same w (a sweep adopting
         // a profile run), and vice versa is refused: the custom w is not recorded.
         let same_w =
@@ -186,7 +219,8 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
         if job.out.join("manifest.json").exists() {
             return Err(Error::RunState {
                 dir: job.out.clone(),
-                why: "a run is already there; pass --resume to continue it or choose another --out"
+                why: "a run is already there; pass --resume to continue it, or train into another \
+                      directory (`train --runs DIR`)"
                     .into(),
             });
         }
@@ -207,6 +241,28 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
     while trainer.epoch < cfg.train.epochs {
         if job.stop_after.is_some_and(|n| done_here >= n) {
             break;
+        }
+        if let Some(sig) = crate::io::signals::received() {
+            // SIGINT/SIGTERM: checkpoint what was done, then let the lock go (on return)
+            let e = trainer.epoch;
+            if e > 0 && last_checkpoint != Some(e) && params_finite(&trainer) {
+                let ck = Checkpoint {
+                    profile: job.profile.clone(),
+                    state: trainer.state(),
+                    log: log.clone(),
+                    elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
+                    run_id: run_id.clone(),
+                };
+                save_checkpoint(&ck_path, &ck)?;
+                write_log(&run, layers, &log)?;
+                last_checkpoint = Some(e);
+            }
+            return Err(Error::Interrupted {
+                dir: job.out.clone(),
+                signal: crate::io::signals::name(sig),
+                epoch: e,
+                last_checkpoint,
+            });
         }
         let loss = trainer.epoch();
         done_here += 1;
@@ -261,6 +317,7 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
                 state: trainer.state(),
                 log: log.clone(),
                 elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
+                run_id: run_id.clone(),
             };
             save_checkpoint(&ck_path, &ck)?;
             write_log(&run, layers, &log)?;

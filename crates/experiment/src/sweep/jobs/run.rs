@@ -64,6 +64,11 @@ fn run_unit(
     let Some(first) = cells.first() else {
         return o;
     };
+    if crate::io::signals::received().is_some() {
+        // SIGINT/SIGTERM: start nothing new; the next run does it
+        o.pending += cells.len();
+        return o;
+    }
     let tid = first.train_id();
     let tdir = train_dir(&opts.out, &tid);
     let values = |c: &Cell| -> BTreeMap<String, String> {
@@ -94,6 +99,12 @@ fn run_unit(
         }
     };
     match trained {
+        Err(_) if crate::io::signals::received().is_some() => {
+            // interrupted: the training checkpointed; its jobs wait for the next run
+            o.pending += cells.len();
+            bar.inc(cells.len() as u64);
+            return o;
+        }
         Err(e) => {
             o.failed.push((tid.clone(), e.clone()));
             fail_all(&mut o, &format!("its training failed: {e}"));
@@ -108,6 +119,10 @@ fn run_unit(
         Ok(Trained::Done) => o.trained += 1,
     }
     for c in cells {
+        if crate::io::signals::received().is_some() {
+            o.pending += 1;
+            continue;
+        }
         let id = c.job_id();
         let dir = sim_dir(&opts.out, &id);
         let prev = read_manifest(&dir);
@@ -174,6 +189,7 @@ pub fn run_grid(grid: &Grid, opts: &RunOptions) -> Result<RunReport, SweepError>
     }
     std::fs::create_dir_all(&opts.out).map_err(|e| io(&opts.out, &e))?;
     let index = SweepIndex::of(grid);
+    index.check_replaces(&opts.out)?;
     let p = opts.out.join(SWEEP_FILE);
     write_json_atomic(&p, &index).map_err(|e| io(&p, &e))?;
     if let Ok(text) = std::fs::read(&grid.path) {
