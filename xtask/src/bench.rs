@@ -453,6 +453,21 @@ pub fn run(o: &BenchOptions) -> Result<Summary, String> {
         }
     });
     let criterion_home = target_dir.join("criterion");
+    if let Some(b) = &o.baseline {
+        let saved = baseline_names(&criterion_home);
+        if !saved.contains(b) {
+            return Err(format!(
+                "--baseline {b}: no criterion baseline of that name under {} (saved: {}); save \
+                 one first with `cargo xtask bench --save {b}`",
+                criterion_home.display(),
+                if saved.is_empty() {
+                    "none".to_string()
+                } else {
+                    saved.into_iter().collect::<Vec<_>>().join(", ")
+                }
+            ));
+        }
+    }
     let t0 = Instant::now();
     // Files older than the start are earlier runs' and are not reported.
     let since = if o.report_only {
@@ -524,6 +539,23 @@ pub fn run(o: &BenchOptions) -> Result<Summary, String> {
         }
     }
     let rows = collect(&criterion_home, since, o.baseline.as_deref())?;
+    if rows.is_empty() && ic_rows.is_empty() {
+        // an empty table would replace the last summary
+        let why = if o.report_only {
+            format!(
+                "--report-only: no criterion results under {}; run the benches first",
+                criterion_home.display()
+            )
+        } else if failed.is_empty() {
+            "no bench results were written".to_string()
+        } else {
+            format!("every bench target failed: {}", failed.join("; "))
+        };
+        return Err(format!(
+            "{why}; {} was left as it was",
+            target_dir.join("bench-summary.md").display()
+        ));
+    }
     let summary = Summary {
         quick: o.quick,
         profile,
@@ -633,6 +665,26 @@ fn make_row(
 
 /// Directories named `new` holding an `estimates.json` (criterion's latest results), skipping
 /// the HTML report.
+/// The names of the criterion baselines saved under `criterion_home`: the directories beside a
+/// bench's `new/` that hold an `estimates.json` (criterion's `base` included).
+fn baseline_names(criterion_home: &Path) -> std::collections::BTreeSet<String> {
+    let mut news = Vec::new();
+    find_new_dirs(criterion_home, &mut news);
+    let mut names = std::collections::BTreeSet::new();
+    for new in news {
+        let Some(bench) = new.parent() else { continue };
+        for e in std::fs::read_dir(bench).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if !matches!(name.as_str(), "new" | "change" | "report")
+                && e.path().join("estimates.json").is_file()
+            {
+                names.insert(name);
+            }
+        }
+    }
+    names
+}
+
 fn find_new_dirs(dir: &Path, out: &mut Vec<PathBuf>) {
     let Ok(rd) = std::fs::read_dir(dir) else {
         return;

@@ -72,6 +72,7 @@ pub fn sweep(cmd: SweepCmd) -> Res {
             no_summary,
         } => {
             let g = Grid::load(&grid)?;
+            g.check_inputs()?;
             let out = out.unwrap_or_else(|| {
                 let stem = grid
                     .file_stem()
@@ -95,6 +96,7 @@ pub fn sweep(cmd: SweepCmd) -> Res {
                 opts.jobs,
                 out.display()
             );
+            jobs::SweepIndex::of(&g).check_replaces(&out)?;
             if dry_run {
                 let ids = jobs::shard_train_ids(&g, opts.shard);
                 let cells: Vec<_> = g

@@ -499,3 +499,158 @@ fn a_layer_w_replaced_by_the_profile_is_reported() {
     let m = fs::read_to_string(runs.join("train-mod/manifest.json")).unwrap();
     assert!(m.contains("\"w\": 0.001") && !m.contains("0.005"), "{m}");
 }
+
+// ---- Issue 24: runs, sweeps and configs ----
+
+/// `sweep run --dry-run` of a grid with `extra` appended to a valid tiny grid.
+fn dry_run(tmp: &Path, name: &str, extra: &str) -> Output {
+    let p = tmp.join(name);
+    fs::write(
+        &p,
+        format!(
+            "[base]\ndataset = {:?}\n[base.train.train]\nepochs = 4\n[base.simulate]\n\
+             steps = 8\npreroll = 0\nseeds = 1\n{extra}",
+            primitives().to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let out = tmp.join("out");
+    xtask(
+        tmp,
+        &[
+            "sweep",
+            "run",
+            "--dry-run",
+            "--grid",
+            p.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    )
+}
+
+#[test]
+fn the_grid_check_catches_bad_regression_keys_excludes_and_data_sets() {
+    // R12: each passed --dry-run and failed after training, or silently did nothing.
+    let tmp = tempfile::tempdir().unwrap();
+    ok(&dry_run(
+        tmp.path(),
+        "ok.toml",
+        "[axes]\n\"train.seed\" = [1, 2]\n",
+    ));
+    for (extra, needles) in [
+        (
+            "[axes]\n\"simulate.regressor.window\" = [0]\n",
+            &["simulate.regressor.window", "must be in 1..=100000"][..],
+        ),
+        (
+            "[base.simulate.regressor]\nposterior_steps = 1000\n",
+            &["simulate.regressor.posterior_steps", "must be <= window"],
+        ),
+        (
+            "[axes]\n\"simulate.regressor.intention\" = [5]\n",
+            &["simulate.regressor.intention", "must not be set"],
+        ),
+        (
+            "[axes]\n\"train.seed\" = [1, 2]\n[[exclude]]\n\"train.seed\" = 3\n",
+            &["exclude[0].train.seed", "not a value of the axis ([1, 2])"],
+        ),
+        (
+            "[axes]\ndataset = [\"/nonexistent/data\"]\n",
+            &["dataset", "/nonexistent/data", "no such data-set directory"],
+        ),
+    ] {
+        let err = fails(&dry_run(tmp.path(), "bad.toml", extra), 1, needles);
+        assert!(err.contains("bad.toml"), "{err}");
+    }
+}
+
+#[test]
+fn a_protocol_config_out_of_range_is_refused_before_the_run_is_touched() {
+    // R6: the observer was trained and a finished run's manifest set to running first.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("protocol");
+    fs::create_dir_all(&out).unwrap();
+    let manifest = "{\"status\": \"finished\"}\n";
+    fs::write(out.join("manifest.json"), manifest).unwrap();
+    for (body, key) in [
+        ("window = 0", "regressor.window"),
+        ("iterations = 0", "regressor.iterations"),
+        ("adam.alpha = -1.0", "regressor.adam.alpha"),
+        ("w = -1.0", "regressor.w"),
+        ("posterior_steps = 1000", "regressor.posterior_steps"),
+    ] {
+        let cfg = tmp.path().join("p.toml");
+        fs::write(&cfg, format!("[regressor]\n{body}\n")).unwrap();
+        let r = xtask(
+            tmp.path(),
+            &[
+                "protocol",
+                "--runs",
+                tmp.path().join("no-runs").to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--config",
+                cfg.to_str().unwrap(),
+            ],
+        );
+        fails(&r, 1, &[cfg.to_str().unwrap(), &format!("`{key}` = ")]);
+        assert_eq!(fs::read_to_string(out.join("manifest.json")).unwrap(), manifest);
+        assert!(!out.join("observer.json").exists());
+    }
+}
+
+#[test]
+fn bench_report_only_without_results_and_an_unknown_baseline_are_errors() {
+    // R14: an empty table replaced the summary (exit 0); a never-saved baseline was a label.
+    let tmp = tempfile::tempdir().unwrap();
+    let target = tmp.path().join("target");
+    fs::create_dir_all(&target).unwrap();
+    let summary = target.join("bench-summary.md");
+    fs::write(&summary, "the last summary\n").unwrap();
+    let bench = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .arg("bench")
+            .args(args)
+            .current_dir(repo())
+            .env("CARGO_TARGET_DIR", &target)
+            .output()
+            .unwrap()
+    };
+    fails(
+        &bench(&["--report-only"]),
+        1,
+        &["--report-only: no criterion results", "left as it was"],
+    );
+    fails(
+        &bench(&["--report-only", "--baseline", "never-saved"]),
+        1,
+        &["--baseline never-saved", "saved: none"],
+    );
+    assert_eq!(fs::read_to_string(&summary).unwrap(), "the last summary\n");
+}
+
+#[test]
+fn the_train_hint_names_the_runs_flag() {
+    // Leftover: `train` was told to "choose another --out"; its flag is --runs.
+    let tmp = tempfile::tempdir().unwrap();
+    tiny_model(tmp.path());
+    let runs = tmp.path().join("runs");
+    let p = primitives();
+    let r = xtask(
+        tmp.path(),
+        &[
+            "train",
+            "--profile",
+            "mod",
+            "--epochs",
+            "3",
+            "--dataset",
+            p.to_str().unwrap(),
+            "--runs",
+            runs.to_str().unwrap(),
+        ],
+    );
+    let err = fails(&r, 1, &["a run is already there", "--resume", "--runs"]);
+    assert!(!err.contains("--out"), "{err}");
+}

@@ -218,6 +218,7 @@ struct Checkpoint {
     state: TrainerState,
     log: Vec<LogRow>,
     elapsed_s: f64,
+    run_id: String,
 }
 
 /// `bytes` of a versioned file with its payload replaced by `payload` (length and CRC

@@ -462,3 +462,245 @@ fn values_a_profile_or_the_protocol_would_replace_are_reported() {
         10
     );
 }
+
+// ---- Issue 24: runs, sweeps and configs ----
+
+/// Writes `text` to `dir/name` and returns the path.
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn out_of_range_regressor_values_are_refused_when_a_protocol_config_is_read() {
+    // R6 (and R17: the file is named).
+    let tmp = tempfile::tempdir().unwrap();
+    for (body, key) in [
+        ("window = 0", "regressor.window"),
+        ("iterations = 0", "regressor.iterations"),
+        ("adam = { alpha = -1.0 }", "regressor.adam.alpha"),
+        ("w = -1.0", "regressor.w"),
+        ("posterior_steps = 1000", "regressor.posterior_steps"),
+    ] {
+        let p = write(tmp.path(), "p.toml", &format!("[regressor]\n{body}\n"));
+        let e = experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(&format!("{}: `{key}` = ", p.display())),
+            "{body}: {e}"
+        );
+    }
+}
+
+#[test]
+fn training_and_teach_config_errors_name_the_file() {
+    // R17: values a config file sets out of range are errors naming the file when it is read.
+    let tmp = tempfile::tempdir().unwrap();
+    for (body, key) in [
+        ("[train]\nepochs = 0\n", "train.epochs"),
+        ("[train.adam]\nalpha = -1.0\n", "train.adam.alpha"),
+        ("dsoft_deg = 0.0\n", "dsoft_deg"),
+    ] {
+        let p = write(tmp.path(), "t.toml", body);
+        let e = TrainFile::load(&p).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!("{}: `{key}` = ", p.display())),
+            "{body}: {e}"
+        );
+    }
+    for (body, key) in [
+        ("lead_in_s = 0.3\n", "lead_in_s"),
+        ("[controller]\ntick_rate_hz = 0.0\n", "controller.tick_rate_hz"),
+        ("[controller]\ntick_rate_hz = 10.0\nfilter_cutoff_hz = 2.0\n", "controller.tick_rate_hz"),
+        ("[plant]\nencoder_counts_per_rev = 1.0\n", "plant.encoder_counts_per_rev"),
+    ] {
+        let p = write(tmp.path(), "teach.toml", body);
+        let e = experiment::jobs::teach::TeachConfig::from_toml_file(&p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&p.display().to_string()) && e.contains(&format!("`{key}` = ")),
+            "{body}: {e}"
+        );
+    }
+}
+
+#[test]
+fn a_checkpoint_of_another_run_is_refused_on_resume() {
+    // R13: checkpoint.bin copied from a run of another seed (same profile, same sizes).
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tmp.path().join("a");
+    let b = tmp.path().join("b");
+    let mut ja = job(a.clone(), 20);
+    ja.stop_after = Some(10);
+    assert!(!run_training(ja).unwrap().finished);
+    let mut jb = job(b.clone(), 20);
+    jb.config.train.seed = 9;
+    jb.stop_after = Some(10);
+    run_training(jb).unwrap();
+    fs::copy(b.join("checkpoint.bin"), a.join("checkpoint.bin")).unwrap();
+    let manifest = fs::read(a.join("manifest.json")).unwrap();
+    let mut again = job(a.clone(), 20);
+    again.resume = true;
+    let e = run_training(again).unwrap_err().to_string();
+    assert!(
+        e.contains("checkpoint.bin") && e.contains("this checkpoint is of another run"),
+        "{e}"
+    );
+    assert_eq!(fs::read(a.join("manifest.json")).unwrap(), manifest);
+    // the run's own checkpoint still resumes, with more epochs too
+    let mut own = job(b.clone(), 30);
+    own.config.train.seed = 9;
+    own.resume = true;
+    assert!(run_training(own).unwrap().finished);
+}
+
+#[test]
+fn a_lock_from_another_host_with_a_stale_heartbeat_is_taken_over() {
+    // R1: a lock written on another host (a requeued Slurm task's earlier node) is stale once
+    // its heartbeat is older than the timeout; a fresh one is respected and the message says
+    // what is taken over automatically.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("l");
+    fs::create_dir_all(&out).unwrap();
+    let lock = out.join(experiment::io::run::LOCK_FILE);
+    fs::write(&lock, "4242\nsome-other-node\n\n").unwrap();
+    let e = run_training(job(out.clone(), 5)).unwrap_err().to_string();
+    for n in [
+        "in use by process 4242 on some-other-node",
+        "heartbeat 0 s ago",
+        "taken over automatically",
+        "heartbeat is older than 120 s",
+    ] {
+        assert!(e.contains(n), "lacks '{n}': {e}");
+    }
+    let old = std::time::SystemTime::now() - std::time::Duration::from_secs(121);
+    fs::File::options()
+        .append(true)
+        .open(&lock)
+        .unwrap()
+        .set_modified(old)
+        .unwrap();
+    assert!(run_training(job(out.clone(), 5)).unwrap().finished);
+    assert!(!lock.exists());
+}
+
+#[test]
+fn a_log_axis_over_extreme_values_is_drawn_and_a_killed_saves_temporary_is_removed() {
+    // R9: w = 1e300 or 1e-300 on the log axis of compliance_vs_w used to spin forever.
+    use experiment::plot::{Figure, LineChart, Panel, Series};
+    let tmp = tempfile::tempdir().unwrap();
+    for (k, xs) in [
+        vec![1e-5, 1e300],
+        vec![1e-300, 1e-3],
+        vec![1e-300, 1e300],
+        vec![1e300, 1e300],
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let stem = tmp.path().join(format!("f{k}"));
+        if k == 0 {
+            // what a kill during an earlier save leaves
+            fs::write(tmp.path().join(".f0.png.Ab12Cd.png"), b"").unwrap();
+        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        let s = stem.clone();
+        std::thread::spawn(move || {
+            let fig = Figure::single(Panel::Line(LineChart {
+                title: "w".into(),
+                series: vec![Series::line("s", xs, vec![0.5, 0.7])],
+                log_x: true,
+                ..LineChart::default()
+            }));
+            let _ = tx.send(fig.save(&s).map(|_| ()).map_err(|e| e.to_string()));
+        });
+        let r = rx
+            .recv_timeout(std::time::Duration::from_secs(120))
+            .unwrap_or_else(|_| panic!("case {k}: the figure did not finish in 120 s"));
+        r.unwrap();
+        assert!(fs::metadata(stem.with_extension("png")).unwrap().len() > 0);
+    }
+    let left: Vec<String> = fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+#[test]
+fn a_protocol_that_fails_after_starting_is_marked_failed() {
+    // R16: here Fig. 8 cannot be written (its directory is a file), after every trial ran.
+    let tmp = tempfile::tempdir().unwrap();
+    let runs = tmp.path().join("runs");
+    for p in ["rigid", "mod", "flex"] {
+        let mut j = job(runs.join(format!("train-{p}")), 2);
+        j.profile = p.into();
+        run_training(j).unwrap();
+    }
+    let mut cfg = experiment::studies::protocol::ProtocolConfig {
+        steps: 6,
+        trials: 1,
+        playback_preroll: 2,
+        ..Default::default()
+    };
+    cfg.regressor.window = 3;
+    cfg.regressor.iterations = 1;
+    cfg.observer.epochs = 5;
+    let out = tmp.path().join("protocol");
+    let figures = write(tmp.path(), "not-a-directory", "");
+    let e = experiment::studies::protocol::run_protocol(&runs, &primitives(), &out, &figures, &cfg)
+        .unwrap_err()
+        .to_string();
+    let m: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["status"], "failed", "{m}");
+    assert_eq!(m["error"].as_str(), Some(e.as_str()));
+    assert!(m["end_time"].is_string());
+}
+
+/// A grid of `mod` x the training seeds `seeds` x prerolls `prerolls`, tiny stages.
+fn small_grid(dir: &Path, name: &str, seeds: &str, prerolls: &str) -> PathBuf {
+    write(
+        dir,
+        name,
+        &format!(
+            "[base]\ndataset = {:?}\n[base.train.train]\nepochs = 4\nlog_every = 2\n\
+             checkpoint_every = 2\n[base.simulate]\nsteps = 8\nseeds = 1\n\
+             [base.simulate.regressor]\nwindow = 3\niterations = 1\n[axes]\n\
+             profile = [\"mod\"]\n\"train.seed\" = [{seeds}]\n\"simulate.preroll\" = [{prerolls}]\n",
+            primitives().to_str().unwrap()
+        ),
+    )
+}
+
+#[test]
+fn a_second_grid_in_a_sweep_directory_is_refused_unless_it_extends_the_first() {
+    // R7: sweep.json was last-writer-wins, so grid B's run summarised grid A.
+    use experiment::sweep::{jobs::SweepIndex, run_grid, Grid, RunOptions};
+    let tmp = tempfile::tempdir().unwrap();
+    let a = Grid::load(&small_grid(tmp.path(), "a.toml", "1", "0")).unwrap();
+    let b = Grid::load(&small_grid(tmp.path(), "b.toml", "1", "2")).unwrap();
+    let ext = Grid::load(&small_grid(tmp.path(), "more-seeds.toml", "1, 2", "0")).unwrap();
+    let out = tmp.path().join("out");
+    let mut opts = RunOptions::new(&out);
+    opts.progress = false;
+    opts.stop_after_epochs = Some(0); // writes the index, trains nothing
+    run_grid(&a, &opts).unwrap();
+    let recorded = fs::read(out.join("sweep.json")).unwrap();
+    let e = run_grid(&b, &opts).unwrap_err().to_string();
+    for n in ["a.toml", "b.toml", "sweep.json", "lacks 1 of them"] {
+        assert!(e.contains(n), "lacks '{n}': {e}");
+    }
+    assert_eq!(fs::read(out.join("sweep.json")).unwrap(), recorded);
+    // an extension (more seeds) keeps every recorded job: accepted, its index replaces
+    run_grid(&ext, &opts).unwrap();
+    let idx = SweepIndex::load(&out).unwrap();
+    assert_eq!(idx.jobs.len(), 2);
+    assert!(idx.grid.ends_with("more-seeds.toml"), "{}", idx.grid);
+    // and the first grid is now a part of the recorded one, not all of it
+    assert!(run_grid(&a, &opts).is_err());
+}

@@ -98,23 +98,45 @@ pub enum RegressError {
 }
 
 impl RegressorConfig {
-    /// Checks every value against the intention's a-variables `a`; the error names the key.
-    pub fn validate(&self, a: &AVars<f32>) -> Result<(), RegressError> {
-        let bad = |key, value: String, why| Err(ConfigError::new(key, value, why).into());
+    /// Checks the values that do not depend on a model (`window`, `iterations`, `w`, `adam`,
+    /// `posterior_steps` <= `window`: from the call that fills the window on, every step is
+    /// regressed, so later posterior steps are never used); the error names the key. What a
+    /// config file is checked with when it is read.
+    pub fn check(&self) -> Result<(), ConfigError> {
         if self.window == 0 || self.window > 100_000 {
-            return bad("window", self.window.to_string(), "must be in 1..=100000");
+            return Err(ConfigError::new(
+                "window",
+                self.window,
+                "must be in 1..=100000",
+            ));
         }
         if self.iterations == 0 || self.iterations > 100_000 {
-            return bad(
+            return Err(ConfigError::new(
                 "iterations",
-                self.iterations.to_string(),
+                self.iterations,
                 "must be in 1..=100000",
-            );
+            ));
         }
         if !(self.w.is_finite() && self.w >= 0.0) {
-            return bad("w", self.w.to_string(), "must be finite and >= 0");
+            return Err(ConfigError::new("w", self.w, "must be finite and >= 0"));
         }
         self.adam.check()?;
+        if self.posterior_steps > self.window {
+            return Err(ConfigError::new(
+                "posterior_steps",
+                format!("{} (window = {})", self.posterior_steps, self.window),
+                "must be <= window (steps from the full window on are regressed, so later \
+                 posterior steps are never used)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks every value ([`RegressorConfig::check`]) and those that depend on the model
+    /// against the intention's a-variables `a`; the error names the key.
+    pub fn validate(&self, a: &AVars<f32>) -> Result<(), RegressError> {
+        let bad = |key, value: String, why| Err(ConfigError::new(key, value, why).into());
+        self.check()?;
         if self.intention >= a.layout.seqs {
             let value = format!(
                 "{} (the model has {} training sequences)",

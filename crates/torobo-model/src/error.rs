@@ -131,6 +131,14 @@ pub enum ModelError {
         /// The mass.
         mass: f64,
     },
+    /// A payload point ([`crate::Model::with_payload`]) with a NaN or infinite coordinate.
+    #[error("payload on link '{link}': point {point:?} must be finite")]
+    BadPayloadPoint {
+        /// Link name.
+        link: String,
+        /// The point, in the frame's coordinates.
+        point: [f64; 3],
+    },
     /// An inertia tensor that is not positive definite (or not finite).
     #[error("{file}: link '{link}' has an inertia tensor that is not positive definite (eigenvalues {eigenvalues:?})")]
     BadInertia {

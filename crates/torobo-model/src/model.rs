@@ -231,7 +231,8 @@ impl Model {
         self.qidx.iter().position(|&q| q == j).unwrap_or(0)
     }
 
-    /// A copy with a point mass `mass` rigidly attached at `point` (in the frame's coordinates).
+    /// A copy with a point mass `mass` rigidly attached at `point` (in the frame's coordinates);
+    /// the mass must be finite and > 0 and the point finite.
     pub fn with_payload(&self, frame: FrameId, mass: f64, point: V3) -> Result<Model, ModelError> {
         let f = self
             .frames
@@ -242,6 +243,12 @@ impl Model {
                 file: "payload".into(),
                 link: f.name.clone(),
                 mass,
+            });
+        }
+        if !point.iter().all(|v| v.is_finite()) {
+            return Err(ModelError::BadPayloadPoint {
+                link: f.name.clone(),
+                point: [point.x, point.y, point.z],
             });
         }
         let mut m = self.clone();

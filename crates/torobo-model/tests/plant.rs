@@ -177,6 +177,24 @@ fn sensed_torque_is_reaction_of_transmitted_torque_plus_noise() {
 }
 
 #[test]
+fn encoders_coarser_than_a_degree_or_fractional_are_refused() {
+    // Issue 24 (leftover): encoder_counts_per_rev = 1 (a quantum of 2 pi) was accepted.
+    for counts in [1.0, 359.0, 1000.5, 2e12] {
+        let cfg = PlantConfig {
+            encoder_counts_per_rev: counts,
+            ..PlantConfig::default()
+        };
+        let e = cfg.validate(16).unwrap_err().to_string();
+        assert!(e.contains("`encoder_counts_per_rev`"), "{counts}: {e}");
+    }
+    let cfg = PlantConfig {
+        encoder_counts_per_rev: 360.0,
+        ..PlantConfig::default()
+    };
+    cfg.validate(16).unwrap();
+}
+
+#[test]
 fn encoders_are_quantised() {
     let mut plant = Plant::torobo();
     let q0 = held_posture();

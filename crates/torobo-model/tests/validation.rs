@@ -55,6 +55,20 @@ fn gravity_arms_forward() {
 }
 
 #[test]
+fn a_payload_at_a_non_finite_point_is_refused() {
+    // Issue 24 (leftover): a NaN point used to give a model of NaN inertia.
+    let model = Model::torobo();
+    let flange = model.frame("left_arm/flange").unwrap();
+    for p in [
+        V3::new(f64::NAN, 0.0, 0.0),
+        V3::new(0.0, f64::INFINITY, 0.0),
+    ] {
+        let e = model.with_payload(flange, 0.76, p).unwrap_err().to_string();
+        assert!(e.contains("must be finite") && e.contains("flange"), "{e}");
+    }
+}
+
+#[test]
 fn gravity_with_payload() {
     let model = Model::torobo();
     let mut with = model.clone();

@@ -245,6 +245,13 @@ impl Figure {
             let path = path.to_path_buf();
             move |source| PlotError::Io { path, source }
         };
+        // a killed earlier save may have left its temporary files (e.g. an empty PNG)
+        for target in [&png, &svg] {
+            crate::io::run::remove_temporaries_of(target).map_err(|e| PlotError::Io {
+                path: target.clone(),
+                source: std::io::Error::other(e.to_string()),
+            })?;
+        }
         let tmp = AtomicFile::with_suffix(&png, ".png")
             .map_err(strip_path)
             .map_err(io(&png))?;

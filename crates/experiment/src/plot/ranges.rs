@@ -32,19 +32,34 @@ pub(super) fn min_max(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
         })
 }
 
+/// The smallest and largest value a log axis spans: its ticks are counted per decade, and a
+/// range reaching 0 or infinity (a value of 1e-300 or 1e300 with its margin) would have
+/// endless decades.
+pub(super) const LOG_AXIS_LIMITS: (f64, f64) = (1e-200, 1e200);
+
+/// A log axis over the positive finite values of `vals` with a multiplicative 5 % margin,
+/// within [`LOG_AXIS_LIMITS`]; `(0.1, 10)` without such values.
+fn log_range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = LOG_AXIS_LIMITS;
+    let r = match min_max(vals.filter(|v| *v > 0.0 && v.is_finite())) {
+        None => return (0.1, 10.0),
+        Some((a, b)) if a == b => (a / 10.0, b * 10.0),
+        Some((a, b)) => {
+            let pad = (b / a).log10() * 0.05;
+            (a / 10f64.powf(pad), b * 10f64.powf(pad))
+        }
+    };
+    let a = r.0.clamp(lo, hi / 10.0);
+    let b = r.1.min(hi);
+    (a, if b > a { b } else { a * 10.0 })
+}
+
 /// The data's x extent (exact; on a log axis the positive values with a multiplicative 5 %
 /// margin), `(0, 1)` without data.
 pub(super) fn line_x_range(c: &LineChart) -> (f64, f64) {
     let xs = c.series.iter().flat_map(|s| s.x.iter().copied());
     if c.log_x {
-        return match min_max(xs.filter(|v| *v > 0.0)) {
-            None => (0.1, 10.0),
-            Some((a, b)) if a == b => (a / 10.0, b * 10.0),
-            Some((a, b)) => {
-                let pad = (b / a).log10() * 0.05;
-                (a / 10f64.powf(pad), b * 10f64.powf(pad))
-            }
-        };
+        return log_range(xs);
     }
     match min_max(xs) {
         None => (0.0, 1.0),
@@ -65,14 +80,7 @@ pub(super) fn line_y_range(c: &LineChart) -> (f64, f64) {
     });
     if c.log_y {
         // the lower band edge may be <= 0 on a log axis: fit the positive values only
-        match min_max(vals.filter(|v| *v > 0.0)) {
-            None => (0.1, 10.0),
-            Some((a, b)) if a == b => (a / 10.0, b * 10.0),
-            Some((a, b)) => {
-                let pad = (b / a).log10() * 0.05;
-                (a / 10f64.powf(pad), b * 10f64.powf(pad))
-            }
-        }
+        log_range(vals)
     } else {
         match min_max(vals) {
             None => (0.0, 1.0),

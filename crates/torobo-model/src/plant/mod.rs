@@ -58,6 +58,11 @@ fn per_joint(arm: [f64; 6], torso: [f64; 4]) -> Vec<f64> {
     v
 }
 
+/// The coarsest encoder accepted: one count per degree (`PlantConfig::encoder_counts_per_rev`).
+pub const MIN_ENCODER_COUNTS: f64 = 360.0;
+/// The finest encoder accepted: 2^40 counts per revolution.
+pub const MAX_ENCODER_COUNTS: f64 = 1_099_511_627_776.0;
+
 impl Default for PlantConfig {
     fn default() -> Self {
         PlantConfig {
@@ -110,11 +115,18 @@ impl PlantConfig {
             ("servo_bandwidth_hz", self.servo_bandwidth_hz),
             ("servo_damping", self.servo_damping),
             ("coulomb_velocity", self.coulomb_velocity),
-            ("encoder_counts_per_rev", self.encoder_counts_per_rev),
         ] {
             if !(x.is_finite() && x > 0.0) {
                 return bad(name.into(), x.to_string(), "must be finite and > 0");
             }
+        }
+        let counts = self.encoder_counts_per_rev;
+        if !(counts.fract() == 0.0 && (MIN_ENCODER_COUNTS..=MAX_ENCODER_COUNTS).contains(&counts)) {
+            return bad(
+                "encoder_counts_per_rev".into(),
+                counts.to_string(),
+                "must be a whole number in [360, 2^40] (at least 1 degree per count)",
+            );
         }
         if !(self.model_perturbation.is_finite() && (0.0..0.5).contains(&self.model_perturbation)) {
             return bad(

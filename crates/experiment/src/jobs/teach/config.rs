@@ -192,9 +192,52 @@ impl TeachConfig {
         self.demonstrator
             .check()
             .map_err(|e| e.within("demonstrator"))?;
-        self.controller.validate()?;
-        Plant::new(Model::torobo(), self.plant.clone())?;
+        self.controller.validate().map_err(|e| match e {
+            CtrlError::Config { source, .. } => TeachError::from(source.within("controller")),
+            other => TeachError::Controller(other),
+        })?;
+        Plant::new(Model::torobo(), self.plant.clone()).map_err(|e| match e {
+            PlantError::Config(source) => TeachError::from(source.within("plant")),
+            other => TeachError::Plant(other),
+        })?;
         Ok(())
+    }
+
+    /// Checks the values that depend on the designed data set's rate `rate` (steps/s): the
+    /// demonstrator's `steps_per_s` equals it, `controller.tick_rate_hz` is a whole multiple of
+    /// it and `lead_in_s` a whole number of its steps. Returns (controller periods per step,
+    /// lead-in steps).
+    pub fn check_rate(&self, rate: f64) -> Result<(usize, usize), ConfigError> {
+        if (self.demonstrator.steps_per_s - rate).abs() > 1e-12 {
+            return Err(ConfigError::new(
+                "demonstrator.steps_per_s",
+                format!(
+                    "{} (the designed data set's rate is {rate} steps/s)",
+                    self.demonstrator.steps_per_s
+                ),
+                "must equal the designed data set's rate",
+            ));
+        }
+        let ratio = self.controller.tick_rate_hz / rate;
+        if (ratio - ratio.round()).abs() > 1e-9 || ratio < 1.0 {
+            return Err(ConfigError::new(
+                "controller.tick_rate_hz",
+                format!(
+                    "{} (the data set's rate is {rate} Hz)",
+                    self.controller.tick_rate_hz
+                ),
+                "must be a whole multiple of the data set's rate",
+            ));
+        }
+        let lead = self.lead_in_s * rate;
+        if (lead - lead.round()).abs() > 1e-9 {
+            return Err(ConfigError::new(
+                "lead_in_s",
+                format!("{} (a network step is 1/{rate} s)", self.lead_in_s),
+                "must be a whole number of network steps",
+            ));
+        }
+        Ok((ratio.round() as usize, lead.round() as usize))
     }
 
     /// Parse a TOML table (every key optional) and validate it; `origin` names the file.
@@ -204,6 +247,9 @@ impl TeachConfig {
             message: e.to_string(),
         })?;
         cfg.validate().map_err(|e| e.in_file(origin))?;
+        // `teach` records the designed primitives: check the rates against theirs now
+        cfg.check_rate(primitives::RATE_HZ)
+            .map_err(|e| TeachError::from(e).in_file(origin))?;
         Ok(cfg)
     }
 

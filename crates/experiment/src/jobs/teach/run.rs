@@ -54,39 +54,7 @@ pub fn teach_primitives_recorded(
         ));
     }
     let rate = designed.rate_hz();
-    if (cfg.demonstrator.steps_per_s - rate).abs() > 1e-12 {
-        return Err(ConfigError::new(
-            "demonstrator.steps_per_s",
-            format!(
-                "{} (the designed data set's rate is {rate} steps/s)",
-                cfg.demonstrator.steps_per_s
-            ),
-            "must equal the designed data set's rate",
-        )
-        .into());
-    }
-    let ratio = cfg.controller.tick_rate_hz / rate;
-    if (ratio - ratio.round()).abs() > 1e-9 || ratio < 1.0 {
-        return Err(ConfigError::new(
-            "controller.tick_rate_hz",
-            format!(
-                "{} (the data set's rate is {rate} Hz)",
-                cfg.controller.tick_rate_hz
-            ),
-            "must be a whole multiple of the data set's rate",
-        )
-        .into());
-    }
-    let lead = cfg.lead_in_s * rate;
-    if (lead - lead.round()).abs() > 1e-9 {
-        return Err(ConfigError::new(
-            "lead_in_s",
-            format!("{} (a network step is 1/{rate} s)", cfg.lead_in_s),
-            "must be a whole number of network steps",
-        )
-        .into());
-    }
-    let (periods_per_step, lead_steps) = (ratio.round() as usize, lead.round() as usize);
+    let (periods_per_step, lead_steps) = cfg.check_rate(rate)?;
     let limits = designed.joint_limits();
     let mut sequences = Vec::with_capacity(designed.sequences.len());
     let mut entries = Vec::with_capacity(designed.sequences.len());

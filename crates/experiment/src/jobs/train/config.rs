@@ -38,16 +38,37 @@ impl Default for TrainFile {
 }
 
 impl TrainFile {
-    /// Reads a TOML config; missing keys keep their defaults, unknown keys are errors.
+    /// Reads a TOML config; missing keys keep their defaults, unknown keys are errors, and
+    /// values out of range ([`TrainFile::check`]) are errors naming the file and the key.
     pub fn load(path: &Path) -> Result<Self, Error> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        toml::from_str(&text).map_err(|e| Error::Config {
+        let cfg: Self = toml::from_str(&text).map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
-        })
+        })?;
+        cfg.check()
+            .map_err(|e| Error::config_in(path.display(), e))?;
+        Ok(cfg)
+    }
+
+    /// Checks every value that does not depend on the data set: the training schedule and
+    /// Adam (`train.*`), the network (`network.*`), `dsoft_deg` and `sigma` (> 0).
+    pub fn check(&self) -> Result<(), hri_common::ConfigError> {
+        self.train.check()?;
+        self.network.validate().map_err(|e| e.within("network"))?;
+        for (key, v) in [("dsoft_deg", self.dsoft_deg), ("sigma", self.sigma)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(hri_common::ConfigError::new(
+                    key,
+                    v,
+                    "must be finite and > 0",
+                ));
+            }
+        }
+        Ok(())
     }
 }
 

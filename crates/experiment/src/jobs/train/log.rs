@@ -27,13 +27,71 @@ pub struct LogRow {
     pub elapsed_s: f64,
 }
 
-/// Checkpoint contents: the trainer state and the log so far.
+/// Checkpoint contents: the trainer state, the log so far and the identity of the run that
+/// wrote it.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub(super) struct Checkpoint {
     pub(super) profile: String,
     pub(super) state: TrainerState,
     pub(super) log: Vec<LogRow>,
     pub(super) elapsed_s: f64,
+    /// [`run_identity`] of the run; empty in a checkpoint written before it was recorded.
+    pub(super) run_id: String,
+}
+
+/// A checkpoint as written before the run's identity was recorded (still loadable).
+#[derive(Deserialize)]
+struct LegacyCheckpoint {
+    profile: String,
+    state: TrainerState,
+    log: Vec<LogRow>,
+    elapsed_s: f64,
+}
+
+impl Checkpoint {
+    /// Reads `checkpoint.bin`: the current layout, or the one without the run's identity
+    /// (`run_id` then empty); the error is the current layout's.
+    pub(super) fn load(path: &Path) -> Result<Self, Error> {
+        match mtrnn_cells::model_file::load_checkpoint::<Self>(path) {
+            Ok(c) => Ok(c),
+            Err(e) => match mtrnn_cells::model_file::load_checkpoint::<LegacyCheckpoint>(path) {
+                Ok(l) => Ok(Self {
+                    profile: l.profile,
+                    state: l.state,
+                    log: l.log,
+                    elapsed_s: l.elapsed_s,
+                    run_id: String::new(),
+                }),
+                Err(_) => Err(e.into()),
+            },
+        }
+    }
+}
+
+/// The identity of a training run: 16 hex digits of the 64-bit FNV-1a hash of its resolved
+/// configuration (the `config_json` of the manifest: data set, labels, every training,
+/// network and code setting) without what a resume may change (`train.epochs`) or rename (the
+/// profile, whose `w` is in the network config).
+pub(super) fn run_identity(config_json: &serde_json::Value) -> String {
+    let mut v = config_json.clone();
+    if let Some(o) = v.as_object_mut() {
+        o.remove("profile");
+    }
+    if let Some(t) = v
+        .get_mut("config")
+        .and_then(|c| c.get_mut("train"))
+        .and_then(|t| t.as_object_mut())
+    {
+        t.remove("epochs");
+    }
+    // serde_json's maps are sorted, so the text is canonical
+    let text = v.to_string();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in text.as_bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
 }
 
 /// What a finished (or stopped) job reports.

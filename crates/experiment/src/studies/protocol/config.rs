@@ -86,6 +86,7 @@ impl ProtocolConfig {
                 "must be in 1..=64",
             ));
         }
+        self.regressor.check().map_err(|e| e.within("regressor"))?;
         crate::studies::simulate::validate_preroll(
             "playback_preroll",
             self.playback_preroll,

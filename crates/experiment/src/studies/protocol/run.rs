@@ -112,104 +112,115 @@ pub fn run_protocol_recorded(
     let config = serde_json::to_value(cfg).expect("a config serialises");
     let config_json = config.to_string();
     let mut run = RunDir::create(out, config, cfg.seed)?;
-    observer.save(&run.file("observer.json")?)?;
-    run.write_json("observer_report.json", &obs_report)?;
+    // From here on a failure is recorded in the manifest (status failed, the error).
+    let result = (|| -> Result<String, Error> {
+        observer.save(&run.file("observer.json")?)?;
+        run.write_json("observer_report.json", &obs_report)?;
 
-    // (profile, pairing, trial); trial 0 = playback simulation.
-    let jobs: Vec<(usize, usize, usize)> = (0..PROFILES.len())
-        .flat_map(|p| {
-            (0..PAIRINGS.len()).flat_map(move |k| (0..=cfg.trials).map(move |t| (p, k, t)))
-        })
-        .collect();
-    let bar = ProgressBar::new(jobs.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "protocol [{bar:40}] {pos}/{len} trials, {elapsed} (eta {eta})",
-        )
-        .expect("a valid template")
-        .progress_chars("=> "),
-    );
-    let traces = par_map(
-        &jobs,
-        cfg.threads,
-        |&(p, k, t)| {
-            let (il, hl) = PAIRINGS[k];
-            let intention = index(&models[p].labels, il, "model")?;
-            let target = index(&labels, hl, "observer")?;
-            let kind = if t == 0 {
-                TrialKind::Playback
-            } else {
-                TrialKind::Human
-            };
-            let seed = trial_seed(cfg.seed, p, k, t);
-            let spec = TrialSpec {
-                intention,
-                target,
-                kind,
-                trial: t,
-                seed,
-            };
-            let probe = match plan {
-                Some(r) if r.select.contains(PROFILES[p].0, il, hl, t) => {
-                    let tname = if t == 0 {
-                        "sim".to_string()
-                    } else {
-                        t.to_string()
-                    };
-                    let mut meta = BTreeMap::new();
-                    meta.insert("manifest".into(), config_json.clone());
-                    meta.insert("study".into(), "protocol".into());
-                    meta.insert("profile".into(), PROFILES[p].0.into());
-                    meta.insert("intention".into(), il.into());
-                    meta.insert("target".into(), hl.into());
-                    meta.insert("trial".into(), t.to_string());
-                    meta.insert("seed".into(), seed.to_string());
-                    meta.insert(
-                        "trials_csv".into(),
-                        out.join("trials.csv").display().to_string(),
-                    );
-                    let name = format!("{}_{il}{hl}_{tname}", PROFILES[p].0);
-                    Some(r.start(&name, N_LEARNED, meta)?)
-                }
-                _ => None,
-            };
-            let steps = run_trial_recorded(&models[p], &observer, &primitives, spec, cfg, probe)?;
-            Ok(TrialTrace {
-                profile: p,
-                pairing: k,
-                trial: t,
-                seed,
-                steps,
+        // (profile, pairing, trial); trial 0 = playback simulation.
+        let jobs: Vec<(usize, usize, usize)> = (0..PROFILES.len())
+            .flat_map(|p| {
+                (0..PAIRINGS.len()).flat_map(move |k| (0..=cfg.trials).map(move |t| (p, k, t)))
             })
-        },
-        || bar.inc(1),
-    )?;
-    bar.finish();
-    let summarised: Vec<(TrialTrace, TrialSummary)> = traces
-        .into_iter()
-        .map(|t| {
-            let target = index(&labels, PAIRINGS[t.pairing].1, "observer")?;
-            let from = if t.trial == 0 {
-                cfg.playback_preroll
-            } else {
-                0
-            };
-            let s = t.summary_from(target, from);
-            Ok((t, s))
-        })
-        .collect::<Result<_, Error>>()?;
+            .collect();
+        let bar = ProgressBar::new(jobs.len() as u64);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "protocol [{bar:40}] {pos}/{len} trials, {elapsed} (eta {eta})",
+            )
+            .expect("a valid template")
+            .progress_chars("=> "),
+        );
+        let traces = par_map(
+            &jobs,
+            cfg.threads,
+            |&(p, k, t)| {
+                let (il, hl) = PAIRINGS[k];
+                let intention = index(&models[p].labels, il, "model")?;
+                let target = index(&labels, hl, "observer")?;
+                let kind = if t == 0 {
+                    TrialKind::Playback
+                } else {
+                    TrialKind::Human
+                };
+                let seed = trial_seed(cfg.seed, p, k, t);
+                let spec = TrialSpec {
+                    intention,
+                    target,
+                    kind,
+                    trial: t,
+                    seed,
+                };
+                let probe = match plan {
+                    Some(r) if r.select.contains(PROFILES[p].0, il, hl, t) => {
+                        let tname = if t == 0 {
+                            "sim".to_string()
+                        } else {
+                            t.to_string()
+                        };
+                        let mut meta = BTreeMap::new();
+                        meta.insert("manifest".into(), config_json.clone());
+                        meta.insert("study".into(), "protocol".into());
+                        meta.insert("profile".into(), PROFILES[p].0.into());
+                        meta.insert("intention".into(), il.into());
+                        meta.insert("target".into(), hl.into());
+                        meta.insert("trial".into(), t.to_string());
+                        meta.insert("seed".into(), seed.to_string());
+                        meta.insert(
+                            "trials_csv".into(),
+                            out.join("trials.csv").display().to_string(),
+                        );
+                        let name = format!("{}_{il}{hl}_{tname}", PROFILES[p].0);
+                        Some(r.start(&name, N_LEARNED, meta)?)
+                    }
+                    _ => None,
+                };
+                let steps = run_trial_recorded(&models[p], &observer, &primitives, spec, cfg, probe)?;
+                Ok(TrialTrace {
+                    profile: p,
+                    pairing: k,
+                    trial: t,
+                    seed,
+                    steps,
+                })
+            },
+            || bar.inc(1),
+        )?;
+        bar.finish();
+        let summarised: Vec<(TrialTrace, TrialSummary)> = traces
+            .into_iter()
+            .map(|t| {
+                let target = index(&labels, PAIRINGS[t.pairing].1, "observer")?;
+                let from = if t.trial == 0 {
+                    cfg.playback_preroll
+                } else {
+                    0
+                };
+                let s = t.summary_from(target, from);
+                Ok((t, s))
+            })
+            .collect::<Result<_, Error>>()?;
 
-    write_trials_csv(&run, &summarised, &labels)?;
-    let md = tables(&run, &summarised, cfg, obs_report.test_accuracy)?;
-    fig8(&summarised, &labels, cfg, figures)?;
-    run.write_bytes("tables.md", md.as_bytes())?;
-    for name in ["table2.csv", "table3.csv"] {
-        let bytes = std::fs::read(out.join(name)).map_err(Error::io(&out.join(name)))?;
-        let dst = figures.join(format!("protocol_{name}"));
-        crate::io::atomic::write_atomic(&dst, &bytes).map_err(Error::io(&dst))?;
-    }
-    let dst = figures.join("protocol_tables.md");
-    crate::io::atomic::write_atomic(&dst, md.as_bytes()).map_err(Error::io(&dst))?;
+        write_trials_csv(&run, &summarised, &labels)?;
+        let md = tables(&run, &summarised, cfg, obs_report.test_accuracy)?;
+        fig8(&summarised, &labels, cfg, figures)?;
+        run.write_bytes("tables.md", md.as_bytes())?;
+        for name in ["table2.csv", "table3.csv"] {
+            let bytes = std::fs::read(out.join(name)).map_err(Error::io(&out.join(name)))?;
+            let dst = figures.join(format!("protocol_{name}"));
+            crate::io::atomic::write_atomic(&dst, &bytes).map_err(Error::io(&dst))?;
+        }
+        let dst = figures.join("protocol_tables.md");
+        crate::io::atomic::write_atomic(&dst, md.as_bytes()).map_err(Error::io(&dst))?;
+        Ok(md)
+    })();
+    let md = match result {
+        Ok(md) => md,
+        Err(e) => {
+            let _ = run.fail(&e.to_string());
+            return Err(e);
+        }
+    };
     run.finish()?;
     Ok(ProtocolReport {
         markdown: md,

@@ -104,6 +104,25 @@ impl SimulateConfig {
             ));
         }
         self.human.check().map_err(|e| e.within("simulate.human"))?;
+        self.regressor
+            .check()
+            .map_err(|e| e.within("simulate.regressor"))?;
+        // set per run: a value here would change the job id and do nothing
+        let d = RegressorConfig::default();
+        if self.regressor.intention != d.intention {
+            return Err(ConfigError::new(
+                "simulate.regressor.intention",
+                self.regressor.intention,
+                "must not be set: each run's intention is its pair's (simulate.intentions)",
+            ));
+        }
+        if self.regressor.seed != d.seed {
+            return Err(ConfigError::new(
+                "simulate.regressor.seed",
+                self.regressor.seed,
+                "must not be set: the runs' seeds are simulate.seed_base + 0 .. simulate.seeds",
+            ));
+        }
         validate_preroll("simulate.preroll", self.preroll, self.steps)
     }
 

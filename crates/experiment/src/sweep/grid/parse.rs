@@ -97,11 +97,21 @@ impl Grid {
         }
         let axis_keys: Vec<&str> = axes.iter().map(|(k, _)| k.as_str()).collect();
         for (n, ex) in excludes.iter().enumerate() {
-            for (key, _) in ex {
-                if !axis_keys.contains(&key.as_str()) {
+            for (key, v) in ex {
+                let Some((_, vals)) = axes.iter().find(|(k, _)| k == key) else {
                     return Err(err(
                         &format!("exclude[{n}].{key}"),
                         "an exclude can only match axis keys".into(),
+                    ));
+                };
+                if !vals.iter().any(|a| same_value(a, v)) {
+                    let on: Vec<String> = vals.iter().map(|a| a.to_string()).collect();
+                    return Err(err(
+                        &format!("exclude[{n}].{key}"),
+                        format!(
+                            "{v} is not a value of the axis ([{}]), so it would exclude nothing",
+                            on.join(", ")
+                        ),
                     ));
                 }
             }
@@ -165,6 +175,45 @@ impl Grid {
             include_keys,
             cells,
         })
+    }
+
+    /// Checks what the grid reads from the file system: every cell's data set must be a
+    /// directory with a `manifest.toml` (relative paths are relative to the working
+    /// directory). `sweep run` (also `--dry-run`) calls it after [`Grid::load`], so a missing
+    /// data set is reported before anything runs or is queued.
+    pub fn check_inputs(&self) -> Result<(), SweepError> {
+        let mut seen = std::collections::BTreeSet::new();
+        for c in &self.cells {
+            if !seen.insert(c.dataset.as_str()) {
+                continue;
+            }
+            let dir = Path::new(&c.dataset);
+            if dir.join(crate::data::dataset::MANIFEST_FILE).is_file() {
+                continue;
+            }
+            let key = if c.assigned.contains_key("dataset") {
+                format!("dataset (cell {})", c.job_id())
+            } else {
+                "base.dataset".to_string()
+            };
+            let cwd = std::env::current_dir()
+                .map(|d| d.display().to_string())
+                .unwrap_or_else(|_| "?".into());
+            return Err(SweepError::Grid {
+                path: self.path.clone(),
+                key,
+                message: format!(
+                    "'{}': {} (relative paths are relative to the working directory {cwd})",
+                    c.dataset,
+                    if dir.is_dir() {
+                        "is not a data set: it has no manifest.toml"
+                    } else {
+                        "no such data-set directory"
+                    }
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// The keys that vary over cells: the axes, then the include-only keys.

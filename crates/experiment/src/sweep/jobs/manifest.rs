@@ -130,6 +130,44 @@ impl SweepIndex {
         }
     }
 
+    /// Whether this grid's index may replace the one recorded in `out` (`sweep.json`): yes
+    /// when there is none, or when every job recorded there is one of this grid's (the same
+    /// grid, or an extension of it: more seeds, more values); otherwise the error names both
+    /// grid files and a job of the recorded grid that this one lacks. A directory holds one
+    /// grid, so its summary is that grid's.
+    pub fn check_replaces(&self, out: &Path) -> Result<(), SweepError> {
+        let p = out.join(SWEEP_FILE);
+        if !p.exists() {
+            return Ok(());
+        }
+        let old = Self::load(out)?;
+        let ids: std::collections::BTreeSet<&str> =
+            self.jobs.iter().map(|j| j.job_id.as_str()).collect();
+        let lacking: Vec<&IndexEntry> = old
+            .jobs
+            .iter()
+            .filter(|j| !ids.contains(j.job_id.as_str()))
+            .collect();
+        let Some(first) = lacking.first() else {
+            return Ok(());
+        };
+        let v: Vec<String> = first.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        Err(SweepError::Io {
+            path: p,
+            message: format!(
+                "records the grid {} ({} jobs); the grid {} lacks {} of them (e.g. job {}: {}), \
+                 so it is another grid, not an extension of it: run it into another --out (a \
+                 grid that keeps every recorded job and adds more may reuse the directory)",
+                old.grid,
+                old.jobs.len(),
+                self.grid,
+                lacking.len(),
+                first.job_id,
+                v.join(" ")
+            ),
+        })
+    }
+
     /// Reads `DIR/sweep.json`.
     pub fn load(out: &Path) -> Result<Self, SweepError> {
         let p = out.join(SWEEP_FILE);
