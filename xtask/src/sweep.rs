@@ -150,6 +150,15 @@ pub fn sweep(cmd: SweepCmd) -> Res {
             for (id, e) in &r.failed {
                 eprintln!("failed: {id}: {e}");
             }
+            if let Some(sig) = experiment::io::signals::received() {
+                // no summary of a shard cut short; the next run continues it
+                return Err(format!(
+                    "{}: interrupted by {}",
+                    out.display(),
+                    experiment::io::signals::name(sig)
+                )
+                .into());
+            }
             if !no_summary {
                 let s = summarize(&out)?;
                 println!("{}", s.markdown);

@@ -226,18 +226,32 @@ fn a_sigkilled_holders_lock_is_stale_elsewhere_after_the_heartbeat_timeout() {
     ));
     kill(c);
     assert!(dir.join("run.lock").exists(), "kill -9 cannot release it");
-    let mut resume = train(&runs, true, None);
-    resume.env("PVRNN_LOCK_TIMEOUT_SECONDS", "3");
-    let Some(mut elsewhere) = on_another_host(&resume, "other-node") else {
+    let lock = dir.join("run.lock");
+    let age = || {
+        fs::metadata(&lock)
+            .and_then(|m| m.modified())
+            .map(|t| t.elapsed().unwrap_or_default())
+            .unwrap()
+    };
+    // within the timeout (an hour here): respected on another host
+    let mut patient = train(&runs, true, None);
+    patient.env("PVRNN_LOCK_TIMEOUT_SECONDS", "3600");
+    let Some(mut elsewhere) = on_another_host(&patient, "other-node") else {
         return;
     };
     let out = elsewhere.output().unwrap();
     let err = stderr_of(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    for n in ["in use by process", "heartbeat", "older than 3 s"] {
+    for n in ["in use by process", "heartbeat", "older than 3600 s"] {
         assert!(err.contains(n), "lacks '{n}': {err}");
     }
-    std::thread::sleep(Duration::from_millis(3500));
+    // past the timeout (3 s): stale there, taken over, and the run resumes
+    while age() < Duration::from_millis(3500) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let mut resume = train(&runs, true, None);
+    resume.env("PVRNN_LOCK_TIMEOUT_SECONDS", "3");
+    let mut elsewhere = on_another_host(&resume, "other-node").unwrap();
     let out = elsewhere.output().unwrap();
     assert!(out.status.success(), "{}", stderr_of(&out));
     assert!(!dir.join("run.lock").exists());
@@ -330,8 +344,7 @@ fn a_sigtermed_sweep_resumes_on_another_host_and_completes() {
         fs::read(run.join("model.bin")).unwrap(),
         fs::read(train_dir(&full).join("model.bin")).unwrap()
     );
-    for f in ["per_seed.csv", "summary.csv"] {
-        let a = fs::read_to_string(out.join(f)).unwrap();
-        assert_eq!(a.matches(",done,").count(), 2, "{f}: {a}");
-    }
+    let per_seed = fs::read_to_string(out.join("per_seed.csv")).unwrap();
+    assert_eq!(per_seed.lines().count(), 3, "{per_seed}");
+    assert_eq!(per_seed.matches(",done,").count(), 2, "{per_seed}");
 }

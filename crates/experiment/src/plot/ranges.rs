@@ -32,10 +32,10 @@ pub(super) fn min_max(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
         })
 }
 
-/// The smallest and largest value a log axis spans: its ticks are counted per decade, and a
-/// range reaching 0 or infinity (a value of 1e-300 or 1e300 with its margin) would have
-/// endless decades.
-pub(super) const LOG_AXIS_LIMITS: (f64, f64) = (1e-200, 1e200);
+/// The smallest and largest value a log axis spans. plotters counts a log axis's decades from
+/// the ratio of its ends, and a ratio that overflows to infinity (1e-5 to 1e300, say) makes
+/// that count endless; within these limits the ratio is at most 1e300.
+pub(super) const LOG_AXIS_LIMITS: (f64, f64) = (1e-150, 1e150);
 
 /// A log axis over the positive finite values of `vals` with a multiplicative 5 % margin,
 /// within [`LOG_AXIS_LIMITS`]; `(0.1, 10)` without such values.

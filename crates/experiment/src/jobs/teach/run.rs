@@ -2,7 +2,6 @@
 
 use std::path::Path;
 
-use hri_common::ConfigError;
 use hybrid_ctrl::N_LEARNED;
 
 use super::config::{TeachConfig, TeachError, GENERATOR, REPORT_FILE};

@@ -156,19 +156,6 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
     let (run, mut log, mut elapsed0) = if job.resume && ck_path.exists() {
         let mut run = RunDir::open(&job.out)?;
         let ck = Checkpoint::load(&ck_path)?;
-        // The checkpoint must be this run's (not one copied from a run of another seed, data
-        // set or config); a checkpoint without an identity (older files) is checked below.
-        if !ck.run_id.is_empty() && ck.run_id != run_id {
-            return Err(Error::Value {
-                what: ck_path.display().to_string(),
-                why: format!(
-                    "this checkpoint is of another run (run identity {}; this run's is \
-                     {run_id}: another seed, data set or configuration); resume with the \
-                     checkpoint of this run, or start again without --resume in a new directory",
-                    ck.run_id
-                ),
-            });
-        }
         // A profile's checkpoint continues under `custom` with the same w (a sweep adopting
         // a profile run), and vice versa is refused: the custom w is not recorded.
         let same_w =
@@ -199,6 +186,20 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
             return Err(Error::ResumeMismatch {
                 dir: job.out.clone(),
                 differences: others,
+            });
+        }
+        // The checkpoint must be this run's (not one copied from a run of another seed, data
+        // set or config); one without an identity (older files) has only the checks above and
+        // the tensor sizes (`restore`).
+        if !ck.run_id.is_empty() && ck.run_id != run_id {
+            return Err(Error::Value {
+                what: ck_path.display().to_string(),
+                why: format!(
+                    "this checkpoint is of another run (run identity {}; this run's is \
+                     {run_id}: another seed, data set or configuration); resume with the \
+                     checkpoint of this run, or start again without --resume in a new directory",
+                    ck.run_id
+                ),
             });
         }
         last_checkpoint = Some(ck.state.epoch);
