@@ -72,6 +72,7 @@ pub fn sweep(cmd: SweepCmd) -> Res {
             no_summary,
         } => {
             let g = Grid::load(&grid)?;
+            g.check_inputs()?;
             let out = out.unwrap_or_else(|| {
                 let stem = grid
                     .file_stem()
@@ -95,6 +96,7 @@ pub fn sweep(cmd: SweepCmd) -> Res {
                 opts.jobs,
                 out.display()
             );
+            jobs::SweepIndex::of(&g).check_replaces(&out)?;
             if dry_run {
                 let ids = jobs::shard_train_ids(&g, opts.shard);
                 let cells: Vec<_> = g
@@ -147,6 +149,15 @@ pub fn sweep(cmd: SweepCmd) -> Res {
             );
             for (id, e) in &r.failed {
                 eprintln!("failed: {id}: {e}");
+            }
+            if let Some(sig) = experiment::io::signals::received() {
+                // no summary of a shard cut short; the next run continues it
+                return Err(format!(
+                    "{}: interrupted by {}",
+                    out.display(),
+                    experiment::io::signals::name(sig)
+                )
+                .into());
             }
             if !no_summary {
                 let s = summarize(&out)?;
