@@ -130,7 +130,9 @@ pub fn main(a: DrawArgs) -> Res {
             println!("wrote {} and {}", png.display(), svg.display());
         }
         Some(input) => {
-            let t = Trajectory::load(input, &names, a.rate)?;
+            // A recording's file and decompressed chunks stay within the memory limit.
+            let limit = experiment::io::memory::memory_limit()?.bytes;
+            let t = Trajectory::load(input, &names, a.rate, limit)?;
             let idx = window(&t, a.from, a.to);
             nonempty(&idx, input)?;
             let stem = input

@@ -6,9 +6,9 @@ use std::sync::atomic::AtomicBool;
 
 use clap::Subcommand;
 use experiment::data::dataset::Dataset;
-use experiment::observer::{Observer, ObserverConfig};
-use experiment::studies::protocol::{trial_seed, ProtocolConfig, TrialKind, TrialSpec};
+use experiment::studies::protocol::ProtocolConfig;
 use hri_ros2::config::{from_toml_or_default, load_model};
+use hri_ros2::setup::{TrialArgs, TrialSetup};
 use hri_ros2::sim_robot::SimHumanConfig;
 use hri_ros2::trial::{run_dds_trial, run_in_process, trial_nodes};
 use hri_ros2::Model;
@@ -217,36 +217,25 @@ pub fn ros(cmd: RosCmd) -> Res {
             domain,
             dataset,
         } => {
-            let ds = Dataset::load(&dataset)?;
-            let m = load_model(&model)?;
-            let (observer, _) = Observer::train(&ds, &ObserverConfig::default())?;
-            let prims: Vec<Vec<f64>> = observer
-                .labels()
-                .iter()
-                .map(|l| primitive(&ds, l, &dataset))
-                .collect::<Result<_, _>>()?;
-            let class = |l: &str| {
-                observer
-                    .labels()
-                    .iter()
-                    .position(|x| x == l)
-                    .ok_or_else(|| format!("the observer has no class '{l}'"))
-            };
-            let cfg = ProtocolConfig {
-                steps,
-                ..ProtocolConfig::default()
-            };
-            let spec = TrialSpec {
-                intention: model_sequence(&m, &intention, &model)?,
-                target: class(&target)?,
-                kind: TrialKind::Human,
+            let TrialSetup {
+                model: m,
+                observer,
+                primitives: prims,
+                spec,
+                own,
+                cfg,
+            } = TrialSetup::load(&TrialArgs {
+                model: &model,
+                dataset: &dataset,
+                intention: &intention,
+                target: &target,
                 trial,
-                seed: trial_seed(cfg.seed, 1, 3, trial),
-            };
+                steps,
+            })?;
             let t0 = std::time::Instant::now();
             let local = run_in_process(&m, &observer, &prims, spec, &cfg)?;
             let local_s = t0.elapsed().as_secs_f64();
-            let nodes = trial_nodes(&m, &prims, class(&intention)?, spec, &cfg, domain)?;
+            let nodes = trial_nodes(&m, &prims, own, spec, &cfg, domain)?;
             let dds = run_dds_trial(&m, nodes, steps, 3600.0)?;
             let (mut same_net, mut same_hat, mut d_net, mut d_eff) = (0, 0, 0.0f64, 0.0f64);
             let (mut pi_local, mut pi_dds) = (0, 0);

@@ -7,7 +7,8 @@
 //! - [`trial`]: one trial's channels (`/joint_states`, `/tf`, `/target`, `/tau_ext`, the
 //!   human's wrenches, `/theta_net`, `/observer`, `/compliant_joints`, `/latent`,
 //!   `/robot_description`);
-//! - [`read`]: reading a recording back (the `mcap` reader, CDR decoding);
+//! - [`scan`]: a bounded MCAP reader (every size read from a file checked before it is used);
+//! - [`read`]: reading a recording back (through [`scan`], CDR decoding);
 //! - [`traj`]: trajectories to draw, from a recording or a CSV;
 //! - [`draw`]: postures drawn as line segments in two views (PNG/SVG strips, animated GIF).
 
@@ -18,6 +19,7 @@ use std::path::PathBuf;
 pub mod draw;
 pub mod msg;
 pub mod read;
+pub mod scan;
 pub mod tf;
 pub mod traj;
 pub mod trial;

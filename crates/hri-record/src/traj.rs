@@ -18,15 +18,17 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
-    /// Reads `path`: a `.mcap` recording (its `/joint_states`) or a CSV whose rows are `rate_hz`
-    /// apart. `joint_names` is the model's joint order.
+    /// Reads `path`: a `.mcap` recording (its `/joint_states`; the file and its decompressed
+    /// chunks may take at most `read_limit` bytes) or a CSV whose rows are `rate_hz` apart.
+    /// `joint_names` is the model's joint order.
     pub fn load(
         path: &Path,
         joint_names: &[String],
         rate_hz: f64,
+        read_limit: u64,
     ) -> Result<Trajectory, RecordError> {
         match path.extension().and_then(|e| e.to_str()) {
-            Some("mcap") => Trajectory::from_recording(path, joint_names),
+            Some("mcap") => Trajectory::from_recording(path, joint_names, read_limit),
             Some("csv") => Trajectory::from_csv(path, joint_names, rate_hz),
             _ => Err(RecordError::Content {
                 path: path.to_path_buf(),
@@ -35,41 +37,65 @@ impl Trajectory {
         }
     }
 
-    /// `/joint_states` of a recording, mapped by name onto `joint_names`.
-    pub fn from_recording(path: &Path, joint_names: &[String]) -> Result<Trajectory, RecordError> {
-        let r = Recording::open(path)?;
+    /// `/joint_states` of a recording, mapped by name onto `joint_names`. As in a CSV, every
+    /// name must be a joint of the model (once per message), every position finite, and joints
+    /// a message lacks stay at 0 rad.
+    pub fn from_recording(
+        path: &Path,
+        joint_names: &[String],
+        read_limit: u64,
+    ) -> Result<Trajectory, RecordError> {
+        let r = Recording::open_with_limit(path, read_limit)?;
         let msgs: Vec<(u64, JointState)> = r.messages("/joint_states")?;
+        let err = |msg: String| RecordError::Content {
+            path: path.to_path_buf(),
+            msg,
+        };
         if msgs.is_empty() {
-            return Err(RecordError::Content {
-                path: path.to_path_buf(),
-                msg: "/joint_states has no messages".into(),
-            });
+            return Err(err("/joint_states has no messages".into()));
         }
         let mut times = Vec::with_capacity(msgs.len());
         let mut q = Vec::with_capacity(msgs.len());
-        let mut map: Option<Vec<Option<usize>>> = None;
+        // The model's index of each name of the last message's name list.
+        let mut map: Option<(&[String], Vec<usize>)> = None;
         for (t, m) in &msgs {
             if m.position.len() != m.name.len() {
-                return Err(RecordError::Content {
-                    path: path.to_path_buf(),
-                    msg: format!(
-                        "/joint_states at {t} ns: {} names, {} positions",
-                        m.name.len(),
-                        m.position.len()
-                    ),
-                });
+                return Err(err(format!(
+                    "/joint_states at {t} ns: {} names, {} positions",
+                    m.name.len(),
+                    m.position.len()
+                )));
             }
-            let idx = map.get_or_insert_with(|| {
-                joint_names
-                    .iter()
-                    .map(|j| m.name.iter().position(|n| n == j))
-                    .collect()
-            });
-            q.push(
-                idx.iter()
-                    .map(|i| i.map_or(0.0, |i| m.position.get(i).copied().unwrap_or(0.0)))
-                    .collect(),
-            );
+            if map.as_ref().is_none_or(|(names, _)| *names != m.name.as_slice()) {
+                let mut idx = Vec::with_capacity(m.name.len());
+                for (k, n) in m.name.iter().enumerate() {
+                    let i = joint_names.iter().position(|j| j == n).ok_or_else(|| {
+                        err(format!(
+                            "/joint_states at {t} ns: '{n}' is not a joint of the model"
+                        ))
+                    })?;
+                    if m.name[..k].contains(n) {
+                        return Err(err(format!(
+                            "/joint_states at {t} ns: joint '{n}' appears twice"
+                        )));
+                    }
+                    idx.push(i);
+                }
+                map = Some((m.name.as_slice(), idx));
+            }
+            let idx = &map.as_ref().expect("set above").1;
+            let mut row = vec![0.0; joint_names.len()];
+            for (k, &i) in idx.iter().enumerate() {
+                let v = m.position[k];
+                if !v.is_finite() {
+                    return Err(err(format!(
+                        "/joint_states at {t} ns: {} = {v} is not finite",
+                        m.name[k]
+                    )));
+                }
+                row[i] = v;
+            }
+            q.push(row);
             times.push(*t as f64 * 1e-9);
         }
         Ok(Trajectory { times, q })

@@ -185,6 +185,6 @@ fn an_unfinished_recording_leaves_no_file_and_bad_input_is_refused() {
     assert!(e.to_string().contains("missing"), "{e}");
     // A truncated file is reported, not a panic.
     std::fs::write(&path, b"\x89MCAP0\r\n garbage").unwrap();
-    let e = Recording::open(&path).unwrap().channels().unwrap_err();
+    let e = Recording::open(&path).unwrap_err();
     assert!(e.to_string().contains("t.mcap"), "{e}");
 }

@@ -8,7 +8,8 @@
 //!   controller), `tau_ext_hat` and a status out; holds on stale or bad input;
 //! - [`sim_robot`]: `hri_sim_robot`, the 1 kHz plant (and the simulated human) behind the same
 //!   topics, publishing `/clock`, with a lock-step handshake for deterministic tests;
-//! - [`trial`]: one protocol trial over DDS, and the same trial in process;
+//! - [`trial`]: one protocol trial over DDS, and the same trial in process; [`setup`]: its
+//!   inputs loaded and checked (options, memory, the model against the data set);
 //! - [`msg`]: the ROS 2 message types (serde, CDR on the wire); [`joints`]: joint names and
 //!   message validation; [`transport`]: nodes, topics, QoS and the ROS clock.
 //!
@@ -24,6 +25,7 @@ pub mod error;
 pub mod joints;
 pub mod msg;
 pub mod network;
+pub mod setup;
 pub mod sim_robot;
 pub mod transport;
 pub mod trial;

@@ -3,29 +3,46 @@
 //! is checked against a limit *before* anything is allocated, so that it is refused with the
 //! estimate in the message instead of aborting the process (docs/reliability.md).
 //!
-//! The limit is [`MEMORY_LIMIT_ENV`] if set (bytes, or with a `K`, `M`, `G` or `T` suffix,
-//! powers of 1024), else three quarters of the physical memory (`MemTotal` in
-//! `/proc/meminfo`), else [`FALLBACK_LIMIT`].
+//! The limit ([`limit`]) is the smallest of the process's hard limits (`RLIMIT_AS`,
+//! `RLIMIT_DATA`, the cgroup's memory limit) and the soft one ([`MEMORY_LIMIT_ENV`] if set,
+//! else three quarters of `MemTotal`); the error says which bound it was.
 
 use mtrnn_cells::NetworkConfig;
 
-/// Environment variable overriding the memory limit, e.g. `PVRNN_MEMORY_LIMIT=4G`.
-pub const MEMORY_LIMIT_ENV: &str = "PVRNN_MEMORY_LIMIT";
+mod limit;
 
-/// The limit where the physical memory is unknown: 8 GiB.
-pub const FALLBACK_LIMIT: u64 = 8 << 30;
+pub use limit::{
+    cgroup_limit_files, combine, memory_limit, parse_cgroup_limit, parse_meminfo, parse_size,
+    parse_status_kib, BadLimit, Bound, Limit, FALLBACK_LIMIT, MEMORY_LIMIT_ENV,
+};
 
-/// A job whose estimated memory is above the limit.
+/// A job whose estimated memory is above the limit, or a limit that cannot be read.
 #[derive(Debug, thiserror::Error)]
-#[error("{what}: needs about {} (estimate), above the memory limit of {}; reduce the sizes, or \
-         set {MEMORY_LIMIT_ENV} (docs/reliability.md)", human(*.bytes), human(*.limit))]
-pub struct MemoryError {
-    /// What was being set up, with the sizes that drive the estimate.
-    pub what: String,
-    /// The estimate, bytes.
-    pub bytes: f64,
-    /// The limit, bytes.
-    pub limit: f64,
+pub enum MemoryError {
+    /// The estimate is above the limit.
+    #[error("{what}: needs about {} (estimate), above the memory limit of {} ({}); {}",
+            human(*.bytes), human(.limit.bytes as f64), .limit.bound, advice(.limit))]
+    TooLarge {
+        /// What was being set up, with the sizes that drive the estimate.
+        what: String,
+        /// The estimate, bytes.
+        bytes: f64,
+        /// The limit and its bound.
+        limit: Limit,
+    },
+    /// [`MEMORY_LIMIT_ENV`] does not parse.
+    #[error(transparent)]
+    BadLimit(#[from] BadLimit),
+}
+
+fn advice(limit: &Limit) -> String {
+    if limit.bound.is_soft() {
+        format!("reduce the sizes, or set {MEMORY_LIMIT_ENV} (docs/reliability.md)")
+    } else {
+        "reduce the sizes, or run with a higher limit (ulimit, the job's memory request; \
+         docs/reliability.md)"
+            .into()
+    }
 }
 
 /// `bytes` in the largest binary unit that keeps it >= 1.
@@ -44,48 +61,11 @@ pub fn human(bytes: f64) -> String {
     }
 }
 
-/// Parses a size: a number of bytes with an optional `K`, `M`, `G` or `T` suffix (powers of
-/// 1024, an optional trailing `B` or `iB`).
-pub fn parse_size(text: &str) -> Option<u64> {
-    let t = text.trim().to_ascii_uppercase();
-    let t = t
-        .strip_suffix("IB")
-        .or_else(|| t.strip_suffix('B'))
-        .unwrap_or(&t);
-    let (num, shift) = match t.chars().last()? {
-        'K' => (&t[..t.len() - 1], 10),
-        'M' => (&t[..t.len() - 1], 20),
-        'G' => (&t[..t.len() - 1], 30),
-        'T' => (&t[..t.len() - 1], 40),
-        _ => (t, 0),
-    };
-    let v: f64 = num.trim().parse().ok()?;
-    (v.is_finite() && v > 0.0).then(|| (v * (1u64 << shift) as f64).min(u64::MAX as f64) as u64)
-}
-
-fn physical_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
-}
-
-/// The memory limit in bytes (see the module documentation).
-pub fn memory_limit() -> u64 {
-    if let Some(v) = std::env::var(MEMORY_LIMIT_ENV)
-        .ok()
-        .and_then(|v| parse_size(&v))
-    {
-        return v;
-    }
-    physical_memory().map_or(FALLBACK_LIMIT, |m| m / 4 * 3)
-}
-
 /// Refuses `bytes` (an estimate) above [`memory_limit`]; `what` names the job and its sizes.
 pub fn check(what: impl FnOnce() -> String, bytes: f64) -> Result<(), MemoryError> {
-    let limit = memory_limit() as f64;
-    if bytes.is_nan() || bytes > limit {
-        return Err(MemoryError {
+    let limit = memory_limit()?;
+    if bytes.is_nan() || bytes > limit.bytes as f64 {
+        return Err(MemoryError::TooLarge {
             what: what(),
             bytes,
             limit,
@@ -152,20 +132,17 @@ pub fn csv_bytes(len: u64) -> f64 {
     8.0 * len as f64
 }
 
+/// Estimated bytes of the records of one protocol trial of `steps` network steps run in
+/// process and over DDS (`hri_ros2::trial`): per step the two step rows (200 B each), the
+/// recorder's decoded latent state (about 1 KiB) and its 25 controller periods' efforts in a
+/// map (about 64 B each).
+pub fn dds_trial_bytes(steps: usize) -> f64 {
+    steps as f64 * (2.0 * 200.0 + 1024.0 + 25.0 * 64.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn sizes_parse_with_suffixes() {
-        assert_eq!(parse_size("1024"), Some(1024));
-        assert_eq!(parse_size("4G"), Some(4 << 30));
-        assert_eq!(parse_size("512 MiB"), Some(512 << 20));
-        assert_eq!(parse_size("1.5k"), Some(1536));
-        assert_eq!(parse_size("0"), None);
-        assert_eq!(parse_size("lots"), None);
-        assert_eq!(parse_size("-3G"), None);
-    }
 
     #[test]
     fn the_paper_network_is_small_and_huge_widths_are_not() {

@@ -18,6 +18,8 @@ use crate::sim::human::Human;
 /// One entry of a trial selection: `[PROFILE/]PAIR[:TRIAL]`, e.g. `BC:3`, `mod/BC`, `rigid/AB:0`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 struct Pick {
+    /// The entry as given.
+    text: String,
     profile: Option<String>,
     pair: Option<(String, String)>,
     trial: Option<usize>,
@@ -37,6 +39,7 @@ impl TrialSelection {
     pub fn all() -> TrialSelection {
         TrialSelection {
             picks: vec![Pick {
+                text: "all".into(),
                 profile: None,
                 pair: None,
                 trial: None,
@@ -84,6 +87,7 @@ impl TrialSelection {
                 }
             };
             picks.push(Pick {
+                text: e.to_string(),
                 profile,
                 pair,
                 trial,
@@ -97,13 +101,51 @@ impl TrialSelection {
 
     /// Whether the trial (profile name, intention label, target label, trial index) is selected.
     pub fn contains(&self, profile: &str, intention: &str, target: &str, trial: usize) -> bool {
-        self.picks.iter().any(|p| {
-            p.profile.as_deref().is_none_or(|q| q == profile)
-                && p.pair
-                    .as_ref()
-                    .is_none_or(|(i, h)| i == intention && h == target)
-                && p.trial.is_none_or(|t| t == trial)
-        })
+        self.picks
+            .iter()
+            .any(|p| p.matches(profile, intention, target, trial))
+    }
+
+    /// Refuses an entry that selects none of `trials` (profile, intention, target, trial: every
+    /// trial the study will run), before the study runs; `study` names it and `trial_word`
+    /// what the number after the colon is (`trial`, `seed`).
+    pub fn check_against(
+        &self,
+        study: &str,
+        trial_word: &str,
+        trials: &[(&str, &str, &str, usize)],
+    ) -> Result<(), Error> {
+        for p in &self.picks {
+            if trials
+                .iter()
+                .any(|&(pr, i, h, t)| p.matches(pr, i, h, t))
+            {
+                continue;
+            }
+            let mut pairs: Vec<String> = trials.iter().map(|t| format!("{}{}", t.1, t.2)).collect();
+            pairs.sort();
+            pairs.dedup();
+            let lo = trials.iter().map(|t| t.3).min().unwrap_or(0);
+            let hi = trials.iter().map(|t| t.3).max().unwrap_or(0);
+            return Err(Error::Argument(format!(
+                "--record-trials: '{}' matches no trial of the {study}, which runs the pairs {} \
+                 with {trial_word}s {lo}..={hi}",
+                p.text,
+                pairs.join(", ")
+            )));
+        }
+        Ok(())
+    }
+}
+
+impl Pick {
+    fn matches(&self, profile: &str, intention: &str, target: &str, trial: usize) -> bool {
+        self.profile.as_deref().is_none_or(|q| q == profile)
+            && self
+                .pair
+                .as_ref()
+                .is_none_or(|(i, h)| i == intention && h == target)
+            && self.trial.is_none_or(|t| t == trial)
     }
 }
 

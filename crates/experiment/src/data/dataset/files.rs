@@ -110,10 +110,13 @@ pub(super) fn read_sequence_csv(
         .try_reserve_exact(rows.len() * nj)
         .map_err(|_| DatasetError::TooLarge {
             path: path.to_path_buf(),
-            source: crate::io::memory::MemoryError {
-                what: format!("{} rows of {nj} joints", rows.len()),
-                bytes: (rows.len() * nj * 8) as f64,
-                limit: crate::io::memory::memory_limit() as f64,
+            source: match crate::io::memory::memory_limit() {
+                Ok(limit) => crate::io::memory::MemoryError::TooLarge {
+                    what: format!("{} rows of {nj} joints", rows.len()),
+                    bytes: (rows.len() * nj * 8) as f64,
+                    limit,
+                },
+                Err(e) => e.into(),
             },
         })?;
     values.resize(rows.len() * nj, 0.0);

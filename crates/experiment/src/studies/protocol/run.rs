@@ -79,6 +79,15 @@ pub fn run_protocol_recorded(
 ) -> Result<ProtocolReport, Error> {
     cfg.validate()?;
     if let Some(p) = plan {
+        let trials: Vec<(&str, &str, &str, usize)> = PROFILES
+            .iter()
+            .flat_map(|(name, _)| {
+                PAIRINGS
+                    .iter()
+                    .flat_map(move |(i, h)| (0..=cfg.trials).map(move |t| (*name, *i, *h, t)))
+            })
+            .collect();
+        p.select.check_against("protocol", "trial", &trials)?;
         p.create_dir()?;
     }
     let ds = Dataset::load(dataset)?;

@@ -89,6 +89,18 @@ pub fn run_simulation_recorded(
         intentions,
         threads,
     } = *opts;
+    if let Some(p) = plan {
+        let pairs = intentions.pairs();
+        let trials: Vec<(&str, &str, &str, usize)> = PROFILES
+            .iter()
+            .flat_map(|(name, _)| {
+                pairs.iter().flat_map(move |&(i, h)| {
+                    (0..seeds).map(move |s| (*name, EVIDENCE[i], EVIDENCE[h], s as usize))
+                })
+            })
+            .collect();
+        p.select.check_against("simulation", "seed", &trials)?;
+    }
     let ds = Dataset::load(dataset)?;
     let models: Vec<Model> = PROFILES
         .iter()
