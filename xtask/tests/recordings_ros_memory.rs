@@ -24,7 +24,9 @@ fn fixture_model() -> PathBuf {
 
 fn run(cwd: &Path, args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_xtask"));
-    c.args(args).current_dir(cwd).env_remove("PVRNN_MEMORY_LIMIT");
+    c.args(args)
+        .current_dir(cwd)
+        .env_remove("PVRNN_MEMORY_LIMIT");
     for (k, v) in env {
         c.env(k, v);
     }
@@ -45,7 +47,9 @@ fn fails(out: &Output, code: i32, needles: &[&str]) -> String {
 /// A recording of `/joint_states` naming `names` (10 messages, 1 kHz).
 fn joint_states_recording(path: &Path, names: &[&str]) {
     let mut f = McapFile::create(path).unwrap();
-    let mut ch = f.ros2_channel::<JointState>("/joint_states", false).unwrap();
+    let mut ch = f
+        .ros2_channel::<JointState>("/joint_states", false)
+        .unwrap();
     for k in 0..10u64 {
         let msg = JointState {
             header: Header {
@@ -70,12 +74,20 @@ fn draw_refuses_unknown_joint_names_and_corrupted_recordings() {
     let p = t.join("r.mcap");
     joint_states_recording(&p, &["left_arm/joint_1", "lefft_arm/joint_2"]);
     let out = run(t, &["draw", "--input", "r.mcap", "--no-gif"], &[]);
-    fails(&out, 1, &["r.mcap", "'lefft_arm/joint_2' is not a joint of the model"]);
+    fails(
+        &out,
+        1,
+        &["r.mcap", "'lefft_arm/joint_2' is not a joint of the model"],
+    );
     assert!(!t.join("r.png").exists());
     // Known names draw.
     joint_states_recording(&p, &["left_arm/joint_1", "left_arm/joint_2"]);
     let out = run(t, &["draw", "--input", "r.mcap", "--no-gif"], &[]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(t.join("r.png").exists());
     // R2: a chunk's uncompressed size overwritten: this aborted with "memory allocation of
     // 3474308516753584188 bytes failed". The chunk is the first record after the header.
@@ -117,7 +129,11 @@ fn record_trials_that_match_no_trial_are_refused_before_anything_runs() {
             args.extend(["--config", c]);
         }
         let out = run(t, &args, &[]);
-        fails(&out, 1, &["--record-trials", &format!("'{sel}'"), "matches no trial"]);
+        fails(
+            &out,
+            1,
+            &["--record-trials", &format!("'{sel}'"), "matches no trial"],
+        );
         for d in ["rec", "out", "figs"] {
             assert!(!t.join(d).exists(), "{sel}: {d} was created");
         }
@@ -141,7 +157,15 @@ fn record_trials_that_match_no_trial_are_refused_before_anything_runs() {
         ],
         &[],
     );
-    fails(&out, 1, &["'BC:2'", "matches no trial of the simulation", "seeds 0..=1"]);
+    fails(
+        &out,
+        1,
+        &[
+            "'BC:2'",
+            "matches no trial of the simulation",
+            "seeds 0..=1",
+        ],
+    );
     assert!(!t.join("rec").exists() && !t.join("out").exists());
 }
 
@@ -179,34 +203,73 @@ fn ros_trial_checks_its_options_the_memory_and_the_model_against_the_data_set() 
     let ds = primitives();
     let d = ds.to_str().unwrap();
     let trial = |extra: &[&str]| {
-        let mut args = vec!["ros", "trial", "--model", m, "--dataset", d, "--domain", "97"];
+        let mut args = vec![
+            "ros",
+            "trial",
+            "--model",
+            m,
+            "--dataset",
+            d,
+            "--domain",
+            "97",
+        ];
         args.extend_from_slice(extra);
         run(t, &args, &[])
     };
     // R15: p(I) NaN with exit 0; trial 0 ran though the help says 1..=3.
-    fails(&trial(&["--steps", "0"]), 1, &["--steps", "0", "at least one network step"]);
+    fails(
+        &trial(&["--steps", "0"]),
+        1,
+        &["--steps", "0", "at least one network step"],
+    );
     fails(&trial(&["--trial", "0"]), 1, &["--trial", "0", "1..=3"]);
     fails(&trial(&["--trial", "4"]), 1, &["--trial", "4", "1..=3"]);
     // R4: this aborted ("memory allocation of 200000000000 bytes failed").
     fails(
         &trial(&["--steps", "1000000000"]),
         1,
-        &["ros trial: --steps 1000000000", "needs about", "above the memory limit"],
+        &[
+            "ros trial: --steps 1000000000",
+            "needs about",
+            "above the memory limit",
+        ],
     );
     // R17: the option and the value.
-    fails(&trial(&["--target", "Z"]), 1, &["--target", "Z", "has no primitive"]);
-    fails(&trial(&["--intention", "Z"]), 1, &["--intention", "Z", "mod.bin"]);
+    fails(
+        &trial(&["--target", "Z"]),
+        1,
+        &["--target", "Z", "has no primitive"],
+    );
+    fails(
+        &trial(&["--intention", "Z"]),
+        1,
+        &["--intention", "Z", "mod.bin"],
+    );
     // R3: exit 0 and p(I) 0.917.
     let swapped = right_arm_first(&t.join("swapped"));
     let out = run(
         t,
-        &["ros", "trial", "--model", m, "--dataset", swapped.to_str().unwrap(), "--steps", "4"],
+        &[
+            "ros",
+            "trial",
+            "--model",
+            m,
+            "--dataset",
+            swapped.to_str().unwrap(),
+            "--steps",
+            "4",
+        ],
         &[],
     );
     fails(
         &out,
         1,
-        &["mod.bin", "does not fit the data set", "swapped", "joint 1 is 'left_arm/joint_1'"],
+        &[
+            "mod.bin",
+            "does not fit the data set",
+            "swapped",
+            "joint 1 is 'left_arm/joint_1'",
+        ],
     );
 }
 
@@ -242,7 +305,10 @@ fn the_memory_limit_honours_rlimit_as_and_names_its_bound() {
     fails(
         &out,
         1,
-        &["above the memory limit of 1.0 GiB (PVRNN_MEMORY_LIMIT)", "set PVRNN_MEMORY_LIMIT"],
+        &[
+            "above the memory limit of 1.0 GiB (PVRNN_MEMORY_LIMIT)",
+            "set PVRNN_MEMORY_LIMIT",
+        ],
     );
 }
 
@@ -267,5 +333,9 @@ fn an_unparsable_memory_limit_is_an_error_naming_the_variable_and_value() {
         assert!(!t.join("g.csv").exists(), "{bad:?}");
     }
     let out = run(t, &args, &[("PVRNN_MEMORY_LIMIT", "2Gi")]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

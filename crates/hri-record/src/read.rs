@@ -92,7 +92,10 @@ impl Recording {
         }
     }
 
-    fn walk(&self, visit: &mut dyn FnMut(Record<'_>) -> Result<(), String>) -> Result<(), RecordError> {
+    fn walk(
+        &self,
+        visit: &mut dyn FnMut(Record<'_>) -> Result<(), String>,
+    ) -> Result<(), RecordError> {
         let mut budget = Budget::new(self.limit - self.bytes.len() as u64);
         walk(&self.bytes, &mut budget, visit).map_err(|e| self.err(format!("MCAP: {e}")))
     }
@@ -210,10 +213,7 @@ fn index(
         Record::Schema { id, name, encoding } => {
             if let Some(old) = schemas.get(&id) {
                 if old.0 != name || old.1 != encoding {
-                    return Err(format!(
-                        "schema id {id} is '{}' and '{name}'",
-                        old.0
-                    ));
+                    return Err(format!("schema id {id} is '{}' and '{name}'", old.0));
                 }
             }
             schemas.insert(id, (name, encoding));
@@ -232,10 +232,7 @@ fn index(
             }
             match channels.get(&id) {
                 Some(old) if old.0 != topic || old.1 != schema_id || old.2 != message_encoding => {
-                    return Err(format!(
-                        "channel id {id} is '{}' and '{topic}'",
-                        old.0
-                    ))
+                    return Err(format!("channel id {id} is '{}' and '{topic}'", old.0))
                 }
                 Some(_) => {}
                 None => {

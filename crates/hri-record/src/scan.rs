@@ -179,7 +179,9 @@ fn records<'a>(
     while f.left() > 0 {
         let at = base + f.pos as u64;
         let opcode = f.array::<1>(&format!("record at byte {at}"))?[0];
-        let len = f.u64(&format!("record at byte {at} (opcode {opcode:#04x}): length"))?;
+        let len = f.u64(&format!(
+            "record at byte {at} (opcode {opcode:#04x}): length"
+        ))?;
         let content = f.bytes(
             len,
             &format!("record at byte {at} (opcode {opcode:#04x}): content"),

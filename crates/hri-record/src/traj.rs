@@ -66,7 +66,10 @@ impl Trajectory {
                     m.position.len()
                 )));
             }
-            if map.as_ref().is_none_or(|(names, _)| *names != m.name.as_slice()) {
+            if map
+                .as_ref()
+                .is_none_or(|(names, _)| *names != m.name.as_slice())
+            {
                 let mut idx = Vec::with_capacity(m.name.len());
                 for (k, n) in m.name.iter().enumerate() {
                     let i = joint_names.iter().position(|j| j == n).ok_or_else(|| {

@@ -420,7 +420,10 @@ fn corrupted_recordings_give_a_trajectory_or_an_error_naming_the_file() {
     write_recording(&valid_path);
     let valid = std::fs::read(&valid_path).unwrap();
     let names = TfTree::torobo().unwrap().model().joint_names().to_vec();
-    assert!(read_all(&valid_path, &names), "the valid recording must load");
+    assert!(
+        read_all(&valid_path, &names),
+        "the valid recording must load"
+    );
     let recs = records(&valid, MAGIC, valid.len() - MAGIC);
     let chunks: Vec<&Rec> = recs.iter().filter(|r| r.op == CHUNK).collect();
     assert!(!chunks.is_empty());
@@ -501,7 +504,10 @@ fn corrupted_recordings_give_a_trajectory_or_an_error_naming_the_file() {
     assert!(total >= 600 || cases(0) > 0, "{total} cases");
     // Some corruptions leave /joint_states intact (another channel's payload changed): the
     // reader must not refuse everything.
-    assert!(loaded > 0, "no corrupted recording loaded: {loaded} of {total}");
+    assert!(
+        loaded > 0,
+        "no corrupted recording loaded: {loaded} of {total}"
+    );
     eprintln!("{total} corrupted recordings: {loaded} loaded, the rest refused");
 }
 
@@ -511,9 +517,13 @@ fn a_recording_over_the_read_limit_is_refused_naming_the_file() {
     let p = dir.path().join("r.mcap");
     write_recording(&p);
     let len = std::fs::metadata(&p).unwrap().len();
-    let e = Recording::open_with_limit(&p, len - 1).unwrap_err().to_string();
+    let e = Recording::open_with_limit(&p, len - 1)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("r.mcap") && e.contains("read limit"), "{e}");
     // The file fits but its chunks do not.
-    let e = Recording::open_with_limit(&p, len + 10).unwrap_err().to_string();
+    let e = Recording::open_with_limit(&p, len + 10)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("r.mcap") && e.contains("read limit"), "{e}");
 }

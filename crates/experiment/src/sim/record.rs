@@ -116,10 +116,7 @@ impl TrialSelection {
         trials: &[(&str, &str, &str, usize)],
     ) -> Result<(), Error> {
         for p in &self.picks {
-            if trials
-                .iter()
-                .any(|&(pr, i, h, t)| p.matches(pr, i, h, t))
-            {
+            if trials.iter().any(|&(pr, i, h, t)| p.matches(pr, i, h, t)) {
                 continue;
             }
             let mut pairs: Vec<String> = trials.iter().map(|t| format!("{}{}", t.1, t.2)).collect();

@@ -73,8 +73,10 @@ pub struct Limit {
 
 /// An unusable value of [`MEMORY_LIMIT_ENV`].
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("{MEMORY_LIMIT_ENV} = '{value}': {why} (a size in bytes, or a number with a K, M, G or \
-         T suffix, powers of 1024, e.g. 4G, 512MiB; docs/reliability.md)")]
+#[error(
+    "{MEMORY_LIMIT_ENV} = '{value}': {why} (a size in bytes, or a number with a K, M, G or \
+         T suffix, powers of 1024, e.g. 4G, 512MiB; docs/reliability.md)"
+)]
 pub struct BadLimit {
     /// The variable's value.
     pub value: String,
@@ -224,15 +226,13 @@ pub fn combine(
             },
         },
     };
-    Ok(hard
-        .into_iter()
-        .fold(soft, |best, (bytes, bound)| {
-            if bytes < best.bytes {
-                Limit { bytes, bound }
-            } else {
-                best
-            }
-        }))
+    Ok(hard.into_iter().fold(soft, |best, (bytes, bound)| {
+        if bytes < best.bytes {
+            Limit { bytes, bound }
+        } else {
+            best
+        }
+    }))
 }
 
 /// The memory limit of this process (see the module documentation).
@@ -276,8 +276,22 @@ mod tests {
         assert_eq!(parse_size("512 MiB"), Ok(512 << 20));
         assert_eq!(parse_size("1.5k"), Ok(1536));
         for bad in [
-            "", " ", "0", "-1", "-3G", "inf", "nan", "NaN", "abc", "lots", "G", "1e3", "0.1",
-            "2Gx", "1P", "99999999999T",
+            "",
+            " ",
+            "0",
+            "-1",
+            "-3G",
+            "inf",
+            "nan",
+            "NaN",
+            "abc",
+            "lots",
+            "G",
+            "1e3",
+            "0.1",
+            "2Gx",
+            "1P",
+            "99999999999T",
         ] {
             assert!(parse_size(bad).is_err(), "{bad:?}");
         }
@@ -286,7 +300,9 @@ mod tests {
     #[test]
     fn a_bad_environment_value_is_an_error_naming_the_variable_and_value() {
         for bad in ["2Gx", "abc", "", "0", "-1", "inf", "nan"] {
-            let e = combine(Some(bad), Some(16 << 30), []).unwrap_err().to_string();
+            let e = combine(Some(bad), Some(16 << 30), [])
+                .unwrap_err()
+                .to_string();
             assert!(
                 e.contains(MEMORY_LIMIT_ENV) && e.contains(&format!("'{bad}'")),
                 "{e}"
@@ -306,7 +322,11 @@ mod tests {
         let l = combine(
             Some("20G"),
             Some(16 << 30),
-            [(3 << 30, Bound::RlimitAs), (2 << 30, cg.clone()), (5 << 30, Bound::RlimitData)],
+            [
+                (3 << 30, Bound::RlimitAs),
+                (2 << 30, cg.clone()),
+                (5 << 30, Bound::RlimitData),
+            ],
         )
         .unwrap();
         assert_eq!((l.bytes, &l.bound), (2 << 30, &cg));
@@ -368,7 +388,10 @@ mod tests {
         std::fs::write(root.join("a/b/memory.max"), "max\n").unwrap();
         std::fs::write(root.join("a/memory.max"), "1073741824\n").unwrap();
         let files = cgroup_limit_files("0::/a/b\n", root);
-        assert_eq!(cgroup_limit(&files), Some((1 << 30, root.join("a/memory.max"))));
+        assert_eq!(
+            cgroup_limit(&files),
+            Some((1 << 30, root.join("a/memory.max")))
+        );
         std::fs::write(root.join("a/b/memory.max"), "536870912\n").unwrap();
         assert_eq!(
             cgroup_limit(&files),
