@@ -2,13 +2,18 @@
 
 use nalgebra::DVector;
 
+use crate::crba::crba;
 use crate::data::Data;
 use crate::fk::{joint_transform, local_force, world_poses, ExtForce};
+use crate::linalg::{cholesky_in_place, cholesky_solve_in_place};
 use crate::model::{Model, WORLD};
+use crate::rnea::rnea;
 use crate::spatial::{AbInertia, Force, Motion, PermJoint, SignedPerm, V3};
 
 /// Joint accelerations under the joint torques `tau` and external forces `fext` (armature
-/// included), at state (q, v). Result in `data.ddq`.
+/// included), at state (q, v). Result in `data.ddq`. Models with `<mimic>` followers (whose
+/// coordinates are coupled, out of the ABA's reach) solve `M qdd = tau - h + sum J^T F` with
+/// the CRBA, the RNEA and a Cholesky factorisation instead (no allocation either).
 ///
 /// # Panics
 /// If a vector's length differs from `model.nq()`.
@@ -28,9 +33,57 @@ pub fn aba<'a>(
     if let Some(perm) = &model.perm {
         return aba_perm(model, perm, data, q, v, tau, fext);
     }
+    if !model.mimics.is_empty() {
+        return aba_mimic(model, data, q, v, tau, fext);
+    }
+    if model.general {
+        aba_impl::<true>(model, data, q, v, tau, fext)
+    } else {
+        aba_impl::<false>(model, data, q, v, tau, fext)
+    }
+}
+
+/// qdd = M^-1 (tau - rnea(q, v, 0, fext)).
+fn aba_mimic<'a>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &[f64],
+    v: &[f64],
+    tau: &[f64],
+    fext: &[ExtForce],
+) -> &'a DVector<f64> {
+    let zeros = std::mem::take(&mut data.zeros);
+    rnea(model, data, q, v, &zeros, fext);
+    data.zeros = zeros;
+    for j in 0..model.nq() {
+        data.ddq[j] = tau[j] - data.tau[j];
+    }
+    crba(model, data, q);
+    data.chol.copy_from(&data.mass);
+    // a non-positive pivot leaves NaN, as the ABA's division by zero would
+    if cholesky_in_place(&mut data.chol, 0.0).is_err() {
+        data.ddq.fill(f64::NAN);
+    } else {
+        cholesky_solve_in_place(&data.chol, &mut data.ddq);
+    }
+    &data.ddq
+}
+
+/// The dense ABA (`G`: prismatic joints present; no mimic).
+#[inline(always)]
+fn aba_impl<'a, const G: bool>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &[f64],
+    v: &[f64],
+    tau: &[f64],
+    fext: &[ExtForce],
+) -> &'a DVector<f64> {
+    let n = model.n_bodies();
     for b in 0..n {
         let j = model.qidx[b];
-        let x = joint_transform(&model.placement[b], q[j]);
+        let kind = model.kind_of::<G>(b);
+        let x = kind.transform(&model.placement[b], q[j]);
         data.li_m_i[b] = x;
         let p = model.parent[b];
         let mut vi = if p == WORLD {
@@ -38,8 +91,8 @@ pub fn aba<'a>(
         } else {
             x.act_inv_motion(&data.vel[p])
         };
-        vi.w.z += v[j];
-        data.c[b] = vi.cross_z(v[j]);
+        kind.add(&mut vi, v[j]);
+        data.c[b] = kind.bias(&vi, v[j]);
         let inertia = &model.inertia[b];
         data.ia[b] = AbInertia::from_rigid(inertia);
         data.pa[b] = vi.cross_force(&inertia.mul_motion(&vi));
@@ -55,14 +108,12 @@ pub fn aba<'a>(
     }
     for b in (0..n).rev() {
         let j = model.qidx[b];
+        let kind = model.kind_of::<G>(b);
         let ia = data.ia[b];
-        let u = Force {
-            n: ia.a.column(2).into_owned(),
-            f: ia.b.row(2).transpose(),
-        };
-        let d = u.n.z + model.armature_b[b];
+        let u = kind.ab_column(&ia);
+        let d = kind.project(&u) + model.armature_b[b];
         let dinv = 1.0 / d;
-        let uj = tau[j] - data.pa[b].n.z;
+        let uj = tau[j] - kind.project(&data.pa[b]);
         data.u[b] = u;
         data.dinv[b] = dinv;
         data.uu[b] = uj;
@@ -99,7 +150,7 @@ pub fn aba<'a>(
         let mut ai = data.li_m_i[b].act_inv_motion(&ap) + data.c[b];
         let u = &data.u[b];
         let qdd = (data.uu[b] - u.n.dot(&ai.w) - u.f.dot(&ai.v)) * data.dinv[b];
-        ai.w.z += qdd;
+        model.kind_of::<G>(b).add(&mut ai, qdd);
         data.acc[b] = ai;
         data.ddq[j] = qdd;
     }
@@ -119,7 +170,7 @@ fn aba_perm<'a>(
     tau: &[f64],
     fext: &[ExtForce],
 ) -> &'a DVector<f64> {
-    let n = model.nq();
+    let n = model.n_bodies();
     for b in 0..n {
         let j = model.qidx[b];
         let (s, c) = q[j].sin_cos();

@@ -3,39 +3,66 @@
 use nalgebra::DMatrix;
 
 use crate::data::Data;
-use crate::fk::joint_transform;
+use crate::kind::JointKind;
 use crate::model::{Model, WORLD};
-use crate::spatial::{Force, PermJoint, SignedPerm, V3};
+use crate::spatial::{PermJoint, SignedPerm};
 
-/// M(q), symmetric, armature on the diagonal, rows and columns in q order.
+/// M(q), symmetric, armature on the diagonal, rows and columns in q order. With `<mimic>`
+/// followers it is the reduced `G^T M_bodies G` (`G` maps q to the body joints' rates).
 ///
 /// # Panics
 /// If `q.len() != model.nq()`.
 pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> &'a DMatrix<f64> {
-    let n = model.nq();
-    assert_eq!(q.len(), n, "q length");
+    assert_eq!(q.len(), model.nq(), "q length");
     if let Some(perm) = &model.perm {
         return crba_perm(model, perm, data, q);
     }
+    if model.general {
+        crba_impl::<true>(model, data, q)
+    } else {
+        crba_impl::<false>(model, data, q)
+    }
+}
+
+/// The dense CRBA (`G`: see rnea). With `G` the entries are accumulated: a body pair whose
+/// joints share a coordinate adds to the same entry.
+#[inline(always)]
+fn crba_impl<'a, const G: bool>(model: &Model, data: &'a mut Data, q: &[f64]) -> &'a DMatrix<f64> {
+    let n = model.n_bodies();
     for b in 0..n {
-        data.li_m_i[b] = joint_transform(&model.placement[b], q[model.qidx[b]]);
+        data.li_m_i[b] = model
+            .kind_of::<G>(b)
+            .transform(&model.placement[b], model.position_of::<G>(b, q));
         data.ic[b] = model.inertia[b];
+    }
+    if G {
+        data.mass.fill(0.0);
     }
     for b in (0..n).rev() {
         let j = model.qidx[b];
-        let ic = &data.ic[b];
-        let mut f = Force {
-            n: ic.i.column(2).into_owned(),
-            f: V3::new(-ic.h.y, ic.h.x, 0.0),
-        };
-        data.mass[(j, j)] = f.n.z + model.armature_b[b];
+        let kind = model.kind_of::<G>(b);
+        let mut f = kind.rigid_column(&data.ic[b]);
+        let d = kind.project(&f);
+        if G {
+            let sb = model.scale[b];
+            data.mass[(j, j)] += sb * sb * d + model.armature_b[b];
+        } else {
+            data.mass[(j, j)] = d + model.armature_b[b];
+        }
         let mut k = b;
         while model.parent[k] != WORLD {
             f = data.li_m_i[k].act_force(&f);
             k = model.parent[k];
             let jk = model.qidx[k];
-            data.mass[(jk, j)] = f.n.z;
-            data.mass[(j, jk)] = f.n.z;
+            let x = model.kind_of::<G>(k).project(&f);
+            if G {
+                let w = model.scale[b] * model.scale[k] * x;
+                data.mass[(jk, j)] += w;
+                data.mass[(j, jk)] += w;
+            } else {
+                data.mass[(jk, j)] = x;
+                data.mass[(j, jk)] = x;
+            }
         }
         let p = model.parent[b];
         if p != WORLD {
@@ -55,7 +82,7 @@ fn crba_perm<'a>(
     data: &'a mut Data,
     q: &[f64],
 ) -> &'a DMatrix<f64> {
-    let n = model.nq();
+    let n = model.n_bodies();
     for b in 0..n {
         let (s, c) = q[model.qidx[b]].sin_cos();
         data.pj[b] = PermJoint {
@@ -69,11 +96,7 @@ fn crba_perm<'a>(
     let mass = data.mass.as_mut_slice();
     for b in (0..n).rev() {
         let j = model.qidx[b];
-        let ic = &data.ic[b];
-        let mut f = Force {
-            n: ic.i.column(2).into_owned(),
-            f: V3::new(-ic.h.y, ic.h.x, 0.0),
-        };
+        let mut f = JointKind::Revolute.rigid_column(&data.ic[b]);
         mass[j * n + j] = f.n.z + model.armature_b[b];
         let mut k = b;
         while model.parent[k] != WORLD {

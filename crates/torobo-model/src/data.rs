@@ -6,7 +6,8 @@ use nalgebra::{DMatrix, DVector, Isometry3, Matrix6xX};
 use crate::model::{FrameId, Model};
 use crate::spatial::{AbInertia, Force, Inertia, Motion, PermJoint, Se3, SignedPerm, V3};
 
-/// Per-model workspace and outputs of the algorithms.
+/// Per-model workspace and outputs of the algorithms (per-body arrays: one entry per moving
+/// body; outputs: q order).
 #[derive(Clone, Debug)]
 pub struct Data {
     /// Joint frame of each body in its parent's joint frame, at the last q.
@@ -33,12 +34,16 @@ pub struct Data {
     pub mass: DMatrix<f64>,
     /// Point Jacobian (point_jacobian), 6 x n, rows: linear then angular, world axes.
     pub jac: Matrix6xX<f64>,
+    /// Cholesky factor of the mass matrix (aba of models with `<mimic>` joints).
+    pub(crate) chol: DMatrix<f64>,
+    /// Zeros, q length (the zero acceleration of that aba's bias term).
+    pub(crate) zeros: Vec<f64>,
 }
 
 impl Data {
     /// Workspace sized for `model`.
     pub fn new(model: &Model) -> Data {
-        let n = model.nq();
+        let (n, nv) = (model.n_bodies(), model.nq());
         Data {
             li_m_i: vec![Se3::identity(); n],
             o_m_i: vec![Se3::identity(); n],
@@ -61,10 +66,12 @@ impl Data {
                 };
                 n
             ],
-            tau: DVector::zeros(n),
-            ddq: DVector::zeros(n),
-            mass: DMatrix::zeros(n, n),
-            jac: Matrix6xX::zeros(n),
+            tau: DVector::zeros(nv),
+            ddq: DVector::zeros(nv),
+            mass: DMatrix::zeros(nv, nv),
+            jac: Matrix6xX::zeros(nv),
+            chol: DMatrix::zeros(if model.mimics.is_empty() { 0 } else { nv }, nv),
+            zeros: vec![0.0; nv],
         }
     }
 

@@ -23,6 +23,9 @@ pub fn potential_energy(model: &Model, data: &mut Data, q: &[f64]) -> f64 {
     forward_kinematics(model, data, q);
     let mut v = 0.0;
     for (b, inertia) in model.inertia.iter().enumerate() {
+        if inertia.m == 0.0 {
+            continue; // a massless body has no weight (and no centre of mass)
+        }
         let c = data.o_m_i[b].transform_point(&inertia.com());
         v -= inertia.m * model.gravity.dot(&c);
     }

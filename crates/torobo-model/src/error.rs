@@ -89,10 +89,8 @@ pub enum ModelError {
         /// Second root.
         second: String,
     },
-    /// A joint type other than revolute, continuous or fixed.
-    #[error(
-        "{file}: joint '{joint}' has unsupported type '{kind}' (only revolute, continuous, fixed)"
-    )]
+    /// A joint type the models do not support (floating, planar, spherical).
+    #[error("{file}: joint '{joint}' has unsupported type '{kind}': {reason}")]
     UnsupportedJoint {
         /// File name.
         file: String,
@@ -100,6 +98,8 @@ pub enum ModelError {
         joint: String,
         /// The type.
         kind: String,
+        /// Why it is not supported.
+        reason: &'static str,
     },
     /// A joint axis of zero (or non-finite) length.
     #[error("{file}: joint '{joint}' has an invalid axis {axis:?}")]
@@ -111,7 +111,7 @@ pub enum ModelError {
         /// The axis given.
         axis: [f64; 3],
     },
-    /// Joint limits with lower > upper, or a non-positive effort/velocity limit.
+    /// Joint limits with lower > upper (or NaN), or a negative effort/velocity limit.
     #[error("{file}: joint '{joint}' has invalid limits: {msg}")]
     BadLimits {
         /// File name.
@@ -121,8 +121,8 @@ pub enum ModelError {
         /// What is wrong.
         msg: String,
     },
-    /// Zero or negative mass of a moving body (or a negative mass anywhere).
-    #[error("{file}: link '{link}' has invalid mass {mass} (must be > 0 for a moving link, >= 0 otherwise)")]
+    /// A negative or non-finite mass.
+    #[error("{file}: link '{link}' has invalid mass {mass} (must be finite and >= 0)")]
     BadMass {
         /// File name.
         file: String,
@@ -131,15 +131,50 @@ pub enum ModelError {
         /// The mass.
         mass: f64,
     },
-    /// An inertia tensor that is not positive definite (or not finite).
-    #[error("{file}: link '{link}' has an inertia tensor that is not positive definite (eigenvalues {eigenvalues:?})")]
+    /// An inertia tensor that is not physical: not finite, not positive semi-definite, or
+    /// principal moments violating the triangle inequality (beyond round-off).
+    #[error("{file}: link '{link}' has an invalid inertia tensor: {reason} (principal moments {eigenvalues:?})")]
     BadInertia {
         /// File name.
         file: String,
         /// Link name.
         link: String,
-        /// Its eigenvalues.
+        /// What is wrong.
+        reason: &'static str,
+        /// Its eigenvalues, ascending.
         eigenvalues: [f64; 3],
+    },
+    /// The joint-space inertia is not positive definite: singular (the joint moves no mass or
+    /// inertia that the joints before it, in q order, do not already move: a massless subtree,
+    /// say) or indefinite (non-physical link inertias accepted by [`crate::loader::InertiaCheck::Lenient`]).
+    #[error("{file}: the joint-space inertia is not positive definite at joint '{joint}': its motion moves no mass or inertia of its own (a massless subtree?), or the link inertias are not physical; add mass or armature, or lock the joint")]
+    SingularInertia {
+        /// File name.
+        file: String,
+        /// The joint.
+        joint: String,
+    },
+    /// A `<mimic>` that cannot be modelled.
+    #[error("{file}: joint '{joint}' mimics '{leader}': {msg}")]
+    Mimic {
+        /// File name.
+        file: String,
+        /// The mimicking joint.
+        joint: String,
+        /// The joint it names.
+        leader: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A joint of [`crate::UrdfOptions::locked`] that cannot be locked.
+    #[error("{file}: cannot lock joint '{joint}': {msg}")]
+    Lock {
+        /// File name.
+        file: String,
+        /// Joint name.
+        joint: String,
+        /// Why.
+        msg: String,
     },
     /// A configuration (e.g. the armature file) names a joint the model does not have.
     #[error("{file}: unknown joint '{joint}'")]

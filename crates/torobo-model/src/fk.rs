@@ -2,23 +2,9 @@
 
 use crate::data::Data;
 use crate::model::{FrameId, Model, WORLD};
-use crate::spatial::{Force, Se3, V3};
+use crate::spatial::{Force, V3};
 
-/// Joint frame at angle `q`: the placement followed by a rotation `q` about the local z axis.
-#[inline(always)]
-pub(crate) fn joint_transform(p: &Se3, q: f64) -> Se3 {
-    let (s, c) = q.sin_cos();
-    let r = &p.rot;
-    let c0 = r.column(0);
-    let c1 = r.column(1);
-    let mut rot = p.rot;
-    rot.set_column(0, &(c0 * c + c1 * s));
-    rot.set_column(1, &(c1 * c - c0 * s));
-    Se3 {
-        rot,
-        trans: p.trans,
-    }
-}
+pub(crate) use crate::kind::revolute_transform as joint_transform;
 
 /// Compute `li_m_i` and the world poses `o_m_i` of all bodies at `q` (spec order).
 ///
@@ -26,8 +12,19 @@ pub(crate) fn joint_transform(p: &Se3, q: f64) -> Se3 {
 /// If `q.len() != model.nq()`.
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
     assert_eq!(q.len(), model.nq(), "q length");
-    for b in 0..model.nq() {
-        let x = joint_transform(&model.placement[b], q[model.qidx[b]]);
+    if model.general {
+        fk_impl::<true>(model, data, q)
+    } else {
+        fk_impl::<false>(model, data, q)
+    }
+}
+
+#[inline(always)]
+fn fk_impl<const G: bool>(model: &Model, data: &mut Data, q: &[f64]) {
+    for b in 0..model.n_bodies() {
+        let x = model
+            .kind_of::<G>(b)
+            .transform(&model.placement[b], model.position_of::<G>(b, q));
         data.li_m_i[b] = x;
         let p = model.parent[b];
         data.o_m_i[b] = if p == WORLD { x } else { data.o_m_i[p].mul(&x) };
@@ -37,7 +34,7 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
 /// World poses from the already computed `li_m_i` (used by algorithms that need them).
 #[inline]
 pub(crate) fn world_poses(model: &Model, data: &mut Data) {
-    for b in 0..model.nq() {
+    for b in 0..model.n_bodies() {
         let p = model.parent[b];
         data.o_m_i[b] = if p == WORLD {
             data.li_m_i[b]

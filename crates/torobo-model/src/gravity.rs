@@ -3,7 +3,6 @@
 use nalgebra::DVector;
 
 use crate::data::Data;
-use crate::fk::joint_transform;
 use crate::model::{Model, WORLD};
 use crate::spatial::Force;
 
@@ -12,11 +11,27 @@ use crate::spatial::Force;
 /// # Panics
 /// If `q.len() != model.nq()`.
 pub fn gravity_torque<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> &'a DVector<f64> {
-    let n = model.nq();
-    assert_eq!(q.len(), n, "q length");
+    assert_eq!(q.len(), model.nq(), "q length");
+    if model.general {
+        gravity_impl::<true>(model, data, q)
+    } else {
+        gravity_impl::<false>(model, data, q)
+    }
+}
+
+/// With v = a = 0 every body's acceleration is gravity's, a pure linear one (`G`: see rnea).
+#[inline(always)]
+fn gravity_impl<'a, const G: bool>(
+    model: &Model,
+    data: &'a mut Data,
+    q: &[f64],
+) -> &'a DVector<f64> {
+    let n = model.n_bodies();
     let g = -model.gravity;
     for b in 0..n {
-        let x = joint_transform(&model.placement[b], q[model.qidx[b]]);
+        let x = model
+            .kind_of::<G>(b)
+            .transform(&model.placement[b], model.position_of::<G>(b, q));
         data.li_m_i[b] = x;
         let p = model.parent[b];
         let ap = if p == WORLD { g } else { data.acc[p].v };
@@ -28,8 +43,17 @@ pub fn gravity_torque<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> &'a D
             f: a * inertia.m,
         };
     }
+    if G {
+        data.tau.fill(0.0);
+    }
     for b in (0..n).rev() {
-        data.tau[model.qidx[b]] = data.f[b].n.z;
+        let j = model.qidx[b];
+        let t = model.kind_of::<G>(b).project(&data.f[b]);
+        if G {
+            data.tau[j] += model.scale[b] * t;
+        } else {
+            data.tau[j] = t;
+        }
         let p = model.parent[b];
         if p != WORLD {
             let fp = data.li_m_i[b].act_force(&data.f[b]);

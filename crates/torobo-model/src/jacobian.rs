@@ -24,13 +24,19 @@ pub fn point_jacobian<'a>(
         let x = data.o_m_i[body].mul(&fr.placement).transform_point(p);
         let mut b = body;
         loop {
-            let o = &data.o_m_i[b];
-            let z = o.rot.column(2).into_owned();
-            let lin = z.cross(&(x - o.trans));
-            let j = model.qidx[b];
-            for r in 0..3 {
-                data.jac[(r, j)] = lin[r];
-                data.jac[(r + 3, j)] = z[r];
+            let (lin, ang) = model.kind[b].jacobian_column(&data.o_m_i[b], &x);
+            let (j, k) = (model.qidx[b], model.scale[b]);
+            if model.general {
+                // a mimic follower adds its column, scaled, to its leader's
+                for r in 0..3 {
+                    data.jac[(r, j)] += k * lin[r];
+                    data.jac[(r + 3, j)] += k * ang[r];
+                }
+            } else {
+                for r in 0..3 {
+                    data.jac[(r, j)] = lin[r];
+                    data.jac[(r + 3, j)] = ang[r];
+                }
             }
             b = model.parent[b];
             if b == WORLD {

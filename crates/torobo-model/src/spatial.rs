@@ -287,7 +287,15 @@ impl Inertia {
 
     /// Scale mass, first moment and rotational inertia by the factors given
     /// (used for the controller's perturbed model).
+    /// A massless body (rotational inertia only) keeps its zero mass.
     pub fn perturbed(&self, mass_scale: f64, com_scale: f64, inertia_scale: f64) -> Inertia {
+        if self.m == 0.0 {
+            return Inertia {
+                m: 0.0,
+                h: V3::zeros(),
+                i: self.i * inertia_scale,
+            };
+        }
         let c = self.com() * com_scale;
         let ic = self.i_com() * inertia_scale;
         Inertia::from_com(self.m * mass_scale, c, ic)

@@ -153,19 +153,38 @@ fn kinematic_loop() {
 }
 
 #[test]
-fn unsupported_joint_type() {
-    let u = robot(&[link("a"), joint("slide", "prismatic", "base", "a")].concat());
-    match load(&u) {
-        Err(ModelError::UnsupportedJoint { joint, kind, .. }) => {
-            assert_eq!((joint.as_str(), kind.as_str()), ("slide", "prismatic"))
+fn floating_planar_and_spherical_joints_are_refused_naming_the_joint() {
+    for kind in ["floating", "planar", "spherical"] {
+        let u = robot(&[link("a"), joint("free", kind, "base", "a")].concat());
+        let e = load(&u).unwrap_err();
+        match &e {
+            ModelError::UnsupportedJoint {
+                joint,
+                kind: k,
+                reason,
+                ..
+            } => {
+                assert_eq!((joint.as_str(), k.as_str()), ("free", kind));
+                assert!(reason.contains(kind) && reason.contains("dof"), "{reason}");
+            }
+            other => panic!("{other:?}"),
         }
-        other => panic!("{other:?}"),
+        assert!(e.to_string().contains("test.urdf"), "{e}");
     }
 }
 
 #[test]
-fn zero_and_negative_mass() {
-    for mass in ["0", "-1.5"] {
+fn prismatic_joints_load() {
+    let u = robot(&[link("a"), joint("slide", "prismatic", "base", "a")].concat());
+    let m = load(&u).unwrap();
+    assert_eq!(m.nq(), 1);
+    assert_eq!(m.joint_kind(0), torobo_model::JointKind::Prismatic);
+    assert_eq!((m.q_min()[0], m.q_max()[0]), (-1.0, 1.0));
+}
+
+#[test]
+fn negative_mass_is_refused_naming_the_link() {
+    for mass in ["-1.5", "NaN", "inf"] {
         let l = format!(
             r#"<link name="a"><inertial><mass value="{mass}"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>"#
         );
@@ -177,19 +196,168 @@ fn zero_and_negative_mass() {
     }
 }
 
+/// A link with mass, inertia `[ixx, iyy, izz, ixy]` and centre of mass `com`.
+fn inertial_link(name: &str, mass: f64, [xx, yy, zz, xy]: [f64; 4], com: &str) -> String {
+    format!(
+        r#"<link name="{name}"><inertial><origin xyz="{com}"/><mass value="{mass}"/><inertia ixx="{xx}" ixy="{xy}" ixz="0" iyy="{yy}" iyz="0" izz="{zz}"/></inertial></link>"#
+    )
+}
+
+/// Point masses, rank-deficient tensors, a massless link with a massive child, a zero-mass
+/// link with rotational inertia, links welded to the world: physical, and the mass matrix is
+/// regular, so they load.
 #[test]
-fn inertia_not_positive_definite() {
+fn semi_definite_inertias_and_massless_links_load() {
+    let cases = [
+        // a point mass off the axis
+        inertial_link("a", 0.5, [0.0; 4], "0.1 0 0"),
+        // a thin rod along z, off the axis: diag(a, a, 0)
+        inertial_link("a", 0.5, [0.01, 0.01, 0.0, 0.0], "0.1 0 0"),
+        // rank 2 with off-diagonal terms: eigenvalues (0, 0.01, 0.01)
+        inertial_link("a", 0.5, [0.005, 0.005, 0.01, 0.005], "0 0 0"),
+        // no mass, rotational inertia only (a flywheel's limit)
+        inertial_link("a", 0.0, [0.001, 0.001, 0.001, 0.0], "0 0 0"),
+    ];
+    for (k, a) in cases.iter().enumerate() {
+        let u = robot(&[a.clone(), joint("j1", "revolute", "base", "a")].concat());
+        let m = load(&u).unwrap_or_else(|e| panic!("case {k}: {e}"));
+        assert_eq!(m.nq(), 1, "case {k}");
+    }
+    let u = robot(
+        &[
+            r#"<link name="a"/>"#.to_string(),
+            link("b"),
+            joint("j1", "revolute", "base", "a"),
+            joint("j2", "revolute", "a", "b").replace("0 0 0.1", "0.2 0 0"),
+        ]
+        .concat(),
+    );
+    let m = load(&u).unwrap();
+    assert_eq!((m.body_mass(0), m.body_mass(1)), (0.0, 1.0));
+    let u = robot(
+        &[
+            r#"<link name="w"/>"#.to_string(),
+            link("a"),
+            joint("j", "revolute", "base", "a"),
+            r#"<joint name="weld" type="fixed"><parent link="base"/><child link="w"/></joint>"#
+                .to_string(),
+        ]
+        .concat(),
+    );
+    assert_eq!(load(&u).unwrap().nq(), 1);
+}
+
+/// A joint whose subtree has no mass or inertia along its motion: the joint-space inertia is
+/// singular, refused naming the joint.
+#[test]
+fn singular_joint_space_inertia_is_refused_naming_the_joint() {
+    let cases = [
+        // nothing at all past j2
+        vec![link("a"), r#"<link name="b"/>"#.to_string()],
+        // a point mass on j2's axis (z, through the joint's origin)
+        vec![link("a"), inertial_link("b", 1.0, [0.0; 4], "0 0 0.3")],
+    ];
+    for (k, mut body) in cases.into_iter().enumerate() {
+        body.push(joint("j1", "revolute", "base", "a").replace(r#"xyz="0 0 1""#, r#"xyz="1 0 0""#));
+        body.push(joint("j2", "revolute", "a", "b"));
+        let e = load(&robot(&body.concat())).unwrap_err();
+        match &e {
+            ModelError::SingularInertia { joint, file } => {
+                assert_eq!(
+                    (joint.as_str(), file.as_str()),
+                    ("j2", "test.urdf"),
+                    "case {k}"
+                )
+            }
+            other => panic!("case {k}: {other:?}"),
+        }
+        assert!(e.to_string().contains("j2"), "{e}");
+    }
+    // an armature makes it regular
+    let body = [
+        link("a"),
+        r#"<link name="b"/>"#.to_string(),
+        joint("j1", "revolute", "base", "a"),
+        joint("j2", "revolute", "a", "b"),
+    ]
+    .concat();
+    let m = Model::from_urdf_str(&robot(&body), Some("[armature]\nj2 = 0.01\n"), "t").unwrap();
+    assert_eq!(m.nq(), 2);
+}
+
+#[test]
+fn inertia_not_positive_semi_definite() {
     let l = r#"<link name="a"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0.02" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>"#;
     let u = robot(&[l.to_string(), joint("j1", "revolute", "base", "a")].concat());
     match load(&u) {
         Err(ModelError::BadInertia {
-            link, eigenvalues, ..
+            link,
+            eigenvalues,
+            reason,
+            ..
         }) => {
             assert_eq!(link, "a");
-            assert!(eigenvalues.iter().any(|&e| e <= 0.0));
+            assert!(reason.contains("semi-definite"));
+            assert!(eigenvalues[0] < 0.0);
         }
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn inertia_violating_the_triangle_inequality() {
+    let l = inertial_link("a", 1.0, [0.01, 0.01, 0.03, 0.0], "0 0 0");
+    let u = robot(&[l, joint("j1", "revolute", "base", "a")].concat());
+    let e = load(&u).unwrap_err();
+    match &e {
+        ModelError::BadInertia { link, reason, .. } => {
+            assert_eq!(link, "a");
+            assert!(reason.contains("triangle"));
+        }
+        other => panic!("{other:?}"),
+    }
+    // within round-off (5e-8 relative) it loads
+    let l = inertial_link("a", 1.0, [0.01, 0.01, 0.020000001, 0.0], "0 0 0");
+    assert!(load(&robot(&[l, joint("j1", "revolute", "base", "a")].concat())).is_ok());
+}
+
+#[test]
+fn zero_effort_and_velocity_mean_no_limit() {
+    let j = r#"<joint name="j" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="0" velocity="0"/></joint>"#;
+    let m = load(&robot(&[link("a"), j.to_string()].concat())).unwrap();
+    assert_eq!(
+        (m.tau_max()[0], m.v_max()[0]),
+        (f64::INFINITY, f64::INFINITY)
+    );
+    let bad = j.replace(r#"effort="0""#, r#"effort="-3""#);
+    match load(&robot(&[link("a"), bad].concat())) {
+        Err(ModelError::BadLimits { joint, msg, .. }) => {
+            assert_eq!(joint, "j");
+            assert!(msg.contains("effort"));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn visuals_with_textures_do_not_matter() {
+    let visual = r#"<visual><geometry><mesh filename="package://x/y.dae"/></geometry><material name="skin"><texture/><color rgba="1 1 1 1"/></material></visual><collision><geometry><box size="1 1 1"/></geometry></collision>"#;
+    let a = link("a").replace("<inertial>", &format!("{visual}<inertial>"));
+    let u = robot(
+        &[
+            a,
+            r#"<material name="m"><texture/></material>"#.to_string(),
+            joint("j1", "revolute", "base", "a"),
+        ]
+        .concat(),
+    );
+    assert!(
+        urdf_rs::read_from_string(&u).is_err(),
+        "urdf-rs alone refuses it"
+    );
+    let m = load(&u).unwrap();
+    assert_eq!(m.nq(), 1);
+    assert!((m.body_mass(0) - 1.0).abs() < 1e-15);
 }
 
 #[test]
