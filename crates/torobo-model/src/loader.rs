@@ -49,7 +49,8 @@ pub struct UrdfOptions {
 pub enum InertiaCheck {
     /// Refuse a tensor (about the centre of mass) that is not positive semi-definite or whose
     /// principal moments violate the triangle inequality `I1 + I2 >= I3`, beyond a relative
-    /// round-off of 1e-6: no mass distribution has it.
+    /// round-off of 1e-6 of the largest principal moment plus 1e-12 kg m^2: no mass
+    /// distribution has it.
     #[default]
     Physical,
     /// Accept any finite symmetric tensor, as Pinocchio does (many published URDFs carry CAD
@@ -74,6 +75,9 @@ impl UrdfOptions {
 /// Relative tolerance of the inertia checks (URDF inertias are printed with about 6
 /// significant digits: a rank-deficient tensor may show eigenvalues of -1e-7 of its largest).
 const INERTIA_TOL: f64 = 1e-6;
+/// Absolute tolerance, kg m^2: a tensor this small is zero for the dynamics (1 g at 1 mm is
+/// 1e-9).
+const INERTIA_ABS_TOL: f64 = 1e-12;
 
 /// Relative pivot below which the mass matrix counts as singular (exactly massless subtrees
 /// give pivots of round-off size, about 1e-16 of the diagonal).
@@ -319,7 +323,8 @@ fn limits(j: &Joint, file: &str) -> Result<(f64, f64, f64, f64), ModelError> {
 /// A link's mass and inertia tensor (about its centre of mass, in link axes), or why they are
 /// refused: a negative or non-finite mass; with a `mode`, a non-finite tensor, and in
 /// [`InertiaCheck::Physical`] one that is not positive semi-definite or whose principal
-/// moments violate the triangle inequality (both beyond [`INERTIA_TOL`]). `mode = None`
+/// moments violate the triangle inequality (both beyond [`INERTIA_TOL`] relative plus
+/// [`INERTIA_ABS_TOL`]). `mode = None`
 /// (links welded to the world) checks the mass only.
 fn check_inertia(
     link: &urdf_rs::Link,
@@ -357,7 +362,7 @@ fn check_inertia(
     }
     let mut ev: [f64; 3] = SymmetricEigen::new(i).eigenvalues.into();
     ev.sort_by(f64::total_cmp);
-    let tol = INERTIA_TOL * ev[2].abs().max(ev[0].abs());
+    let tol = INERTIA_TOL * ev[2].abs().max(ev[0].abs()) + INERTIA_ABS_TOL;
     if ev[0] < -tol {
         return Err(bad("not positive semi-definite", ev));
     }

@@ -9,7 +9,8 @@ link frame at seeded random states). Every file is loaded with Pinocchio as a fi
 states are evaluated, and the largest relative difference max|ours - pin| / max|pin| of each
 algorithm is reported, per file (`--table`) and over the collection. Pinocchio's ABA does not
 support mimic joints: for those models its reference is solve(M, tau - nle). Exit status 1 when
-a file Pinocchio loads is refused by ours or a difference exceeds 1e-9.
+a file Pinocchio loads is refused by ours (except for a mass matrix that is singular in Pinocchio
+too) or a difference exceeds 1e-9.
 """
 
 import json
@@ -34,6 +35,18 @@ def pin_load(path):
         return pin.buildModelFromUrdf(path, mimic=True), None
     except Exception as e:  # Pinocchio raises ValueError / RuntimeError
         return None, str(e).splitlines()[0]
+
+
+def pin_singular(model):
+    """Whether Pinocchio's mass matrix is singular at a random configuration."""
+    data = model.createData()
+    lo, hi = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+    bad = ~(np.isfinite(lo) & np.isfinite(hi))
+    lo[bad], hi[bad] = -1.0, 1.0
+    q = pin.randomConfiguration(model, lo, hi)
+    M = pin.crba(model, data, q)
+    ev = np.linalg.eigvalsh(np.triu(M) + np.triu(M, 1).T)
+    return ev[0] <= 1e-12 * ev[-1]
 
 
 def compare(model, robot):
@@ -83,6 +96,8 @@ def compare(model, robot):
             o = data.oMf[fid]
             pos += fr["pos"] + fr["rot"]
             pos_ref += list(o.translation) + list(o.rotation.flatten())
+            if model.nv == 0:
+                continue  # Pinocchio's getFrameJacobian crashes on a model without joints
             J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
             jac.append(np.array(fr["jac"]).reshape(6, -1))
             jac_ref.append(J[:, vidx])
@@ -95,7 +110,7 @@ def compare(model, robot):
 def main():
     ours = json.load(open(sys.argv[1]))["robots"]
     table = "--table" in sys.argv
-    n_pin = n_ours = n_strict = 0
+    n_pin = n_ours = n_strict = n_singular = 0
     strict_refusals = []
     worst = dict.fromkeys(ALGOS, 0.0)
     worst_file = dict.fromkeys(ALGOS, "")
@@ -120,6 +135,11 @@ def main():
                 print(row + " |" + " |" * len(ALGOS))
             continue
         if not loaded:
+            if "not positive definite" in r["error"] and pin_singular(model):
+                n_singular += 1
+                if table:
+                    print(f"| {short} | {model.nv} | loads, M singular | refused: {r['error'].split(': ', 1)[-1]} |" + " |" * len(ALGOS))
+                continue
             failures.append(f"{short}: Pinocchio loads it, ours refuses: {r['error']}")
             if table:
                 print(f"| {short} | {model.nv} | loads | refused: {r['error']} |" + " |" * len(ALGOS))
@@ -138,6 +158,7 @@ def main():
         f"{n_ours} ({n_strict} with the default physical inertia check, the others with "
         f"InertiaCheck::Lenient)"
     )
+    print(f"  refused by ours as Pinocchio's mass matrix is singular too: {n_singular}")
     for s in strict_refusals:
         print("  physical check refuses:", s)
     for k in ALGOS:
