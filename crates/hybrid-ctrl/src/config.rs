@@ -1,29 +1,23 @@
 //! All gains, thresholds and saturations of the controller (spec section 5), TOML-loadable.
 //!
-//! Per-joint arrays have [`N_LEARNED`] entries, in the robot's joint order (left arm 1-6, then
-//! right arm 1-6); in TOML a per-joint key takes one number (every joint), 6 numbers (one arm's
-//! joints 1-6, used for both arms) or 12 numbers. Gains are per controller tick at [`ControllerConfig::tick_rate_hz`]; angles
-//! in rad, torques in N m. The defaults and their reasons are in `docs/hybrid-ctrl.md`.
+//! Per-joint keys hold one value per learned joint, in the network's order (the robot
+//! description's `learned` list); `held_reference` one per held joint, in q order. A shorter
+//! list whose length divides the joint count is repeated to fill it (one number: every joint;
+//! one arm's values for both arms of a two-armed robot); [`ControllerConfig::resolved`] does the
+//! expansion for a robot. Gains are per controller tick at [`ControllerConfig::tick_rate_hz`];
+//! angles in rad, torques in N m. The defaults and their reasons are in `docs/hybrid-ctrl.md`.
 
 use std::path::Path;
 
 use hri_common::ConfigError;
 use serde::{Deserialize, Serialize};
 
-use crate::{CtrlError, N_HELD, N_LEARNED};
+use crate::CtrlError;
 
-/// One value per learned joint.
-pub type PerJoint = [f64; N_LEARNED];
+/// Per-joint values: one per joint, or a pattern repeated (see the module docs).
+pub type PerJoint = Vec<f64>;
 
-/// Repeat a per-arm (6-joint) pattern on both arms.
-const fn both_arms(a: [f64; 6]) -> PerJoint {
-    [
-        a[0], a[1], a[2], a[3], a[4], a[5], a[0], a[1], a[2], a[3], a[4], a[5],
-    ]
-}
-
-/// Deserialise a per-joint array from a number (every joint), 6 values (one arm's joints 1-6,
-/// used for both arms) or 12 values (left arm 1-6, right arm 1-6).
+/// Deserialise a per-joint list from a number (a list of one) or a list of numbers.
 fn per_joint<'de, D: serde::Deserializer<'de>>(d: D) -> Result<PerJoint, D::Error> {
     struct V;
     impl<'de> serde::de::Visitor<'de> for V {
@@ -31,38 +25,45 @@ fn per_joint<'de, D: serde::Deserializer<'de>>(d: D) -> Result<PerJoint, D::Erro
         fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
             write!(
                 f,
-                "a number, 6 numbers (one arm, used for both) or {N_LEARNED} numbers"
+                "a number or a list of numbers (one per joint, or a repeated pattern)"
             )
         }
         fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<PerJoint, E> {
-            Ok([v; N_LEARNED])
+            Ok(vec![v])
         }
         fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<PerJoint, E> {
-            Ok([v as f64; N_LEARNED])
+            Ok(vec![v as f64])
         }
         fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<PerJoint, E> {
-            Ok([v as f64; N_LEARNED])
+            Ok(vec![v as f64])
         }
         fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<PerJoint, A::Error> {
-            let mut vals = [0.0; N_LEARNED];
-            let mut n = 0;
+            let mut vals = Vec::new();
             while let Some(v) = seq.next_element::<f64>()? {
-                if n == N_LEARNED {
-                    return Err(serde::de::Error::invalid_length(n + 1, &self));
-                }
-                vals[n] = v;
-                n += 1;
+                vals.push(v);
             }
-            match n {
-                6 => Ok(both_arms([
-                    vals[0], vals[1], vals[2], vals[3], vals[4], vals[5],
-                ])),
-                N_LEARNED => Ok(vals),
-                _ => Err(serde::de::Error::invalid_length(n, &self)),
+            if vals.is_empty() {
+                return Err(serde::de::Error::invalid_length(0, &self));
             }
+            Ok(vals)
         }
     }
     d.deserialize_any(V)
+}
+
+/// `v` expanded to `n` values: as is when it has `n`, repeated when its length divides `n`.
+fn expand(key: &str, v: &[f64], n: usize) -> Result<PerJoint, ConfigError> {
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    if v.is_empty() || !n.is_multiple_of(v.len()) {
+        return Err(ConfigError::new(
+            key,
+            format!("{} values for {n} joints", v.len()),
+            "must have one value per joint, or a pattern whose length divides the joint count",
+        ));
+    }
+    Ok(v.iter().copied().cycle().take(n).collect())
 }
 
 /// Controller configuration. Every field has a documented default; load with
@@ -118,34 +119,38 @@ pub struct ControllerConfig {
     /// Saturation delta of every target correction theta* - theta_hat (rad per tick) (spec 5.6).
     #[serde(deserialize_with = "per_joint")]
     pub delta: PerJoint,
-    /// Constant references of the torso and head (joints 12..16), rad.
-    pub held_reference: [f64; N_HELD],
+    /// Constant references of the held joints (the robot's joints that are not learned, e.g.
+    /// torso and head), rad, in q order.
+    #[serde(deserialize_with = "per_joint")]
+    pub held_reference: PerJoint,
     /// Saturation of the held joints' target correction (rad per tick).
     pub held_delta: f64,
 }
 
 impl Default for ControllerConfig {
+    /// Robot-independent values, one per key for every joint. A robot's description gives its
+    /// own per-joint thresholds and gains (the Torobo's: `crates/torobo-model/robots/torobo/`);
+    /// the thresholds here are the Torobo's shoulder values.
     fn default() -> Self {
         Self {
             tick_rate_hz: 100.0,
             filter_cutoff_hz: 5.0,
             calibration_ticks: 50,
-            // Firmware's 12/12/5/5/1.5/1.5 N m per arm, scaled by 1/10 (docs/hybrid-ctrl.md).
-            tau_th: both_arms([1.2, 1.2, 0.5, 0.5, 0.15, 0.15]),
-            tau_th_teach: both_arms([0.6, 0.6, 0.25, 0.25, 0.08, 0.08]),
-            hysteresis: [0.0; N_LEARNED],
+            tau_th: vec![1.2],
+            tau_th_teach: vec![0.6],
+            hysteresis: vec![0.0],
             dwell_ticks: 0,
-            eta_min: [0.01; N_LEARNED],
-            eta_max: [0.1; N_LEARNED],
-            e_c: [0.3; N_LEARNED],
+            eta_min: vec![0.01],
+            eta_max: vec![0.1],
+            e_c: vec![0.3],
             // eta_p * tau_th = 0.003 rad/tick: 0.3 rad/s of yield per threshold of push.
-            eta_p: both_arms([0.0025, 0.0025, 0.006, 0.006, 0.02, 0.02]),
-            eta_i: both_arms([0.000125, 0.000125, 0.0003, 0.0003, 0.001, 0.001]),
-            u_max: [0.004; N_LEARNED],
-            eta_n: [0.02; N_LEARNED],
-            s_max: [0.15; N_LEARNED],
-            delta: [0.02; N_LEARNED],
-            held_reference: [0.0; N_HELD],
+            eta_p: vec![0.0025],
+            eta_i: vec![0.000125],
+            u_max: vec![0.004],
+            eta_n: vec![0.02],
+            s_max: vec![0.15],
+            delta: vec![0.02],
+            held_reference: vec![0.0],
             held_delta: 0.005,
         }
     }
@@ -239,32 +244,50 @@ fn check_all(key: &str, a: &PerJoint, r: &Range) -> Result<(), ConfigError> {
 }
 
 impl ControllerConfig {
-    /// Parse TOML text (missing keys take the defaults) and validate it.
+    /// Parse TOML text over the defaults (missing keys take them) and validate it.
     pub fn from_toml_str(text: &str) -> Result<Self, CtrlError> {
-        Self::parse(text, "<string>")
+        Self::default().with_toml_str(text, "<string>")
     }
 
-    /// Read, parse and validate a TOML file.
+    /// Read, parse and validate a TOML file over the defaults.
     pub fn from_toml_file(path: &Path) -> Result<Self, CtrlError> {
+        Self::default().with_toml_file(path)
+    }
+
+    /// A TOML file's keys over `self` (a robot's configuration, say): keys the file omits keep
+    /// `self`'s values. Validated.
+    pub fn with_toml_file(&self, path: &Path) -> Result<Self, CtrlError> {
         let text = std::fs::read_to_string(path).map_err(|source| CtrlError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::parse(&text, &path.display().to_string())
+        self.with_toml_str(&text, &path.display().to_string())
     }
 
-    fn parse(text: &str, origin: &str) -> Result<Self, CtrlError> {
-        let cfg: Self = toml::from_str(text).map_err(|e| CtrlError::Toml {
+    /// TOML text over `self`; `origin` names the text in errors. Validated.
+    pub fn with_toml_str(&self, text: &str, origin: &str) -> Result<Self, CtrlError> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| CtrlError::Toml {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
-        cfg.validate().map_err(|e| match e {
-            CtrlError::Config { source, .. } => CtrlError::Config {
-                origin: origin.to_string(),
-                source,
-            },
-            other => other,
+        self.with_table(table, origin)
+    }
+
+    /// A parsed TOML table's keys over `self` (e.g. a robot description's `[controller]`
+    /// table); `origin` names its source in errors. Validated.
+    pub fn with_table(&self, table: toml::Table, origin: &str) -> Result<Self, CtrlError> {
+        let mut merged = toml::Table::try_from(self).map_err(|e| CtrlError::Toml {
+            origin: origin.to_string(),
+            message: e.to_string(),
         })?;
+        merged.extend(table);
+        let cfg: Self = merged
+            .try_into()
+            .map_err(|e: toml::de::Error| CtrlError::Toml {
+                origin: origin.to_string(),
+                message: e.to_string(),
+            })?;
+        cfg.validate().map_err(|e| e.with_origin(origin))?;
         Ok(cfg)
     }
 
@@ -297,11 +320,16 @@ impl ControllerConfig {
         check("dwell_ticks", None, f64::from(self.dwell_ticks), &TICKS_1E5)?;
         check_all("eta_min", &self.eta_min, &UNIT)?;
         check_all("eta_max", &self.eta_max, &UNIT)?;
-        for j in 0..N_LEARNED {
-            if self.eta_max[j] < self.eta_min[j] {
+        let n = self.eta_max.len().max(self.eta_min.len());
+        let (eta_min, eta_max) = (
+            expand("eta_min", &self.eta_min, n)?,
+            expand("eta_max", &self.eta_max, n)?,
+        );
+        for j in 0..n {
+            if eta_max[j] < eta_min[j] {
                 return Err(ConfigError::new(
                     format!("eta_max[{j}]"),
-                    format!("{} (eta_min[{j}] = {})", self.eta_max[j], self.eta_min[j]),
+                    format!("{} (eta_min[{j}] = {})", eta_max[j], eta_min[j]),
                     "must be >= the joint's eta_min",
                 )
                 .into());
@@ -319,6 +347,31 @@ impl ControllerConfig {
         }
         check("held_delta", None, self.held_delta, &POSITIVE_1)?;
         Ok(())
+    }
+
+    /// The configuration of a robot with `n_learned` learned and `n_held` held joints: every
+    /// per-joint key expanded to its joint count (see the module docs), then validated. The
+    /// error names the key whose length fits neither.
+    pub fn resolved(&self, n_learned: usize, n_held: usize) -> Result<Self, CtrlError> {
+        let l = |key: &str, v: &PerJoint| expand(key, v, n_learned);
+        let cfg = Self {
+            tau_th: l("tau_th", &self.tau_th)?,
+            tau_th_teach: l("tau_th_teach", &self.tau_th_teach)?,
+            hysteresis: l("hysteresis", &self.hysteresis)?,
+            eta_min: l("eta_min", &self.eta_min)?,
+            eta_max: l("eta_max", &self.eta_max)?,
+            e_c: l("e_c", &self.e_c)?,
+            eta_p: l("eta_p", &self.eta_p)?,
+            eta_i: l("eta_i", &self.eta_i)?,
+            u_max: l("u_max", &self.u_max)?,
+            eta_n: l("eta_n", &self.eta_n)?,
+            s_max: l("s_max", &self.s_max)?,
+            delta: l("delta", &self.delta)?,
+            held_reference: expand("held_reference", &self.held_reference, n_held)?,
+            ..self.clone()
+        };
+        cfg.validate()?;
+        Ok(cfg)
     }
 
     /// Coefficient alpha of the first-order low-pass y += alpha (x - y):
@@ -349,42 +402,88 @@ mod tests {
         assert_eq!(c.tau_th, ControllerConfig::default().tau_th);
     }
 
+    /// A config resolved for a robot of 12 learned and 4 held joints.
+    fn twelve() -> ControllerConfig {
+        ControllerConfig::default().resolved(12, 4).unwrap()
+    }
+
     #[test]
-    fn per_joint_keys_take_one_six_or_twelve_values() {
+    fn per_joint_keys_take_one_value_a_pattern_or_one_per_joint() {
         let c = ControllerConfig::from_toml_str(
             "delta = 0.01\neta_p = [1e-3, 2e-3, 3e-3, 4e-3, 5e-3, 6e-3]\nu_max = 0\n",
         )
         .unwrap();
-        assert_eq!(c.delta, [0.01; N_LEARNED]);
-        assert_eq!(c.eta_p[1], 2e-3);
-        assert_eq!(c.eta_p[7], 2e-3, "6 values are used for both arms");
-        assert_eq!(c.u_max, [0.0; N_LEARNED]);
+        assert_eq!(c.delta, [0.01]);
+        let r = c.resolved(12, 4).unwrap();
+        assert_eq!(r.delta, [0.01; 12]);
+        assert_eq!(r.eta_p[1], 2e-3);
+        assert_eq!(r.eta_p[7], 2e-3, "6 values repeat over 12 joints");
+        assert_eq!(r.u_max, [0.0; 12]);
+        assert_eq!(r.held_reference, [0.0; 4]);
+        let seven = c.resolved(7, 0).unwrap_err().to_string();
+        assert!(
+            seven.contains("`eta_p` = 6 values for 7 joints"),
+            "a pattern must divide the joint count: {seven}"
+        );
         let twelve: Vec<String> = (0..12).map(|j| format!("0.{j}")).collect();
-        let c =
-            ControllerConfig::from_toml_str(&format!("s_max = [{}]", twelve.join(", "))).unwrap();
+        let c = ControllerConfig::from_toml_str(&format!("s_max = [{}]", twelve.join(", ")))
+            .unwrap()
+            .resolved(12, 4)
+            .unwrap();
         assert_eq!(c.s_max[3], 0.3);
         assert_eq!(c.s_max[10], 0.10);
         assert_eq!(c.s_max[11], 0.11);
-        let e = ControllerConfig::from_toml_str("delta = [0.1, 0.2, 0.3]")
+        let e = ControllerConfig::from_toml_str("delta = [0.1, 0.2, 0.3, 0.4, 0.5]")
+            .unwrap()
+            .resolved(12, 4)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("delta") && e.contains("6 numbers"), "{e}");
+        assert!(e.contains("`delta` = 5 values for 12 joints"), "{e}");
         let e = ControllerConfig::from_toml_str("delta = \"big\"")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("delta"), "{e}");
+        let e = ControllerConfig::from_toml_str("delta = []")
             .unwrap_err()
             .to_string();
         assert!(e.contains("delta"), "{e}");
     }
 
     #[test]
+    fn toml_over_a_base_keeps_the_base_for_missing_keys() {
+        let base = ControllerConfig {
+            tau_th: vec![3.0, 2.0],
+            ..ControllerConfig::default()
+        };
+        let c = base.with_toml_str("delta = 0.01", "over.toml").unwrap();
+        assert_eq!((c.tau_th, c.delta), (vec![3.0, 2.0], vec![0.01]));
+        let e = base
+            .with_toml_str("eta_n = 2.0", "over.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("over.toml") && e.contains("`eta_n[0]` = 2"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn zero_held_joints_take_no_reference() {
+        let c = ControllerConfig::default().resolved(7, 0).unwrap();
+        assert!(c.held_reference.is_empty());
+        assert_eq!(c.tau_th.len(), 7);
+    }
+
+    #[test]
     fn out_of_range_names_the_key() {
-        let mut c = ControllerConfig::default();
+        let mut c = twelve();
         c.delta[7] = -0.1;
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("`delta[7]`"), "{e}");
-        let mut c = ControllerConfig::default();
+        let mut c = twelve();
         c.eta_p[2] = f64::NAN;
         assert!(c.validate().unwrap_err().to_string().contains("`eta_p[2]`"));
-        let mut c = ControllerConfig::default();
+        let mut c = twelve();
         c.eta_max[4] = 0.005;
         let e = c.validate().unwrap_err().to_string();
         assert!(
@@ -404,7 +503,7 @@ mod tests {
 
     #[test]
     fn toml_errors_name_key_and_origin() {
-        let e = ControllerConfig::from_toml_str("tau_th = [1.0, 2.0]")
+        let e = ControllerConfig::from_toml_str("tau_th = [1.0, \"x\"]")
             .unwrap_err()
             .to_string();
         assert!(e.contains("<string>") && e.contains("tau_th"), "{e}");
@@ -460,7 +559,7 @@ mod tests {
 
     #[test]
     fn config_errors_show_key_value_and_range() {
-        let mut c = ControllerConfig::default();
+        let mut c = twelve();
         c.tau_th[9] = 5000.0;
         let e = c.validate().unwrap_err();
         match &e {
@@ -477,7 +576,7 @@ mod tests {
             e.to_string(),
             "controller config: `tau_th[9]` = 5000: must be a finite value in (0, 1000]"
         );
-        let mut c = ControllerConfig::default();
+        let mut c = twelve();
         c.eta_max[4] = 0.005;
         c.eta_min[4] = 0.01;
         assert_eq!(

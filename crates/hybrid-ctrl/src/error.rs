@@ -37,21 +37,36 @@ pub enum CtrlError {
     /// A joint limit pair passed to [`crate::Controller::new`] is unusable.
     #[error("joint limits: joint {joint}: [{lo}, {hi}] is invalid: expected finite lo < hi")]
     InvalidLimits {
-        /// Joint index 0..16.
+        /// Joint index (q order).
         joint: usize,
         /// Lower limit, rad.
         lo: f64,
         /// Upper limit, rad.
         hi: f64,
     },
-    /// A held (torso/head) reference lies outside that joint's limits.
+    /// A learned joint passed to [`crate::Controller::new`] is not a joint of the robot, or is
+    /// listed twice.
+    #[error(
+        "learned joints: entry {index} is joint {joint}: {why} (the robot has {n_joints} joints)"
+    )]
+    LearnedJoint {
+        /// Position in the learned list (network order).
+        index: usize,
+        /// The q index given.
+        joint: usize,
+        /// Joints of the robot.
+        n_joints: usize,
+        /// `out of range` or `listed twice`.
+        why: &'static str,
+    },
+    /// A held (e.g. torso/head) reference lies outside that joint's limits.
     #[error(
         "controller config: `held_reference[{index}]` (joint {joint}) = {value} rad lies outside the joint limits [{lo}, {hi}]"
     )]
     HeldReferenceOutsideLimits {
-        /// Index into `held_reference` (0..4).
+        /// Index into `held_reference` (held joints in q order).
         index: usize,
-        /// Joint index (12..16).
+        /// Joint index (q order).
         joint: usize,
         /// The reference, rad.
         value: f64,
@@ -63,7 +78,7 @@ pub enum CtrlError {
     /// A posture passed to [`crate::Controller::reset`] holds a non-finite angle.
     #[error("reset posture: joint {joint} = {value} is not finite")]
     NonFinitePosture {
-        /// Joint index 0..16.
+        /// Joint index (q order).
         joint: usize,
         /// The rejected value.
         value: f64,
@@ -71,13 +86,27 @@ pub enum CtrlError {
     /// A slice passed to [`crate::TickInput::fill`] has the wrong length.
     #[error("tick input: `{name}` has {got} values, expected {expected}")]
     Length {
-        /// Which input (`theta_net`, `theta_hat`, `tau_hat` or `tau_act`).
+        /// Which input (`theta_net`, `theta_hat`, `tau_hat`, `tau_act`, `limits_hi` or
+        /// `reset posture`).
         name: &'static str,
         /// Its length.
         got: usize,
         /// The required length.
         expected: usize,
     },
+}
+
+impl CtrlError {
+    /// The same error with `origin` as the source of a [`CtrlError::Config`].
+    pub fn with_origin(self, origin: &str) -> Self {
+        match self {
+            CtrlError::Config { source, .. } => CtrlError::Config {
+                origin: origin.to_string(),
+                source,
+            },
+            other => other,
+        }
+    }
 }
 
 impl From<ConfigError> for CtrlError {

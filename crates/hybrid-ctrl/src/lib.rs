@@ -18,20 +18,24 @@
 //! "spec section N" and "spec N.M" (item M of section N) in these docs refer to the
 //! repository's `docs/spec.md`.
 //!
-//! The controller takes the joint limits as configuration (the robot's: `torobo-model` holds
-//! Torobo's, `torobo_model::joints::limits_rad()`); the example uses symmetric ones.
+//! The controller is sized at construction for any robot: the joint limits (one pair per
+//! joint, q order) and the learned joints (q indices, in the network's order) are arguments;
+//! the other joints are held. A robot's values (limits, learned joints, thresholds and gains)
+//! come from its description (`torobo_model::RobotDescription`); the example is a 7-joint arm
+//! with symmetric limits.
 //!
 //! ```
-//! use hybrid_ctrl::{Controller, ControllerConfig, TickInput, N_JOINTS};
-//! let (lo, hi) = ([-2.5; N_JOINTS], [2.5; N_JOINTS]);
-//! let mut ctrl = Controller::new(ControllerConfig::default(), lo, hi).unwrap();
-//! let mut input = TickInput::default();
-//! input.theta_net[9] = 0.3; // right elbow reference
+//! use hybrid_ctrl::{Controller, ControllerConfig};
+//! let (lo, hi) = ([-2.5; 7], [2.5; 7]);
+//! let learned: Vec<usize> = (0..7).collect();
+//! let mut ctrl = Controller::new(ControllerConfig::default(), &lo, &hi, &learned).unwrap();
+//! let mut input = ctrl.new_input();
+//! input.theta_net[3] = 0.3; // elbow reference
 //! for _ in 0..300 {
 //!     let out = ctrl.tick(&input);
-//!     input.theta_hat = out.theta_star; // an ideal plant
+//!     input.theta_hat.copy_from_slice(&out.theta_star); // an ideal plant
 //! }
-//! assert!((input.theta_hat[9] - 0.3).abs() < 1e-3);
+//! assert!((input.theta_hat[3] - 0.3).abs() < 1e-3);
 //! ```
 
 #![warn(missing_docs)]
@@ -48,12 +52,3 @@ pub use controller::{
 };
 pub use error::CtrlError;
 pub use motion::{MotionEstimator, TorqueAverager};
-
-/// Joints of the robot: left arm 1-6, right arm 1-6, torso 1-2, head 1-2 (spec section 1).
-pub const N_JOINTS: usize = 16;
-/// Learned arm joints (indices 0..12).
-pub const N_LEARNED: usize = 12;
-/// Torso and head joints held at constant references (indices 12..16).
-pub const N_HELD: usize = N_JOINTS - N_LEARNED;
-/// Index of the right elbow (right arm joint 4), the joint of the paper's Fig. 7.
-pub const RIGHT_ELBOW: usize = 9;

@@ -3,12 +3,12 @@
 //!
 //! Run with `--nocapture` to see the measured numbers quoted in docs/hybrid-ctrl.md.
 
-use hybrid_ctrl::{
-    Controller, ControllerConfig, JointMode, RobotMode, TickInput, TorqueAverager, N_JOINTS,
-    N_LEARNED, RIGHT_ELBOW,
-};
+mod common;
+
+use common::{N_JOINTS, N_LEARNED, RIGHT_ELBOW};
+use hybrid_ctrl::{Controller, JointMode, RobotMode, TickInput, TorqueAverager};
 use torobo_model::nalgebra::Vector3;
-use torobo_model::{ExtForce, FrameId, Model, Plant, PlantConfig};
+use torobo_model::{ExtForce, FrameId, Model, Plant, PlantConfig, RobotDescription};
 
 /// Arms lowered (shoulder flexion 1.2 rad) with the elbows bent (0.8 rad); torso/head at 0.
 fn posture() -> [f64; N_JOINTS] {
@@ -38,24 +38,23 @@ struct Rig {
 impl Rig {
     fn new(seed: u64) -> Rig {
         let model = Model::torobo();
-        let lo: [f64; N_JOINTS] = model.q_min().try_into().unwrap();
-        let hi: [f64; N_JOINTS] = model.q_max().try_into().unwrap();
+        let (lo, hi) = (model.q_min().to_vec(), model.q_max().to_vec());
         let wrist = model.frame("right_arm/flange").unwrap();
         let cfg = PlantConfig {
             seed,
-            ..PlantConfig::default()
+            ..RobotDescription::torobo().plant().clone()
         };
         let mut plant = Plant::new(model, cfg).unwrap();
         plant.reset(&posture()).unwrap();
-        let mut ctrl = Controller::new(ControllerConfig::default(), lo, hi).unwrap();
+        let mut ctrl = Controller::new(common::torobo_cfg(), &lo, &hi, &common::learned()).unwrap();
         ctrl.reset(Some(&posture())).unwrap();
         Rig {
             plant,
             ctrl,
-            avg: TorqueAverager::new(),
+            avg: TorqueAverager::new(N_JOINTS),
             v_prev: [0.0; N_JOINTS],
             a: [0.0; N_JOINTS],
-            input: TickInput::default(),
+            input: common::input(),
             wrist,
             wrench: Vec::with_capacity(1),
             theta: posture(),
@@ -91,8 +90,8 @@ impl Rig {
             self.avg.add(&self.tau, tau_act);
         }
         self.theta.copy_from_slice(self.plant.sensed().0);
-        self.input.theta_hat = self.theta;
-        self.input.theta_net = *theta_net;
+        self.input.theta_hat.copy_from_slice(&self.theta);
+        self.input.theta_net.copy_from_slice(theta_net);
         self.avg
             .take_into(&mut self.input.tau_hat, &mut self.input.tau_act);
         if let Some(j) = self.dropout {
@@ -216,8 +215,8 @@ struct PushRun {
     t_off: usize,
     /// Measured angles, modes and estimates per period.
     theta: Vec<[f64; N_JOINTS]>,
-    mode: Vec<[JointMode; N_JOINTS]>,
-    tau_ext: Vec<[f64; N_JOINTS]>,
+    mode: Vec<Vec<JointMode>>,
+    tau_ext: Vec<Vec<f64>>,
     /// J^T F applied at the wrist, per period (at the posture where the period started).
     tau_applied: Vec<[f64; N_JOINTS]>,
     /// J^T F of the full push at its onset posture.
@@ -279,8 +278,8 @@ fn push_scenario(seed: u64, elbow_torque: f64, push_s: f64, after_s: f64) -> Pus
         let out = rig.ctrl.output();
         assert!(!out.any_fault);
         run.theta.push(rig.theta);
-        run.mode.push(out.mode);
-        run.tau_ext.push(out.tau_ext_hat);
+        run.mode.push(out.mode.clone());
+        run.tau_ext.push(out.tau_ext_hat.clone());
     }
     run
 }
@@ -288,7 +287,7 @@ fn push_scenario(seed: u64, elbow_torque: f64, push_s: f64, after_s: f64) -> Pus
 #[test]
 fn a_steady_wrist_push_yields_the_pushed_joints_only() {
     let run = push_scenario(2, 1.0, 1.0, 0.0);
-    let cfg = ControllerConfig::default();
+    let cfg = common::torobo_cfg();
     eprintln!("(b) J^T F of the push (N m): {:.3?}", &run.tau_push[6..12]);
     let last = run.theta[run.t_off - 1];
     let moved: Vec<f64> = (0..N_LEARNED).map(|j| last[j] - run.net[j]).collect();

@@ -1,6 +1,8 @@
 //! `Controller::tick` does not allocate (counting global allocator).
 
-use hybrid_ctrl::{Controller, ControllerConfig, RobotMode, TickInput};
+mod common;
+
+use hybrid_ctrl::RobotMode;
 use test_support::{count_allocs, CountingAlloc};
 
 #[global_allocator]
@@ -8,9 +10,8 @@ static GLOBAL: CountingAlloc = CountingAlloc;
 
 #[test]
 fn tick_does_not_allocate() {
-    let (lo, hi) = torobo_model::joints::limits_rad();
-    let mut ctrl = Controller::new(ControllerConfig::default(), lo, hi).unwrap();
-    let mut input = TickInput::default();
+    let mut ctrl = common::controller(common::torobo_cfg());
+    let mut input = common::input();
     let ((), n) = count_allocs(|| {
         for k in 0..500 {
             let s = (k as f64 * 0.05).sin();

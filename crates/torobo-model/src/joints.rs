@@ -1,74 +1,45 @@
-//! The robot's joint facts in one place (spec section 1): how many joints, which of them the
-//! network learns, and NRL's limit table. Names and order are the bundled URDF's
-//! ([`Model::torobo`]); the URDF's limits are this table rounded to 6 decimals of a radian
-//! (checked below), and the softmax code uses the table itself, as NRL does.
+//! The Torobo's joint facts (spec section 1), for the code that is about the Torobo (its tests,
+//! the paper's figures): they are its description's ([`RobotDescription::torobo`],
+//! `robots/torobo/torobo.toml`), checked below. Code that works for any robot takes a
+//! [`RobotDescription`] instead.
 
 use hri_common::JointSpec;
 
-use crate::Model;
+use crate::RobotDescription;
 
-/// Joints of the robot: left arm 1-6, right arm 1-6, torso 1-2 and head 1-2
+/// The Torobo's joints: left arm 1-6, right arm 1-6, torso 1-2 and head 1-2
 /// (`torso_head/joint_1..4`).
 pub const N_JOINTS: usize = 16;
-/// The arm joints the network learns (indices `0..N_LEARNED`).
+/// The Torobo's learned arm joints (indices `0..N_LEARNED`).
 pub const N_LEARNED: usize = 12;
+/// The Torobo's right elbow (right arm joint 4), the joint of the paper's Fig. 7.
+pub const RIGHT_ELBOW: usize = 9;
 
-/// NRL's limits in degrees, `(lower, upper)`, in model order: the two arms share their table,
-/// then torso 1-2 and head 1-2.
-pub const LIMITS_DEG: [(f64, f64); N_JOINTS] = [
-    (-65.0, 245.0),
-    (-40.0, 100.0),
-    (-155.0, 155.0),
-    (-45.0, 110.0),
-    (-155.0, 155.0),
-    (-100.0, 100.0),
-    (-65.0, 245.0),
-    (-40.0, 100.0),
-    (-155.0, 155.0),
-    (-45.0, 110.0),
-    (-155.0, 155.0),
-    (-100.0, 100.0),
-    (-75.0, 75.0),
-    (-20.0, 50.0),
-    (-85.0, 85.0),
-    (-40.0, 40.0),
-];
-
-/// [`LIMITS_DEG`] in radians, as `(lower, upper)` arrays.
+/// The Torobo's limits for the softmax code (NRL's table), rad, as `(lower, upper)` arrays.
 pub fn limits_rad() -> ([f64; N_JOINTS], [f64; N_JOINTS]) {
-    let mut lo = [0.0; N_JOINTS];
-    let mut hi = [0.0; N_JOINTS];
-    for (j, &(l, h)) in LIMITS_DEG.iter().enumerate() {
-        lo[j] = l.to_radians();
-        hi[j] = h.to_radians();
-    }
-    (lo, hi)
+    let desc = RobotDescription::torobo();
+    let (lo, hi) = desc.code_limits();
+    (
+        std::array::from_fn(|j| lo[j]),
+        std::array::from_fn(|j| hi[j]),
+    )
 }
 
-/// The 16 joint names in model order.
+/// The Torobo's joint names in model order.
 pub fn joint_names() -> Vec<String> {
-    Model::torobo().joint_names().to_vec()
+    RobotDescription::torobo().model().joint_names().to_vec()
 }
 
-/// The network's 12 learned joints (left arm 1-6, right arm 1-6) with NRL's limits in radians:
-/// the joints of the paper's softmax code.
+/// The Torobo's learned joints (left arm 1-6, right arm 1-6) with NRL's limits in radians: the
+/// joints of the paper's softmax code.
 pub fn learned_joints() -> Vec<JointSpec> {
-    let (lo, hi) = limits_rad();
-    joint_names()
-        .into_iter()
-        .take(N_LEARNED)
-        .enumerate()
-        .map(|(j, name)| JointSpec {
-            name,
-            min: lo[j],
-            max: hi[j],
-        })
-        .collect()
+    RobotDescription::torobo().learned_joints()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Model;
 
     #[test]
     fn names_follow_the_spec_order() {
@@ -84,16 +55,42 @@ mod tests {
         }
         let learned = learned_joints();
         assert_eq!(learned.len(), N_LEARNED);
-        assert_eq!(learned[9].name, "right_arm/joint_4");
+        assert_eq!(learned[RIGHT_ELBOW].name, "right_arm/joint_4");
         assert_eq!(learned[6].max, 245f64.to_radians());
+        let desc = RobotDescription::torobo();
+        assert_eq!(desc.learned_indices(), (0..N_LEARNED).collect::<Vec<_>>());
+        assert_eq!(desc.held(), (N_LEARNED..N_JOINTS).collect::<Vec<_>>());
     }
 
-    /// The URDF's limits are the table's, to the URDF's 6 decimals.
+    /// NRL's limit table (degrees), as spec section 1 gives it.
+    const NRL_DEG: [(f64, f64); N_JOINTS] = [
+        (-65.0, 245.0),
+        (-40.0, 100.0),
+        (-155.0, 155.0),
+        (-45.0, 110.0),
+        (-155.0, 155.0),
+        (-100.0, 100.0),
+        (-65.0, 245.0),
+        (-40.0, 100.0),
+        (-155.0, 155.0),
+        (-45.0, 110.0),
+        (-155.0, 155.0),
+        (-100.0, 100.0),
+        (-75.0, 75.0),
+        (-20.0, 50.0),
+        (-85.0, 85.0),
+        (-40.0, 40.0),
+    ];
+
+    /// The description's limits are NRL's table exactly; the URDF's are the table to the URDF's
+    /// 6 decimals.
     #[test]
-    fn urdf_limits_match_the_table() {
+    fn limits_are_nrl_table_and_urdf_matches_it() {
         let m = Model::torobo();
         let (lo, hi) = limits_rad();
         for j in 0..N_JOINTS {
+            assert_eq!(lo[j], NRL_DEG[j].0.to_radians(), "joint {j} lower");
+            assert_eq!(hi[j], NRL_DEG[j].1.to_radians(), "joint {j} upper");
             assert!((m.q_min()[j] - lo[j]).abs() < 1e-6, "joint {j} lower");
             assert!((m.q_max()[j] - hi[j]).abs() < 1e-6, "joint {j} upper");
         }

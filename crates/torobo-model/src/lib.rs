@@ -1,10 +1,13 @@
-//! Simulated Torobo: URDF model, rigid-body dynamics and the 1 kHz plant (spec sections 1 and 6).
+//! The robot: URDF model, rigid-body dynamics, the 1 kHz plant (spec sections 1 and 6) and the
+//! robot's description (the simulated Torobo is one of them).
 //!
-//! Pinocchio-style: an immutable [`Model`] (from the bundled URDF, [`Model::torobo`]) and a
-//! reusable [`Data`] workspace; one module per algorithm ([`fk`], [`jacobian`], [`mod@rnea`],
-//! [`gravity`], [`mod@crba`], [`mod@aba`]); and the [`plant`] (physics, servo, planner, sensors).
-//! Vectors follow the spec's joint order: left arm 1-6, right arm 1-6, torso yaw, torso pitch,
-//! head pan, head tilt. See docs/torobo-model.md.
+//! Pinocchio-style: an immutable [`Model`] (from a URDF; the bundled Torobo's is
+//! [`Model::torobo`]) and a reusable [`Data`] workspace; one module per algorithm ([`fk`],
+//! [`jacobian`], [`mod@rnea`], [`gravity`], [`mod@crba`], [`mod@aba`]); the [`plant`] (physics,
+//! servo, planner, sensors); and the [`description`] of a robot (learned joints, hands, plant and
+//! controller values, [`RobotDescription`]). Vectors follow the model's q order (the Torobo's:
+//! left arm 1-6, right arm 1-6, torso yaw, torso pitch, head pan, head tilt). See
+//! docs/torobo-model.md and docs/robots.md.
 //!
 //! "spec section N" in these docs is section N of the repository's `docs/spec.md`.
 
@@ -14,6 +17,7 @@
 pub mod aba;
 pub mod crba;
 pub mod data;
+pub mod description;
 pub mod energy;
 pub mod error;
 pub mod fk;
@@ -28,6 +32,7 @@ pub mod spatial;
 pub use aba::aba;
 pub use crba::crba;
 pub use data::Data;
+pub use description::{DescriptionError, Hand, LearnedJoint, RobotDescription};
 pub use energy::{kinetic_energy, potential_energy};
 pub use error::{ModelError, PlantError};
 pub use fk::{forward_kinematics, frame_point_position, ExtForce};

@@ -16,9 +16,9 @@ use crate::error::ModelError;
 use crate::spatial::{Inertia, Se3, SignedPerm, M3, V3};
 
 /// The bundled Torobo URDF (spec section 1).
-pub const TOROBO_URDF: &str = include_str!("../robots/torobo.urdf");
+pub const TOROBO_URDF: &str = include_str!("../robots/torobo/torobo.urdf");
 /// The bundled armature sidecar of the Torobo URDF.
-pub const TOROBO_ARMATURE: &str = include_str!("../robots/torobo.armature.toml");
+pub const TOROBO_ARMATURE: &str = include_str!("../robots/torobo/torobo.armature.toml");
 
 /// Standard gravity used by the vendor's validation targets, m/s^2.
 pub const G0: f64 = 9.81;

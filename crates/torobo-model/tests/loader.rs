@@ -80,7 +80,7 @@ fn bundled_model_structure() {
 
 #[test]
 fn loads_from_file_with_sidecar_from_any_cwd() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/torobo.urdf");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/torobo/torobo.urdf");
     let m = Model::from_urdf_file(path).unwrap();
     assert_eq!(m.armature(), Model::torobo().armature());
 }

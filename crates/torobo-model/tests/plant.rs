@@ -3,6 +3,12 @@
 #![allow(clippy::needless_range_loop)]
 
 use torobo_model::plant::{Plant, PlantConfig};
+use torobo_model::RobotDescription;
+
+/// The Torobo's plant configuration (its description's).
+fn torobo_plant() -> PlantConfig {
+    RobotDescription::torobo().plant().clone()
+}
 use torobo_model::{ExtForce, Model, PlantError, V3};
 
 fn held_posture() -> Vec<f64> {
@@ -134,7 +140,7 @@ fn external_force_at_left_wrist_is_recovered() {
 fn sensed_torque_is_reaction_of_transmitted_torque_plus_noise() {
     let cfg = PlantConfig {
         seed: 7,
-        ..PlantConfig::default()
+        ..torobo_plant()
     };
     let mut plant = Plant::new(Model::torobo(), cfg).unwrap();
     let q0 = held_posture();
@@ -157,7 +163,7 @@ fn sensed_torque_is_reaction_of_transmitted_torque_plus_noise() {
         Model::torobo(),
         PlantConfig {
             seed: 3,
-            ..PlantConfig::default()
+            ..torobo_plant()
         },
     )
     .unwrap();
@@ -165,7 +171,7 @@ fn sensed_torque_is_reaction_of_transmitted_torque_plus_noise() {
         Model::torobo(),
         PlantConfig {
             seed: 3,
-            ..PlantConfig::default()
+            ..torobo_plant()
         },
     )
     .unwrap();
@@ -259,27 +265,28 @@ fn bad_inputs_are_errors() {
     assert_eq!(e.to_string(), "step wrench: unknown frame #9999");
     let cfg = PlantConfig {
         viscous: vec![0.1; 3],
-        ..PlantConfig::default()
+        ..torobo_plant()
     };
     match Plant::new(Model::torobo(), cfg) {
         Err(PlantError::Config(e)) => {
             assert_eq!(e.key, "viscous");
             assert_eq!(
                 e.to_string(),
-                "`viscous` = 3 values, the robot has 16 joints: must have one value per joint"
+                "`viscous` = 3 values, the robot `torobo` has 16 joints: must have one value per joint \
+                 (the robot's description gives them)"
             );
         }
         other => panic!("{:?}", other.err()),
     }
     let cfg = PlantConfig {
         dt: 0.0,
-        ..PlantConfig::default()
+        ..torobo_plant()
     };
     assert_eq!(
         Plant::new(Model::torobo(), cfg).err().unwrap().to_string(),
         "plant config: `dt` = 0: must be finite and > 0"
     );
-    let mut cfg = PlantConfig::default();
+    let mut cfg = torobo_plant();
     cfg.coulomb[5] = -0.1;
     assert_eq!(
         cfg.validate(16).unwrap_err(),
@@ -293,13 +300,17 @@ fn bad_inputs_are_errors() {
 
 #[test]
 fn config_round_trips_through_toml() {
-    let cfg = PlantConfig::default();
+    let cfg = torobo_plant();
     let text = toml::to_string(&cfg).unwrap();
     let back: PlantConfig = toml::from_str(&text).unwrap();
     assert_eq!(cfg, back);
     let partial: PlantConfig = toml::from_str("seed = 5\nservo_bandwidth_hz = 8.0\n").unwrap();
     assert_eq!(partial.seed, 5);
-    assert_eq!(partial.viscous, cfg.viscous);
+    assert!(
+        partial.viscous.is_empty(),
+        "the defaults carry no robot's per-joint values"
+    );
+    assert!(Plant::new(Model::torobo(), partial).is_err());
 }
 
 /// Random targets across the joint ranges (sent as a controller would: small steps every 10 ms)

@@ -20,8 +20,10 @@ pub use planner::Planner;
 pub use sensors::Sensors;
 pub use servo::Servo;
 
-/// Configuration of the plant. Every field has a documented default ([`PlantConfig::default`]);
-/// per-joint vectors are in q order (16 values for the Torobo).
+/// Configuration of the plant. Every scalar has a documented default ([`PlantConfig::default`]);
+/// the per-joint vectors (q order) are the robot's and come from its description
+/// ([`crate::RobotDescription::plant`]): the default has none, so that no robot silently takes
+/// another's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlantConfig {
@@ -49,15 +51,6 @@ pub struct PlantConfig {
     pub seed: u64,
 }
 
-/// Arm pattern repeated for both arms, then torso yaw, pitch, head pan, tilt.
-fn per_joint(arm: [f64; 6], torso: [f64; 4]) -> Vec<f64> {
-    let mut v = Vec::with_capacity(16);
-    v.extend_from_slice(&arm);
-    v.extend_from_slice(&arm);
-    v.extend_from_slice(&torso);
-    v
-}
-
 impl Default for PlantConfig {
     fn default() -> Self {
         PlantConfig {
@@ -65,10 +58,10 @@ impl Default for PlantConfig {
             controller_ticks: 10,
             servo_bandwidth_hz: 15.0,
             servo_damping: 1.0,
-            viscous: per_joint([0.5, 0.5, 0.2, 0.2, 0.05, 0.05], [1.0, 1.0, 0.05, 0.05]),
-            coulomb: per_joint([0.3, 0.3, 0.1, 0.1, 0.03, 0.03], [0.5, 0.5, 0.03, 0.03]),
+            viscous: Vec::new(),
+            coulomb: Vec::new(),
             coulomb_velocity: 0.05,
-            torque_noise_std: vec![0.05; 16],
+            torque_noise_std: Vec::new(),
             encoder_counts_per_rev: (1u64 << 19) as f64,
             model_perturbation: 0.03,
             seed: 0,
@@ -77,8 +70,17 @@ impl Default for PlantConfig {
 }
 
 impl PlantConfig {
-    /// Checks every value for a robot of `n` joints (the Torobo: 16); the error names the key.
+    /// Checks every value for a robot of `n` joints; the error names the key.
     pub fn validate(&self, n: usize) -> Result<(), PlantError> {
+        self.check(n, "the robot")
+    }
+
+    /// Checks every value for `model`; a per-joint length that does not fit names the robot.
+    pub fn validate_for(&self, model: &Model) -> Result<(), PlantError> {
+        self.check(model.nq(), &format!("the robot `{}`", model.name()))
+    }
+
+    fn check(&self, n: usize, robot: &str) -> Result<(), PlantError> {
         let bad = |key: String, value: String, why| Err(ConfigError::new(key, value, why).into());
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return bad("dt".into(), self.dt.to_string(), "must be finite and > 0");
@@ -94,8 +96,8 @@ impl PlantConfig {
             if v.len() != n {
                 return bad(
                     name.into(),
-                    format!("{} values, the robot has {n} joints", v.len()),
-                    "must have one value per joint",
+                    format!("{} values, {robot} has {n} joints", v.len()),
+                    "must have one value per joint (the robot's description gives them)",
                 );
             }
             if let Some(i) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
@@ -165,7 +167,7 @@ impl Plant {
     /// A plant of `model` at rest in the zero posture (clamped into the limits).
     pub fn new(model: Model, cfg: PlantConfig) -> Result<Plant, PlantError> {
         let n = model.nq();
-        cfg.validate(n)?;
+        cfg.validate_for(&model)?;
         let ctrl_model = model.perturbed(cfg.model_perturbation, cfg.seed ^ 0x005e_ed0f_c0de);
         let q0: Vec<f64> = (0..n)
             .map(|j| 0.0f64.clamp(model.q_min()[j], model.q_max()[j]))
@@ -192,10 +194,11 @@ impl Plant {
         Ok(plant)
     }
 
-    /// The Torobo with the default configuration.
+    /// The Torobo with its description's configuration.
     pub fn torobo() -> Plant {
-        Plant::new(Model::torobo(), PlantConfig::default())
-            .expect("the default plant configuration is valid")
+        let desc = crate::RobotDescription::torobo();
+        Plant::new(desc.model().clone(), desc.plant().clone())
+            .expect("the Torobo description's plant configuration is valid")
     }
 
     fn check(&self, what: &'static str, x: &[f64]) -> Result<(), PlantError> {
@@ -347,7 +350,7 @@ impl Plant {
     /// external torque with the sign of spec 5.1.
     ///
     /// # Panics
-    /// If a vector's length differs from 16 (`model().nq()`).
+    /// If a vector's length differs from the joint count (`model().nq()`).
     pub fn tau_act(&mut self, q: &[f64], v: &[f64], a: &[f64]) -> &[f64] {
         rnea(&self.ctrl_model, &mut self.ctrl_data, q, v, a, &[]);
         self.ctrl_data.tau.neg_mut();

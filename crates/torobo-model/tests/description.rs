@@ -1,0 +1,223 @@
+//! The robot description: the Torobo's values (unchanged from before it existed) and the
+//! loader's errors, each naming the file, the key and the joint.
+
+use torobo_model::{DescriptionError, Model, Plant, PlantConfig, RobotDescription};
+
+/// A minimal description of the Torobo's model, with `extra` appended.
+fn small(extra: &str) -> String {
+    format!(
+        "name = \"t\"\nurdf = \"torobo.urdf\"\nlearned = [\"left_arm/joint_1\", \"right_arm/joint_4\"]\n\
+         hands = [\"right_arm/flange\"]\n[plant]\nviscous = 0.1\ncoulomb = 0.2\ntorque_noise_std = 0.3\n{extra}"
+    )
+}
+
+fn load(text: &str) -> Result<RobotDescription, DescriptionError> {
+    RobotDescription::with_model(text, Model::torobo(), "t.toml")
+}
+
+#[test]
+fn torobo_plant_is_the_old_default() {
+    let d = RobotDescription::torobo();
+    assert_eq!(d.name(), "torobo");
+    let arm = |a: [f64; 6], t: [f64; 4]| [&a[..], &a[..], &t[..]].concat();
+    let want = PlantConfig {
+        viscous: arm([0.5, 0.5, 0.2, 0.2, 0.05, 0.05], [1.0, 1.0, 0.05, 0.05]),
+        coulomb: arm([0.3, 0.3, 0.1, 0.1, 0.03, 0.03], [0.5, 0.5, 0.03, 0.03]),
+        torque_noise_std: vec![0.05; 16],
+        ..PlantConfig::default()
+    };
+    assert_eq!(d.plant(), &want);
+    let hands: Vec<&str> = d.hands().iter().map(|h| h.name.as_str()).collect();
+    assert_eq!(hands, ["left_arm/flange", "right_arm/flange"]);
+    assert_eq!(
+        d.hands()[1].frame,
+        d.model().frame("right_arm/flange").unwrap()
+    );
+}
+
+#[test]
+fn torobo_controller_values_are_the_old_defaults() {
+    let d = RobotDescription::torobo();
+    let t = d.controller_table();
+    let list = |k: &str| -> Vec<f64> {
+        t[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_float().unwrap())
+            .collect()
+    };
+    let both = |a: [f64; 6]| [a, a].concat();
+    assert_eq!(list("tau_th"), both([1.2, 1.2, 0.5, 0.5, 0.15, 0.15]));
+    assert_eq!(
+        list("tau_th_teach"),
+        both([0.6, 0.6, 0.25, 0.25, 0.08, 0.08])
+    );
+    assert_eq!(
+        list("eta_p"),
+        both([0.0025, 0.0025, 0.006, 0.006, 0.02, 0.02])
+    );
+    assert_eq!(
+        list("eta_i"),
+        both([0.000125, 0.000125, 0.0003, 0.0003, 0.001, 0.001])
+    );
+    assert_eq!(t["held_reference"].as_float(), Some(0.0));
+    assert_eq!(t.len(), 5, "no other controller key: {t:?}");
+}
+
+#[test]
+fn the_file_loader_reads_the_urdf_beside_it() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/torobo/torobo.toml");
+    let d = RobotDescription::from_file(path).unwrap();
+    let b = RobotDescription::torobo();
+    assert_eq!(d.plant(), b.plant());
+    assert_eq!(d.controller_table(), b.controller_table());
+    assert_eq!(d.learned(), b.learned());
+    assert_eq!(
+        d.model().armature(),
+        b.model().armature(),
+        "the armature sidecar is read"
+    );
+    let e = RobotDescription::from_file("/nonexistent/r.toml").unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/r.toml"), "{e}");
+}
+
+#[test]
+fn learned_order_and_limits_follow_the_file() {
+    let d = load(&small(
+        "[joints.\"right_arm/joint_4\"]\nlimits_deg = [-10, 20]\ntau_th = 2.0\n\
+         [joints.\"left_arm/joint_1\"]\ntau_th = 1.0\n[joints.\"torso_head/joint_2\"]\nheld_reference = 0.1\n\
+         [controller]\nheld_reference = 0.0\n",
+    ))
+    .unwrap();
+    assert_eq!(d.learned_indices(), [0, 9]);
+    assert_eq!(d.held().len(), 14);
+    let j = &d.learned()[1].spec;
+    assert_eq!((j.min, j.max), (-10f64.to_radians(), 20f64.to_radians()));
+    assert_eq!(
+        d.learned()[0].spec.min,
+        d.model().q_min()[0],
+        "the URDF's limits by default"
+    );
+    let t = d.controller_table();
+    assert_eq!(
+        t["tau_th"],
+        toml::Value::Array(vec![1.0.into(), 2.0.into()])
+    );
+    let held: Vec<f64> = t["held_reference"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_float().unwrap())
+        .collect();
+    assert_eq!(held.len(), 14);
+    let k = d.held().iter().position(|&j| j == 13).unwrap();
+    assert_eq!(held[k], 0.1, "torso_head/joint_2's own value");
+    assert_eq!(
+        held.iter().filter(|&&x| x == 0.0).count(),
+        13,
+        "the others: controller.held_reference"
+    );
+    assert_eq!(d.plant().viscous, vec![0.1; 16]);
+    let mut q = vec![0.0; 16];
+    d.scatter_learned(&[0.5, 0.7], &mut q);
+    assert_eq!((q[0], q[9]), (0.5, 0.7));
+    let mut back = [0.0; 2];
+    d.gather_learned(&q, &mut back);
+    assert_eq!(back, [0.5, 0.7]);
+}
+
+/// The error's text names the file, the key and (when there is one) the joint.
+fn err(text: &str, key: &str, joint: Option<&str>) {
+    let e = load(text).unwrap_err();
+    let s = e.to_string();
+    assert!(s.contains("t.toml") && s.contains(key), "{key}: {s}");
+    if let Some(j) = joint {
+        assert!(s.contains(&format!("(joint {j})")), "{j}: {s}");
+    }
+}
+
+#[test]
+fn errors_name_the_file_the_key_and_the_joint() {
+    let s = small("");
+    err(
+        &s.replace("right_arm/joint_4\"]", "right_arm/joint_9\"]"),
+        "`learned[1]`",
+        Some("right_arm/joint_9"),
+    );
+    err(
+        &s.replace("right_arm/joint_4\"]", "left_arm/joint_1\"]"),
+        "`learned[1]`",
+        Some("left_arm/joint_1"),
+    );
+    err(
+        &s.replace("[\"right_arm/flange\"]", "[\"right_arm/hand\"]"),
+        "`hands[0]`",
+        None,
+    );
+    err(
+        &s.replace("viscous = 0.1\n", ""),
+        "`joints.\"left_arm/joint_1\".viscous`",
+        Some("left_arm/joint_1"),
+    );
+    err(
+        &small("[joints.\"left_arm/joint_9\"]\nviscous = 1\n"),
+        "joints.\"left_arm/joint_9\"",
+        Some("left_arm/joint_9"),
+    );
+    err(
+        &small("[joints.\"left_arm/joint_2\"]\nviscous = \"x\"\n"),
+        "joints.\"left_arm/joint_2\".viscous",
+        Some("left_arm/joint_2"),
+    );
+    err(
+        &small("[joints.\"left_arm/joint_2\"]\nviscous = -1\n"),
+        "viscous[1]",
+        None,
+    );
+    err(
+        &small("[joints.\"left_arm/joint_1\"]\nlimits_deg = [10, -10]\n"),
+        "limits_deg",
+        Some("left_arm/joint_1"),
+    );
+    err(
+        &small("[joints.\"left_arm/joint_1\"]\nlimits_deg = [10]\n"),
+        "limits_deg",
+        Some("left_arm/joint_1"),
+    );
+    err(
+        &small("[joints.\"left_arm/joint_1\"]\nheld_reference = 0.1\n"),
+        "held_reference",
+        Some("left_arm/joint_1"),
+    );
+    err(
+        &small("[joints.\"torso_head/joint_1\"]\ntau_th = 0.1\n"),
+        "tau_th",
+        Some("torso_head/joint_1"),
+    );
+    err(
+        &small("[joints.\"left_arm/joint_1\"]\ntau_th = 0.1\n"),
+        "joints.\"right_arm/joint_4\".tau_th",
+        Some("right_arm/joint_4"),
+    );
+    err(&small("colour = 1\n"), "colour", None);
+    err(&small("[plant]\nservo_damping = 1\n"), "plant", None);
+}
+
+#[test]
+fn a_plant_config_of_another_robot_is_an_error_naming_the_robot() {
+    let model = Model::torobo();
+    let e = Plant::new(model.clone(), PlantConfig::default()).unwrap_err();
+    let s = e.to_string();
+    assert!(
+        s.contains("`viscous`") && s.contains(&format!("`{}`", model.name())),
+        "{s}"
+    );
+    let short = PlantConfig {
+        viscous: vec![0.1; 7],
+        coulomb: vec![0.1; 7],
+        torque_noise_std: vec![0.1; 7],
+        ..PlantConfig::default()
+    };
+    let s = Plant::new(model, short).unwrap_err().to_string();
+    assert!(s.contains("7 values") && s.contains("has 16 joints"), "{s}");
+}
