@@ -3,9 +3,8 @@
 
 use std::path::PathBuf;
 
-use hybrid_ctrl::{
-    Controller, ControllerConfig, JointMode, RobotMode, TickInput, N_JOINTS, N_LEARNED,
-};
+use hybrid_ctrl::{Controller, JointMode, RobotMode, TickInput};
+use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -262,14 +261,19 @@ impl PyController {
         limits_lo: Option<&Bound<'_, PyAny>>,
         limits_hi: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let torobo = experiment::sim::control_loop::torobo_controller();
         let cfg = match config {
-            None => ControllerConfig::default(),
+            None => torobo,
             Some(c) if is_path(c)? => {
                 let p: PathBuf = c.extract()?;
                 check_readable(&p)?;
-                ControllerConfig::from_toml_file(&p).map_err(|e| value_err(e.to_string()))?
+                torobo
+                    .with_toml_file(&p)
+                    .map_err(|e| value_err(e.to_string()))?
             }
-            Some(c) => from_py(c, "controller config")?,
+            Some(c) => torobo
+                .with_table(from_py(c, "controller config")?, "controller config")
+                .map_err(|e| value_err(e.to_string()))?,
         };
         let (mut lo, mut hi) = torobo_model::joints::limits_rad();
         if let Some(l) = limits_lo {
@@ -278,10 +282,12 @@ impl PyController {
         if let Some(h) = limits_hi {
             hi.copy_from_slice(&vec_f64(h, "limits_hi", Some(N_JOINTS))?);
         }
-        let inner = Controller::new(cfg, lo, hi).map_err(|e| value_err(e.to_string()))?;
+        let learned: Vec<usize> = (0..N_LEARNED).collect();
+        let inner =
+            Controller::new(cfg, &lo, &hi, &learned).map_err(|e| value_err(e.to_string()))?;
         Ok(Self {
             inner,
-            input: TickInput::default(),
+            input: TickInput::new(N_LEARNED, N_JOINTS),
         })
     }
 
@@ -339,7 +345,7 @@ impl PyController {
             None => None,
         };
         self.inner
-            .reset(p.as_ref())
+            .reset(p.as_ref().map(|a| &a[..]))
             .map_err(|e| value_err(e.to_string()))
     }
 

@@ -94,7 +94,7 @@ def test_robot_errors(robot, tmp_path):
 
 
 def test_from_urdf_equals_the_bundled_model():
-    urdf = ROOT / "crates" / "torobo-model" / "robots" / "torobo.urdf"
+    urdf = ROOT / "crates" / "torobo-model" / "robots" / "torobo" / "torobo.urdf"
     if not urdf.exists():
         pytest.skip(f"{urdf} not in this checkout")
     r = ph.Robot.from_urdf(urdf)

@@ -131,6 +131,9 @@ pub enum Error {
     /// The robot model failed.
     #[error(transparent)]
     Model(Box<torobo_model::ModelError>),
+    /// A robot description did not load.
+    #[error(transparent)]
+    Robot(Box<torobo_model::DescriptionError>),
     /// The plant failed.
     #[error(transparent)]
     Plant(Box<torobo_model::PlantError>),
@@ -307,6 +310,12 @@ impl From<crate::io::memory::MemoryError> for Error {
 impl From<torobo_model::PlantError> for Error {
     fn from(e: torobo_model::PlantError) -> Self {
         Error::Plant(Box::new(e))
+    }
+}
+
+impl From<torobo_model::DescriptionError> for Error {
+    fn from(e: torobo_model::DescriptionError) -> Self {
+        Error::Robot(Box::new(e))
     }
 }
 

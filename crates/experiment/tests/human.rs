@@ -1,12 +1,13 @@
 //! The simulated human of spec section 8 (`experiment::sim::human`).
 
 use experiment::data::dataset::Dataset;
-use experiment::sim::human::{Human, HumanConfig, HumanError, N_ARM};
+use experiment::sim::human::{Human, HumanConfig, HumanError};
 use experiment::studies::human_probe::{probe, ProbeSpec};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use test_support::{count_allocs, CountingAlloc};
-use torobo_model::{ExtForce, Model, Plant, PlantConfig};
+use torobo_model::joints::N_LEARNED as N_ARM;
+use torobo_model::{ExtForce, Plant, RobotDescription};
 
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
@@ -54,12 +55,12 @@ fn default_config_is_valid_and_round_trips() {
 #[test]
 fn force_never_exceeds_max_force() {
     // Tremor is added before the clip, so the bound is max_force itself.
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("B");
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
-    let lo = model.q_min().to_vec();
-    let hi = model.q_max().to_vec();
+    let mut plant = Plant::torobo();
+    let lo = model.model().q_min().to_vec();
+    let hi = model.model().q_max().to_vec();
     let mut w: Vec<ExtForce> = Vec::with_capacity(4);
     let mut largest: f64 = 0.0;
     for case in 0..40 {
@@ -110,9 +111,9 @@ fn force_never_exceeds_max_force() {
 
 #[test]
 fn resting_on_the_wanted_posture_costs_nothing() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("A");
-    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+    let mut plant = Plant::torobo();
     let mut w = Vec::with_capacity(4);
     for k in [0usize, 30, 61] {
         let mut h = Human::new(&quiet(), &model, &target, 2, 1).unwrap();
@@ -127,17 +128,17 @@ fn resting_on_the_wanted_posture_costs_nothing() {
 
 #[test]
 fn dead_band_relaxes_when_the_robot_moves_as_predicted() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("C");
     // The plant rests far from the primitive: the spring alone would push hard.
-    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+    let mut plant = Plant::torobo();
     let mut w = Vec::with_capacity(4);
     let run = |h: &mut Human, plant: &mut Plant, w: &mut Vec<ExtForce>, ticks: usize| {
         let mut last = [0.0; 2];
         for _ in 0..ticks {
             w.clear();
             h.act(plant, w);
-            last = h.last_force();
+            last.copy_from_slice(h.last_force());
         }
         last
     };
@@ -165,9 +166,9 @@ fn dead_band_relaxes_when_the_robot_moves_as_predicted() {
 
 #[test]
 fn dead_band_ramps_smoothly() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("C");
-    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+    let mut plant = Plant::torobo();
     let mut w = Vec::with_capacity(4);
     let mut h = Human::new(&quiet(), &model, &target, 1, 3).unwrap();
     h.observe(row(&target, 10));
@@ -191,7 +192,7 @@ fn dead_band_ramps_smoothly() {
 
 #[test]
 fn phase_locks_to_the_posture_plus_lead() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     for label in ["A", "B", "C"] {
         let target = primitive(label);
         for trial in 1..=3 {
@@ -233,9 +234,9 @@ fn phase_locks_to_the_posture_plus_lead() {
 
 #[test]
 fn observe_and_act_do_not_allocate() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("C");
-    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+    let mut plant = Plant::torobo();
     plant.reset(&full(row(&target, 3))).unwrap();
     let mut h = Human::new(&HumanConfig::default(), &model, &target, 2, 8).unwrap();
     let mut w = Vec::with_capacity(4);
@@ -257,9 +258,9 @@ fn observe_and_act_do_not_allocate() {
 
 #[test]
 fn phase_advances_at_the_tempo_between_observations() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("A");
-    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+    let mut plant = Plant::torobo();
     let mut w = Vec::with_capacity(4);
     let mut h = Human::new(&quiet(), &model, &target, 1, 0).unwrap();
     h.observe(row(&target, 20));
@@ -279,11 +280,11 @@ fn phase_advances_at_the_tempo_between_observations() {
 
 #[test]
 fn same_seed_same_forces_other_seed_other_tremor() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("A");
     let cfg = HumanConfig::default();
     let trace = |seed: u64| {
-        let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+        let mut plant = Plant::torobo();
         plant.reset(&full(row(&target, 0))).unwrap();
         let mut h = Human::new(&cfg, &model, &target, 2, seed).unwrap();
         let mut w = Vec::with_capacity(4);
@@ -312,7 +313,7 @@ fn same_seed_same_forces_other_seed_other_tremor() {
 
 #[test]
 fn tremor_has_the_configured_size() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("A");
     let cfg = HumanConfig {
         grip_ramp_s: 0.0,
@@ -320,7 +321,7 @@ fn tremor_has_the_configured_size() {
     };
     // Before the first observation the human only holds: the force is the tremor alone.
     let mut h = Human::new(&cfg, &model, &target, 1, 9).unwrap();
-    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+    let mut plant = Plant::torobo();
     let mut w = Vec::with_capacity(4);
     let (mut s2, mut n) = (0.0, 0.0);
     for _ in 0..20_000 {
@@ -340,14 +341,14 @@ fn tremor_has_the_configured_size() {
 
 #[test]
 fn grip_ramps_from_zero() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("A");
     let cfg = HumanConfig {
         tremor_sd: 0.0,
         ..HumanConfig::default()
     };
     let mut h = Human::new(&cfg, &model, &target, 3, 0).unwrap();
-    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+    let mut plant = Plant::torobo();
     plant.reset(&full(row(&target, 0))).unwrap();
     h.observe(row(&target, 0));
     let mut w = Vec::with_capacity(4);
@@ -368,14 +369,14 @@ fn grip_ramps_from_zero() {
 
 #[test]
 fn later_trials_lead_and_push_more() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("B");
     let cfg = HumanConfig {
         max_force: 100.0,
         max_torque: 100.0,
         ..quiet()
     };
-    let mut plant = Plant::new(Model::torobo(), PlantConfig::default()).unwrap();
+    let mut plant = Plant::torobo();
     let mut w = Vec::with_capacity(4);
     let mut per_trial = Vec::new();
     for trial in 1..=3 {
@@ -401,7 +402,7 @@ fn later_trials_lead_and_push_more() {
 
 #[test]
 fn bad_input_is_rejected_with_names() {
-    let model = Model::torobo();
+    let model = RobotDescription::torobo();
     let target = primitive("A");
     let bad = HumanConfig {
         stiffness: -1.0,

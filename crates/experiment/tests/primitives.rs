@@ -252,7 +252,7 @@ fn write_and_load_round_trip_is_exact() {
 }
 
 /// Flange position of one arm (torso frame at q_torso = 0, origin on the torso pitch axis), from
-/// the chain of crates/torobo-model/robots/torobo.urdf: all joint frames parallel at q = 0, left
+/// the chain of crates/torobo-model/robots/torobo/torobo.urdf: all joint frames parallel at q = 0, left
 /// arm axes -y, -x, -y, -x, -y, -x; the right arm is the mirror image through the x-z plane.
 fn flange(q: &[f64], right: bool) -> nalgebra::Vector3<f64> {
     use nalgebra::{Rotation3, Unit, Vector3};

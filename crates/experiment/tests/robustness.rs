@@ -368,7 +368,8 @@ fn a_bad_plant_table_in_the_protocol_config_names_the_file() {
     for (text, key) in [
         (
             "[plant]\nviscous = [0.1, 0.2]\n",
-            "`plant.viscous` = 2 values, the robot has 16 joints: must have one value per joint",
+            "`plant.viscous` = 2 values, the robot `torobo` has 16 joints: must have one value per \
+             joint (the robot's description gives them)",
         ),
         (
             "[plant]\nservo_damping = -1.0\n",
@@ -385,7 +386,12 @@ fn a_bad_plant_table_in_the_protocol_config_names_the_file() {
             .to_string();
         assert!(e.starts_with(&format!("{}: {key}", p.display())), "{e}");
         assert!(!e.contains("control demo"), "{e}");
-    }
+    }    // A partial table keeps the robot's values for the keys it omits.
+    fs::write(&p, "[plant]\nseed = 3\n[controller]\ndelta = 0.01\n").unwrap();
+    let c = experiment::studies::protocol::ProtocolConfig::from_toml_file(&p).unwrap();
+    let d = experiment::studies::protocol::ProtocolConfig::default();
+    assert_eq!((c.plant.seed, &c.plant.viscous), (3, &d.plant.viscous));
+    assert_eq!((&c.controller.delta, &c.controller.tau_th), (&vec![0.01], &d.controller.tau_th));
 }
 
 #[test]

@@ -87,8 +87,8 @@ fn the_robot_follows_the_demonstrator_and_a_limp_one_fails() {
     let d = &mut limp.demonstrator;
     d.stiffness = 1e-9;
     d.damping = 0.0;
-    d.joint_stiffness = [0.0; 6];
-    d.joint_damping = [0.0; 6];
+    d.joint_stiffness = vec![0.0; 6];
+    d.joint_damping = vec![0.0; 6];
     d.rot_stiffness = 0.0;
     d.rot_damping = 0.0;
     d.tremor_sd = 0.0;

@@ -32,10 +32,8 @@ use std::time::Instant;
 
 use hri_common::ConfigError;
 use hybrid_ctrl::laws::safe_target;
-use hybrid_ctrl::{
-    Controller, ControllerConfig, CtrlError, JointMode, TickInput, TorqueAverager, N_JOINTS,
-    N_LEARNED,
-};
+use hybrid_ctrl::{Controller, ControllerConfig, CtrlError, JointMode, TickInput, TorqueAverager};
+use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use serde::{Deserialize, Serialize};
 use torobo_model::{rnea, Data, Model, Plant, PlantConfig, PlantError};
 
@@ -114,7 +112,7 @@ impl Default for ControllerNodeConfig {
         Self {
             domain_id: 0,
             use_sim_time: false,
-            controller: ControllerConfig::default(),
+            controller: experiment::sim::control_loop::torobo_controller(),
             plant_model: None,
             stale_timeout_s: 0.05,
             theta_net_timeout_s: 1.0,
@@ -292,7 +290,8 @@ impl ControllerCore {
                 .controller_model()
                 .clone(),
         };
-        let ctrl = Controller::new(cfg.controller.clone(), lo, hi)
+        let learned: Vec<usize> = (0..N_LEARNED).collect();
+        let ctrl = Controller::new(cfg.controller.clone(), &lo, &hi, &learned)
             .map_err(|e| Ros2Error::component("controller", e))?;
         let period_ns = secs_to_ns(1.0 / cfg.controller.tick_rate_hz);
         let data = Data::new(&model);
@@ -302,8 +301,8 @@ impl ControllerCore {
             model,
             map: JointMap::new(torobo_joint_names()),
             arm_map: JointMap::new(arm_joint_names()),
-            input: TickInput::default(),
-            avg: TorqueAverager::new(),
+            input: TickInput::new(N_LEARNED, N_JOINTS),
+            avg: TorqueAverager::new(N_JOINTS),
             prev: None,
             t0_ns: None,
             next_tick_ns: 0,
@@ -416,7 +415,7 @@ impl ControllerCore {
                 if gap as f64 * 1e-9 > self.cfg.stale_timeout_s {
                     // Samples resume after a gap: restart the motion estimate and realign the
                     // period grid; nothing is averaged across the gap.
-                    self.avg = TorqueAverager::new();
+                    self.avg = TorqueAverager::new(N_JOINTS);
                     let k = (s.stamp_ns - t0 + self.period_ns - 1) / self.period_ns;
                     self.next_tick_ns = t0 + k.max(1) * self.period_ns;
                     if self.next_tick_ns <= s.stamp_ns {
@@ -522,17 +521,19 @@ impl ControllerCore {
     pub fn tick(&mut self) -> PeriodOutput {
         let stamp = self.next_tick_ns;
         let p = self.prev.expect("tick after a sample");
-        self.input.theta_hat = p.q;
+        self.input.theta_hat.copy_from_slice(&p.q);
         self.avg
             .take_into(&mut self.input.tau_hat, &mut self.input.tau_act);
-        self.input.theta_net = self.arm_reference(stamp, &p.q);
-        let (lo, hi) = (*self.ctrl.limits().0, *self.ctrl.limits().1);
+        let reference = self.arm_reference(stamp, &p.q);
+        self.input.theta_net.copy_from_slice(&reference);
+        let lo: [f64; N_JOINTS] = std::array::from_fn(|j| self.ctrl.limits().0[j]);
+        let hi: [f64; N_JOINTS] = std::array::from_fn(|j| self.ctrl.limits().1[j]);
         let out = self.ctrl.tick(&self.input);
-        let mut cmd = out.theta_star;
-        let tau_ext_hat = out.tau_ext_hat;
+        let mut cmd: [f64; N_JOINTS] = std::array::from_fn(|j| out.theta_star[j]);
+        let tau_ext_hat: [f64; N_JOINTS] = std::array::from_fn(|j| out.tau_ext_hat[j]);
         for j in 0..N_JOINTS {
             let delta = if j < N_LEARNED {
-                self.cfg.controller.delta[j]
+                self.ctrl.config().delta[j]
             } else {
                 self.cfg.controller.held_delta
             };
@@ -858,7 +859,7 @@ mod tests {
         let e = err(&|c| {
             c.plant_model = Some(PlantConfig {
                 servo_damping: f64::NAN,
-                ..PlantConfig::default()
+                ..torobo_model::RobotDescription::torobo().plant().clone()
             })
         });
         assert_eq!(
@@ -927,7 +928,7 @@ mod tests {
             for j in 0..N_JOINTS {
                 assert!(cmd[j] >= lo[j] && cmd[j] <= hi[j]);
                 let delta = if j < N_LEARNED {
-                    c.cfg.controller.delta[j]
+                    c.ctrl.config().delta[j]
                 } else {
                     c.cfg.controller.held_delta
                 };

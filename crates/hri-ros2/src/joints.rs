@@ -2,7 +2,7 @@
 //! present once, arrays of matching length, values finite. A message that fails is an error
 //! naming the joint and the field; the nodes log it and act on nothing of it.
 
-use hybrid_ctrl::{N_JOINTS, N_LEARNED};
+use torobo_model::joints::{N_JOINTS, N_LEARNED};
 
 use crate::msg::JointState;
 

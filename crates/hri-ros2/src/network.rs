@@ -11,7 +11,7 @@
 //! `/joint_states` at 1 kHz that is the sample at exactly the step time, which the in-process
 //! trial reads too.
 
-use hybrid_ctrl::N_LEARNED;
+use torobo_model::joints::N_LEARNED;
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::{Regressor, RegressorConfig, StepOutput};
 use serde::{Deserialize, Serialize};

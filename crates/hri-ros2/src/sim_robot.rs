@@ -30,7 +30,7 @@
 use std::time::Instant;
 
 use experiment::sim::human::{Human, HumanConfig};
-use hybrid_ctrl::{N_JOINTS, N_LEARNED};
+use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use serde::{Deserialize, Serialize};
 use torobo_model::{ExtForce, Model, Plant, PlantConfig};
 
@@ -120,7 +120,7 @@ impl Default for SimRobotConfig {
     fn default() -> Self {
         Self {
             domain_id: 0,
-            plant: PlantConfig::default(),
+            plant: torobo_model::RobotDescription::torobo().plant().clone(),
             q0: Vec::new(),
             publish_every: 1,
             lockstep: false,
@@ -216,8 +216,14 @@ impl SimRobotNode {
             .map_err(|e| Ros2Error::component("plant", e))?;
         if let Some(h) = &cfg.human {
             // Built here to check the configuration; rebuilt when the human takes hold.
-            Human::new(&h.human, plant.model(), &h.target, h.trial, h.seed)
-                .map_err(|e| Ros2Error::component("human", e))?;
+            Human::new(
+                &h.human,
+                &torobo_model::RobotDescription::torobo(),
+                &h.target,
+                h.trial,
+                h.seed,
+            )
+            .map_err(|e| Ros2Error::component("human", e))?;
         }
         let mut node = RosNode::new(&cfg.node_name, cfg.domain_id)?;
         let t = &cfg.topics;
@@ -447,8 +453,14 @@ impl SimRobotNode {
                 if t >= start_ns && (t - start_ns) % obs_ns == 0 {
                     if self.human.is_none() {
                         self.human = Some(
-                            Human::new(&h.human, self.plant.model(), &h.target, h.trial, h.seed)
-                                .map_err(|e| Ros2Error::component("human", e))?,
+                            Human::new(
+                                &h.human,
+                                &torobo_model::RobotDescription::torobo(),
+                                &h.target,
+                                h.trial,
+                                h.seed,
+                            )
+                            .map_err(|e| Ros2Error::component("human", e))?,
                         );
                     }
                     let mut arm = [0.0; N_LEARNED];

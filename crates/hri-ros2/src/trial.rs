@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use experiment::observer::Observer;
 use experiment::studies::protocol::{ProtocolConfig, Trial, TrialKind, TrialSpec, NETWORK_HZ};
-use hybrid_ctrl::{N_JOINTS, N_LEARNED};
+use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::RegressorConfig;
 use torobo_model::PlantConfig;

@@ -264,8 +264,9 @@ mod tests {
         c.encode(&p, &mut y, &mut st).unwrap();
         assert_eq!(st.clamped, 2);
         let mut y2 = vec![0.0f64; 286];
-        p[0] = torobo_model::joints::LIMITS_DEG[0].1.to_radians();
-        p[7] = torobo_model::joints::LIMITS_DEG[1].0.to_radians();
+        let joints = torobo_model::learned_joints();
+        p[0] = joints[0].max;
+        p[7] = joints[7].min;
         c.encode(&p, &mut y2, &mut st).unwrap();
         assert_eq!(y, y2);
     }

@@ -154,6 +154,10 @@ fn errors_name_the_file_the_key_and_the_joint() {
         "`hands[0]`",
         None,
     );
+    let unmoved = s
+        .replace("\"left_arm/joint_1\", ", "")
+        .replace("[\"right_arm/flange\"]", "[\"left_arm/flange\"]");
+    err(&unmoved, "not moved by any learned joint", None);
     err(
         &s.replace("viscous = 0.1\n", ""),
         "`joints.\"left_arm/joint_1\".viscous`",

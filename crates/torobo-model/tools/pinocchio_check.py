@@ -3,7 +3,7 @@
 #   python3 crates/torobo-model/tools/pinocchio_check.py /tmp/ours.json
 import json, numpy as np, pinocchio as pin, tomllib
 import os, sys
-root=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "robots") + "/"
+root=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "robots", "torobo") + "/"
 model=pin.buildModelFromUrdf(root+"torobo.urdf")
 arm=tomllib.load(open(root+"torobo.armature.toml","rb"))["armature"]
 ours=json.load(open(sys.argv[1]))

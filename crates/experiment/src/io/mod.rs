@@ -2,6 +2,7 @@
 //! memory estimates checked before allocating.
 
 pub mod atomic;
+pub mod layered;
 pub mod memory;
 pub mod run;
 

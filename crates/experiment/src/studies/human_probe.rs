@@ -5,12 +5,13 @@
 
 use std::fmt::Write as _;
 
-use hybrid_ctrl::{ControllerConfig, RobotMode, N_JOINTS};
-use torobo_model::{Model, PlantConfig};
+use hybrid_ctrl::RobotMode;
+use torobo_model::joints::{N_JOINTS, N_LEARNED as N_ARM};
+use torobo_model::PlantConfig;
 
 use crate::error::Error;
 use crate::sim::control_loop::ControlLoop;
-use crate::sim::human::{Human, HumanConfig, N_ARM};
+use crate::sim::human::{Human, HumanConfig};
 
 /// One closed-loop run of the probe.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -75,17 +76,17 @@ pub fn probe(cfg: &HumanConfig, target: &[f64], spec: &ProbeSpec) -> Result<Prob
         });
     }
     let row = |k: usize| &target[k * N_ARM..(k + 1) * N_ARM];
-    let model = Model::torobo();
+    let robot = torobo_model::RobotDescription::torobo();
     let mut q0 = [0.0; N_JOINTS];
     q0[..N_ARM].copy_from_slice(row(0));
     let pcfg = PlantConfig {
         seed: spec.plant_seed,
-        ..PlantConfig::default()
+        ..robot.plant().clone()
     };
-    let ccfg = ControllerConfig::default();
+    let ccfg = crate::sim::control_loop::torobo_controller();
     let calib = ccfg.calibration_ticks as usize;
     let periods = (ccfg.tick_rate_hz / crate::paper::NETWORK_HZ).round() as usize;
-    let mut lp = ControlLoop::new(pcfg, ccfg, &q0)?;
+    let mut lp = ControlLoop::new(&robot, pcfg, ccfg, &q0)?;
     let mut net = [0.0; N_ARM];
     net.copy_from_slice(&q0[..N_ARM]);
     for _ in 0..calib {
@@ -94,7 +95,7 @@ pub fn probe(cfg: &HumanConfig, target: &[f64], spec: &ProbeSpec) -> Result<Prob
     if spec.teach {
         lp.ctrl.set_robot_mode(RobotMode::Teach);
     }
-    let mut h = Human::new(cfg, &model, target, spec.trial, spec.human_seed)?;
+    let mut h = Human::new(cfg, &robot, target, spec.trial, spec.human_seed)?;
     let net_steps = (spec.seconds * crate::paper::NETWORK_HZ).round() as usize;
     let (mut progress, mut effort, mut dist) = (0.0, 0.0, 0.0);
     let mut prev = 0.0;

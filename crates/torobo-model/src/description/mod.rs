@@ -61,6 +61,9 @@ pub struct Hand {
     pub name: String,
     /// Its frame in the model.
     pub frame: FrameId,
+    /// The learned joints that move it (indices into the learned list, ascending): the
+    /// learned joints on its chain from the root.
+    pub arm: Vec<usize>,
 }
 
 /// One robot: model, learned joints, hands, plant and controller values (module docs).
@@ -164,9 +167,26 @@ impl RobotDescription {
                     format!("`{name}` is not a link of the URDF"),
                 )
             })?;
+            let mut arm = Vec::new();
+            let mut body = model.frames()[frame.0].body;
+            while let Some(b) = body {
+                if let Some(k) = learned_ix.iter().position(|&j| j == model.qidx[b]) {
+                    arm.push(k);
+                }
+                body = model.body_parent(b);
+            }
+            if arm.is_empty() {
+                return Err(invalid(
+                    format!("hands[{k}]"),
+                    None,
+                    format!("`{name}` is not moved by any learned joint"),
+                ));
+            }
+            arm.sort_unstable();
             hands.push(Hand {
                 name: name.clone(),
                 frame,
+                arm,
             });
         }
 

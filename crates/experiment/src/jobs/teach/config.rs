@@ -34,8 +34,8 @@ pub fn demonstrator_default() -> HumanConfig {
         stiffness: 150.0,
         damping: 10.0,
         max_force: 25.0,
-        joint_stiffness: [90.0, 90.0, 37.5, 37.5, 11.25, 11.25],
-        joint_damping: [3.0, 3.0, 1.2, 1.2, 0.3, 0.3],
+        joint_stiffness: vec![90.0, 90.0, 37.5, 37.5, 11.25, 11.25],
+        joint_damping: vec![3.0, 3.0, 1.2, 1.2, 0.3, 0.3],
         rot_stiffness: 4.0,
         rot_damping: 0.2,
         max_torque: 4.0,
@@ -78,8 +78,8 @@ impl Default for TeachConfig {
             steps: primitives::STEPS,
             lead_in_s: 11.25,
             demonstrator: demonstrator_default(),
-            plant: PlantConfig::default(),
-            controller: ControllerConfig::default(),
+            plant: torobo_model::RobotDescription::torobo().plant().clone(),
+            controller: crate::sim::control_loop::torobo_controller(),
         }
     }
 }
@@ -199,9 +199,11 @@ impl TeachConfig {
 
     /// Parse a TOML table (every key optional) and validate it; `origin` names the file.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<TeachConfig, TeachError> {
-        let cfg: TeachConfig = toml::from_str(text).map_err(|e| TeachError::Parse {
-            origin: origin.to_string(),
-            message: e.to_string(),
+        let cfg = crate::io::layered::toml_over(&TeachConfig::default(), text).map_err(|message| {
+            TeachError::Parse {
+                origin: origin.to_string(),
+                message,
+            }
         })?;
         cfg.validate().map_err(|e| e.in_file(origin))?;
         Ok(cfg)

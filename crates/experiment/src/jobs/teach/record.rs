@@ -1,7 +1,8 @@
 //! Recording one primitive in closed loop and measuring it against the reference.
 
-use hybrid_ctrl::{JointMode, RobotMode, N_JOINTS, N_LEARNED};
-use torobo_model::PlantConfig;
+use hybrid_ctrl::{JointMode, RobotMode};
+use torobo_model::joints::N_LEARNED;
+use torobo_model::{PlantConfig, RobotDescription};
 
 use super::config::{TeachConfig, TeachError, MAX_SHIFT, PER_RAD};
 use super::report::{derived_seed, rms_diff, row, PrimitiveReport};
@@ -36,9 +37,7 @@ pub(super) fn record_one(
     for i in 0..t_len {
         target.extend_from_slice(row(designed, (start + i) as i64));
     }
-    let mut q0 = [0.0; N_JOINTS];
-    q0[..N_LEARNED].copy_from_slice(&target[..N_LEARNED]);
-    q0[N_LEARNED..].copy_from_slice(&cfg.controller.held_reference);
+    let robot = RobotDescription::torobo();
     let lp_err = |source| TeachError::Loop {
         label: label.to_owned(),
         source,
@@ -47,10 +46,16 @@ pub(super) fn record_one(
         seed: derived_seed(cfg.seed, 2 * index as u64),
         ..cfg.plant.clone()
     };
-    let mut lp = ControlLoop::new(plant_cfg, cfg.controller.clone(), &q0).map_err(lp_err)?;
+    let held = cfg
+        .controller
+        .resolved(robot.n_learned(), robot.held().len())
+        .map_err(|e| lp_err(e.into()))?
+        .held_reference;
+    let q0 = crate::sim::control_loop::start_posture(&robot, &target[..N_LEARNED], &held);
+    let mut lp =
+        ControlLoop::new(&robot, plant_cfg, cfg.controller.clone(), &q0).map_err(lp_err)?;
     lp.ctrl.set_robot_mode(RobotMode::Teach);
-    let mut net = [0.0; N_LEARNED];
-    net.copy_from_slice(&q0[..N_LEARNED]);
+    let net = target[..N_LEARNED].to_vec();
     for _ in 0..cfg.controller.calibration_ticks {
         lp.period(&net, |_, _| {}).map_err(lp_err)?;
     }
@@ -59,7 +64,7 @@ pub(super) fn record_one(
     }
     let mut human = Human::new(
         &cfg.demonstrator,
-        lp.plant.model(),
+        &robot,
         &target,
         1,
         derived_seed(cfg.seed, 2 * index as u64 + 1),

@@ -1,6 +1,6 @@
 //! The teaching report: per primitive and over the data set, and its helpers.
 
-use hybrid_ctrl::N_LEARNED;
+use torobo_model::joints::N_LEARNED;
 use serde::Serialize;
 
 /// Numbers of one recorded primitive.

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use hri_common::ConfigError;
-use hybrid_ctrl::N_LEARNED;
+use torobo_model::joints::N_LEARNED;
 
 use super::config::{TeachConfig, TeachError, GENERATOR, REPORT_FILE};
 use super::record::{record_one, report_one};

@@ -4,9 +4,6 @@ use super::error::{check, HumanError};
 use hri_common::ConfigError;
 use serde::{Deserialize, Serialize};
 
-/// Learned arm joints (6 per arm: left 0..6, right 6..12).
-pub const N_ARM: usize = 12;
-
 /// Number of trials per pair (spec 9, Table II).
 pub const N_TRIALS: usize = 3;
 
@@ -15,9 +12,6 @@ pub(super) const DLS_LAMBDA2: f64 = 1e-3;
 
 /// Floor of the expected RMS joint motion between two observations in the dead band, rad.
 pub(super) const MIN_EXPECTED_MOTION: f64 = 0.005;
-
-/// The two wrist frames the human holds (left, right).
-pub const WRIST_FRAMES: [&str; 2] = ["left_arm/flange", "right_arm/flange"];
 
 /// Parameters of the simulated human (spec section 8). Every key is optional in a file; the
 /// defaults and their reasons are in `docs/human.md`.
@@ -30,12 +24,15 @@ pub struct HumanConfig {
     pub damping: f64,
     /// Largest force magnitude per hand, N (6); tremor included.
     pub max_force: f64,
-    /// Joint-space stiffness of the human's skill, per arm joint 1..6 (both arms), N m/rad
-    /// ([18, 18, 7.5, 7.5, 2.25, 2.25] = 15 x the controller's tau_th per rad): the human
-    /// shapes its wrist wrench so that J^T W approximates `K_q (theta_wanted - theta) - D_q v`.
-    pub joint_stiffness: [f64; 6],
-    /// Joint-space damping of the skill, per arm joint 1..6, N m s/rad ([1, 1, 0.4, 0.4, 0.1, 0.1]).
-    pub joint_damping: [f64; 6],
+    /// Joint-space stiffness of the human's skill, per joint of a hand's arm (the learned
+    /// joints that move it, in the network's order; every hand; one value: every joint),
+    /// N m/rad (the Torobo's arm joints 1..6: [18, 18, 7.5, 7.5, 2.25, 2.25] = 15 x the
+    /// controller's tau_th per rad): the human shapes its wrist wrench so that J^T W
+    /// approximates `K_q (theta_wanted - theta) - D_q v`.
+    pub joint_stiffness: Vec<f64>,
+    /// Joint-space damping of the skill, per joint of a hand's arm like `joint_stiffness`,
+    /// N m s/rad (the Torobo's: [1, 1, 0.4, 0.4, 0.1, 0.1]).
+    pub joint_damping: Vec<f64>,
     /// Grip stiffness toward the wanted wrist orientation before the trial gain, N m/rad (2);
     /// 0 makes a pure-force human.
     pub rot_stiffness: f64,
@@ -78,8 +75,8 @@ impl Default for HumanConfig {
             stiffness: 60.0,
             damping: 6.0,
             max_force: 6.0,
-            joint_stiffness: [18.0, 18.0, 7.5, 7.5, 2.25, 2.25],
-            joint_damping: [1.0, 1.0, 0.4, 0.4, 0.1, 0.1],
+            joint_stiffness: vec![18.0, 18.0, 7.5, 7.5, 2.25, 2.25],
+            joint_damping: vec![1.0, 1.0, 0.4, 0.4, 0.1, 0.1],
             rot_stiffness: 2.0,
             rot_damping: 0.1,
             max_torque: 1.5,

@@ -1,8 +1,7 @@
 //! The errors of a human config ([`HumanError`]) and the range check of one key.
 
-use super::config::{N_ARM, N_TRIALS};
+use super::config::N_TRIALS;
 use hri_common::ConfigError;
-use torobo_model::ModelError;
 
 /// Errors of the simulated human.
 #[derive(Debug, thiserror::Error)]
@@ -24,11 +23,13 @@ pub enum HumanError {
         /// The parser's message.
         message: String,
     },
-    /// The target is not a whole number (>= 2) of 12-joint rows.
-    #[error("human target: {len} values is not a whole number (>= 2) of {N_ARM}-joint rows")]
+    /// The target is not a whole number (>= 2) of rows of the learned joints.
+    #[error("human target: {len} values is not a whole number (>= 2) of {joints}-joint rows")]
     TargetShape {
         /// Number of values given.
         len: usize,
+        /// The robot's learned joints.
+        joints: usize,
     },
     /// The target holds a non-finite value.
     #[error("human target: step {step}, joint {joint} is {value} (not finite)")]
@@ -43,12 +44,21 @@ pub enum HumanError {
     /// The trial index is not in 1..=3.
     #[error("human: trial {0} is not in 1..={N_TRIALS}")]
     Trial(usize),
-    /// The robot model has fewer joints than the 12 arm joints.
-    #[error("human: robot model has {0} joints, need at least {N_ARM}")]
-    Joints(usize),
-    /// A wrist frame is missing from the robot model.
-    #[error("human: wrist frame: {0}")]
-    Frame(#[from] ModelError),
+    /// The robot's description names no frame for the human to hold.
+    #[error("human: the robot description {0} names no hand (`hands`)")]
+    NoHands(String),
+    /// A per-joint value of the skill does not fit a hand's arm.
+    #[error("human config: `{key}` has {got} values, the arm of hand `{hand}` has {joints} joints: must have one value or one per joint")]
+    ArmLength {
+        /// `joint_stiffness` or `joint_damping`.
+        key: &'static str,
+        /// Its length.
+        got: usize,
+        /// The hand (URDF link).
+        hand: String,
+        /// Learned joints that move the hand.
+        joints: usize,
+    },
 }
 
 impl From<ConfigError> for HumanError {

@@ -1,5 +1,5 @@
-//! The simulated human of spec section 8: holds both wrists and leads the robot toward a
-//! target primitive.
+//! The simulated human of spec section 8: holds the robot by its hands (the frames its
+//! description names; the Torobo's two wrists) and leads it toward a target primitive.
 //!
 //! Two clocks (documentation: `docs/human.md`):
 //!
@@ -24,11 +24,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use torobo_model::nalgebra::{Matrix6, Rotation3, Vector3, Vector6};
-use torobo_model::{forward_kinematics, point_jacobian, Data, ExtForce, FrameId, Model, Plant};
+use torobo_model::{
+    forward_kinematics, point_jacobian, Data, ExtForce, FrameId, Plant, RobotDescription,
+};
 
 use config::DLS_LAMBDA2;
 use config::MIN_EXPECTED_MOTION;
-pub use config::{HumanConfig, N_ARM, N_TRIALS, WRIST_FRAMES};
+pub use config::{HumanConfig, N_TRIALS};
 pub use error::HumanError;
 
 /// Smooth step 0 -> 1 over x in [0, 1] (3x^2 - 2x^3), clamped outside.
@@ -37,11 +39,27 @@ fn smoothstep(x: f64) -> f64 {
     x * x * (3.0 - 2.0 * x)
 }
 
-/// The simulated human holding both wrists (spec section 8). Allocation-free after [`Human::new`].
+/// One hand the human holds: its frame and the arm that moves it.
+#[derive(Clone, Debug)]
+struct Grip {
+    frame: FrameId,
+    /// (learned index, q index) of the learned joints that move the hand.
+    arm: Vec<(usize, usize)>,
+    /// The skill's stiffness and damping per arm joint.
+    k_q: Vec<f64>,
+    d_q: Vec<f64>,
+}
+
+/// The simulated human holding the robot's hands (spec section 8). Allocation-free after
+/// [`Human::new`].
 #[derive(Clone, Debug)]
 pub struct Human {
     cfg: HumanConfig,
-    /// Primitive h, T x 12 row-major, rad.
+    /// Learned joints of the robot (the columns of the target).
+    n: usize,
+    /// q index of each learned joint.
+    learned: Vec<usize>,
+    /// Primitive h, T x n row-major, rad.
     target: Vec<f64>,
     steps: usize,
     /// Trial index, 1..=3.
@@ -50,15 +68,17 @@ pub struct Human {
     lead: f64,
     /// Wrist stiffness of this trial, N/m.
     k: f64,
-    frames: [FrameId; 2],
+    hands: Vec<Grip>,
+    /// Skill torques of one arm (scratch, sized for the longest arm).
+    tau_q: Vec<f64>,
     data: Data,
-    /// Wanted full posture (arm from h, torso/head from the plant), rad.
+    /// Wanted full posture (learned joints from h, the others from the plant), rad.
     q_w: Vec<f64>,
-    /// Wanted arm posture at the current phase, rad.
-    wanted: [f64; N_ARM],
+    /// Wanted posture of the learned joints at the current phase, rad.
+    wanted: Vec<f64>,
     rng: ChaCha8Rng,
     /// Tremor state per hand, N.
-    tremor: [Vector3<f64>; 2],
+    tremor: Vec<Vector3<f64>>,
     /// AR(1) coefficient of the tremor filter at the last dt.
     tremor_a: f64,
     tremor_dt: f64,
@@ -74,16 +94,19 @@ pub struct Human {
     relax_to: f64,
     /// Last RMS joint mismatch at an observation, rad.
     mismatch: f64,
-    last_force: [f64; 2],
-    last_vec: [Vector3<f64>; 2],
-    last_torque: [Vector3<f64>; 2],
+    last_force: Vec<f64>,
+    last_vec: Vec<Vector3<f64>>,
+    last_torque: Vec<Vector3<f64>>,
+    /// The wanted hand poses (scratch).
+    pose_w: Vec<torobo_model::Se3>,
 }
 
 impl Human {
-    /// `target`: primitive h, T x 12 row-major (rad); `trial`: 1..=3; `seed`: tremor.
+    /// The human holding the hands of `robot`. `target`: primitive h, T x (learned joints)
+    /// row-major (rad, the network's order); `trial`: 1..=3; `seed`: tremor.
     pub fn new(
         cfg: &HumanConfig,
-        model: &Model,
+        robot: &RobotDescription,
         target: &[f64],
         trial: usize,
         seed: u64,
@@ -92,33 +115,64 @@ impl Human {
         if !(1..=N_TRIALS).contains(&trial) {
             return Err(HumanError::Trial(trial));
         }
-        if !target.len().is_multiple_of(N_ARM) || target.len() < 2 * N_ARM {
-            return Err(HumanError::TargetShape { len: target.len() });
+        let n = robot.n_learned();
+        if !target.len().is_multiple_of(n) || target.len() < 2 * n {
+            return Err(HumanError::TargetShape {
+                len: target.len(),
+                joints: n,
+            });
         }
         if let Some(i) = target.iter().position(|x| !x.is_finite()) {
             return Err(HumanError::TargetNonFinite {
-                step: i / N_ARM,
-                joint: i % N_ARM,
+                step: i / n,
+                joint: i % n,
                 value: target[i],
             });
         }
-        if model.nq() < N_ARM {
-            return Err(HumanError::Joints(model.nq()));
+        if robot.hands().is_empty() {
+            return Err(HumanError::NoHands(robot.file().to_string()));
         }
-        let frames = [model.frame(WRIST_FRAMES[0])?, model.frame(WRIST_FRAMES[1])?];
+        let learned = robot.learned_indices();
+        let mut hands = Vec::with_capacity(robot.hands().len());
+        for hand in robot.hands() {
+            let per_arm = |key: &'static str, v: &[f64]| -> Result<Vec<f64>, HumanError> {
+                match v.len() {
+                    1 => Ok(vec![v[0]; hand.arm.len()]),
+                    l if l == hand.arm.len() => Ok(v.to_vec()),
+                    got => Err(HumanError::ArmLength {
+                        key,
+                        got,
+                        hand: hand.name.clone(),
+                        joints: hand.arm.len(),
+                    }),
+                }
+            };
+            hands.push(Grip {
+                frame: hand.frame,
+                arm: hand.arm.iter().map(|&k| (k, learned[k])).collect(),
+                k_q: per_arm("joint_stiffness", &cfg.joint_stiffness)?,
+                d_q: per_arm("joint_damping", &cfg.joint_damping)?,
+            });
+        }
+        let nh = hands.len();
+        let longest = hands.iter().map(|g| g.arm.len()).max().unwrap_or(0);
+        let model = robot.model();
         let mut h = Human {
             cfg: cfg.clone(),
+            n,
+            learned,
             target: target.to_vec(),
-            steps: target.len() / N_ARM,
+            steps: target.len() / n,
             trial,
             lead: cfg.phase_lead_steps[trial - 1],
             k: cfg.stiffness * cfg.stiffness_gain[trial - 1],
-            frames,
+            hands,
+            tau_q: vec![0.0; longest],
             data: Data::new(model),
             q_w: vec![0.0; model.nq()],
-            wanted: [0.0; N_ARM],
+            wanted: vec![0.0; n],
             rng: ChaCha8Rng::seed_from_u64(seed),
-            tremor: [Vector3::zeros(); 2],
+            tremor: vec![Vector3::zeros(); nh],
             tremor_a: 0.0,
             tremor_dt: f64::NAN,
             clock: 0.0,
@@ -128,14 +182,15 @@ impl Human {
             relax_from: 0.0,
             relax_to: 0.0,
             mismatch: f64::NAN,
-            last_force: [0.0; 2],
-            last_vec: [Vector3::zeros(); 2],
-            last_torque: [Vector3::zeros(); 2],
+            last_force: vec![0.0; nh],
+            last_vec: vec![Vector3::zeros(); nh],
+            last_torque: vec![Vector3::zeros(); nh],
+            pose_w: Vec::with_capacity(nh),
         };
-        h.wanted.copy_from_slice(&h.target[..N_ARM]);
+        h.wanted.copy_from_slice(&h.target[..n]);
         // Start the tremor in its stationary distribution.
         let sd = h.cfg.tremor_sd;
-        for hand in 0..2 {
+        for hand in 0..nh {
             for a in 0..3 {
                 let z: f64 = h.rng.sample(StandardNormal);
                 h.tremor[hand][a] = sd * z;
@@ -179,24 +234,26 @@ impl Human {
         self.wrap(self.robot_phase() + self.lead)
     }
 
-    /// Wanted arm posture (12, rad) at the phase of the last [`Human::observe`] or [`Human::act`].
+    /// Wanted posture of the learned joints (rad, the network's order) at the phase of the last
+    /// [`Human::observe`] or [`Human::act`].
     pub fn wanted(&self) -> &[f64] {
         &self.wanted
     }
 
-    /// Magnitudes of the last forces applied (left, right), N.
-    pub fn last_force(&self) -> [f64; 2] {
-        self.last_force
+    /// Magnitudes of the last forces applied, per hand (the description's order; the
+    /// Torobo's: left, right), N.
+    pub fn last_force(&self) -> &[f64] {
+        &self.last_force
     }
 
-    /// The last forces applied (left, right), world axes, N.
-    pub fn last_force_vectors(&self) -> [Vector3<f64>; 2] {
-        self.last_vec
+    /// The last forces applied per hand, world axes, N.
+    pub fn last_force_vectors(&self) -> &[Vector3<f64>] {
+        &self.last_vec
     }
 
-    /// The last couples applied (left, right), world axes, N m.
-    pub fn last_torque_vectors(&self) -> [Vector3<f64>; 2] {
-        self.last_torque
+    /// The last couples applied per hand, world axes, N m.
+    pub fn last_torque_vectors(&self) -> &[Vector3<f64>] {
+        &self.last_torque
     }
 
     /// Grip strength now, 0..1 (raised-cosine ramp over `grip_ramp_s`).
@@ -237,7 +294,7 @@ impl Human {
     /// Row `i` (mod T) of the target.
     fn row(&self, i: usize) -> &[f64] {
         let i = i % self.steps;
-        &self.target[i * N_ARM..(i + 1) * N_ARM]
+        &self.target[i * self.n..(i + 1) * self.n]
     }
 
     /// Mean squared joint error between `theta` and primitive h at fractional `phase`.
@@ -246,10 +303,10 @@ impl Human {
         let i = p.floor() as usize;
         let f = p - i as f64;
         let (a, b) = (self.row(i), self.row(i + 1));
-        (0..N_ARM)
+        (0..self.n)
             .map(|j| (theta[j] - (a[j] + f * (b[j] - a[j]))).powi(2))
             .sum::<f64>()
-            / N_ARM as f64
+            / self.n as f64
     }
 
     /// Joint `j` of primitive h at fractional `phase`.
@@ -267,9 +324,9 @@ impl Human {
         let i = p.floor() as usize;
         let f = p - i as f64;
         let (i0, i1) = (i % self.steps, (i + 1) % self.steps);
-        for j in 0..N_ARM {
-            let a = self.target[i0 * N_ARM + j];
-            let b = self.target[i1 * N_ARM + j];
+        for j in 0..self.n {
+            let a = self.target[i0 * self.n + j];
+            let b = self.target[i1 * self.n + j];
             self.wanted[j] = a + f * (b - a);
         }
     }
@@ -281,25 +338,27 @@ impl Human {
         d.min(t - d)
     }
 
-    /// Once per network step (4 Hz), with the 12 measured arm angles: locks the phase.
+    /// Once per network step (4 Hz), with the measured angles of the learned joints (the
+    /// network's order): locks the phase.
     ///
-    /// An observation with fewer than 12 values or a non-finite one is ignored (the human keeps
-    /// its phase), and so is every observation of a `time_locked` human.
+    /// An observation with fewer values than learned joints or a non-finite one is ignored (the
+    /// human keeps its phase), and so is every observation of a `time_locked` human.
     pub fn observe(&mut self, theta_hat: &[f64]) {
+        let n = self.n;
         if self.cfg.time_locked
-            || theta_hat.len() < N_ARM
-            || theta_hat[..N_ARM].iter().any(|x| !x.is_finite())
+            || theta_hat.len() < n
+            || theta_hat[..n].iter().any(|x| !x.is_finite())
         {
             return;
         }
-        let theta = &theta_hat[..N_ARM];
+        let theta = &theta_hat[..n];
         let predicted = if self.locked {
             let p = self.robot_phase();
             // Mismatch relative to the motion h was expected to make since the last lock.
-            let step = (0..N_ARM)
+            let step = (0..n)
                 .map(|j| (self.sample(p, j) - self.sample(self.lock, j)).powi(2))
                 .sum::<f64>()
-                / N_ARM as f64;
+                / n as f64;
             let expected = step.sqrt().max(MIN_EXPECTED_MOTION);
             self.mismatch = self.mse_at(theta, p).sqrt() / expected;
             self.relax_from = self.relax();
@@ -320,7 +379,7 @@ impl Human {
         for k in 0..self.steps {
             let (a, b) = (self.row(k), self.row(k + 1));
             let (mut num, mut den) = (0.0, 0.0);
-            for j in 0..N_ARM {
+            for j in 0..n {
                 let d = b[j] - a[j];
                 num += (theta[j] - a[j]) * d;
                 den += d * d;
@@ -344,10 +403,10 @@ impl Human {
         self.set_wanted(phase + self.lead);
     }
 
-    /// Before every servo tick: pushes this tick's wrist wrenches (advances the human's clock by
+    /// Before every servo tick: pushes this tick's hand wrenches (advances the human's clock by
     /// `plant.config().dt`).
     ///
-    /// The plant must be built on the model given to [`Human::new`]. Before the first
+    /// The plant must be built on the model of the description given to [`Human::new`]. Before the first
     /// [`Human::observe`] the human only holds on (tremor, no spring), unless `time_locked`.
     pub fn act(&mut self, plant: &mut Plant, wrenches: &mut Vec<ExtForce>) {
         let dt = plant.config().dt;
@@ -363,18 +422,21 @@ impl Human {
         let q = plant.q();
         if q.len() == self.q_w.len() {
             let model = plant.model();
-            self.q_w[..N_ARM].copy_from_slice(&self.wanted);
-            self.q_w[N_ARM..].copy_from_slice(&q[N_ARM..]);
+            self.q_w.copy_from_slice(q);
+            for (k, &j) in self.learned.iter().enumerate() {
+                self.q_w[j] = self.wanted[k];
+            }
             forward_kinematics(model, &mut self.data, &self.q_w);
             let zero = Vector3::zeros();
-            let pose_w = [
-                self.data.frame_se3(model, self.frames[0]),
-                self.data.frame_se3(model, self.frames[1]),
-            ];
+            self.pose_w.clear();
+            for g in &self.hands {
+                self.pose_w.push(self.data.frame_se3(model, g.frame));
+            }
             let v = plant.v();
             let k_rot = self.cfg.rot_stiffness * self.cfg.stiffness_gain[self.trial - 1];
-            for (hand, pose_want) in pose_w.iter().enumerate() {
-                let frame = self.frames[hand];
+            for (hand, g) in self.hands.iter().enumerate() {
+                let pose_want = &self.pose_w[hand];
+                let frame = g.frame;
                 let jac = point_jacobian(model, &mut self.data, q, frame, &zero);
                 let (mut vel, mut omega) = (Vector3::zeros(), Vector3::zeros());
                 for (c, &vc) in v.iter().enumerate() {
@@ -385,22 +447,30 @@ impl Human {
                 }
                 let gk = self.cfg.stiffness_gain[self.trial - 1];
                 // Skill: the wrench W with J_arm^T W = K_q (theta_w - theta) - D_q v (damped
-                // least squares over the arm's 6 x 6 Jacobian).
-                let mut jm = Matrix6::zeros();
-                let mut tau = Vector6::zeros();
-                for c in 0..6 {
-                    let j = hand * 6 + c;
+                // least squares over the arm's 6 x n_arm Jacobian J_arm). A = J_arm J_arm^T and
+                // J_arm tau are summed over the arm's joints in order, as nalgebra's gemv does.
+                for (c, &(k, j)) in g.arm.iter().enumerate() {
+                    self.tau_q[c] =
+                        gk * g.k_q[c] * (self.wanted[k] - q[j]) - g.d_q[c] * v[j];
+                }
+                let mut jjt = Matrix6::zeros();
+                let mut jtau = Vector6::zeros();
+                for (c, &(_, j)) in g.arm.iter().enumerate() {
+                    let t = self.tau_q[c];
                     for r in 0..6 {
-                        jm[(r, c)] = jac[(r, j)];
+                        let x = jac[(r, j)];
+                        jtau[r] = if c == 0 { x * t } else { x * t + jtau[r] };
+                        for s in 0..6 {
+                            let y = x * jac[(s, j)];
+                            jjt[(r, s)] = if c == 0 { y } else { y + jjt[(r, s)] };
+                        }
                     }
-                    tau[c] = gk * self.cfg.joint_stiffness[c] * (self.wanted[j] - q[j])
-                        - self.cfg.joint_damping[c] * v[j];
                 }
                 let pose = self.data.frame_se3(model, frame);
-                let a = jm * jm.transpose() + Matrix6::identity() * DLS_LAMBDA2;
+                let a = jjt + Matrix6::identity() * DLS_LAMBDA2;
                 let w_skill = a
                     .cholesky()
-                    .map_or(Vector6::zeros(), |ch| ch.solve(&(jm * tau)));
+                    .map_or(Vector6::zeros(), |ch| ch.solve(&jtau));
                 // Spring-damper toward the wanted wrist position (tau_human = J^T F).
                 let spring = (pose_want.trans - pose.trans) * self.k - vel * self.cfg.damping;
                 // Grip couple toward the wanted orientation: log(R_w R^T) as a rotation vector.
@@ -432,9 +502,9 @@ impl Human {
                 });
             }
         } else {
-            self.last_vec = [Vector3::zeros(); 2];
-            self.last_torque = [Vector3::zeros(); 2];
-            self.last_force = [0.0; 2];
+            self.last_vec.fill(Vector3::zeros());
+            self.last_torque.fill(Vector3::zeros());
+            self.last_force.fill(0.0);
         }
         self.clock += dt;
     }
@@ -447,7 +517,7 @@ impl Human {
         }
         let a = self.tremor_a;
         let b = self.cfg.tremor_sd * (1.0 - a * a).sqrt();
-        for hand in 0..2 {
+        for hand in 0..self.tremor.len() {
             for ax in 0..3 {
                 let z: f64 = self.rng.sample(StandardNormal);
                 self.tremor[hand][ax] = a * self.tremor[hand][ax] + b * z;

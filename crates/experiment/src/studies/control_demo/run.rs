@@ -2,7 +2,8 @@
 
 use std::path::Path;
 
-use hybrid_ctrl::{ControllerConfig, N_LEARNED, RIGHT_ELBOW};
+use hybrid_ctrl::ControllerConfig;
+use torobo_model::joints::{N_JOINTS, N_LEARNED, RIGHT_ELBOW};
 
 use super::config::{ConditionSummary, ControlDemoError, Interaction};
 use super::output::{figure, summarise};
@@ -16,7 +17,7 @@ pub fn run_control_demo(
     out_dir: &Path,
     seed: u64,
 ) -> Result<Vec<ConditionSummary>, ControlDemoError> {
-    run_control_demo_with(out_dir, seed, &ControllerConfig::default())
+    run_control_demo_with(out_dir, seed, &crate::sim::control_loop::torobo_controller())
 }
 
 /// [`run_control_demo`] with a given controller configuration (e.g. loaded from TOML).
@@ -44,7 +45,10 @@ pub fn run_control_demo_recorded(
         path: out_dir.to_path_buf(),
         source,
     })?;
-    let tau_th = cfg.tau_th[RIGHT_ELBOW];
+    let tau_th = cfg
+        .resolved(N_LEARNED, N_JOINTS - N_LEARNED)
+        .map_err(ControlDemoError::from)?
+        .tau_th[RIGHT_ELBOW];
     let mut summaries = Vec::with_capacity(2);
     for (i, interaction) in [Interaction::Congruent, Interaction::Incongruent]
         .into_iter()

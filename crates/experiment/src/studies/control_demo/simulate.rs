@@ -2,9 +2,10 @@
 
 use std::f64::consts::PI;
 
-use hybrid_ctrl::{ControllerConfig, JointMode, N_JOINTS, N_LEARNED, RIGHT_ELBOW};
+use hybrid_ctrl::{ControllerConfig, JointMode};
+use torobo_model::joints::{N_JOINTS, N_LEARNED, RIGHT_ELBOW};
 use torobo_model::nalgebra::Vector3;
-use torobo_model::{ExtForce, FrameId, Model, Plant, PlantConfig};
+use torobo_model::{ExtForce, FrameId, Plant, PlantConfig, RobotDescription};
 
 use super::config::{
     ControlDemoError, Interaction, Sample, DURATION_S, GRIP_RAMP_S, HUMAN_DAMPING,
@@ -51,15 +52,16 @@ pub(super) fn simulate(
     cfg: &ControllerConfig,
     mut rec: Option<&mut Probe>,
 ) -> Result<Vec<Sample>, ControlDemoError> {
-    let wrist: FrameId = Model::torobo().frame("right_arm/flange")?;
+    let robot = RobotDescription::torobo();
+    let wrist: FrameId = robot.model().frame("right_arm/flange")?;
     let pcfg = PlantConfig {
         seed,
-        ..PlantConfig::default()
+        ..robot.plant().clone()
     };
     let (dt, sub) = (pcfg.dt, pcfg.controller_ticks);
     let period = dt * sub as f64;
     let q0 = posture();
-    let mut lp = ControlLoop::new(pcfg, cfg.clone(), &q0)?;
+    let mut lp = ControlLoop::new(&robot, pcfg, cfg.clone(), &q0)?;
     let mut net = [0.0; N_LEARNED];
     net.copy_from_slice(&q0[..N_LEARNED]);
     let calib = cfg.calibration_ticks as usize;

@@ -1,23 +1,29 @@
 //! The protocol's config ([`ProtocolConfig`]): steps, preroll, trials, the human and the
 //! controller, and its checks.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use hri_common::ConfigError;
 use hybrid_ctrl::{ControllerConfig, CtrlError};
 use mtrnn_cells::regressor::RegressorConfig;
 use serde::{Deserialize, Serialize};
-use torobo_model::{PlantConfig, PlantError};
+use torobo_model::{PlantConfig, PlantError, RobotDescription};
 
 use crate::error::Error;
 use crate::observer::ObserverConfig;
 use crate::paper::NETWORK_HZ;
+use crate::sim::control_loop::torobo_controller;
 use crate::sim::human::HumanConfig;
 
 /// Settings of the protocol; every field has a documented default.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ProtocolConfig {
+    /// The robot's description file (`robots/<name>/<name>.toml`; docs/robots.md); none: the
+    /// bundled Torobo. `plant` and `controller` must be that robot's (see
+    /// [`ProtocolConfig::for_robot`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<PathBuf>,
     /// Network steps per trial (paper: 300).
     pub steps: usize,
     /// Trials per pairing and profile (paper: 3).
@@ -28,9 +34,9 @@ pub struct ProtocolConfig {
     pub threads: usize,
     /// Error regression (the intention and seed are set per trial).
     pub regressor: RegressorConfig,
-    /// The hybrid controller (M_inter).
+    /// The hybrid controller (M_inter); default: the Torobo's description's.
     pub controller: ControllerConfig,
-    /// The plant (the seed is set per trial).
+    /// The plant (the seed is set per trial); default: the Torobo's description's.
     pub plant: PlantConfig,
     /// The simulated human.
     pub human: HumanConfig,
@@ -45,13 +51,14 @@ pub struct ProtocolConfig {
 impl Default for ProtocolConfig {
     fn default() -> Self {
         Self {
+            robot: None,
             steps: 300,
             trials: 3,
             seed: 1,
             threads: 2,
             regressor: RegressorConfig::default(),
-            controller: ControllerConfig::default(),
-            plant: PlantConfig::default(),
+            controller: torobo_controller(),
+            plant: RobotDescription::torobo().plant().clone(),
             human: HumanConfig::default(),
             observer: ObserverConfig::default(),
             playback_preroll: crate::studies::simulate::DEFAULT_PREROLL,
@@ -60,6 +67,25 @@ impl Default for ProtocolConfig {
 }
 
 impl ProtocolConfig {
+    /// The defaults on the robot of the description file `path`: its plant and controller.
+    pub fn for_robot(path: &Path) -> Result<Self, Error> {
+        let robot = RobotDescription::from_file(path)?;
+        Ok(Self {
+            robot: Some(path.to_path_buf()),
+            controller: crate::sim::control_loop::controller_config(&robot)?,
+            plant: robot.plant().clone(),
+            ..Self::default()
+        })
+    }
+
+    /// The robot's description: `robot`'s file, or the bundled Torobo.
+    pub fn robot(&self) -> Result<RobotDescription, Error> {
+        match &self.robot {
+            Some(p) => Ok(RobotDescription::from_file(p)?),
+            None => Ok(RobotDescription::torobo()),
+        }
+    }
+
     /// Checks every value; the error ([`Error::ConfigValueIn`], `protocol config`) names the
     /// key, nested keys with their table (`controller.tau_th[9]`, `human.stiffness`).
     pub fn validate(&self) -> Result<(), Error> {
@@ -97,8 +123,11 @@ impl ProtocolConfig {
         })?;
         self.human.check().map_err(|e| e.within("human"))?;
         self.observer.check().map_err(|e| e.within("observer"))?;
+        let robot = self.robot().map_err(|e| {
+            ConfigError::new("robot", e, "must be a loadable robot description")
+        })?;
         self.plant
-            .validate(torobo_model::Model::torobo().nq())
+            .validate_for(robot.model())
             .map_err(|e| match e {
                 PlantError::Config(source) => source.within("plant"),
                 other => ConfigError::new("plant", other, "must be a valid plant config"),
@@ -134,10 +163,12 @@ impl ProtocolConfig {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        let cfg: Self = toml::from_str(&text).map_err(|e| Error::Config {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let cfg = Self::default()
+            .with_toml_str(&text)
+            .map_err(|message| Error::Config {
+                path: path.to_path_buf(),
+                message,
+            })?;
         // The protocol sets these per trial: a value in the file would be silently replaced.
         let raw: toml::Value = toml::from_str(&text).map_err(|e| Error::Config {
             path: path.to_path_buf(),
@@ -163,5 +194,12 @@ impl ProtocolConfig {
         cfg.check()
             .map_err(|e| Error::config_in(path.display(), e))?;
         Ok(cfg)
+    }
+
+    /// TOML text over `self`, table by table: a key the text omits keeps `self`'s value, also
+    /// inside `controller`, `plant` and the other nested tables (so that a partial `plant`
+    /// table keeps the robot's per-joint values). Not validated; the error is the parser's.
+    pub fn with_toml_str(&self, text: &str) -> Result<Self, String> {
+        crate::io::layered::toml_over(self, text)
     }
 }

@@ -2,7 +2,6 @@
 
 use std::path::Path;
 
-use hybrid_ctrl::N_LEARNED;
 
 use crate::analysis::pca::Pca;
 use crate::error::Error;
@@ -31,7 +30,8 @@ pub(super) fn fig8(
             .iter()
             .find(|(x, _)| x.profile == p && x.pairing == k && x.trial == cfg.trials)
             .ok_or_else(|| Error::missing("fig8", "trial".into()))?;
-        let mut data = Vec::with_capacity(2 * t.steps.len() * N_LEARNED);
+        let joints = t.steps.first().map_or(0, |s| s.theta_hat.len());
+        let mut data = Vec::with_capacity(2 * t.steps.len() * joints);
         for s in &t.steps {
             data.extend_from_slice(&s.theta_hat);
         }
@@ -39,7 +39,7 @@ pub(super) fn fig8(
             data.extend_from_slice(&s.theta_net);
         }
         let rows = 2 * t.steps.len();
-        let pca = Pca::fit(&data, rows, N_LEARNED, 2)?;
+        let pca = Pca::fit(&data, rows, joints, 2)?;
         let proj = pca.transform(&data)?;
         for (half, what) in [(0usize, "theta_hat"), (1, "theta_net")] {
             let n = t.steps.len();

@@ -2,7 +2,6 @@
 
 use std::fmt::Write as _;
 
-use hybrid_ctrl::N_LEARNED;
 
 use crate::error::Error;
 use crate::io::run::RunDir;
@@ -44,8 +43,12 @@ pub(super) fn write_trials_csv(
     .iter()
     .map(|s| s.to_string())
     .collect();
-    headers.extend((0..N_LEARNED).map(|i| format!("theta_net_{i}")));
-    headers.extend((0..N_LEARNED).map(|i| format!("theta_hat_{i}")));
+    let joints = traces
+        .iter()
+        .find_map(|(t, _)| t.steps.first())
+        .map_or(0, |s| s.theta_net.len());
+    headers.extend((0..joints).map(|i| format!("theta_net_{i}")));
+    headers.extend((0..joints).map(|i| format!("theta_hat_{i}")));
     let h: Vec<&str> = headers.iter().map(String::as_str).collect();
     run.write_csv(
         "trials.csv",

@@ -3,7 +3,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use hybrid_ctrl::N_LEARNED;
 use indicatif::{ProgressBar, ProgressStyle};
 use mtrnn_cells::model_file::Model;
 
@@ -78,6 +77,7 @@ pub fn run_protocol_recorded(
     plan: Option<&RecordPlan>,
 ) -> Result<ProtocolReport, Error> {
     cfg.validate()?;
+    let n_learned = cfg.robot()?.n_learned();
     if let Some(p) = plan {
         p.create_dir()?;
     }
@@ -169,7 +169,7 @@ pub fn run_protocol_recorded(
                         out.join("trials.csv").display().to_string(),
                     );
                     let name = format!("{}_{il}{hl}_{tname}", PROFILES[p].0);
-                    Some(r.start(&name, N_LEARNED, meta)?)
+                    Some(r.start(&name, n_learned, meta)?)
                 }
                 _ => None,
             };

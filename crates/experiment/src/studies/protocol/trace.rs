@@ -1,7 +1,6 @@
 //! What one trial is and records: its kind, spec, seed and start posture, the per-step
 //! record and the trace with its summary.
 
-use hybrid_ctrl::{N_HELD, N_JOINTS, N_LEARNED};
 use serde::{Deserialize, Serialize};
 
 /// Who drives the regressor's evidence in a trial.
@@ -16,19 +15,19 @@ pub enum TrialKind {
 /// One network step of a trial.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepRecord {
-    /// Network output for the next step, rad (12).
-    pub theta_net: [f64; N_LEARNED],
-    /// Measured arm posture the step started from, rad (12).
-    pub theta_hat: [f64; N_LEARNED],
+    /// Network output for the next step, rad (the learned joints).
+    pub theta_net: Vec<f64>,
+    /// Measured posture of the learned joints the step started from, rad.
+    pub theta_hat: Vec<f64>,
     /// Observer class of `theta_net`.
     pub class_net: usize,
     /// Observer class of `theta_hat`.
     pub class_hat: usize,
-    /// `E_t`: sum over the 12 arm joints of `|tau_ext_hat|` at the step, N m.
+    /// `E_t`: sum over the learned joints of `|tau_ext_hat|` at the step, N m.
     pub effort: f64,
-    /// Arm joints in the compliant scheme at the step.
+    /// Learned joints in the compliant scheme at the step.
     pub compliant: usize,
-    /// Mean summed force magnitude of the human's two hands over the step, N.
+    /// Mean summed force magnitude of the human's hands over the step, N.
     pub human_force: f64,
     /// Whether the window was regressed at this step.
     pub regressed: bool,
@@ -102,7 +101,7 @@ impl TrialTrace {
             effort_mean: mean,
             effort_sd: var.sqrt(),
             compliant_share: self.steps.iter().map(|s| s.compliant as f64).sum::<f64>()
-                / (n * N_LEARNED as f64),
+                / (n * self.steps.first().map_or(1, |s| s.theta_net.len()) as f64),
             p_i_after: frac_after(&|s| s.class_net == target),
             p_b_after: frac_after(&|s| s.class_hat == target),
         }
@@ -113,15 +112,6 @@ impl TrialTrace {
 pub fn trial_seed(base: u64, profile: usize, pairing: usize, trial: usize) -> u64 {
     base.wrapping_mul(1_000_003)
         .wrapping_add((profile * 100 + pairing * 10 + trial) as u64)
-}
-
-/// The robot's start posture: the intention's first posture on the arms, the controller's held
-/// reference on the torso and head.
-pub(super) fn start_posture(first: &[f64], held: &[f64; N_HELD]) -> [f64; N_JOINTS] {
-    let mut q = [0.0; N_JOINTS];
-    q[..N_LEARNED].copy_from_slice(&first[..N_LEARNED]);
-    q[N_LEARNED..].copy_from_slice(held);
-    q
 }
 
 /// What a trial is: who intends what, who wants what, which trial, which seed.

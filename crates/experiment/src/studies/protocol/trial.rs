@@ -3,8 +3,10 @@
 
 use std::path::PathBuf;
 
+use hri_common::ConfigError;
+
 use hri_record::ObserverSample;
-use hybrid_ctrl::{JointMode, N_LEARNED};
+use hybrid_ctrl::JointMode;
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::{Regressor, RegressorConfig};
 use torobo_model::PlantConfig;
@@ -12,12 +14,12 @@ use torobo_model::PlantConfig;
 use crate::error::Error;
 use crate::observer::Observer;
 use crate::paper::NETWORK_HZ;
-use crate::sim::control_loop::ControlLoop;
+use crate::sim::control_loop::{start_posture, ControlLoop};
 use crate::sim::human::Human;
 use crate::sim::record::Probe;
 
 use super::config::ProtocolConfig;
-use super::trace::{start_posture, StepRecord, TrialKind, TrialSpec};
+use super::trace::{StepRecord, TrialKind, TrialSpec};
 
 /// One trial in progress: the closed loop of the module docs, one network step per
 /// [`Trial::step`]. Built once; stepping allocates nothing but the returned record.
@@ -26,9 +28,9 @@ pub struct Trial<'a> {
     reg: Regressor,
     human: Option<Human>,
     observer: &'a Observer,
-    /// The target primitive, `T x 12`.
+    /// The target primitive, `T x n` (n: the robot's learned joints).
     target: &'a [f64],
-    /// The intention's own primitive, `T x 12` (played back during the preroll).
+    /// The intention's own primitive, `T x n` (played back during the preroll).
     own: &'a [f64],
     /// Playback calls of the intention's own primitive.
     preroll: usize,
@@ -37,16 +39,19 @@ pub struct Trial<'a> {
     periods: usize,
     /// Network steps taken.
     n: usize,
-    theta_net: [f64; N_LEARNED],
-    theta_hat: [f64; N_LEARNED],
+    theta_net: Vec<f64>,
+    theta_hat: Vec<f64>,
+    /// The robot's learned joints (n).
+    n_learned: usize,
     /// The recording, if any (`docs/recordings.md`).
     rec: Option<Probe>,
 }
 
 impl<'a> Trial<'a> {
     /// A trial at its start: the robot at rest in its intention's first posture, the
-    /// controller calibrated. `primitives[k]` is primitive `k` (`T x 12`, rad, in the
-    /// observer's label order).
+    /// controller calibrated, on the robot of `cfg.robot` (the Torobo by default).
+    /// `primitives[k]` is primitive `k` (`T x n`, rad, n learned joints, in the observer's label
+    /// order).
     pub fn new(
         model: &Model,
         observer: &'a Observer,
@@ -61,7 +66,8 @@ impl<'a> Trial<'a> {
             trial,
             seed,
         } = spec;
-        let j = N_LEARNED;
+        let robot = cfg.robot()?;
+        let j = robot.n_learned();
         let prim_t = primitives
             .get(target)
             .ok_or_else(|| Error::missing("the data set", format!("target primitive #{target}")))?;
@@ -93,14 +99,18 @@ impl<'a> Trial<'a> {
                 ),
             });
         }
-        let q0 = start_posture(&primitives[own][..j], &cfg.controller.held_reference);
+        let held = cfg
+            .controller
+            .resolved(j, robot.held().len())
+            .map_err(|e| Error::config_in("protocol config", ConfigError::new("controller", e, "must fit the robot")))?
+            .held_reference;
+        let q0 = start_posture(&robot, &primitives[own][..j], &held);
         let plant_cfg = PlantConfig {
             seed,
             ..cfg.plant.clone()
         };
-        let mut lp = ControlLoop::new(plant_cfg, cfg.controller.clone(), &q0)?;
-        let mut theta_net = [0.0; N_LEARNED];
-        theta_net.copy_from_slice(&q0[..N_LEARNED]);
+        let mut lp = ControlLoop::new(&robot, plant_cfg, cfg.controller.clone(), &q0)?;
+        let theta_net = primitives[own][..j].to_vec();
         for _ in 0..cfg.controller.calibration_ticks {
             lp.period(&theta_net, |_, _| {})?;
         }
@@ -116,7 +126,7 @@ impl<'a> Trial<'a> {
         let human = match kind {
             TrialKind::Human => Some(Human::new(
                 &cfg.human,
-                lp.plant.model(),
+                &robot,
                 prim_t,
                 trial.max(1),
                 seed,
@@ -135,7 +145,8 @@ impl<'a> Trial<'a> {
             periods: (cfg.controller.tick_rate_hz / NETWORK_HZ).round() as usize,
             n: 0,
             theta_net,
-            theta_hat: [0.0; N_LEARNED],
+            theta_hat: vec![0.0; j],
+            n_learned: j,
             rec: None,
         })
     }
@@ -163,10 +174,12 @@ impl<'a> Trial<'a> {
     /// One network step: measure, regress and generate, then run the controller and the
     /// plant (with the human) until the next network step.
     pub fn step(&mut self) -> Result<StepRecord, Error> {
-        let j = N_LEARNED;
+        let j = self.n_learned;
         self.n += 1;
-        self.theta_hat
-            .copy_from_slice(&self.lp.input().theta_hat[..N_LEARNED]);
+        let learned = self.lp.ctrl.learned();
+        for (x, &q) in self.theta_hat.iter_mut().zip(learned) {
+            *x = self.lp.input().theta_hat[q];
+        }
         let evidence: &[f64] = match self.kind {
             TrialKind::Human => &self.theta_hat,
             TrialKind::Playback => crate::studies::simulate::playback_posture(
@@ -204,14 +217,17 @@ impl<'a> Trial<'a> {
         }
         // E_t and the modes at the last controller tick of the step.
         let o = self.lp.ctrl.output();
-        let effort = o.tau_ext_hat[..N_LEARNED].iter().map(|v| v.abs()).sum();
-        let compliant = o.mode[..N_LEARNED]
+        let effort = learned_sum(o.tau_ext_hat.as_slice(), self.lp.ctrl.learned());
+        let compliant = self
+            .lp
+            .ctrl
+            .learned()
             .iter()
-            .filter(|&&m| m == JointMode::Compliant)
+            .filter(|&&q| o.mode[q] == JointMode::Compliant)
             .count();
         let record = StepRecord {
-            theta_net: self.theta_net,
-            theta_hat: self.theta_hat,
+            theta_net: self.theta_net.clone(),
+            theta_hat: self.theta_hat.clone(),
             class_net: self.observer.classify(&self.theta_net)?,
             class_hat: self.observer.classify(&self.theta_hat)?,
             effort,
@@ -240,6 +256,11 @@ impl<'a> Trial<'a> {
     pub fn steps_taken(&self) -> usize {
         self.n
     }
+}
+
+/// `sum |x[q]|` over the learned joints `learned` (q indices), in their order.
+fn learned_sum(x: &[f64], learned: &[usize]) -> f64 {
+    learned.iter().map(|&q| x[q].abs()).sum()
 }
 
 /// Runs one trial of `cfg.steps` network steps ([`Trial::new`], then [`Trial::step`]).

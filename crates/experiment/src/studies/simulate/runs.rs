@@ -118,6 +118,9 @@ pub fn simulate_run_recorded(
     let mut loss = Vec::with_capacity(steps);
     let mut theta = Vec::with_capacity(steps * j);
     let mut d_high = Vec::with_capacity(steps * dh);
+    // The recording draws the Torobo, its learned joints from theta_net, the others at 0.
+    let torobo = torobo_model::RobotDescription::torobo();
+    let mut q = vec![0.0; torobo.n_joints()];
     for n in 1..=steps {
         let out = reg.step(playback_posture(n, own, evidence, preroll, j))?;
         loss.push(out.loss);
@@ -125,9 +128,7 @@ pub fn simulate_run_recorded(
         d_high.extend_from_slice(out.d_high());
         if let Some(p) = probe.as_deref_mut() {
             let t = (n - 1) as f64 / crate::paper::NETWORK_HZ;
-            let mut q = [0.0; hybrid_ctrl::N_JOINTS];
-            let k = out.theta_net.len().min(q.len());
-            q[..k].copy_from_slice(&out.theta_net[..k]);
+            torobo.scatter_learned(&out.theta_net, &mut q);
             p.posture(t, &q)?;
             p.network_with(t, None, n, out, &model.net)?;
         }
