@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use hybrid_ctrl::N_LEARNED;
+use torobo_model::joints::N_LEARNED;
 
 use super::config::{TeachConfig, TeachError, GENERATOR, REPORT_FILE};
 use super::record::{record_one, report_one};
