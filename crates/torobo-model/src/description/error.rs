@@ -29,8 +29,8 @@ pub enum DescriptionError {
     Model {
         /// The description file.
         file: String,
-        /// The loader's error (names the URDF and the element).
-        source: ModelError,
+        /// The loader's error (names the URDF and the element), boxed: it is large.
+        source: Box<ModelError>,
     },
     /// A value is missing, out of range or names something the robot does not have.
     #[error("robot description {file}: `{key}`{}: {why}", joint.as_ref().map(|j| format!(" (joint {j})")).unwrap_or_default())]

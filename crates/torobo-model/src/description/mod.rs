@@ -110,7 +110,7 @@ impl RobotDescription {
         let urdf = path.parent().unwrap_or(Path::new(".")).join(&parsed.urdf);
         let model = Model::from_urdf_file(&urdf).map_err(|source| DescriptionError::Model {
             file: file.clone(),
-            source,
+            source: Box::new(source),
         })?;
         Self::build(parsed, model, file)
     }

@@ -134,8 +134,8 @@ pub enum TeachError {
     Loop {
         /// Primitive label.
         label: String,
-        /// The cause.
-        source: LoopError,
+        /// The cause (boxed: it is large).
+        source: Box<LoopError>,
     },
     /// The recording is not a valid data set, or could not be written.
     #[error("teach: {0}")]

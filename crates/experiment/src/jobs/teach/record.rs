@@ -40,7 +40,7 @@ pub(super) fn record_one(
     let robot = RobotDescription::torobo();
     let lp_err = |source| TeachError::Loop {
         label: label.to_owned(),
-        source,
+        source: Box::new(source),
     };
     let plant_cfg = PlantConfig {
         seed: derived_seed(cfg.seed, 2 * index as u64),
