@@ -2,7 +2,7 @@
 
     python3 pinocchio_collection.py OURS.json [--table]
 
-OURS.json is the output of `cargo run --release -p torobo-model --example urdf_dynamics --
+OURS.json is the output of `cargo run -p torobo-model --example urdf_dynamics --
 --lenient FILE...` (the loader's error, or the joints and g, M, rnea, aba, the pose and Jacobian of every
 link frame at seeded random states). Every file is loaded with Pinocchio as a fixed-base model
 (`pinocchio.buildModelFromUrdf(file, mimic=True)`: `<mimic>` joints coupled, as ours), the same

@@ -33,5 +33,5 @@ while IFS= read -r p; do
 done < <(git --git-dir="$ERD_GIT_DIR" ls-tree -r --name-only "$ERD_COMMIT" | grep '\.urdf$')
 echo "example-robot-data $ERD_COMMIT: ${#files[@]} URDF files"
 cd "$repo"
-cargo run -q --release -p torobo-model --example urdf_dynamics -- --lenient --states 3 "${files[@]}" > "$work/ours.json"
+cargo run -q -p torobo-model --example urdf_dynamics -- --lenient --states 3 "${files[@]}" > "$work/ours.json"
 "$venv/bin/python" "$here/pinocchio_collection.py" "$work/ours.json" "$@"
