@@ -595,7 +595,10 @@ fn a_protocol_config_out_of_range_is_refused_before_the_run_is_touched() {
             ],
         );
         fails(&r, 1, &[cfg.to_str().unwrap(), &format!("`{key}` = ")]);
-        assert_eq!(fs::read_to_string(out.join("manifest.json")).unwrap(), manifest);
+        assert_eq!(
+            fs::read_to_string(out.join("manifest.json")).unwrap(),
+            manifest
+        );
         assert!(!out.join("observer.json").exists());
     }
 }

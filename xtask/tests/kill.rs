@@ -206,7 +206,10 @@ fn sigint_checkpoints_releases_the_lock_and_exits_130() {
     assert_eq!(out.status.code(), Some(130), "{err}");
     assert!(err.contains("interrupted by SIGINT"), "{err}");
     assert!(!dir.join("run.lock").exists(), "the lock outlived SIGINT");
-    assert!(!dir.join("model.bin").exists(), "finished before the signal");
+    assert!(
+        !dir.join("model.bin").exists(),
+        "finished before the signal"
+    );
     finish(&runs);
     assert_eq!(fs::read(dir.join("model.bin")).unwrap(), reference_model());
 }
@@ -303,7 +306,12 @@ fn a_sigtermed_sweep_resumes_on_another_host_and_completes() {
     let mut c = sweep(&grid, &out).spawn().unwrap();
     let train_dir = |out: &Path| -> PathBuf {
         let t = out.join("train");
-        let id = fs::read_dir(&t).unwrap().next().unwrap().unwrap().file_name();
+        let id = fs::read_dir(&t)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .file_name();
         t.join(id).join("run")
     };
     let t0 = Instant::now();
@@ -311,7 +319,10 @@ fn a_sigtermed_sweep_resumes_on_another_host_and_completes() {
         && fs::read_dir(out.join("train")).unwrap().next().is_some()
         && train_dir(&out).join("checkpoint.bin").exists())
     {
-        assert!(c.try_wait().unwrap().is_none(), "finished before the signal");
+        assert!(
+            c.try_wait().unwrap().is_none(),
+            "finished before the signal"
+        );
         assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoint");
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -323,7 +334,10 @@ fn a_sigtermed_sweep_resumes_on_another_host_and_completes() {
     assert_eq!(res.status.code(), Some(143), "{err}");
     assert!(err.contains("interrupted by SIGTERM"), "{err}");
     assert!(!run.join("run.lock").exists(), "the lock outlived SIGTERM");
-    assert!(!run.join("model.bin").exists(), "finished before the signal");
+    assert!(
+        !run.join("model.bin").exists(),
+        "finished before the signal"
+    );
     std::thread::sleep(Duration::from_millis(1100)); // a restart would get another start_time
     let Some(mut again) = on_another_host(&sweep(&grid, &out), "requeued-node") else {
         return;

@@ -512,9 +512,18 @@ fn training_and_teach_config_errors_name_the_file() {
     }
     for (body, key) in [
         ("lead_in_s = 0.3\n", "lead_in_s"),
-        ("[controller]\ntick_rate_hz = 0.0\n", "controller.tick_rate_hz"),
-        ("[controller]\ntick_rate_hz = 10.0\nfilter_cutoff_hz = 2.0\n", "controller.tick_rate_hz"),
-        ("[plant]\nencoder_counts_per_rev = 1.0\n", "plant.encoder_counts_per_rev"),
+        (
+            "[controller]\ntick_rate_hz = 0.0\n",
+            "controller.tick_rate_hz",
+        ),
+        (
+            "[controller]\ntick_rate_hz = 10.0\nfilter_cutoff_hz = 2.0\n",
+            "controller.tick_rate_hz",
+        ),
+        (
+            "[plant]\nencoder_counts_per_rev = 1.0\n",
+            "plant.encoder_counts_per_rev",
+        ),
     ] {
         let p = write(tmp.path(), "teach.toml", body);
         let e = experiment::jobs::teach::TeachConfig::from_toml_file(&p)

@@ -147,7 +147,11 @@ fn config_validation_names_the_key() {
     }
     let mut cfg = TeachConfig::default();
     cfg.controller.delta[0] = -1.0;
-    assert!(matches!(cfg.validate(), Err(TeachError::Controller(_))));
+    // a controller value is a config error with its table (so a file's error names the file)
+    match cfg.validate() {
+        Err(TeachError::Config { source, .. }) => assert_eq!(source.key, "controller.delta[0]"),
+        other => panic!("{other:?}"),
+    }
     // TOML: defaults round-trip, unknown keys and nested errors are reported.
     let text = toml::to_string(&TeachConfig::default()).unwrap();
     assert_eq!(

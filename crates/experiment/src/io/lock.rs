@@ -183,7 +183,13 @@ fn slurm_state(id: &str) -> Option<String> {
 fn slurm_state_live(s: &str) -> bool {
     matches!(
         s,
-        "RUNNING" | "COMPLETING" | "CONFIGURING" | "SUSPENDED" | "STOPPED" | "SIGNALING" | "STAGE_OUT"
+        "RUNNING"
+            | "COMPLETING"
+            | "CONFIGURING"
+            | "SUSPENDED"
+            | "STOPPED"
+            | "SIGNALING"
+            | "STAGE_OUT"
     )
 }
 
@@ -288,7 +294,9 @@ impl RunLock {
                 Err(e) => return Err(io(e)),
             }
         }
-        Err(io(std::io::Error::other("could not take the lock (contended)")))
+        Err(io(std::io::Error::other(
+            "could not take the lock (contended)",
+        )))
     }
 
     /// The lock file.

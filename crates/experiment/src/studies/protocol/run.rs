@@ -175,7 +175,8 @@ pub fn run_protocol_recorded(
                     }
                     _ => None,
                 };
-                let steps = run_trial_recorded(&models[p], &observer, &primitives, spec, cfg, probe)?;
+                let steps =
+                    run_trial_recorded(&models[p], &observer, &primitives, spec, cfg, probe)?;
                 Ok(TrialTrace {
                     profile: p,
                     pairing: k,

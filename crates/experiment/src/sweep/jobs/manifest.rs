@@ -151,7 +151,11 @@ impl SweepIndex {
         let Some(first) = lacking.first() else {
             return Ok(());
         };
-        let v: Vec<String> = first.values.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let v: Vec<String> = first
+            .values
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
         Err(SweepError::Io {
             path: p,
             message: format!(
