@@ -229,7 +229,7 @@ fn ros_trial_checks_its_options_the_memory_and_the_model_against_the_data_set() 
         &trial(&["--steps", "1000000000"]),
         1,
         &[
-            "ros trial: --steps 1000000000",
+            "ros2 trial: --steps 1000000000: the records of the trial's steps",
             "needs about",
             "above the memory limit",
         ],

@@ -45,7 +45,8 @@ pub struct TrialSetup {
     pub spec: TrialSpec,
     /// The index of the intention's primitive in the observer's order.
     pub own: usize,
-    /// The protocol configuration (the defaults with `steps`), validated.
+    /// The protocol configuration (the defaults with `steps` and no playback preroll),
+    /// validated.
     pub cfg: ProtocolConfig,
 }
 
@@ -68,12 +69,14 @@ impl TrialSetup {
             return Err(arg("--steps", 0, "a trial needs at least one network step"));
         }
         experiment::io::memory::check(
-            || format!("ros trial: --steps {}", a.steps),
+            || format!("--steps {}: the records of the trial's steps", a.steps),
             experiment::io::memory::dds_trial_bytes(a.steps),
         )
         .map_err(|e| Ros2Error::component("trial", e))?;
+        // A human trial plays nothing back: no preroll (which must be shorter than the run).
         let cfg = ProtocolConfig {
             steps: a.steps,
+            playback_preroll: 0,
             ..ProtocolConfig::default()
         };
         cfg.check().map_err(|e| {

@@ -419,4 +419,35 @@ mod tests {
             assert!(e.contains("--record-trials"), "{bad}: {e}");
         }
     }
+
+    #[test]
+    fn entries_that_match_no_trial_of_the_study_are_refused() {
+        let trials: Vec<(&str, &str, &str, usize)> = ["rigid", "mod"]
+            .into_iter()
+            .flat_map(|p| [("B", "C"), ("A", "B")].map(|(i, h)| (p, i, h)))
+            .flat_map(|(p, i, h)| (0..=1).map(move |t| (p, i, h, t)))
+            .collect();
+        for ok in ["all", "BC:1", "mod/AB:0", "BC", "rigid/BC,AB:1"] {
+            let s = TrialSelection::parse(ok).unwrap();
+            assert!(s.check_against("protocol", "trial", &trials).is_ok(), "{ok}");
+        }
+        for bad in ["BC:4", "BD:1", "BC:2", "flex/BC", "BC:1,CA"] {
+            let s = TrialSelection::parse(bad).unwrap();
+            let e = s
+                .check_against("protocol", "trial", &trials)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("--record-trials") && e.contains("matches no trial of the protocol"),
+                "{bad}: {e}"
+            );
+            assert!(e.contains("pairs AB, BC with trials 0..=1"), "{bad}: {e}");
+        }
+        let e = TrialSelection::parse("BC:1,CA")
+            .unwrap()
+            .check_against("protocol", "trial", &trials)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("'CA'"), "{e}");
+    }
 }
