@@ -114,7 +114,7 @@ impl<'a> Fields<'a> {
     fn bytes(&mut self, n: u64, what: &str) -> Result<&'a [u8], String> {
         if n > self.left() as u64 {
             return Err(format!(
-                "{what}: {n} bytes, but only {} remain in the record",
+                "{what}: {n} bytes, but only {} remain",
                 self.left()
             ));
         }
