@@ -3,7 +3,7 @@
 //! is checked against a limit *before* anything is allocated, so that it is refused with the
 //! estimate in the message instead of aborting the process (docs/reliability.md).
 //!
-//! The limit ([`limit`]) is the smallest of the process's hard limits (`RLIMIT_AS`,
+//! The limit ([`memory_limit`]) is the smallest of the process's hard limits (`RLIMIT_AS`,
 //! `RLIMIT_DATA`, the cgroup's memory limit) and the soft one ([`MEMORY_LIMIT_ENV`] if set,
 //! else three quarters of `MemTotal`); the error says which bound it was.
 
