@@ -1,6 +1,7 @@
-//! A trial recording written with [`TrialRecorder`] and read back with the `mcap` reader:
-//! every channel present with the right schema and count, every value decoded equal to what
-//! was written, the metadata record intact, and no temporary file left behind.
+//! A trial recording written with [`TrialRecorder`] and read back with the bounded reader
+//! (`hri_record::scan`): every channel present with the right schema and count, every value
+//! decoded equal to what was written, the metadata record intact, and no temporary file left
+//! behind.
 
 use std::collections::BTreeMap;
 

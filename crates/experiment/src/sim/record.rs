@@ -429,7 +429,10 @@ mod tests {
             .collect();
         for ok in ["all", "BC:1", "mod/AB:0", "BC", "rigid/BC,AB:1"] {
             let s = TrialSelection::parse(ok).unwrap();
-            assert!(s.check_against("protocol", "trial", &trials).is_ok(), "{ok}");
+            assert!(
+                s.check_against("protocol", "trial", &trials).is_ok(),
+                "{ok}"
+            );
         }
         for bad in ["BC:4", "BD:1", "BC:2", "flex/BC", "BC:1,CA"] {
             let s = TrialSelection::parse(bad).unwrap();
