@@ -4,10 +4,10 @@
 use std::path::PathBuf;
 
 use hybrid_ctrl::{Controller, JointMode, RobotMode, TickInput};
-use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use torobo_model::{
     aba, crba, forward_kinematics, gravity_torque, point_jacobian, rnea, Data, FrameId, Model,
     ModelError, V3,

@@ -219,11 +219,25 @@ pub fn records_dict<'py>(py: Python<'py>, rs: &[StepRecord]) -> PyResult<Bound<'
     let j = rs.first().map_or(0, |r| r.theta_net.len());
     d.set_item(
         "theta_net",
-        arr2(py, rs.iter().flat_map(|r| r.theta_net.iter().copied()).collect(), n, j),
+        arr2(
+            py,
+            rs.iter()
+                .flat_map(|r| r.theta_net.iter().copied())
+                .collect(),
+            n,
+            j,
+        ),
     )?;
     d.set_item(
         "theta_hat",
-        arr2(py, rs.iter().flat_map(|r| r.theta_hat.iter().copied()).collect(), n, j),
+        arr2(
+            py,
+            rs.iter()
+                .flat_map(|r| r.theta_hat.iter().copied())
+                .collect(),
+            n,
+            j,
+        ),
     )?;
     let ints = |f: &dyn Fn(&StepRecord) -> i64| {
         numpy::IntoPyArray::into_pyarray(rs.iter().map(f).collect::<Vec<i64>>(), py)

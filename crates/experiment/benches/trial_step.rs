@@ -72,7 +72,7 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -
         let mut t = Trial::new(&model, &observer, &prims, spec, &cfg).expect("trial");
         if record {
             let probe = plan
-                .start("bench", 12, Default::default())
+                .start("bench", torobo_model::joints::N_LEARNED, Default::default())
                 .expect("recording starts");
             t.record(probe);
         }

@@ -103,8 +103,8 @@ fn the_loop_and_the_human_run_on_the_description() {
     assert!(force > 0.5, "the human pushes the right wrist: {force} N");
     assert!(compliant_right > 0, "the push makes right-arm joints yield");
     // The held left arm stays where it started.
-    for j in 0..6 {
-        assert!((lp.plant.q()[j] - q0[j]).abs() < 0.05, "left arm joint {j} moved");
+    for (j, (q, start)) in lp.plant.q().iter().zip(&q0).take(6).enumerate() {
+        assert!((q - start).abs() < 0.05, "left arm joint {j} moved");
     }
 }
 
@@ -118,7 +118,14 @@ fn the_human_checks_its_values_against_the_hand_arm() {
     };
     let e = Human::new(&cfg, &robot, &target, 1, 0).unwrap_err();
     assert!(
-        matches!(e, HumanError::ArmLength { got: 7, joints: 6, .. }),
+        matches!(
+            e,
+            HumanError::ArmLength {
+                got: 7,
+                joints: 6,
+                ..
+            }
+        ),
         "{e}"
     );
     assert!(e.to_string().contains("right_arm/flange"), "{e}");
@@ -142,5 +149,8 @@ fn a_plant_of_another_robot_is_refused() {
         .err()
         .unwrap()
         .to_string();
-    assert!(e.contains("`viscous` = 7 values") && e.contains("`torobo`"), "{e}");
+    assert!(
+        e.contains("`viscous` = 7 values") && e.contains("`torobo`"),
+        "{e}"
+    );
 }

@@ -386,12 +386,15 @@ fn a_bad_plant_table_in_the_protocol_config_names_the_file() {
             .to_string();
         assert!(e.starts_with(&format!("{}: {key}", p.display())), "{e}");
         assert!(!e.contains("control demo"), "{e}");
-    }    // A partial table keeps the robot's values for the keys it omits.
+    } // A partial table keeps the robot's values for the keys it omits.
     fs::write(&p, "[plant]\nseed = 3\n[controller]\ndelta = 0.01\n").unwrap();
     let c = experiment::studies::protocol::ProtocolConfig::from_toml_file(&p).unwrap();
     let d = experiment::studies::protocol::ProtocolConfig::default();
     assert_eq!((c.plant.seed, &c.plant.viscous), (3, &d.plant.viscous));
-    assert_eq!((&c.controller.delta, &c.controller.tau_th), (&vec![0.01], &d.controller.tau_th));
+    assert_eq!(
+        (&c.controller.delta, &c.controller.tau_th),
+        (&vec![0.01], &d.controller.tau_th)
+    );
 }
 
 #[test]

@@ -33,8 +33,8 @@ use std::time::Instant;
 use hri_common::ConfigError;
 use hybrid_ctrl::laws::safe_target;
 use hybrid_ctrl::{Controller, ControllerConfig, CtrlError, JointMode, TickInput, TorqueAverager};
-use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use serde::{Deserialize, Serialize};
+use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use torobo_model::{rnea, Data, Model, Plant, PlantConfig, PlantError};
 
 use crate::joints::{arm_joint_names, torobo_joint_names, JointMap, MessageError, Needs, Sample};

@@ -11,10 +11,10 @@
 //! `/joint_states` at 1 kHz that is the sample at exactly the step time, which the in-process
 //! trial reads too.
 
-use torobo_model::joints::N_LEARNED;
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::{Regressor, RegressorConfig, StepOutput};
 use serde::{Deserialize, Serialize};
+use torobo_model::joints::N_LEARNED;
 
 use crate::joints::{arm_joint_names, JointMap, Needs};
 use crate::msg::{Header, JointState, StringMsg, Time};

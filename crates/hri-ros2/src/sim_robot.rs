@@ -30,8 +30,8 @@
 use std::time::Instant;
 
 use experiment::sim::human::{Human, HumanConfig};
-use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use serde::{Deserialize, Serialize};
+use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use torobo_model::{ExtForce, Model, Plant, PlantConfig};
 
 use crate::joints::torobo_joint_names;

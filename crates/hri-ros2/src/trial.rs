@@ -13,9 +13,9 @@ use std::time::{Duration, Instant};
 
 use experiment::observer::Observer;
 use experiment::studies::protocol::{ProtocolConfig, Trial, TrialKind, TrialSpec, NETWORK_HZ};
-use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::RegressorConfig;
+use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use torobo_model::PlantConfig;
 
 use crate::controller::{ControllerNode, ControllerNodeConfig, ControllerStatus};
@@ -308,8 +308,8 @@ pub fn run_in_process(
     for _ in 0..cfg.steps {
         let s = t.step().map_err(|e| Ros2Error::component("trial", e))?;
         rows.push(StepRow {
-            theta_net: s.theta_net,
-            theta_hat: s.theta_hat,
+            theta_net: std::array::from_fn(|j| s.theta_net[j]),
+            theta_hat: std::array::from_fn(|j| s.theta_hat[j]),
             effort: s.effort,
         });
     }

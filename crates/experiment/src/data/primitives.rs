@@ -15,6 +15,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use torobo_model::joints::N_LEARNED;
 
 use crate::data::dataset::{
     torobo_arm_joints, Dataset, Manifest, Provenance, Sequence, SequenceEntry,
@@ -156,7 +157,7 @@ fn synthesise(design: &PrimitiveDesign, rng: &mut ChaCha8Rng) -> Vec<f64> {
         }
     }
     let omega = 2.0 * PI * design.cycles / STEPS as f64;
-    let mut values = Vec::with_capacity(STEPS * 12);
+    let mut values = Vec::with_capacity(STEPS * N_LEARNED);
     for t in 0..STEPS {
         for (s, psi) in [0.0, right].into_iter().enumerate() {
             for (j, wave) in design.joints.iter().enumerate() {
@@ -183,8 +184,8 @@ pub fn generate_primitives(seed: u64) -> Dataset {
         let file = format!("{}.csv", d.label);
         let values = synthesise(d, &mut rng);
         sequences.push(
-            Sequence::new(d.label, &file, 12, values)
-                .expect("90 rows of 12 joints by construction"),
+            Sequence::new(d.label, &file, N_LEARNED, values)
+                .expect("90 rows of the Torobo's learned joints by construction"),
         );
         entries.push(SequenceEntry {
             file,

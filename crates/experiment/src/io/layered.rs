@@ -53,7 +53,10 @@ mod tests {
             },
         };
         let o = toml_over(&base, "[inner]\nb = 4.0\n").unwrap();
-        assert_eq!((o.x, o.inner.a.as_slice(), o.inner.b), (1, &[1.0, 2.0][..], 4.0));
+        assert_eq!(
+            (o.x, o.inner.a.as_slice(), o.inner.b),
+            (1, &[1.0, 2.0][..], 4.0)
+        );
         let e = toml_over(&base, "[inner]\nc = 1\n").unwrap_err();
         assert!(e.contains("c"), "{e}");
         assert!(toml_over(&base, "x = ").is_err());

@@ -158,7 +158,10 @@ mod tests {
         assert_eq!(c.tau_th, both([1.2, 1.2, 0.5, 0.5, 0.15, 0.15]));
         assert_eq!(c.tau_th_teach, both([0.6, 0.6, 0.25, 0.25, 0.08, 0.08]));
         assert_eq!(c.eta_p, both([0.0025, 0.0025, 0.006, 0.006, 0.02, 0.02]));
-        assert_eq!(c.eta_i, both([0.000125, 0.000125, 0.0003, 0.0003, 0.001, 0.001]));
+        assert_eq!(
+            c.eta_i,
+            both([0.000125, 0.000125, 0.0003, 0.0003, 0.001, 0.001])
+        );
         for (v, x) in [
             (&c.hysteresis, 0.0),
             (&c.eta_min, 0.01),
@@ -173,7 +176,12 @@ mod tests {
         }
         assert_eq!(c.held_reference, vec![0.0; 4]);
         assert_eq!(
-            (c.tick_rate_hz, c.filter_cutoff_hz, c.calibration_ticks, c.dwell_ticks),
+            (
+                c.tick_rate_hz,
+                c.filter_cutoff_hz,
+                c.calibration_ticks,
+                c.dwell_ticks
+            ),
             (100.0, 5.0, 50, 0)
         );
         assert_eq!(c.held_delta, 0.005);

@@ -199,12 +199,13 @@ impl TeachConfig {
 
     /// Parse a TOML table (every key optional) and validate it; `origin` names the file.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<TeachConfig, TeachError> {
-        let cfg = crate::io::layered::toml_over(&TeachConfig::default(), text).map_err(|message| {
-            TeachError::Parse {
-                origin: origin.to_string(),
-                message,
-            }
-        })?;
+        let cfg =
+            crate::io::layered::toml_over(&TeachConfig::default(), text).map_err(|message| {
+                TeachError::Parse {
+                    origin: origin.to_string(),
+                    message,
+                }
+            })?;
         cfg.validate().map_err(|e| e.in_file(origin))?;
         Ok(cfg)
     }

@@ -1,7 +1,7 @@
 //! The teaching report: per primitive and over the data set, and its helpers.
 
-use torobo_model::joints::N_LEARNED;
 use serde::Serialize;
+use torobo_model::joints::N_LEARNED;
 
 /// Numbers of one recorded primitive.
 #[derive(Clone, Debug, PartialEq, Serialize)]

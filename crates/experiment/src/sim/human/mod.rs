@@ -450,8 +450,7 @@ impl Human {
                 // least squares over the arm's 6 x n_arm Jacobian J_arm). A = J_arm J_arm^T and
                 // J_arm tau are summed over the arm's joints in order, as nalgebra's gemv does.
                 for (c, &(k, j)) in g.arm.iter().enumerate() {
-                    self.tau_q[c] =
-                        gk * g.k_q[c] * (self.wanted[k] - q[j]) - g.d_q[c] * v[j];
+                    self.tau_q[c] = gk * g.k_q[c] * (self.wanted[k] - q[j]) - g.d_q[c] * v[j];
                 }
                 let mut jjt = Matrix6::zeros();
                 let mut jtau = Vector6::zeros();
@@ -468,9 +467,7 @@ impl Human {
                 }
                 let pose = self.data.frame_se3(model, frame);
                 let a = jjt + Matrix6::identity() * DLS_LAMBDA2;
-                let w_skill = a
-                    .cholesky()
-                    .map_or(Vector6::zeros(), |ch| ch.solve(&jtau));
+                let w_skill = a.cholesky().map_or(Vector6::zeros(), |ch| ch.solve(&jtau));
                 // Spring-damper toward the wanted wrist position (tau_human = J^T F).
                 let spring = (pose_want.trans - pose.trans) * self.k - vel * self.cfg.damping;
                 // Grip couple toward the wanted orientation: log(R_w R^T) as a rotation vector.

@@ -17,7 +17,11 @@ pub fn run_control_demo(
     out_dir: &Path,
     seed: u64,
 ) -> Result<Vec<ConditionSummary>, ControlDemoError> {
-    run_control_demo_with(out_dir, seed, &crate::sim::control_loop::torobo_controller())
+    run_control_demo_with(
+        out_dir,
+        seed,
+        &crate::sim::control_loop::torobo_controller(),
+    )
 }
 
 /// [`run_control_demo`] with a given controller configuration (e.g. loaded from TOML).

@@ -21,7 +21,7 @@ fn posture() -> [f64; N_JOINTS] {
     let arm = [0.0, 1.2, 0.0, REF_CENTRE, 0.0, 0.0];
     let mut q = [0.0; N_JOINTS];
     q[..6].copy_from_slice(&arm);
-    q[6..12].copy_from_slice(&arm);
+    q[6..N_LEARNED].copy_from_slice(&arm);
     q
 }
 

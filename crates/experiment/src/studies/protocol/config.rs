@@ -123,9 +123,9 @@ impl ProtocolConfig {
         })?;
         self.human.check().map_err(|e| e.within("human"))?;
         self.observer.check().map_err(|e| e.within("observer"))?;
-        let robot = self.robot().map_err(|e| {
-            ConfigError::new("robot", e, "must be a loadable robot description")
-        })?;
+        let robot = self
+            .robot()
+            .map_err(|e| ConfigError::new("robot", e, "must be a loadable robot description"))?;
         self.plant
             .validate_for(robot.model())
             .map_err(|e| match e {

@@ -2,7 +2,6 @@
 
 use std::path::Path;
 
-
 use crate::analysis::pca::Pca;
 use crate::error::Error;
 use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS};

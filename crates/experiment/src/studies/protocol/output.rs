@@ -2,7 +2,6 @@
 
 use std::fmt::Write as _;
 
-
 use crate::error::Error;
 use crate::io::run::RunDir;
 use crate::paper::PROFILES;

@@ -102,7 +102,12 @@ impl<'a> Trial<'a> {
         let held = cfg
             .controller
             .resolved(j, robot.held().len())
-            .map_err(|e| Error::config_in("protocol config", ConfigError::new("controller", e, "must fit the robot")))?
+            .map_err(|e| {
+                Error::config_in(
+                    "protocol config",
+                    ConfigError::new("controller", e, "must fit the robot"),
+                )
+            })?
             .held_reference;
         let q0 = start_posture(&robot, &primitives[own][..j], &held);
         let plant_cfg = PlantConfig {
@@ -124,13 +129,7 @@ impl<'a> Trial<'a> {
             },
         )?;
         let human = match kind {
-            TrialKind::Human => Some(Human::new(
-                &cfg.human,
-                &robot,
-                prim_t,
-                trial.max(1),
-                seed,
-            )?),
+            TrialKind::Human => Some(Human::new(&cfg.human, &robot, prim_t, trial.max(1), seed)?),
             TrialKind::Playback => None,
         };
         Ok(Self {
