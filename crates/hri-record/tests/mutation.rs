@@ -413,6 +413,9 @@ fn read_all(path: &Path, names: &[String]) -> bool {
     t.is_ok()
 }
 
+/// A chunk record, its decompressed records and their size fields (offset, width).
+type InnerChunk<'a> = (&'a Rec, Vec<u8>, Vec<(usize, usize)>);
+
 #[test]
 fn corrupted_recordings_give_a_trajectory_or_an_error_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
@@ -430,7 +433,7 @@ fn corrupted_recordings_give_a_trajectory_or_an_error_naming_the_file() {
     let sizes = size_fields(&valid, &recs);
     let crcs = crc_fields(&valid, &recs);
     // The size fields of the records inside each chunk, on its decompressed bytes.
-    let inner: Vec<(&Rec, Vec<u8>, Vec<(usize, usize)>)> = chunks
+    let inner: Vec<InnerChunk> = chunks
         .iter()
         .map(|r| {
             let ch = chunk_at(&valid, r);
