@@ -188,14 +188,14 @@ fn encoders_coarser_than_a_degree_or_fractional_are_refused() {
     for counts in [1.0, 359.0, 1000.5, 2e12] {
         let cfg = PlantConfig {
             encoder_counts_per_rev: counts,
-            ..PlantConfig::default()
+            ..torobo_plant()
         };
         let e = cfg.validate(16).unwrap_err().to_string();
         assert!(e.contains("`encoder_counts_per_rev`"), "{counts}: {e}");
     }
     let cfg = PlantConfig {
         encoder_counts_per_rev: 360.0,
-        ..PlantConfig::default()
+        ..torobo_plant()
     };
     cfg.validate(16).unwrap();
 }
