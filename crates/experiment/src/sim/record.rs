@@ -218,6 +218,12 @@ fn ns(t: f64) -> u64 {
     (t.max(0.0) * 1e9).round() as u64
 }
 
+/// Entry `i` of per-hand vectors as an array; zero for a hand the robot lacks (no human, or a
+/// one-armed robot).
+fn arr_at(v: &[nalgebra::Vector3<f64>], i: usize) -> [f64; 3] {
+    v.get(i).map_or([0.0; 3], |v| [v.x, v.y, v.z])
+}
+
 impl Probe {
     fn new(rec: TrialRecorder) -> Probe {
         Probe {
@@ -259,10 +265,10 @@ impl Probe {
     pub fn tick(&mut self, plant: &Plant, human: Option<&Human>) {
         let (f, m) = match human {
             Some(h) => (h.last_force_vectors(), h.last_torque_vectors()),
-            None => Default::default(),
+            None => (&[][..], &[][..]),
         };
-        let arr = |v: &nalgebra::Vector3<f64>| [v.x, v.y, v.z];
-        self.tick_with(plant, (arr(&f[0]), arr(&m[0])), (arr(&f[1]), arr(&m[1])));
+        let hand = |i: usize| (arr_at(f, i), arr_at(m, i));
+        self.tick_with(plant, hand(0), hand(1));
     }
 
     /// [`Probe::tick`] with the wrenches (force N, couple N m, world axes) on the left and
@@ -402,6 +408,34 @@ fn prior_head(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_tick_without_a_human_records_zero_wrenches() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = RecordPlan::new(dir.path(), TrialSelection::all());
+        plan.create_dir().unwrap();
+        let mut probe = plan.start("playback", 16, BTreeMap::new()).unwrap();
+        let plant = Plant::torobo();
+        probe.tick(&plant, None);
+        let path = probe.finish().unwrap();
+        let rec = hri_record::read::Recording::open(&path).unwrap();
+        for topic in ["/human/left_wrench", "/human/right_wrench"] {
+            let w = rec
+                .messages::<hri_record::msg::WrenchStamped>(topic)
+                .unwrap();
+            assert_eq!(w.len(), 1, "{topic}");
+            let (f, m) = (&w[0].1.wrench.force, &w[0].1.wrench.torque);
+            assert_eq!([f.x, f.y, f.z, m.x, m.y, m.z], [0.0; 6], "{topic}");
+        }
+        assert_eq!(
+            arr_at(&[nalgebra::Vector3::new(1.0, 2.0, 3.0)], 0),
+            [1.0, 2.0, 3.0]
+        );
+        assert_eq!(
+            arr_at(&[nalgebra::Vector3::new(1.0, 2.0, 3.0)], 1),
+            [0.0; 3]
+        );
+    }
 
     #[test]
     fn selections_parse_and_match() {
