@@ -52,6 +52,24 @@ fn mean_sd(rows: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
     (mean, sd)
 }
 
+/// The `q`-quantile (0..=1) of each step over the runs, linearly interpolated between order
+/// statistics (Hyndman and Fan's type 7, numpy's default).
+fn quantile(rows: &[Vec<f64>], q: f64) -> Vec<f64> {
+    (0..rows[0].len())
+        .map(|t| {
+            let mut v: Vec<f64> = rows.iter().map(|r| r[t]).collect();
+            v.sort_by(f64::total_cmp);
+            let h = q * (v.len() - 1) as f64;
+            let (i, f) = (h.floor() as usize, h - h.floor());
+            if i + 1 < v.len() {
+                v[i] + f * (v[i + 1] - v[i])
+            } else {
+                v[i]
+            }
+        })
+        .collect()
+}
+
 fn curve(log: &[LogRow], f: impl Fn(&LogRow) -> f64) -> (Vec<f64>, Vec<f64>) {
     (
         log.iter().map(|r| r.epoch as f64).collect(),
@@ -137,6 +155,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
         )?;
         let rows = generation_mse(&model, &recorded, seeds);
         let (mean, sd) = mean_sd(&rows);
+        let (p10, p90) = (quantile(&rows, 0.1), quantile(&rows, 0.9));
         let overall = rows.iter().flatten().sum::<f64>() / (rows.len() * rows[0].len()) as f64;
         let spread = {
             let per: Vec<f64> = rows
@@ -151,17 +170,19 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
             "{label}: Fig. 5 mean per-step MSE {overall:.4e} rad^2, sd over runs {spread:.4e}, max step mean {:.4e}",
             mean.iter().cloned().fold(0.0, f64::max)
         );
-        for (t, (m, s)) in mean.iter().zip(&sd).enumerate() {
+        for t in 0..mean.len() {
             fig5_rows.push(vec![
                 label.to_string(),
                 t.to_string(),
-                format!("{m:e}"),
-                format!("{s:e}"),
+                format!("{:e}", mean[t]),
+                format!("{:e}", sd[t]),
+                format!("{:e}", p10[t]),
+                format!("{:e}", p90[t]),
             ]);
         }
         fig5.push(
             Series::line(label, steps(mean.len()), mean)
-                .with_band(sd)
+                .with_range(p10, p90)
                 .with_color(color),
         );
     }
@@ -197,12 +218,12 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
         ..LineChart::default()
     })
     .with_title(format!(
-        "Fig. 5: generation error, mean +- sd over primitives x {seeds} seeds"
+        "Fig. 5: generation error of one model per profile, mean and 10-90 % range over primitives x {seeds} noise seeds"
     ))
     .save(out.join("fig5_generation"))?;
     write_csv_table(
         &out.join("fig5_generation.csv"),
-        &["profile", "step", "mse_mean", "mse_sd"],
+        &["profile", "step", "mse_mean", "mse_sd", "mse_p10", "mse_p90"],
         fig5_rows,
     )?;
     Ok(report)
