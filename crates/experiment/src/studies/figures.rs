@@ -223,7 +223,9 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
     .save(out.join("fig5_generation"))?;
     write_csv_table(
         &out.join("fig5_generation.csv"),
-        &["profile", "step", "mse_mean", "mse_sd", "mse_p10", "mse_p90"],
+        &[
+            "profile", "step", "mse_mean", "mse_sd", "mse_p10", "mse_p90",
+        ],
         fig5_rows,
     )?;
     Ok(report)
