@@ -209,7 +209,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
     Figure::grid("Fig. 4: training of the three profiles", 1, 3, charts)
         .save(out.join("fig4_training"))?;
     Figure::single(LineChart {
-        title: String::new(),
+        title: format!("mean and 10-90 % range over primitives x {seeds} noise seeds"),
         x_label: "generation step".into(),
         y_label: "MSE (rad^2, 12 joints)".into(),
         series: fig5,
@@ -217,9 +217,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
         legend: Legend::UpperLeft,
         ..LineChart::default()
     })
-    .with_title(format!(
-        "Fig. 5: generation error of one model per profile, mean and 10-90 % range over primitives x {seeds} noise seeds"
-    ))
+    .with_title("Fig. 5: generation error of one model per profile")
     .save(out.join("fig5_generation"))?;
     write_csv_table(
         &out.join("fig5_generation.csv"),
