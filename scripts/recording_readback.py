@@ -2,7 +2,9 @@
 """Read back protocol recordings with the `mcap` and `mcap-ros2-support` packages and check
 them against the protocol's trials.csv (docs/recordings.md).
 
-For every .mcap in RECORDINGS: every channel decodes (CDR with the ros2msg schemas, JSON),
+For every recording in RECORDINGS (a bare .mcap, or a rosbag2 directory NAME/ with
+metadata.yaml and NAME_0.mcap): every channel decodes (CDR with the ros2msg schemas; /observer,
+/latent and /compliant_joints are std_msgs/msg/String holding JSON texts),
 the channels and message counts are the ones a trial of N network steps gives, and per step
 
   /theta_net positions          == theta_net_0..11
@@ -12,6 +14,9 @@ the channels and message counts are the ones a trial of N network steps gives, a
   /compliant_joints[:12] count  == compliant
 
 to the 6 decimals trials.csv keeps. /tf chains to the flange, /robot_description is the URDF.
+A rosbag2 directory is also opened with `rosbags` (unpatched, when installed): every topic
+of metadata.yaml with its count, every message deserialised with the ROS 2 Humble type store
+and equal to what `mcap_ros2` decoded.
 Exit status 0 when everything holds, 1 with the first differences otherwise.
 
 usage: recording_readback.py RECORDINGS_DIR TRIALS_CSV
@@ -24,20 +29,10 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from mcap.decoder import DecoderFactory as McapDecoderFactory
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
 TOL = 1.5e-6  # trials.csv rounds to 6 decimals
-
-
-class JsonDecoderFactory(McapDecoderFactory):
-    """Decodes the recording's JSON channels."""
-
-    def decoder_for(self, message_encoding, schema):
-        if message_encoding == "json":
-            return lambda data: json.loads(data)
-        return None
 
 
 def read(path):
@@ -46,9 +41,7 @@ def read(path):
     topics = defaultdict(list)
     schemas = {}
     with open(path, "rb") as f:
-        reader = make_reader(
-            f, decoder_factories=[Ros2DecoderFactory(), JsonDecoderFactory()]
-        )
+        reader = make_reader(f, decoder_factories=[Ros2DecoderFactory()])
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             topics[channel.topic].append((message.log_time, decoded))
             schemas[channel.topic] = (schema.name, schema.encoding, channel.message_encoding)
@@ -82,9 +75,9 @@ def check(path, rows, errors):
         "/human/left_wrench": ("geometry_msgs/msg/WrenchStamped", "ros2msg", "cdr"),
         "/human/right_wrench": ("geometry_msgs/msg/WrenchStamped", "ros2msg", "cdr"),
         "/tf": ("tf2_msgs/msg/TFMessage", "ros2msg", "cdr"),
-        "/observer": ("observer", "jsonschema", "json"),
-        "/latent": ("latent", "jsonschema", "json"),
-        "/compliant_joints": ("compliant_joints", "jsonschema", "json"),
+        "/observer": ("std_msgs/msg/String", "ros2msg", "cdr"),
+        "/latent": ("std_msgs/msg/String", "ros2msg", "cdr"),
+        "/compliant_joints": ("std_msgs/msg/String", "ros2msg", "cdr"),
     }
     for t, s in want.items():
         if schemas.get(t) != s:
@@ -96,6 +89,8 @@ def check(path, rows, errors):
         if len(errors) < 20:
             errors.append(f"{path}: {msg}")
 
+    for t in ("/observer", "/latent", "/compliant_joints"):
+        topics[t] = [(time, json.loads(msg.data)) for time, msg in topics[t]]
     js = topics["/joint_states"]
     tau = topics["/tau_ext"]
     comp = topics["/compliant_joints"]
@@ -154,6 +149,41 @@ def check(path, rows, errors):
     return n
 
 
+def check_rosbags(bag, errors):
+    """Opens the rosbag2 directory `bag` with rosbags and compares it with mcap_ros2."""
+    try:
+        from rosbags.rosbag2 import Reader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        return False
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    mcap_file = next(bag.glob("*.mcap"))
+    topics, _, _ = read(mcap_file)
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        start = reader.start_time
+        got = defaultdict(list)
+        for conn, t, raw in reader.messages():
+            got[conn.topic].append((t, store.deserialize_cdr(raw, conn.msgtype)))
+    for topic, msgs in topics.items():
+        if counts.get(topic) != len(msgs) or len(got[topic]) != len(msgs):
+            errors.append(f"{bag}: rosbags: {topic}: {counts.get(topic)} in metadata.yaml, {len(got[topic])} read, {len(msgs)} in the MCAP")
+            continue
+        for (t0, a), (t1, b) in zip(msgs, got[topic]):
+            same = t0 == t1 and (
+                a.data == b.data if hasattr(a, "data") else
+                list(a.position) == list(b.position) if hasattr(a, "position") else
+                a.wrench.force.x == b.wrench.force.x if hasattr(a, "wrench") else
+                len(a.transforms) == len(b.transforms)
+            )
+            if not same:
+                errors.append(f"{bag}: rosbags: {topic} at {t0} ns differs from mcap_ros2")
+                break
+    if start < 10**18:
+        errors.append(f"{bag}: starts at {start} ns, not a wall-clock time")
+    return True
+
+
 def main():
     if len(sys.argv) != 3:
         print(__doc__)
@@ -163,7 +193,8 @@ def main():
     with open(trials, newline="") as f:
         for r in csv.DictReader(f):
             rows[(r["profile"], r["intention"], r["target"], r["trial"])].append(r)
-    files = sorted(rec_dir.glob("*.mcap"))
+    bags = sorted(p.parent for p in rec_dir.glob("*/metadata.yaml"))
+    files = sorted(rec_dir.glob("*.mcap")) + [next(b.glob("*.mcap")) for b in bags]
     if not files:
         print(f"{rec_dir}: no .mcap recordings")
         return 1
@@ -171,10 +202,12 @@ def main():
     total = 0
     for p in files:
         total += check(p, rows, errors)
+    opened = sum(check_rosbags(b, errors) for b in bags)
     if errors:
         print("\n".join(errors))
         return 1
-    print(f"{len(files)} recordings, {total} network steps: every channel decodes and equals trials.csv")
+    by_rosbags = f"; {opened} rosbag2 directories open in rosbags and equal it" if bags else ""
+    print(f"{len(files)} recordings, {total} network steps: every channel decodes and equals trials.csv{by_rosbags}")
     return 0
 
 

@@ -15,6 +15,23 @@ pub struct RecordArgs {
     /// `[PROFILE/]PAIR[:TRIAL]`, e.g. `BC:3`, `mod/AB`, `flex/CA:0` (0: the playback simulation).
     #[arg(long, value_name = "SEL", requires = "record")]
     pub record_trials: Option<String>,
+    /// Write each recording as a rosbag2 directory (`NAME/NAME_0.mcap` and
+    /// `NAME/metadata.yaml`) that `ros2 bag info/play` and `rosbags` open.
+    #[arg(long, requires = "record")]
+    pub record_bag: bool,
+    /// Start of the recordings' clock: `now` (the wall clock when the command starts) or ns
+    /// since the Unix epoch (`0`: times from each trial's start, the same bytes on every run).
+    #[arg(long, value_name = "NS", default_value = "now", value_parser = parse_start, requires = "record")]
+    pub record_start: u64,
+}
+
+fn parse_start(s: &str) -> Result<u64, String> {
+    match s {
+        "now" => Ok(hri_record::now_ns()),
+        n => n
+            .parse()
+            .map_err(|_| format!("{n:?}: `now` or whole ns since the Unix epoch")),
+    }
 }
 
 impl RecordArgs {
@@ -27,6 +44,9 @@ impl RecordArgs {
             Some(s) => TrialSelection::parse(s)?,
             None => TrialSelection::all(),
         };
-        Ok(Some(RecordPlan::new(dir, select)))
+        let mut plan = RecordPlan::new(dir, select);
+        plan.config.start_ns = self.record_start;
+        plan.config.rosbag2 = self.record_bag;
+        Ok(Some(plan))
     }
 }

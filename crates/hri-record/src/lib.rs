@@ -2,7 +2,8 @@
 //!
 //! - [`msg`]: the ROS 2 message types of a recording (JointState, WrenchStamped, TFMessage,
 //!   String) as serde structs, their CDR encoding and their `ros2msg` schema texts;
-//! - [`writer`]: an MCAP file with ROS 2 and JSON channels and metadata, written atomically;
+//! - [`writer`]: an MCAP file with ROS 2 channels and metadata, written atomically;
+//! - [`bag`]: the `metadata.yaml` that makes a recording a rosbag2 directory;
 //! - [`tf`]: the link tree's transforms from `torobo_model`'s forward kinematics;
 //! - [`trial`]: one trial's channels (`/joint_states`, `/tf`, `/target`, `/tau_ext`, the
 //!   human's wrenches, `/theta_net`, `/observer`, `/compliant_joints`, `/latent`,
@@ -16,6 +17,7 @@
 
 use std::path::PathBuf;
 
+pub mod bag;
 pub mod draw;
 pub mod msg;
 pub mod read;
@@ -27,7 +29,7 @@ pub mod writer;
 
 pub use msg::{append_cdr, decode_cdr, encode_cdr, JointStateCdr, RosMessage};
 pub use tf::TfTree;
-pub use trial::{LatentSample, ObserverSample, RecordConfig, TrialRecorder};
+pub use trial::{now_ns, LatentSample, ObserverSample, RecordConfig, TrialRecorder};
 pub use writer::McapFile;
 
 /// Errors of recording, reading back and drawing; each names the file or the problem.

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::msg::{decode_cdr, RosMessage};
+use crate::msg::{decode_cdr, RosMessage, StringMsg};
 use crate::scan::{walk, Budget, Record};
 use crate::RecordError;
 
@@ -21,7 +21,7 @@ pub struct ChannelInfo {
     pub topic: String,
     /// Schema name (the ROS 2 type for ROS 2 channels).
     pub schema: String,
-    /// Schema encoding (`ros2msg`, `jsonschema`).
+    /// Schema encoding (`ros2msg`; `jsonschema` in recordings before issue 26).
     pub schema_encoding: String,
     /// Message encoding (`cdr`, `json`).
     pub message_encoding: String,
@@ -185,15 +185,29 @@ impl Recording {
             .collect()
     }
 
-    /// The messages of the JSON channel `topic` with their log times (ns).
+    /// The JSON messages of `topic` with their log times (ns): the texts of a
+    /// `std_msgs/msg/String` channel (as recordings write them), or a JSON channel's messages
+    /// (as recordings before issue 26 wrote them).
     pub fn json(&self, topic: &str) -> Result<Vec<(u64, serde_json::Value)>, RecordError> {
+        let parse = |t: u64, b: &[u8]| {
+            serde_json::from_slice(b)
+                .map(|v| (t, v))
+                .map_err(|e| self.err(format!("{topic} at {t} ns: {e}")))
+        };
+        let cdr = self
+            .channels()?
+            .iter()
+            .any(|c| c.topic == topic && c.message_encoding == "cdr");
+        if cdr {
+            return self
+                .messages::<StringMsg>(topic)?
+                .into_iter()
+                .map(|(t, m)| parse(t, m.data.as_bytes()))
+                .collect();
+        }
         self.raw(topic, "json")?
             .into_iter()
-            .map(|(t, b)| {
-                serde_json::from_slice(&b)
-                    .map(|v| (t, v))
-                    .map_err(|e| self.err(format!("{topic} at {t} ns: {e}")))
-            })
+            .map(|(t, b)| parse(t, &b))
             .collect()
     }
 }

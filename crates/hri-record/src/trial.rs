@@ -9,11 +9,14 @@
 //! | `/tf` | `tf2_msgs/msg/TFMessage` | [`TrialRecorder::sensors`], every `tf_every` calls |
 //! | `/target` | `sensor_msgs/msg/JointState` | [`TrialRecorder::controller`] |
 //! | `/tau_ext` | `sensor_msgs/msg/JointState` (efforts) | [`TrialRecorder::controller`] |
-//! | `/compliant_joints` | JSON | [`TrialRecorder::controller`] |
+//! | `/compliant_joints` | `std_msgs/msg/String` (JSON text) | [`TrialRecorder::controller`] |
 //! | `/human/left_wrench`, `/human/right_wrench` | `geometry_msgs/msg/WrenchStamped` | [`TrialRecorder::wrenches`] |
 //! | `/theta_net` | `sensor_msgs/msg/JointState` | [`TrialRecorder::network`] |
-//! | `/observer` | JSON | [`TrialRecorder::network`] |
-//! | `/latent` | JSON | [`TrialRecorder::network`] |
+//! | `/observer` | `std_msgs/msg/String` (JSON text) | [`TrialRecorder::network`] |
+//! | `/latent` | `std_msgs/msg/String` (JSON text) | [`TrialRecorder::network`] |
+//!
+//! Every channel has a `ros2msg` schema, so any ROS 2 tool reads every topic; the JSON texts'
+//! layouts are JSON schemas in the metadata record `json_schemas` (topic: schema).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -25,7 +28,7 @@ use crate::msg::{
     Header, JointState, JointStateCdr, StringMsg, TFMessage, Time, Vector3, WrenchStamped,
 };
 use crate::tf::TfTree;
-use crate::writer::{Channel, JsonChannel, McapFile};
+use crate::writer::{Channel, McapFile};
 use crate::RecordError;
 
 /// The topics of a trial recording, in the order of the module table.
@@ -50,6 +53,13 @@ pub struct RecordConfig {
     pub tf_every: u32,
     /// Frame of the human's wrenches (the axes of force and torque).
     pub wrench_frame: String,
+    /// The trial's start as ns since the Unix epoch: every log time and stamp is the trial's
+    /// time plus this (0: times from the trial's start, a recording that is the same bytes
+    /// on every run).
+    pub start_ns: u64,
+    /// Write a rosbag2 directory (`<stem>/<stem>_0.mcap` and `<stem>/metadata.yaml`, which
+    /// `ros2 bag info/play` and `rosbags` open) instead of the bare `<stem>.mcap`.
+    pub rosbag2: bool,
 }
 
 impl Default for RecordConfig {
@@ -57,8 +67,17 @@ impl Default for RecordConfig {
         RecordConfig {
             tf_every: 10,
             wrench_frame: "base_link".into(),
+            start_ns: 0,
+            rosbag2: false,
         }
     }
+}
+
+/// The wall clock as ns since the Unix epoch (a [`RecordConfig::start_ns`]).
+pub fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
 /// `/observer`: the regression observer's classes at a network step.
@@ -143,15 +162,19 @@ pub struct TrialRecorder {
     ch_left: Channel<WrenchStamped>,
     ch_right: Channel<WrenchStamped>,
     ch_net: Channel<JointState>,
-    ch_compliant: JsonChannel,
-    ch_observer: JsonChannel,
-    ch_latent: JsonChannel,
+    ch_compliant: Channel<StringMsg>,
+    ch_observer: Channel<StringMsg>,
+    ch_latent: Channel<StringMsg>,
     /// The encoder of every 16-joint JointState (`/joint_states`, `/target`, `/tau_ext`).
     js: JointStateCdr,
     net: JointState,
     wrench: WrenchStamped,
     sensor_calls: u32,
     compliant: Vec<bool>,
+    /// The bag directory, when [`RecordConfig::rosbag2`].
+    bag: Option<PathBuf>,
+    /// Last log time written (ns, epoch-based).
+    last_ns: u64,
 }
 
 impl std::fmt::Debug for TrialRecorder {
@@ -232,12 +255,42 @@ impl TrialRecorder {
                 ),
             });
         }
-        let mut file = McapFile::create(path)?;
+        let (bag, path) = match cfg.rosbag2 {
+            false => (None, path.to_path_buf()),
+            true => {
+                let dir = path.with_extension("");
+                let stem = dir.file_name().map(|s| s.to_string_lossy().to_string());
+                let Some(stem) = stem else {
+                    return Err(RecordError::Config {
+                        msg: format!("{}: no file name for a bag directory", path.display()),
+                    });
+                };
+                std::fs::create_dir_all(&dir).map_err(|e| RecordError::Io {
+                    path: dir.clone(),
+                    msg: e.to_string(),
+                })?;
+                let file = dir.join(format!("{stem}_0.mcap"));
+                (Some(dir), file)
+            }
+        };
+        let mut file = McapFile::create(&path)?;
         file.metadata("manifest", manifest)?;
+        let schemas = [
+            ("/compliant_joints", schema_compliant()),
+            ("/observer", schema_observer()),
+            ("/latent", schema_latent()),
+        ];
+        file.metadata(
+            "json_schemas",
+            schemas
+                .into_iter()
+                .map(|(t, v)| (t.to_string(), v.to_string()))
+                .collect(),
+        )?;
         let mut ch_desc = file.ros2_channel::<StringMsg>("/robot_description", true)?;
         file.write(
             &mut ch_desc,
-            0,
+            cfg.start_ns,
             &StringMsg {
                 data: tf.urdf().to_string(),
             },
@@ -246,13 +299,12 @@ impl TrialRecorder {
         let ch_tf = file.ros2_channel("/tf", false)?;
         let ch_target = file.ros2_channel("/target", false)?;
         let ch_tau = file.ros2_channel("/tau_ext", false)?;
-        let ch_compliant =
-            file.json_channel("/compliant_joints", "compliant_joints", &schema_compliant())?;
+        let ch_compliant = file.ros2_channel("/compliant_joints", false)?;
         let ch_left = file.ros2_channel("/human/left_wrench", false)?;
         let ch_right = file.ros2_channel("/human/right_wrench", false)?;
         let ch_net = file.ros2_channel("/theta_net", false)?;
-        let ch_observer = file.json_channel("/observer", "observer", &schema_observer())?;
-        let ch_latent = file.json_channel("/latent", "latent", &schema_latent())?;
+        let ch_observer = file.ros2_channel("/observer", false)?;
+        let ch_latent = file.ros2_channel("/latent", false)?;
         let root = tf.root().to_string();
         Ok(TrialRecorder {
             js: JointStateCdr::new(&root, &names),
@@ -270,7 +322,6 @@ impl TrialRecorder {
             n_net,
             file,
             tf,
-            cfg,
             ch_js,
             ch_tf,
             ch_target,
@@ -282,7 +333,17 @@ impl TrialRecorder {
             ch_observer,
             ch_latent,
             sensor_calls: 0,
+            bag,
+            last_ns: cfg.start_ns,
+            cfg,
         })
+    }
+
+    /// The log time of trial time `t_ns` (ns since the trial's start).
+    fn at(&mut self, t_ns: u64) -> u64 {
+        let t = self.cfg.start_ns.saturating_add(t_ns);
+        self.last_ns = self.last_ns.max(t);
+        t
     }
 
     /// The joint names (the robot's order).
@@ -308,6 +369,7 @@ impl TrialRecorder {
         v: &[f64],
         tau: &[f64],
     ) -> Result<(), RecordError> {
+        let t_ns = self.at(t_ns);
         let n = self.n_joints;
         self.len_check("joint_states position", q.len(), n)?;
         self.len_check("joint_states velocity", v.len(), n)?;
@@ -332,6 +394,7 @@ impl TrialRecorder {
         tau_ext: &[f64],
         compliant: impl IntoIterator<Item = bool>,
     ) -> Result<(), RecordError> {
+        let t_ns = self.at(t_ns);
         let n = self.n_joints;
         self.len_check("target", theta_star.len(), n)?;
         self.len_check("tau_ext", tau_ext.len(), n)?;
@@ -347,7 +410,8 @@ impl TrialRecorder {
             compliant: &self.compliant,
             count,
         };
-        self.file.write_json(&mut self.ch_compliant, t_ns, &sample)
+        self.file
+            .write_json_string(&mut self.ch_compliant, t_ns, &sample)
     }
 
     /// `/human/left_wrench` and `/human/right_wrench`: force (N) and torque (N m) of each
@@ -358,6 +422,7 @@ impl TrialRecorder {
         left: ([f64; 3], [f64; 3]),
         right: ([f64; 3], [f64; 3]),
     ) -> Result<(), RecordError> {
+        let t_ns = self.at(t_ns);
         self.wrench.header.stamp = Time::from_nanos(t_ns);
         for (hand, (f, m)) in [(0, left), (1, right)] {
             self.wrench.wrench.force = Vector3::from_array(f);
@@ -381,15 +446,17 @@ impl TrialRecorder {
         observer: Option<&ObserverSample<'_>>,
         latent: Option<&LatentSample<'_>>,
     ) -> Result<(), RecordError> {
+        let t_ns = self.at(t_ns);
         self.len_check("theta_net", theta_net.len(), self.n_net)?;
         self.net.header.stamp = Time::from_nanos(t_ns);
         set(&mut self.net.position, theta_net);
         self.file.write(&mut self.ch_net, t_ns, &self.net)?;
         if let Some(o) = observer {
-            self.file.write_json(&mut self.ch_observer, t_ns, o)?;
+            self.file
+                .write_json_string(&mut self.ch_observer, t_ns, o)?;
         }
         if let Some(l) = latent {
-            self.file.write_json(&mut self.ch_latent, t_ns, l)?;
+            self.file.write_json_string(&mut self.ch_latent, t_ns, l)?;
         }
         Ok(())
     }
@@ -400,8 +467,47 @@ impl TrialRecorder {
         self.file.drain()
     }
 
-    /// Writes the summary and moves the file into place; returns its path.
+    /// Writes the summary and moves the file into place; returns its path (the bag
+    /// directory with [`RecordConfig::rosbag2`], whose `metadata.yaml` is written last).
     pub fn finish(self) -> Result<PathBuf, RecordError> {
-        self.file.finish()
+        let counts = self.topic_counts();
+        let (start, end) = (self.cfg.start_ns, self.last_ns);
+        let file = self.file.finish()?;
+        let Some(dir) = self.bag else {
+            return Ok(file);
+        };
+        let yaml = crate::bag::metadata_yaml(&file, start, end, &counts);
+        let meta = dir.join("metadata.yaml");
+        hri_common::write_atomic(&meta, yaml.as_bytes()).map_err(|e| RecordError::Io {
+            path: meta.clone(),
+            msg: e.to_string(),
+        })?;
+        Ok(dir)
+    }
+
+    /// Every topic with its type, whether it is latched, and its message count.
+    fn topic_counts(&self) -> Vec<crate::bag::TopicCount> {
+        let js = "sensor_msgs/msg/JointState";
+        let ws = "geometry_msgs/msg/WrenchStamped";
+        let st = "std_msgs/msg/String";
+        let c = |topic: &'static str, ty: &'static str, n: u32| crate::bag::TopicCount {
+            topic,
+            ty,
+            latched: topic == "/robot_description",
+            count: u64::from(n),
+        };
+        vec![
+            c("/robot_description", st, 1),
+            c("/joint_states", js, self.ch_js.count()),
+            c("/tf", "tf2_msgs/msg/TFMessage", self.ch_tf.count()),
+            c("/target", js, self.ch_target.count()),
+            c("/tau_ext", js, self.ch_tau.count()),
+            c("/compliant_joints", st, self.ch_compliant.count()),
+            c("/human/left_wrench", ws, self.ch_left.count()),
+            c("/human/right_wrench", ws, self.ch_right.count()),
+            c("/theta_net", js, self.ch_net.count()),
+            c("/observer", st, self.ch_observer.count()),
+            c("/latent", st, self.ch_latent.count()),
+        ]
     }
 }

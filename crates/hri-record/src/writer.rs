@@ -1,5 +1,5 @@
 //! An MCAP file being written: ROS 2 channels (`ros2msg` schema, `cdr` messages, rosbag2's
-//! `offered_qos_profiles`), JSON channels (`jsonschema` schema, `json` messages) and metadata
+//! `offered_qos_profiles`; JSON texts as `std_msgs/msg/String`) and metadata
 //! records, in LZ4-compressed chunks with the summary section readers use to seek. A writer
 //! thread per file does the chunking, compression and I/O.
 //!
@@ -17,13 +17,15 @@ use std::sync::mpsc;
 use hri_common::{strip_path, AtomicFile};
 use serde::Serialize;
 
-use crate::msg::{append_cdr, JointState, JointStateCdr, RosMessage, Time};
+use crate::msg::{
+    append_cdr, JointState, JointStateCdr, RosMessage, StringMsg, Time, CDR_LE_HEADER,
+};
 use crate::RecordError;
 
 /// rosbag2's QoS profile of a volatile, reliable publisher (keep last), as YAML.
-const QOS_VOLATILE: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
+pub(crate) const QOS_VOLATILE: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
 /// The same with transient-local durability: a latched topic (`/robot_description`).
-const QOS_LATCHED: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 1\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
+pub(crate) const QOS_LATCHED: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 1\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
 
 /// A ROS 2 channel of message type `T` in an [`McapFile`].
 #[derive(Debug)]
@@ -33,11 +35,11 @@ pub struct Channel<T> {
     _t: PhantomData<fn(&T)>,
 }
 
-/// A JSON channel in an [`McapFile`].
-#[derive(Debug)]
-pub struct JsonChannel {
-    id: u16,
-    seq: u32,
+impl<T> Channel<T> {
+    /// Messages written on the channel so far.
+    pub fn count(&self) -> u32 {
+        self.seq
+    }
 }
 
 /// Messages encoded on the caller's thread, waiting for the writer thread: payloads back to
@@ -294,34 +296,6 @@ impl McapFile {
         })
     }
 
-    /// Adds a JSON channel on `topic` whose messages follow the JSON schema `schema` (named
-    /// `schema_name`).
-    pub fn json_channel(
-        &mut self,
-        topic: &str,
-        schema_name: &str,
-        schema: &serde_json::Value,
-    ) -> Result<JsonChannel, RecordError> {
-        let text = serde_json::to_vec(schema).map_err(|e| RecordError::Encode {
-            topic: topic.to_string(),
-            msg: e.to_string(),
-        })?;
-        let sid = self.ask(|reply| Cmd::Schema {
-            name: schema_name.to_string(),
-            encoding: "jsonschema",
-            data: text,
-            reply,
-        })?;
-        let id = self.ask(|reply| Cmd::Channel {
-            schema: sid,
-            topic: topic.to_string(),
-            encoding: "json",
-            meta: BTreeMap::new(),
-            reply,
-        })?;
-        Ok(JsonChannel { id, seq: 0 })
-    }
-
     /// Queues the payload just appended to the batch on channel `id`.
     fn put(&mut self, id: u16, seq: u32, time_ns: u64) -> Result<(), RecordError> {
         self.batch
@@ -365,14 +339,20 @@ impl McapFile {
         self.put(ch.id, ch.seq, time_ns)
     }
 
-    /// Writes `value` as JSON on `ch` at `time_ns`.
-    pub fn write_json<T: Serialize>(
+    /// Writes `value` as JSON text in a `std_msgs/msg/String` on `ch` at `time_ns`: the
+    /// bytes of [`McapFile::write`] for `StringMsg { data: serde_json::to_string(value) }`,
+    /// serialised in place (no allocation beyond the batch's growth). A ROS 2 tool reads the
+    /// channel as any string topic; the reader's [`crate::read::Recording::json`] parses it.
+    pub fn write_json_string<T: Serialize>(
         &mut self,
-        ch: &mut JsonChannel,
+        ch: &mut Channel<StringMsg>,
         time_ns: u64,
         value: &T,
     ) -> Result<(), RecordError> {
         let start = self.batch.data.len();
+        self.batch.data.extend_from_slice(&CDR_LE_HEADER);
+        let len_at = self.batch.data.len();
+        self.batch.data.extend_from_slice(&[0; 4]);
         if let Err(e) = serde_json::to_writer(&mut self.batch.data, value) {
             self.batch.data.truncate(start);
             return Err(RecordError::Encode {
@@ -380,6 +360,15 @@ impl McapFile {
                 msg: e.to_string(),
             });
         }
+        self.batch.data.push(0);
+        let n = u32::try_from(self.batch.data.len() - len_at - 4).map_err(|_| {
+            self.batch.data.truncate(start);
+            RecordError::Encode {
+                topic: format!("channel {}", ch.id),
+                msg: "a JSON text above 4 GiB".into(),
+            }
+        })?;
+        self.batch.data[len_at..len_at + 4].copy_from_slice(&n.to_le_bytes());
         ch.seq = ch.seq.wrapping_add(1);
         self.put(ch.id, ch.seq, time_ns)
     }

@@ -189,3 +189,97 @@ fn an_unfinished_recording_leaves_no_file_and_bad_input_is_refused() {
     let e = Recording::open(&path).unwrap_err();
     assert!(e.to_string().contains("t.mcap"), "{e}");
 }
+
+/// Issue 26: every channel a ROS 2 tool can decode (`ros2msg` schemas, the JSON texts as
+/// `std_msgs/msg/String`), times from a real start, and a rosbag2 directory whose
+/// `metadata.yaml` counts what the MCAP file holds.
+#[test]
+fn a_rosbag2_recording_from_a_start_time_is_ros2_throughout() {
+    let dir = tempfile::tempdir().unwrap();
+    let start = 1_766_500_000_123_456_789u64;
+    let cfg = RecordConfig {
+        start_ns: start,
+        rosbag2: true,
+        ..RecordConfig::default()
+    };
+    let path = dir.path().join("trial.mcap");
+    let mut rec =
+        TrialRecorder::create(&path, TfTree::torobo().unwrap(), 12, cfg, BTreeMap::new()).unwrap();
+    let d = vec![vec![0.5], vec![0.25]];
+    for k in 0..20usize {
+        let t = k as u64 * 1_000_000;
+        let q = q_at(k);
+        rec.sensors(t, &q, &q, &q).unwrap();
+        rec.wrenches(t, ([1.0; 3], [0.0; 3]), ([0.0; 3], [2.0; 3]))
+            .unwrap();
+        rec.controller(t, &q, &q, (0..16).map(|j| j < 3)).unwrap();
+        if k % 10 == 0 {
+            let obs = ObserverSample {
+                step: k / 10 + 1,
+                class_net: "A",
+                class_hat: "B",
+                class_net_index: 0,
+                class_hat_index: 1,
+                effort: 0.5,
+                human_force: 1.0,
+                regressed: true,
+            };
+            let lat = LatentSample {
+                step: k / 10 + 1,
+                regressed: true,
+                loss: Some(0.1),
+                d: &d,
+                d_generated: &d,
+                mu: &d,
+                sigma: &d,
+            };
+            rec.network(t, &q[..12], Some(&obs), Some(&lat)).unwrap();
+        }
+    }
+    let bag = rec.finish().unwrap();
+    assert_eq!(bag, dir.path().join("trial"));
+    let mut names: Vec<String> = std::fs::read_dir(&bag)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["metadata.yaml", "trial_0.mcap"]);
+
+    let r = Recording::open(&bag.join("trial_0.mcap")).unwrap();
+    let chans = r.channels().unwrap();
+    assert_eq!(chans.len(), TOPICS.len());
+    for c in &chans {
+        assert_eq!(
+            (c.schema_encoding.as_str(), c.message_encoding.as_str()),
+            ("ros2msg", "cdr"),
+            "{}",
+            c.topic
+        );
+    }
+    let states: Vec<(u64, JointState)> = r.messages("/joint_states").unwrap();
+    assert_eq!(states[3].0, start + 3_000_000);
+    assert_eq!(states[3].1.header.stamp.nanos(), start + 3_000_000);
+    let desc: Vec<(u64, StringMsg)> = r.messages("/robot_description").unwrap();
+    assert_eq!(desc[0].0, start);
+    let texts: Vec<(u64, StringMsg)> = r.messages("/observer").unwrap();
+    let obs: serde_json::Value = serde_json::from_str(&texts[1].1.data).unwrap();
+    assert_eq!(obs["step"], 2);
+    assert_eq!(r.json("/observer").unwrap()[1].1, obs);
+    assert_eq!(r.json("/latent").unwrap()[0].1["loss"], 0.1);
+    assert_eq!(r.json("/compliant_joints").unwrap()[5].1["count"], 3);
+    let schemas = r.metadata("json_schemas").unwrap();
+    assert!(schemas["/observer"].contains("class_net"));
+
+    let yaml = std::fs::read_to_string(bag.join("metadata.yaml")).unwrap();
+    assert!(yaml.contains("  storage_identifier: mcap\n"));
+    assert!(yaml.contains(&format!("nanoseconds_since_epoch: {start}\n")));
+    assert!(yaml.contains("    nanoseconds: 19000000\n"), "{yaml}");
+    let total: u64 = chans.iter().map(|c| c.count).sum();
+    assert!(yaml.contains(&format!("  message_count: {total}\n")));
+    for c in &chans {
+        let entry = format!("        name: {}\n        type: {}\n", c.topic, c.schema);
+        let at = yaml.find(&entry).unwrap_or_else(|| panic!("{entry}"));
+        let count = format!("      message_count: {}\n", c.count);
+        assert!(yaml[at..].contains(&count), "{}: {count}", c.topic);
+    }
+}
