@@ -9,6 +9,7 @@ use std::path::{Component, Path, PathBuf};
 /// Names a note may quote that the workspace does not define: other projects' and a template.
 const EXTERNAL: &[(&str, &str)] = &[
     ("PanicException", "pyo3's pyo3_runtime.PanicException"),
+    ("KeyError", "Python's KeyError"),
     (
         "ModelRecordV",
         "the template ModelRecordV<n> of model-files.md",
