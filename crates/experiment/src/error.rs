@@ -9,6 +9,7 @@ use mtrnn_cells::TrainError;
 use crate::analysis::pca::PcaError;
 use crate::data::dataset::DatasetError;
 use crate::io::run::RunError;
+use crate::jobs::import::ImportError;
 use crate::jobs::teach::TeachError;
 use crate::observer::ObserverError;
 use crate::plot::PlotError;
@@ -123,6 +124,9 @@ pub enum Error {
     /// Kinesthetic teaching failed.
     #[error(transparent)]
     Teach(Box<TeachError>),
+    /// A recording could not be imported as a data set (`jobs::import`).
+    #[error(transparent)]
+    Import(Box<ImportError>),
     /// A figure failed.
     #[error(transparent)]
     Plot(Box<PlotError>),
@@ -297,6 +301,12 @@ impl From<LoopError> for Error {
 impl From<ControlDemoError> for Error {
     fn from(e: ControlDemoError) -> Self {
         Error::ControlDemo(Box::new(e))
+    }
+}
+
+impl From<ImportError> for Error {
+    fn from(e: ImportError) -> Self {
+        Error::Import(Box::new(e))
     }
 }
 

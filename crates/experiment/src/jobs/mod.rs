@@ -1,7 +1,9 @@
 //! Jobs that produce artefacts: training runs of the profiles, loading and checking trained
-//! models, the evaluation dump, kinesthetic teaching, and the worker pool they run on.
+//! models, the evaluation dump, kinesthetic teaching, importing demonstrations from recordings,
+//! and the worker pool they run on.
 
 pub mod eval;
+pub mod import;
 pub mod models;
 pub mod pool;
 pub mod teach;
