@@ -112,7 +112,7 @@ pub fn read_csv(
         if let Some(p) = previous.filter(|&p| t <= p) {
             return Err(ImportError::NonMonotonic {
                 path: path.to_path_buf(),
-                joint: TIME_COLUMN.into(),
+                what: "the time column".into(),
                 at: format!("line {line}"),
                 time: t,
                 previous: p,

@@ -83,12 +83,12 @@ pub enum ImportError {
         seen: Vec<String>,
     },
     /// A joint's time does not increase from one sample to the next.
-    #[error("{}: {at}: non-monotonic time: joint '{joint}' at {time:.6} s, after a sample at {previous:.6} s (times must increase; {hint})", .path.display())]
+    #[error("{}: {at}: non-monotonic time: {what} at {time:.6} s, after a sample at {previous:.6} s (times must increase; {hint})", .path.display())]
     NonMonotonic {
         /// The file.
         path: PathBuf,
-        /// The joint.
-        joint: String,
+        /// The joint (`joint 'name'`) or `the time column`.
+        what: String,
         /// Message number or CSV line of the offending sample.
         at: String,
         /// Its time, s from the start.

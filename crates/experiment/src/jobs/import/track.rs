@@ -79,7 +79,7 @@ impl Tracks {
             if time <= previous {
                 return Err(ImportError::NonMonotonic {
                     path: self.path.clone(),
-                    joint: name.to_owned(),
+                    what: format!("joint '{name}'"),
                     at: at(),
                     time,
                     previous,
