@@ -10,6 +10,7 @@ use std::process::ExitCode;
 mod bench;
 mod draw;
 mod ic;
+mod import;
 mod record;
 mod ros;
 mod sweep;
@@ -71,6 +72,9 @@ enum Cmd {
     },
     /// Train a cognitive profile (or all three in parallel with --all).
     Train(TrainArgs),
+    /// Import demonstrations: a recording's JointState stream (MCAP, e.g. `ros2 bag record
+    /// /joint_states`) or a CSV with a time column into a data set (docs/robots.md).
+    Import(import::ImportArgs),
     /// Generate postures from a trained model with an intention.
     Generate {
         /// The model file.
@@ -432,6 +436,7 @@ fn run(cli: Cli) -> Res {
             }
         }
         Cmd::Draw(a) => draw::main(a)?,
+        Cmd::Import(a) => import::main(a)?,
         Cmd::Bench(a) => bench::main(a)?,
         Cmd::Sweep { cmd } => sweep::sweep(cmd)?,
         Cmd::Ros { cmd } => ros::ros(cmd)?,
