@@ -646,6 +646,40 @@ fn header_stamps_out_of_order_are_non_monotonic() {
         e.contains("non-monotonic time") && e.contains("try --time log"),
         "{e}"
     );
+
+    // stamps from 0 (the project's simulated recordings start there) are fine; an unstamped
+    // publisher's zeros are not
+    for (name, stamp_of) in [("from0.mcap", 1u64), ("zeros.mcap", 0)] {
+        let path = tmp.path().join(name);
+        let mut f = McapFile::create(&path).unwrap();
+        let mut ch = f
+            .ros2_channel::<JointState>("/joint_states", false)
+            .unwrap();
+        for k in 0..40u64 {
+            let msg = JointState {
+                header: Header {
+                    stamp: Time::from_nanos(stamp_of * k * 20_000_000),
+                    frame_id: String::new(),
+                },
+                name: all.clone(),
+                position: vec![0.1; all.len()],
+                velocity: vec![],
+                effort: vec![],
+            };
+            f.write(&mut ch, k * 20_000_000, &msg).unwrap();
+        }
+        f.finish().unwrap();
+        let mut cfg = ImportConfig::new(&path, tmp.path().join("ds"), &robot);
+        cfg.time_base = TimeBase::Header;
+        match (stamp_of, build(&cfg)) {
+            (1, r) => assert_eq!(r.unwrap().dataset.steps(), 4),
+            (_, r) => {
+                let e = r.err().unwrap().to_string();
+                assert!(e.contains("message 2 on '/joint_states'"), "{e}");
+                assert!(e.contains("leaves them all zero"), "{e}");
+            }
+        }
+    }
 }
 
 #[test]

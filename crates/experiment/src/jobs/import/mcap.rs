@@ -21,8 +21,8 @@ pub enum TimeBase {
     /// has one.
     #[default]
     Log,
-    /// The message's `header.stamp`: when the driver sampled the joints (a zero stamp is an
-    /// error).
+    /// The message's `header.stamp`: when the driver sampled the joints (stamps that do not
+    /// increase, as an unstamped publisher's zeros, are an error).
     Header,
 }
 
@@ -71,8 +71,8 @@ fn stamp_ns(m: &JointState) -> i128 {
 /// The tracks of the joints `names` on `topic` of the MCAP file `path`, times in seconds from
 /// the first message on the topic (in `base`). Each message may name any subset of the joints
 /// in any order; a message whose `position` does not match its `name` list, a joint named
-/// twice in one message, a NaN angle, a zero header stamp (with [`TimeBase::Header`]) or a
-/// time that does not increase for a joint is an error naming the message.
+/// twice in one message, a NaN angle or a time that does not increase for a joint (header
+/// stamps left at zero included) is an error naming the message.
 pub fn read_mcap(
     path: &Path,
     topic: &str,
@@ -118,27 +118,16 @@ pub fn read_mcap(
         TimeBase::Header => stamp_ns(m),
     };
     let origin = time_ns(&msgs[0]);
-    let other = match base {
-        TimeBase::Log => "header",
-        TimeBase::Header => "log",
+    let hint = match base {
+        TimeBase::Header => "the header stamps of this file do not increase (a publisher that \
+                             does not stamp its messages leaves them all zero); try --time log"
+            .to_owned(),
+        TimeBase::Log => "the log times of this file do not increase; try --time header".to_owned(),
     };
-    let hint = format!(
-        "the {base} times of this file are out of order; try --time {other}, or cut the \
-         recording before the jump"
-    );
     let mut tracks = Tracks::new(path, names, &hint);
     for (k, msg) in msgs.iter().enumerate() {
         let at = || format!("message {} on '{topic}'", k + 1);
         let m = &msg.1;
-        if base == TimeBase::Header && stamp_ns(m) == 0 {
-            return Err(ImportError::Malformed {
-                path: path.to_path_buf(),
-                at: at(),
-                reason: "header.stamp is zero (the publisher does not stamp its messages); \
-                         use --time log"
-                    .into(),
-            });
-        }
         if m.position.len() != m.name.len() {
             return Err(ImportError::Malformed {
                 path: path.to_path_buf(),
