@@ -27,6 +27,10 @@ pub struct ImportArgs {
     /// joints).
     #[arg(long, value_delimiter = ',')]
     joints: Option<Vec<String>>,
+    /// A joint the recording names otherwise: RECORDED=ROBOT (e.g. `joint1=left_arm/joint_1`);
+    /// repeat for more.
+    #[arg(long, value_name = "RECORDED=ROBOT", value_parser = parse_rename)]
+    rename: Vec<(String, String)>,
     /// The `sensor_msgs/msg/JointState` topic (MCAP).
     #[arg(long, default_value = import::DEFAULT_TOPIC)]
     topic: String,
@@ -66,6 +70,14 @@ pub struct ImportArgs {
     force: bool,
 }
 
+/// `RECORDED=ROBOT`.
+fn parse_rename(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((a, b)) if !a.is_empty() && !b.is_empty() => Ok((a.to_owned(), b.to_owned())),
+        _ => Err(format!("'{s}': expected RECORDED=ROBOT (two joint names)")),
+    }
+}
+
 /// The robot of `--robot`: the bundled Torobo or a description file.
 fn robot(arg: &str) -> Result<RobotDescription, Box<dyn std::error::Error>> {
     if arg == "torobo" {
@@ -79,6 +91,7 @@ pub fn main(a: ImportArgs) -> Res {
     let robot = robot(&a.robot)?;
     let mut cfg = ImportConfig::new(&a.input, &a.out, &robot);
     cfg.joints = import::select_joints(&robot, a.joints.as_deref())?;
+    cfg.rename = a.rename;
     cfg.topic = a.topic;
     cfg.time_base = a.time;
     cfg.segmentation = match (a.segments.is_empty(), a.markers) {

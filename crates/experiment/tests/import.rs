@@ -395,6 +395,43 @@ fn missing_joint_is_an_error_naming_it() {
 }
 
 #[test]
+fn joints_named_otherwise_are_renamed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("renamed.csv");
+    csv_file(&path, 5.0, &[], |_, _| true);
+    let text = fs::read_to_string(&path).unwrap();
+    fs::write(
+        &path,
+        text.replacen("time,left_arm/joint_1,", "time,j1,", 1),
+    )
+    .unwrap();
+    let robot = robot();
+    let mut cfg = ImportConfig::new(&path, tmp.path().join("ds"), &robot);
+    let e = build(&cfg).err().unwrap().to_string();
+    assert!(
+        e.contains("missing joint 'left_arm/joint_1'") && e.contains("seen: j1,"),
+        "{e}"
+    );
+    cfg.rename = vec![("j1".into(), "left_arm/joint_1".into())];
+    let got = build(&cfg).unwrap();
+    assert_eq!(got.dataset.joint_names()[0], "left_arm/joint_1");
+    assert_eq!(got.manifest.rename, ["j1=left_arm/joint_1"]);
+    assert!((got.dataset.sequences[0].row(4)[0] - known(&robot, 0, 1.0)).abs() < 1e-3);
+    cfg.rename = vec![("j1".into(), "elbow".into())];
+    let e = build(&cfg).err().unwrap().to_string();
+    assert!(
+        e.contains("'elbow' is not one of the selected joints"),
+        "{e}"
+    );
+    cfg.rename = vec![("left_arm/joint_2".into(), "left_arm/joint_1".into())];
+    let e = build(&cfg).err().unwrap().to_string();
+    assert!(
+        e.contains("the recording's 'left_arm/joint_2' would give two joints"),
+        "{e}"
+    );
+}
+
+#[test]
 fn non_monotonic_time_is_an_error_naming_the_line() {
     // row 30 (line 32) gets the time of row 10
     let (path, r, _tmp) = csv_import("order.csv", 5.0, &[], |k, row| {

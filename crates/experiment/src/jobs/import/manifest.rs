@@ -86,6 +86,8 @@ pub struct ImportManifest {
     pub origin: String,
     /// The robot description the joints and limits come from.
     pub robot: String,
+    /// Recorded names mapped to the robot's (`recorded=robot`).
+    pub rename: Vec<String>,
     /// The joints in column order, with their limits.
     pub joints: Vec<JointInfo>,
     /// Network rate, Hz.

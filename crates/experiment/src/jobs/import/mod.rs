@@ -60,6 +60,9 @@ pub struct ImportConfig {
     pub time_base: TimeBase,
     /// The joints, in column order, with the softmax code's limits ([`select_joints`]).
     pub joints: Vec<JointSpec>,
+    /// Joints the recording names otherwise: (name in the recording, name of the robot's
+    /// joint), e.g. a driver's `joint1` for the URDF's `left_arm/joint_1`.
+    pub rename: Vec<(String, String)>,
     /// The robot description they come from (for the manifest: name and file).
     pub robot: String,
     /// How to cut the recording.
@@ -96,6 +99,7 @@ impl ImportConfig {
             topic: DEFAULT_TOPIC.into(),
             time_base: TimeBase::Log,
             joints: robot.learned_joints(),
+            rename: Vec::new(),
             robot: format!("{} ({})", robot.name(), robot.file()),
             segmentation: Segmentation::Whole,
             names: None,
@@ -158,6 +162,56 @@ pub fn select_joints(
             })
         })
         .collect()
+}
+
+/// The names to look for in the recording, one per joint of `joints`: the joint's own name,
+/// or the recorded name `rename` gives it.
+pub fn recorded_names(
+    joints: &[JointSpec],
+    rename: &[(String, String)],
+) -> Result<Vec<String>, ImportError> {
+    let all = || {
+        rename
+            .iter()
+            .map(|(a, b)| format!("{a}={b}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    for (i, (_, to)) in rename.iter().enumerate() {
+        if !joints.iter().any(|j| &j.name == to) {
+            return Err(ImportError::option(
+                "--rename",
+                all(),
+                format!("'{to}' is not one of the selected joints"),
+            ));
+        }
+        if rename[..i].iter().any(|(_, t)| t == to) {
+            return Err(ImportError::option(
+                "--rename",
+                all(),
+                format!("'{to}' is renamed twice"),
+            ));
+        }
+    }
+    let names: Vec<String> = joints
+        .iter()
+        .map(|j| {
+            rename
+                .iter()
+                .find(|(_, to)| *to == j.name)
+                .map_or_else(|| j.name.clone(), |(from, _)| from.clone())
+        })
+        .collect();
+    for (i, n) in names.iter().enumerate() {
+        if names[..i].contains(n) {
+            return Err(ImportError::option(
+                "--rename",
+                all(),
+                format!("the recording's '{n}' would give two joints"),
+            ));
+        }
+    }
+    Ok(names)
 }
 
 /// The input format.
@@ -250,7 +304,7 @@ pub fn build(cfg: &ImportConfig) -> Result<Imported, ImportError> {
         path: path.clone(),
         source,
     })?;
-    let names: Vec<String> = cfg.joints.iter().map(|j| j.name.clone()).collect();
+    let names = recorded_names(&cfg.joints, &cfg.rename)?;
     let (tracks, samples, topic, time_base, origin) = match format {
         Format::Mcap => {
             let (t, info) = mcap::read_mcap(&path, &cfg.topic, cfg.time_base, &names)?;
@@ -360,6 +414,7 @@ pub fn build(cfg: &ImportConfig) -> Result<Imported, ImportError> {
         time_base,
         origin,
         robot: cfg.robot.clone(),
+        rename: cfg.rename.iter().map(|(a, b)| format!("{a}={b}")).collect(),
         joints: cfg
             .joints
             .iter()
