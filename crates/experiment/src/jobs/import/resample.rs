@@ -7,7 +7,7 @@ use super::segment::Segment;
 use super::track::Track;
 
 /// Slack on the segment's end, s: a step that lands on the end up to round-off is kept.
-const END_SLACK_S: f64 = 1e-9;
+pub const END_SLACK_S: f64 = 1e-9;
 
 /// The network steps of a segment at `rate_hz`: `start + k / rate_hz` for `k = 0, 1, ...` up
 /// to `end` (inclusive, with [`END_SLACK_S`] of slack).
