@@ -819,3 +819,72 @@ fn joints_are_selected_by_name_from_the_description() {
         "{e}"
     );
 }
+
+/// A trial recording as the study writes it (`TrialRecorder`: the control demo of Fig. 7,
+/// `/joint_states` at 1 kHz) imports; its network steps fall on recorded samples, so the data
+/// set holds the recorded angles exactly; it trains.
+#[test]
+fn trial_recording_of_the_study_imports_at_its_samples() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec_dir = tmp.path().join("rec");
+    experiment::studies::control_demo::run_control_demo_recorded(
+        &tmp.path().join("fig"),
+        1,
+        &Default::default(),
+        Some(&rec_dir),
+    )
+    .unwrap();
+    let rec = rec_dir.join("control_demo_congruent.mcap");
+    let robot = robot();
+    let out = tmp.path().join("demo");
+    let mut cfg = ImportConfig::new(&rec, &out, &robot);
+    cfg.segmentation = ranges(&[(0.0, 7.0), (7.5, 14.5)]);
+    cfg.time_base = TimeBase::Header;
+    let report = import(&cfg).unwrap();
+    assert_eq!(report.shape, (2, 29, 12));
+    let ds = Dataset::load(&out).unwrap();
+
+    let msgs = hri_record::read::Recording::open(&rec)
+        .unwrap()
+        .messages::<JointState>("/joint_states")
+        .unwrap();
+    let t0 = msgs[0].1.header.stamp.nanos();
+    let idx: Vec<usize> = robot
+        .learned_joints()
+        .iter()
+        .map(|j| msgs[0].1.name.iter().position(|n| *n == j.name).unwrap())
+        .collect();
+    for (seq, start) in ds.sequences.iter().zip([0.0, 7.5]) {
+        for (k, row) in seq.rows().enumerate() {
+            let ns = t0 + ((start + k as f64 / 4.0) * 1e9).round() as u64;
+            let m = &msgs
+                .iter()
+                .find(|(_, m)| m.header.stamp.nanos() == ns)
+                .expect("a sample at the step")
+                .1;
+            for (j, &i) in idx.iter().enumerate() {
+                assert_eq!(row[j], m.position[i], "{} step {k} joint {j}", seq.label);
+            }
+        }
+    }
+
+    let mut config = TrainFile::default();
+    config.train.epochs = 200;
+    config.train.log_every = 50;
+    config.train.checkpoint_every = 200;
+    let s = run_training(TrainJob {
+        profile: "mod".into(),
+        dataset: out,
+        out: tmp.path().join("run"),
+        config,
+        resume: false,
+        stop_after: None,
+        progress: None,
+    })
+    .unwrap();
+    let (first, last) = (s.log[0].loss, s.log[s.log.len() - 1].loss);
+    assert!(
+        first.is_finite() && last.is_finite() && last < first,
+        "loss {first} -> {last}"
+    );
+}

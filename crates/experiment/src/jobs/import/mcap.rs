@@ -144,7 +144,8 @@ pub fn read_mcap(
                 });
             }
         }
-        let t = (time_ns(msg) - origin) as f64 * 1e-9;
+        // divided, not multiplied by 1e-9: the nearest f64 to the seconds (7.5 s is 7.5)
+        let t = (time_ns(msg) - origin) as f64 / 1e9;
         for (n, &v) in m.name.iter().zip(&m.position) {
             let at = || format!("message {} on '{topic}' ({t:.6} s)", k + 1);
             tracks.push(n, t, v, &at)?;
