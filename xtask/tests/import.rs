@@ -138,6 +138,18 @@ fn import_writes_data_sets_that_load_and_refuses_a_gap() {
     );
     assert!(!out3.exists());
 
+    // a file that would not fit the memory limit: exit 1, the estimate and the limit named
+    let r = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["import", "--input", i, "--out", out3.to_str().unwrap()])
+        .env("PVRNN_MEMORY_LIMIT", "64K")
+        .output()
+        .unwrap();
+    let err = text(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(err.contains("demo.csv: importing a file of"), "{err}");
+    assert!(err.contains("above the memory limit of 64.0 KiB"), "{err}");
+    assert!(!out3.exists());
+
     // a malformed segment is a usage error
     let r = xtask(&["import", "--input", i, "--out", o, "--segment", "5"]);
     assert_eq!(r.status.code(), Some(2), "{}", text(&r.stderr));

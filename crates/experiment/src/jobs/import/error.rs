@@ -221,6 +221,14 @@ pub enum ImportError {
         /// The output directory.
         dir: PathBuf,
     },
+    /// Reading the file would need more memory than the limit ([`crate::io::memory`]).
+    #[error("{}: {source}", .path.display())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The estimate and the limit.
+        source: crate::io::memory::MemoryError,
+    },
     /// The data set could not be built or written.
     #[error(transparent)]
     Dataset(Box<crate::data::dataset::DatasetError>),

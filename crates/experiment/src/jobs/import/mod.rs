@@ -266,6 +266,13 @@ fn resolve(input: &Path) -> Result<(PathBuf, Format), ImportError> {
     Ok((path, format))
 }
 
+/// Estimated bytes of importing a file of `len` bytes: the file, its decoded messages or CSV
+/// records (a few times the text) and the tracks; 8 bytes per byte of file, as
+/// [`crate::io::memory::csv_bytes`] counts a CSV.
+pub fn read_bytes(len: u64) -> f64 {
+    crate::io::memory::csv_bytes(len)
+}
+
 /// An import's result, before it is written.
 #[derive(Clone, Debug)]
 pub struct Imported {
@@ -300,6 +307,20 @@ fn check_options(cfg: &ImportConfig) -> Result<(), ImportError> {
 pub fn build(cfg: &ImportConfig) -> Result<Imported, ImportError> {
     check_options(cfg)?;
     let (path, format) = resolve(&cfg.input)?;
+    let len = std::fs::metadata(&path)
+        .map_err(|source| ImportError::Io {
+            path: path.clone(),
+            source,
+        })?
+        .len();
+    crate::io::memory::check(
+        || format!("importing a file of {len} bytes"),
+        read_bytes(len),
+    )
+    .map_err(|source| ImportError::TooLarge {
+        path: path.clone(),
+        source,
+    })?;
     let bytes = std::fs::read(&path).map_err(|source| ImportError::Io {
         path: path.clone(),
         source,
