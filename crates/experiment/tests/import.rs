@@ -888,3 +888,35 @@ fn trial_recording_of_the_study_imports_at_its_samples() {
         "loss {first} -> {last}"
     );
 }
+
+/// A rosbag2 file written with a zstd preset (`--storage-preset-profile zstd_fast`): the reader
+/// has no zstd, so the import fails naming the file and the compression. Made from an
+/// uncompressed file by naming its first chunk's compression `zstd` (the record's length
+/// grows by the 4 bytes; the CRCs are off).
+#[test]
+fn zstd_chunks_are_refused_naming_the_compression() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("zstd.mcap");
+    rosbag2_recording(&path, 10.0, 2.0);
+    let mut b = fs::read(&path).unwrap();
+    let u64_at = |b: &[u8], i: usize| u64::from_le_bytes(b[i..i + 8].try_into().unwrap());
+    // the header record follows the magic; the first chunk follows the schema and channel
+    // records before it
+    let mut p = 8;
+    while b[p] != 0x06 {
+        p += 9 + u64_at(&b, p + 1) as usize;
+    }
+    let comp = p + 9 + 8 + 8 + 8 + 4;
+    assert_eq!(&b[comp..comp + 4], &[0, 0, 0, 0], "an uncompressed chunk");
+    let len = u64_at(&b, p + 1) + 4;
+    b[p + 1..p + 9].copy_from_slice(&len.to_le_bytes());
+    b[comp..comp + 4].copy_from_slice(&4u32.to_le_bytes());
+    b.splice(comp + 4..comp + 4, *b"zstd");
+    fs::write(&path, &b).unwrap();
+    let e = build(&ImportConfig::new(&path, tmp.path().join("ds"), &robot()))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains(&path.display().to_string()), "{e}");
+    assert!(e.contains("compression 'zstd' is not supported"), "{e}");
+}
