@@ -920,3 +920,27 @@ fn zstd_chunks_are_refused_naming_the_compression() {
     assert!(e.contains(&path.display().to_string()), "{e}");
     assert!(e.contains("compression 'zstd' is not supported"), "{e}");
 }
+
+/// A time column in the wrong unit (ns read as s) with the gap check off: the steps would not
+/// fit in memory; an error, not an allocation failure.
+#[test]
+fn a_huge_segment_is_an_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("ns.csv");
+    csv_file(&path, 1.0, &[], |_, row| {
+        let t: f64 = row[0].parse().unwrap();
+        row[0] = format!("{}", t * 1e12);
+        true
+    });
+    let robot = robot();
+    let mut cfg = ImportConfig::new(&path, tmp.path().join("ds"), &robot);
+    let e = build(&cfg).err().unwrap().to_string();
+    assert!(e.contains("gap of"), "{e}");
+    cfg.max_gap_s = Some(1e300);
+    let e = build(&cfg).err().unwrap().to_string();
+    assert!(e.contains(&path.display().to_string()), "{e}");
+    assert!(
+        e.contains("steps of 12 joints") && e.contains("above the memory limit"),
+        "{e}"
+    );
+}

@@ -482,22 +482,20 @@ fn segment_values(
             "the recording's samples span 0 s to {duration:.6} s"
         )));
     }
-    let grid = resample::grid(seg, cfg.rate_hz);
-    if grid.len() < MIN_STEPS {
+    let steps = resample::steps(seg, cfg.rate_hz);
+    if steps < MIN_STEPS as f64 {
         return Err(ImportError::TooFewSamples {
             path: path.to_path_buf(),
             segment: name.to_owned(),
             start: seg.start,
             end: seg.end,
-            steps: grid.len(),
+            steps: steps as usize,
             rate_hz: cfg.rate_hz,
             min: MIN_STEPS,
         });
     }
     let max_gap = cfg.max_gap();
-    let mut clamped = 0;
-    let mut columns = Vec::with_capacity(tracks.len());
-    for (track, spec) in tracks.iter().zip(&cfg.joints) {
+    for track in tracks {
         resample::cover(track, seg).map_err(outside)?;
         if let Some((from, to)) = resample::first_gap(&track.times, seg, max_gap) {
             return Err(ImportError::Gap {
@@ -512,6 +510,20 @@ fn segment_values(
                 max_gap,
             });
         }
+    }
+    // the grid, the columns and the sequence's rows
+    crate::io::memory::check(
+        || format!("segment '{name}': {steps} steps of {} joints", tracks.len()),
+        steps * 8.0 * (2.0 * tracks.len() as f64 + 1.0),
+    )
+    .map_err(|source| ImportError::TooLarge {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let grid = resample::grid(seg, cfg.rate_hz);
+    let mut clamped = 0;
+    let mut columns = Vec::with_capacity(tracks.len());
+    for (track, spec) in tracks.iter().zip(&cfg.joints) {
         let mut col = resample::resample(track, &grid);
         for (v, &t) in col.iter_mut().zip(&grid) {
             if *v >= spec.min && *v <= spec.max {

@@ -9,14 +9,22 @@ use super::track::Track;
 /// Slack on the segment's end, s: a step that lands on the end up to round-off is kept.
 pub const END_SLACK_S: f64 = 1e-9;
 
-/// The network steps of a segment at `rate_hz`: `start + k / rate_hz` for `k = 0, 1, ...` up
-/// to `end` (inclusive, with [`END_SLACK_S`] of slack).
-pub fn grid(seg: Segment, rate_hz: f64) -> Vec<f64> {
+/// How many network steps [`grid`] gives (as `f64`, so that a huge segment does not overflow;
+/// 0 for a segment that is not finite).
+pub fn steps(seg: Segment, rate_hz: f64) -> f64 {
     let n = ((seg.end - seg.start) * rate_hz + END_SLACK_S * rate_hz).floor();
-    if !(n.is_finite() && n >= 0.0) {
-        return Vec::new();
+    if n.is_finite() && n >= 0.0 {
+        n + 1.0
+    } else {
+        0.0
     }
-    (0..=n as usize)
+}
+
+/// The network steps of a segment at `rate_hz`: `start + k / rate_hz` for `k = 0, 1, ...` up
+/// to `end` (inclusive, with [`END_SLACK_S`] of slack). The caller bounds their number
+/// ([`steps`]).
+pub fn grid(seg: Segment, rate_hz: f64) -> Vec<f64> {
+    (0..steps(seg, rate_hz) as usize)
         .map(|k| seg.start + k as f64 / rate_hz)
         .collect()
 }
