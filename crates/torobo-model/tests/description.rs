@@ -225,3 +225,127 @@ fn a_plant_config_of_another_robot_is_an_error_naming_the_robot() {
     let s = Plant::new(model, short).unwrap_err().to_string();
     assert!(s.contains("7 values") && s.contains("has 16 joints"), "{s}");
 }
+
+/// The Panda's description file (the second robot, docs/robots.md).
+fn panda() -> RobotDescription {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/panda/panda.toml");
+    RobotDescription::from_file(path).unwrap()
+}
+
+/// The Panda's home ("ready") posture of franka_ros, rad.
+const PANDA_HOME: [f64; 7] = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398];
+
+#[test]
+fn panda_description_loads_with_sane_values() {
+    use torobo_model::{gravity_torque, Data};
+    let d = panda();
+    assert_eq!(d.name(), "panda");
+    assert_eq!((d.n_joints(), d.n_learned()), (7, 7), "fingers locked");
+    assert!(d.held().is_empty());
+    assert_eq!(d.learned_indices(), (0..7).collect::<Vec<_>>());
+    assert!(d.urdf_text().unwrap().contains("<robot name=\"panda\""));
+    let hands: Vec<(&str, &[usize])> = d
+        .hands()
+        .iter()
+        .map(|h| (h.name.as_str(), h.arm.as_slice()))
+        .collect();
+    assert_eq!(hands, [("panda_hand", &[0, 1, 2, 3, 4, 5, 6][..])]);
+    let m = d.model();
+    for (l, j) in d.learned().iter().zip(0..) {
+        assert_eq!((l.spec.min, l.spec.max), (m.q_min()[j], m.q_max()[j]));
+        assert!(l.spec.min <= PANDA_HOME[j] && PANDA_HOME[j] <= l.spec.max);
+    }
+    let t = d.controller_table();
+    let list = |k: &str| -> Vec<f64> {
+        t[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_float().unwrap())
+            .collect()
+    };
+    let (tau_th, eta_p) = (list("tau_th"), list("eta_p"));
+    let mut data = Data::new(m);
+    let g = gravity_torque(m, &mut data, &PANDA_HOME).clone();
+    let cfg = d.plant();
+    for j in 0..7 {
+        let effort = m.tau_max()[j];
+        // The scaling of panda.toml: the Torobo's shoulder values times effort / 60 N m.
+        assert!((tau_th[j] - effort / 50.0).abs() < 1e-12, "tau_th[{j}]");
+        assert!((eta_p[j] * tau_th[j] - 0.003).abs() < 1e-5, "eta_p[{j}]");
+        assert!((cfg.viscous[j] - effort / 120.0).abs() < 1e-12);
+        // Holding the home posture takes less than half the effort limit...
+        assert!(
+            g[j].abs() < 0.5 * effort,
+            "joint {j}: g {} of {effort}",
+            g[j]
+        );
+        // ... and the controller model's gravity error (model_perturbation of it) stays below
+        // the threshold: model error alone does not turn a joint compliant.
+        assert!(
+            cfg.model_perturbation * g[j].abs() < tau_th[j],
+            "joint {j}: g {} against tau_th {}",
+            g[j],
+            tau_th[j]
+        );
+    }
+    // The gravity torque is not negligible where the thresholds are large (the thresholds
+    // were not scaled by a wrong factor of 10).
+    assert!(g.iter().any(|x| x.abs() > 10.0 * tau_th[1]), "{g:?}");
+}
+
+#[test]
+fn panda_plant_holds_home_and_its_torque_estimate_stays_below_the_thresholds() {
+    let d = panda();
+    let tau_th: Vec<f64> = d.controller_table()["tau_th"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_float().unwrap())
+        .collect();
+    let mut plant = Plant::new(d.model().clone(), d.plant().clone()).unwrap();
+    plant.reset(&PANDA_HOME).unwrap();
+    let ticks = 2000;
+    let mut ext = [0.0; 7];
+    for k in 0..ticks {
+        if k % 10 == 0 {
+            plant.set_target(&PANDA_HOME).unwrap();
+        }
+        plant.step(&[]).unwrap();
+        for (j, &tau) in plant.motor_torque().iter().enumerate() {
+            assert!(
+                tau.abs() < d.model().tau_max()[j],
+                "tick {k} joint {j}: {tau}"
+            );
+        }
+        if k >= ticks / 2 {
+            let (th, tau) = plant.sensed();
+            let (th, tau) = (th.to_vec(), tau.to_vec());
+            let act = plant.tau_act(&th, &[0.0; 7], &[0.0; 7]).to_vec();
+            for j in 0..7 {
+                ext[j] += (tau[j] - act[j]) / (ticks / 2) as f64;
+            }
+        }
+    }
+    for j in 0..7 {
+        assert!(
+            (plant.q()[j] - PANDA_HOME[j]).abs() < 1e-3,
+            "joint {j} drifted to {}",
+            plant.q()[j]
+        );
+        assert!(
+            ext[j].abs() < tau_th[j],
+            "joint {j}: estimate {} against {}",
+            ext[j],
+            tau_th[j]
+        );
+    }
+}
+
+#[test]
+fn a_lock_on_a_joint_the_model_still_moves_is_an_error() {
+    err(
+        &small("[lock]\n\"left_arm/joint_3\" = 0.0\n"),
+        "lock.\"left_arm/joint_3\"",
+        Some("left_arm/joint_3"),
+    );
+}

@@ -18,6 +18,7 @@ use serde::Deserialize;
 
 pub use error::DescriptionError;
 
+use crate::loader::UrdfOptions;
 use crate::model::{FrameId, Model};
 use crate::plant::PlantConfig;
 
@@ -37,6 +38,8 @@ struct File {
     learned: Vec<String>,
     #[serde(default)]
     hands: Vec<String>,
+    #[serde(default)]
+    lock: toml::Table,
     #[serde(default)]
     plant: toml::Table,
     #[serde(default)]
@@ -71,6 +74,7 @@ pub struct Hand {
 pub struct RobotDescription {
     name: String,
     file: String,
+    urdf: Option<std::sync::Arc<str>>,
     model: Model,
     learned: Vec<LearnedJoint>,
     held: Vec<usize>,
@@ -93,12 +97,14 @@ impl RobotDescription {
                     "robots/torobo/torobo.toml",
                 )
                 .expect("the bundled Torobo description is valid (checked by the tests)")
+                .with_urdf_text(crate::TOROBO_URDF)
             })
             .clone()
     }
 
     /// Load a description file; its `urdf` is read relative to the file's directory (with the
-    /// URDF's `<stem>.armature.toml` sidecar when present).
+    /// URDF's `<stem>.armature.toml` sidecar when present), the joints of `[lock]` locked at
+    /// their values ([`UrdfOptions::lock`]).
     pub fn from_file(path: impl AsRef<Path>) -> Result<RobotDescription, DescriptionError> {
         let path = path.as_ref();
         let file = path.display().to_string();
@@ -108,15 +114,30 @@ impl RobotDescription {
         })?;
         let parsed = parse(&text, &file)?;
         let urdf = path.parent().unwrap_or(Path::new(".")).join(&parsed.urdf);
-        let model = Model::from_urdf_file(&urdf).map_err(|source| DescriptionError::Model {
+        let options = lock_options(&parsed.lock, &file)?;
+        let model_err = |source| DescriptionError::Model {
             file: file.clone(),
             source: Box::new(source),
+        };
+        let model = Model::from_urdf_file_with(&urdf, &options).map_err(model_err)?;
+        let urdf_text = std::fs::read_to_string(&urdf).map_err(|e| DescriptionError::Io {
+            file: urdf.display().to_string(),
+            msg: e.to_string(),
         })?;
-        Self::build(parsed, model, file)
+        Ok(Self::build(parsed, model, file)?.with_urdf_text(&urdf_text))
+    }
+
+    /// This description with the text of its URDF (for a recording's `/tf` tree and
+    /// `/robot_description`).
+    pub fn with_urdf_text(mut self, urdf: &str) -> RobotDescription {
+        self.urdf = Some(urdf.into());
+        self
     }
 
     /// A description from its TOML text and the model its `urdf` key names, built by the
-    /// caller; `file` names the text in errors.
+    /// caller (with the joints of `[lock]` locked: a joint of `[lock]` that is still movable
+    /// in `model` is an error); `file` names the text in errors. No URDF text (see
+    /// [`RobotDescription::with_urdf_text`]).
     pub fn with_model(
         text: &str,
         model: Model,
@@ -132,6 +153,15 @@ impl RobotDescription {
             joint: joint.map(str::to_string),
             why,
         };
+        for name in f.lock.keys() {
+            if model.joint_index(name).is_some() {
+                return Err(invalid(
+                    format!("lock.\"{name}\""),
+                    Some(name),
+                    "is still a movable joint of the model (build the model with the lock)".into(),
+                ));
+            }
+        }
         let n = model.nq();
         let names = model.joint_names().to_vec();
         let mut learned_ix = Vec::with_capacity(f.learned.len());
@@ -352,6 +382,7 @@ impl RobotDescription {
         Ok(RobotDescription {
             name: f.name,
             file,
+            urdf: None,
             model,
             learned,
             held,
@@ -369,6 +400,10 @@ impl RobotDescription {
     /// The description file (as given to the loader).
     pub fn file(&self) -> &str {
         &self.file
+    }
+    /// The URDF's text, when the description was loaded from files or is the bundled Torobo.
+    pub fn urdf_text(&self) -> Option<&str> {
+        self.urdf.as_deref()
     }
     /// The model (physics; the plant perturbs its own copy for the controller side).
     pub fn model(&self) -> &Model {
@@ -427,6 +462,25 @@ impl RobotDescription {
             *x = q[l.index];
         }
     }
+}
+
+/// The loader's options of a `[lock]` table (`"joint" = position`, rad or m).
+fn lock_options(lock: &toml::Table, file: &str) -> Result<UrdfOptions, DescriptionError> {
+    let mut options = UrdfOptions::default();
+    for (name, v) in lock {
+        let x = v
+            .as_float()
+            .or_else(|| v.as_integer().map(|i| i as f64))
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| DescriptionError::Invalid {
+                file: file.to_string(),
+                key: format!("lock.\"{name}\""),
+                joint: Some(name.clone()),
+                why: format!("{v} is not a finite number (the joint's position, rad or m)"),
+            })?;
+        options = options.lock(name.clone(), x);
+    }
+    Ok(options)
 }
 
 fn parse(text: &str, file: &str) -> Result<File, DescriptionError> {
