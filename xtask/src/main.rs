@@ -43,14 +43,20 @@ enum Cmd {
         #[arg(long, default_value = experiment::io::DEFAULT_FIGURES)]
         figures: PathBuf,
     },
-    /// Write the designed reference primitives A, B, C as a data set.
+    /// Write the designed reference primitives A, B, C as a data set (the Torobo's, or with
+    /// --robot the Panda's).
     MakePrimitives {
         /// Seed of the jitter.
         #[arg(long, default_value_t = experiment::data::primitives::DEFAULT_SEED)]
         seed: u64,
-        /// Output directory (default: datasets/primitives).
+        /// Output directory (default: datasets/primitives; with --robot:
+        /// datasets/<name>-primitives).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// The robot's description file (`crates/torobo-model/robots/<name>/<name>.toml`);
+        /// designed primitives exist for the Panda (docs/datasets.md). Default: the Torobo.
+        #[arg(long, conflicts_with = "figures")]
+        robot: Option<PathBuf>,
         /// Where the figure of the primitives goes (`primitives.{png,svg}`); by default
         /// docs/figures when --out is not given, and no figure when it is.
         #[arg(long)]
@@ -316,7 +322,29 @@ fn train(a: &TrainArgs) -> Res {
 
 fn run(cli: Cli) -> Res {
     match cli.cmd {
-        Cmd::MakePrimitives { seed, out, figures } => {
+        Cmd::MakePrimitives {
+            seed,
+            out,
+            robot: Some(robot),
+            ..
+        } => {
+            let robot = torobo_model::RobotDescription::from_file(&robot)?;
+            if robot.name() != "panda" {
+                return Err(format!(
+                    "designed primitives exist for the robots `torobo` (no --robot) and \
+                     `panda`, not for `{}` (docs/robots.md: record demonstrations instead)",
+                    robot.name()
+                )
+                .into());
+            }
+            let out = out.unwrap_or_else(|| PathBuf::from("datasets/panda-primitives"));
+            let ds = experiment::data::panda::generate_panda_primitives(&robot, seed)?;
+            experiment::data::dataset::write_dataset(&out, &ds)?;
+            println!("wrote {}", out.display());
+        }
+        Cmd::MakePrimitives {
+            seed, out, figures, ..
+        } => {
             let figures = match (&out, figures) {
                 (_, Some(f)) => Some(f),
                 (None, None) => Some(PathBuf::from(experiment::io::DEFAULT_FIGURES)),
