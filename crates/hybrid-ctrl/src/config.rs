@@ -17,38 +17,49 @@ use crate::CtrlError;
 /// Per-joint values: one per joint, or a pattern repeated (see the module docs).
 pub type PerJoint = Vec<f64>;
 
-/// Deserialise a per-joint list from a number (a list of one) or a list of numbers.
+/// Deserialise a per-joint list from a number (a list of one) or a non-empty list of numbers.
 fn per_joint<'de, D: serde::Deserializer<'de>>(d: D) -> Result<PerJoint, D::Error> {
-    struct V;
-    impl<'de> serde::de::Visitor<'de> for V {
-        type Value = PerJoint;
-        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-            write!(
-                f,
-                "a number or a list of numbers (one per joint, or a repeated pattern)"
-            )
-        }
-        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<PerJoint, E> {
-            Ok(vec![v])
-        }
-        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<PerJoint, E> {
-            Ok(vec![v as f64])
-        }
-        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<PerJoint, E> {
-            Ok(vec![v as f64])
-        }
-        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<PerJoint, A::Error> {
-            let mut vals = Vec::new();
-            while let Some(v) = seq.next_element::<f64>()? {
-                vals.push(v);
-            }
-            if vals.is_empty() {
-                return Err(serde::de::Error::invalid_length(0, &self));
-            }
-            Ok(vals)
-        }
+    d.deserialize_any(PerJointVisitor { empty: false })
+}
+
+/// [`per_joint`] that also takes an empty list: `held_reference` of a robot without held
+/// joints (a config resolved for it serialises so; issue 22, the Panda).
+fn per_joint_or_none<'de, D: serde::Deserializer<'de>>(d: D) -> Result<PerJoint, D::Error> {
+    d.deserialize_any(PerJointVisitor { empty: true })
+}
+
+/// The visitor of [`per_joint`]; `empty`: an empty list is accepted.
+struct PerJointVisitor {
+    empty: bool,
+}
+
+impl<'de> serde::de::Visitor<'de> for PerJointVisitor {
+    type Value = PerJoint;
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "a number or a list of numbers (one per joint, or a repeated pattern)"
+        )
     }
-    d.deserialize_any(V)
+    fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<PerJoint, E> {
+        Ok(vec![v])
+    }
+    fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<PerJoint, E> {
+        Ok(vec![v as f64])
+    }
+    fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<PerJoint, E> {
+        Ok(vec![v as f64])
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<PerJoint, A::Error> {
+        let mut vals = Vec::new();
+        while let Some(v) = seq.next_element::<f64>()? {
+            vals.push(v);
+        }
+        if vals.is_empty() && !self.empty {
+            return Err(serde::de::Error::invalid_length(0, &self));
+        }
+        Ok(vals)
+    }
 }
 
 /// `v` expanded to `n` values: as is when it has `n`, repeated when its length divides `n`.
@@ -121,7 +132,7 @@ pub struct ControllerConfig {
     pub delta: PerJoint,
     /// Constant references of the held joints (the robot's joints that are not learned, e.g.
     /// torso and head), rad, in q order.
-    #[serde(deserialize_with = "per_joint")]
+    #[serde(deserialize_with = "per_joint_or_none")]
     pub held_reference: PerJoint,
     /// Saturation of the held joints' target correction (rad per tick).
     pub held_delta: f64,
@@ -472,6 +483,22 @@ mod tests {
         let c = ControllerConfig::default().resolved(7, 0).unwrap();
         assert!(c.held_reference.is_empty());
         assert_eq!(c.tau_th.len(), 7);
+    }
+
+    #[test]
+    fn a_config_without_held_joints_round_trips_through_toml() {
+        let c = ControllerConfig::default().resolved(7, 0).unwrap();
+        let back = ControllerConfig::from_toml_str(&c.to_toml_string()).unwrap();
+        assert_eq!(back, c);
+        let e = ControllerConfig::from_toml_str("held_reference = []")
+            .unwrap()
+            .resolved(7, 2)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`held_reference` = 0 values for 2 joints"),
+            "{e}"
+        );
     }
 
     #[test]
