@@ -50,6 +50,10 @@ pub struct DrawArgs {
     /// Title of the figure.
     #[arg(long)]
     title: Option<String>,
+    /// The robot drawn: its description file (`crates/torobo-model/robots/<name>/<name>.toml`).
+    /// Default: the Torobo.
+    #[arg(long)]
+    robot: Option<PathBuf>,
 }
 
 /// Indices of the postures in the window `[from, to]`.
@@ -89,7 +93,10 @@ pub fn main(a: DrawArgs) -> Res {
     if !(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 100.0) {
         return Err(format!("--fps {} must be in (0, 100]", a.fps).into());
     }
-    let mut tf = TfTree::torobo()?;
+    let mut tf = match &a.robot {
+        Some(p) => TfTree::for_robot(&torobo_model::RobotDescription::from_file(p)?)?,
+        None => TfTree::torobo()?,
+    };
     let names = tf.model().joint_names().to_vec();
     let cell = (230, 250);
     match &a.input {

@@ -151,6 +151,10 @@ enum Cmd {
         /// Worker threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// The robot's description file: the data set must be on it, and recordings draw it.
+        /// Default: the Torobo.
+        #[arg(long)]
+        robot: Option<PathBuf>,
         // `--record-trials` selects `[PROFILE/]PAIR[:SEED]` here (PAIR: intention, evidence).
         #[command(flatten)]
         rec: record::RecordArgs,
@@ -178,6 +182,10 @@ enum Cmd {
         /// Network steps per trial (overrides the config).
         #[arg(long)]
         steps: Option<usize>,
+        /// The robot's description file (the config's `robot`; the config's `[plant]` and
+        /// `[controller]` layer over the robot's values). Default: the config's, else the Torobo.
+        #[arg(long)]
+        robot: Option<PathBuf>,
         #[command(flatten)]
         rec: record::RecordArgs,
     },
@@ -244,6 +252,10 @@ struct TrainArgs {
     /// Continue interrupted runs from their checkpoints.
     #[arg(long)]
     resume: bool,
+    /// The robot's description file (`crates/torobo-model/robots/<name>/<name>.toml`): the data
+    /// set must be on it (its columns the robot's learned joints and limits). Default: no check.
+    #[arg(long)]
+    robot: Option<PathBuf>,
 }
 
 type Res = Result<(), Box<dyn std::error::Error>>;
@@ -277,6 +289,9 @@ fn train(a: &TrainArgs) -> Res {
                 eprintln!("note: {p}: {note}");
             }
         }
+    }
+    if let Some(robot) = &a.robot {
+        check_dataset_robot(&a.dataset, robot)?;
     }
     let mp = MultiProgress::new();
     let t0 = std::time::Instant::now();
@@ -317,6 +332,14 @@ fn train(a: &TrainArgs) -> Res {
     if failed {
         return Err("training failed".into());
     }
+    Ok(())
+}
+
+/// The data set in `dir` is on the robot of the description file `robot`.
+fn check_dataset_robot(dir: &std::path::Path, robot: &std::path::Path) -> Res {
+    let robot = torobo_model::RobotDescription::from_file(robot)?;
+    let ds = experiment::data::dataset::Dataset::load(dir)?;
+    experiment::data::panda::check_dataset_robot(&ds, dir, &robot)?;
     Ok(())
 }
 
@@ -397,9 +420,16 @@ fn run(cli: Cli) -> Res {
             preroll,
             intentions,
             threads,
+            robot,
             rec,
         } => {
-            let plan = rec.plan()?;
+            let mut plan = rec.plan()?;
+            if let Some(r) = &robot {
+                check_dataset_robot(&dataset, r)?;
+                if let Some(p) = plan.as_mut() {
+                    p.robot = Some(r.clone());
+                }
+            }
             let opts = experiment::studies::simulate::SimOptions {
                 seeds,
                 steps,
@@ -437,13 +467,19 @@ fn run(cli: Cli) -> Res {
             config,
             seed,
             steps,
+            robot,
             rec,
         } => {
-            let plan = rec.plan()?;
-            let mut cfg = match config {
-                Some(p) => experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)?,
-                None => experiment::studies::protocol::ProtocolConfig::default(),
+            use experiment::studies::protocol::ProtocolConfig;
+            let mut plan = rec.plan()?;
+            let mut cfg = match (config, &robot) {
+                (Some(p), r) => ProtocolConfig::from_toml_file_on(&p, r.as_deref())?,
+                (None, Some(r)) => ProtocolConfig::for_robot(r)?,
+                (None, None) => ProtocolConfig::default(),
             };
+            if let Some(p) = plan.as_mut() {
+                p.robot = cfg.robot.clone();
+            }
             cfg.seed = seed.unwrap_or(cfg.seed);
             cfg.steps = steps.unwrap_or(cfg.steps);
             let r = experiment::studies::protocol::run_protocol_recorded(

@@ -39,6 +39,19 @@ impl TfTree {
         TfTree::new(Model::torobo(), torobo_model::TOROBO_URDF)
     }
 
+    /// The tree of a robot's description: its model and URDF text (the description must have
+    /// been loaded from files, or be the bundled Torobo: one built on a caller's model has no
+    /// URDF text, an error).
+    pub fn for_robot(robot: &torobo_model::RobotDescription) -> Result<TfTree, RecordError> {
+        let urdf = robot.urdf_text().ok_or_else(|| RecordError::Urdf {
+            msg: format!(
+                "the robot description {} has no URDF text (load it from its file)",
+                robot.file()
+            ),
+        })?;
+        TfTree::new(robot.model().clone(), urdf)
+    }
+
     /// The tree of `urdf` on `model` (which must have been built from the same URDF: every
     /// link of a joint must be a frame of the model).
     pub fn new(model: Model, urdf: &str) -> Result<TfTree, RecordError> {

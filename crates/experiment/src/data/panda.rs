@@ -207,3 +207,41 @@ pub fn generate_panda_primitives(
         seed,
     )
 }
+
+/// Checks that the data set in `dir` is on `robot`: its columns are the description's learned
+/// joints, in its order, with its softmax limits. The error names the first difference.
+pub fn check_dataset_robot(
+    ds: &Dataset,
+    dir: &std::path::Path,
+    robot: &RobotDescription,
+) -> Result<(), DatasetError> {
+    let want = robot.learned_joints();
+    let have = &ds.manifest.joints;
+    let bad = |reason: String| DatasetError::Invalid {
+        path: dir.to_path_buf(),
+        reason: format!("{reason} (the robot description {})", robot.file()),
+    };
+    if have.len() != want.len() {
+        return Err(bad(format!(
+            "{} joints, the robot `{}` learns {}",
+            have.len(),
+            robot.name(),
+            want.len()
+        )));
+    }
+    for (k, (h, w)) in have.iter().zip(&want).enumerate() {
+        if h.name != w.name {
+            return Err(bad(format!(
+                "column {k} is `{}`, the robot's learned joint {k} is `{}`",
+                h.name, w.name
+            )));
+        }
+        if (h.min, h.max) != (w.min, w.max) {
+            return Err(bad(format!(
+                "joint `{}` has limits [{}, {}] rad, the robot's are [{}, {}]",
+                h.name, h.min, h.max, w.min, w.max
+            )));
+        }
+    }
+    Ok(())
+}

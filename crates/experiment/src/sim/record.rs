@@ -10,7 +10,7 @@ use hri_record::{LatentSample, ObserverSample, RecordConfig, RecordError, TfTree
 use hybrid_ctrl::{JointMode, TickOutput};
 use mtrnn_cells::regressor::StepOutput;
 use mtrnn_cells::Network;
-use torobo_model::Plant;
+use torobo_model::{Plant, RobotDescription};
 
 use crate::error::Error;
 use crate::sim::human::Human;
@@ -155,6 +155,9 @@ pub struct RecordPlan {
     pub select: TrialSelection,
     /// Channel rates.
     pub config: RecordConfig,
+    /// The robot's description file (its `/tf` tree and `/robot_description`); none: the
+    /// bundled Torobo. A study on a robot records on its own ([`RecordPlan::start_on`]).
+    pub robot: Option<PathBuf>,
 }
 
 impl RecordPlan {
@@ -164,6 +167,7 @@ impl RecordPlan {
             dir: dir.to_path_buf(),
             select,
             config: RecordConfig::default(),
+            robot: None,
         }
     }
 
@@ -175,9 +179,32 @@ impl RecordPlan {
         })
     }
 
-    /// Starts the recording `<dir>/<name>.mcap` with the metadata `entries`.
+    /// The robot of the recordings: [`RecordPlan::robot`]'s description, or the bundled Torobo.
+    pub fn robot(&self) -> Result<RobotDescription, RecordError> {
+        match &self.robot {
+            Some(p) => {
+                RobotDescription::from_file(p).map_err(|e| RecordError::Urdf { msg: e.to_string() })
+            }
+            None => Ok(RobotDescription::torobo()),
+        }
+    }
+
+    /// Starts the recording `<dir>/<name>.mcap` with the metadata `entries`, on the plan's robot
+    /// ([`RecordPlan::robot`]).
     pub fn start(
         &self,
+        name: &str,
+        n_net: usize,
+        entries: BTreeMap<String, String>,
+    ) -> Result<Probe, RecordError> {
+        self.start_on(&self.robot()?, name, n_net, entries)
+    }
+
+    /// [`RecordPlan::start`] on `robot` (a study's own robot): its `/tf` tree
+    /// ([`TfTree::for_robot`]) and `/robot_description`.
+    pub fn start_on(
+        &self,
+        robot: &RobotDescription,
         name: &str,
         n_net: usize,
         entries: BTreeMap<String, String>,
@@ -185,12 +212,12 @@ impl RecordPlan {
         let path = self.dir.join(format!("{name}.mcap"));
         let rec = TrialRecorder::create(
             &path,
-            TfTree::torobo()?,
+            TfTree::for_robot(robot)?,
             n_net,
             self.config.clone(),
             entries,
         )?;
-        Ok(Probe::new(rec))
+        Ok(Probe::new(rec, robot.clone()))
     }
 }
 
@@ -199,6 +226,7 @@ impl RecordPlan {
 /// returned by the next fallible call.
 pub struct Probe {
     rec: TrialRecorder,
+    robot: RobotDescription,
     t0: f64,
     err: Option<hri_record::RecordError>,
     mu: Vec<Vec<f64>>,
@@ -225,9 +253,10 @@ fn arr_at(v: &[nalgebra::Vector3<f64>], i: usize) -> [f64; 3] {
 }
 
 impl Probe {
-    fn new(rec: TrialRecorder) -> Probe {
+    fn new(rec: TrialRecorder, robot: RobotDescription) -> Probe {
         Probe {
             rec,
+            robot,
             t0: 0.0,
             err: None,
             mu: Vec::new(),
@@ -236,6 +265,11 @@ impl Probe {
             d32: Vec::new(),
             zeros: Vec::new(),
         }
+    }
+
+    /// The robot recorded.
+    pub fn robot(&self) -> &RobotDescription {
+        &self.robot
     }
 
     /// Sets the trial's start (plant time, s): recording times count from it.

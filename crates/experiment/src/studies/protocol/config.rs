@@ -160,21 +160,46 @@ impl ProtocolConfig {
 
     /// Reads a TOML file of these keys (missing keys keep the defaults).
     pub fn from_toml_file(path: &Path) -> Result<Self, Error> {
+        Self::from_toml_file_on(path, None)
+    }
+
+    /// [`ProtocolConfig::from_toml_file`] on a robot: the file's values over the defaults of
+    /// `robot` (a description file, e.g. the command line's `--robot`) or, without it, of the
+    /// file's own `robot` key ([`ProtocolConfig::for_robot`]), else of the Torobo. A file whose
+    /// `robot` names another description than `robot` is an error.
+    pub fn from_toml_file_on(path: &Path, robot: Option<&Path>) -> Result<Self, Error> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        let cfg = Self::default()
-            .with_toml_str(&text)
-            .map_err(|message| Error::Config {
-                path: path.to_path_buf(),
-                message,
-            })?;
-        // The protocol sets these per trial: a value in the file would be silently replaced.
         let raw: toml::Value = toml::from_str(&text).map_err(|e| Error::Config {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        let own = raw.get("robot").and_then(|r| r.as_str()).map(PathBuf::from);
+        if let (Some(given), Some(own)) = (robot, &own) {
+            if given != own {
+                let e = ConfigError::new(
+                    "robot",
+                    format!(
+                        "{} (the command line's: {})",
+                        own.display(),
+                        given.display()
+                    ),
+                    "must name the command line's robot description, or be left out",
+                );
+                return Err(Error::config_in(path.display(), e));
+            }
+        }
+        let base = match robot.or(own.as_deref()) {
+            Some(r) => Self::for_robot(r)?,
+            None => Self::default(),
+        };
+        let cfg = base.with_toml_str(&text).map_err(|message| Error::Config {
+            path: path.to_path_buf(),
+            message,
+        })?;
+        // The protocol sets these per trial: a value in the file would be silently replaced.
         for (key, why) in [
             (
                 "intention",

@@ -190,8 +190,9 @@ pub(super) fn tables(
 
     let _ = writeln!(
         md,
-        "\nTable III: effort E_t (sum of |tau_ext_hat| over the 12 arm joints, N m), mean +- sd \
+        "\nTable III: effort E_t (sum of |tau_ext_hat| over the {} arm joints, N m), mean +- sd \
          over the {} steps of each trial.\n",
+        cfg.robot()?.n_learned(),
         cfg.steps
     );
     let _ = writeln!(md, "| pairing | trial | rigid | moderate | flexible |");

@@ -77,8 +77,18 @@ pub fn run_protocol_recorded(
     plan: Option<&RecordPlan>,
 ) -> Result<ProtocolReport, Error> {
     cfg.validate()?;
-    let n_learned = cfg.robot()?.n_learned();
+    let robot = cfg.robot()?;
+    let n_learned = robot.n_learned();
     if let Some(p) = plan {
+        if p.robot.is_some() && p.robot != cfg.robot {
+            return Err(Error::Value {
+                what: "the recording plan's robot".into(),
+                why: format!(
+                    "{:?} is not the protocol's {:?} (config key `robot`)",
+                    p.robot, cfg.robot
+                ),
+            });
+        }
         let trials: Vec<(&str, &str, &str, usize)> = PROFILES
             .iter()
             .flat_map(|(name, _)| {
@@ -91,6 +101,7 @@ pub fn run_protocol_recorded(
         p.create_dir()?;
     }
     let ds = Dataset::load(dataset)?;
+    crate::data::panda::check_dataset_robot(&ds, dataset, &robot)?;
     let (observer, obs_report) = Observer::train(&ds, &cfg.observer)?;
     let labels: Vec<String> = observer.labels().to_vec();
     let primitives: Vec<Vec<f64>> = labels
@@ -180,7 +191,7 @@ pub fn run_protocol_recorded(
                             out.join("trials.csv").display().to_string(),
                         );
                         let name = format!("{}_{il}{hl}_{tname}", PROFILES[p].0);
-                        Some(r.start(&name, n_learned, meta)?)
+                        Some(r.start_on(&robot, &name, n_learned, meta)?)
                     }
                     _ => None,
                 };

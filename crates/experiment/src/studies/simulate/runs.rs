@@ -118,17 +118,17 @@ pub fn simulate_run_recorded(
     let mut loss = Vec::with_capacity(steps);
     let mut theta = Vec::with_capacity(steps * j);
     let mut d_high = Vec::with_capacity(steps * dh);
-    // The recording draws the Torobo, its learned joints from theta_net, the others at 0.
-    let torobo = torobo_model::RobotDescription::torobo();
-    let mut q = vec![0.0; torobo.n_joints()];
+    // The recording draws its robot, the learned joints from theta_net, the others at 0.
+    let robot = probe.as_deref().map(|p| p.robot().clone());
+    let mut q = vec![0.0; robot.as_ref().map_or(0, |r| r.n_joints())];
     for n in 1..=steps {
         let out = reg.step(playback_posture(n, own, evidence, preroll, j))?;
         loss.push(out.loss);
         theta.extend_from_slice(&out.theta_net);
         d_high.extend_from_slice(out.d_high());
-        if let Some(p) = probe.as_deref_mut() {
+        if let (Some(p), Some(robot)) = (probe.as_deref_mut(), &robot) {
             let t = (n - 1) as f64 / crate::paper::NETWORK_HZ;
-            torobo.scatter_learned(&out.theta_net, &mut q);
+            robot.scatter_learned(&out.theta_net, &mut q);
             p.posture(t, &q)?;
             p.network_with(t, None, n, out, &model.net)?;
         }

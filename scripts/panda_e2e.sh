@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# CI step: the second robot end to end (issue 22 section 5, docs/robots.md): the Franka Panda
+# (crates/torobo-model/robots/panda/panda.toml) through the command line on a small
+# configuration: the data set checked against the description, training of the three profiles
+# (200 epochs), generation, error regression (the simulation study, one seed, recorded), and
+# the protocol on the Panda's plant and controller (one trial per pairing, 30 steps) with the
+# simulated human holding panda_hand, trial mod/BC:1 recorded as MCAP. Checks that every output
+# exists, that the protocol's recording reads back as the Panda's (`draw --robot` reads its
+# /joint_states by the Panda's joint names and draws it from the Panda's /tf tree), then prints
+# one summary line. Builds xtask with the test profile, whose dependencies
+# `cargo test --workspace` has already built. Leaves nothing behind (a temporary folder).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+t0=$(date +%s)
+
+cargo build -q --profile test -p xtask
+target_dir=$(cargo metadata --format-version 1 --no-deps | python3 -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')
+xtask="$target_dir/debug/xtask"
+robot=crates/torobo-model/robots/panda/panda.toml
+data=datasets/panda-primitives
+t1=$(date +%s)
+
+# The committed data set is the generator's (make-primitives rewrites it identically).
+"$xtask" make-primitives --robot "$robot" --out "$tmp/data" > /dev/null
+diff -r "$data" "$tmp/data"
+
+"$xtask" train --all --epochs 200 --robot "$robot" --dataset "$data" --runs "$tmp/runs" > "$tmp/train.log"
+"$xtask" generate --model "$tmp/runs/train-mod/model.bin" --intention B --steps 20 --out "$tmp/gen.csv" > /dev/null
+head -1 "$tmp/gen.csv" | grep -q '^panda_joint1,.*panda_joint7$'
+test "$(wc -l < "$tmp/gen.csv")" -eq 21
+
+"$xtask" simulate --robot "$robot" --runs "$tmp/runs" --dataset "$data" --out "$tmp/sim" \
+    --seeds 1 --steps 20 --preroll 5 --record "$tmp/sim_rec" --record-trials mod/BA:0 > "$tmp/sim.log"
+test -s "$tmp/sim/simulation.csv"
+
+# The human's joint-space skill gains for the Panda's 7-joint arm: the Torobo shoulder's
+# (18 N m/rad, 1 N m s/rad at 60 N m) times effort / 60 N m, as panda.toml scales its values.
+cat > "$tmp/protocol.toml" <<'TOML'
+trials = 1
+threads = 2
+[human]
+joint_stiffness = [26.1, 26.1, 26.1, 26.1, 3.6, 3.6, 3.6]
+joint_damping = [1.45, 1.45, 1.45, 1.45, 0.2, 0.2, 0.2]
+TOML
+"$xtask" protocol --robot "$robot" --runs "$tmp/runs" --dataset "$data" --out "$tmp/protocol" \
+    --figures "$tmp/figures" --config "$tmp/protocol.toml" --steps 30 \
+    --record "$tmp/rec" --record-trials mod/BC:1 > "$tmp/protocol.log"
+grep -q 'over the 7 arm joints' "$tmp/protocol.log"
+test -s "$tmp/protocol/trials.csv"
+rec="$tmp/rec/mod_BC_1.mcap"
+test -s "$rec"
+
+# The recording is the Panda's: drawn on the Panda's tree (its /joint_states by the Panda's names).
+"$xtask" draw --robot "$robot" --input "$rec" --no-gif --out "$tmp/draw" > "$tmp/draw.log"
+test -s "$tmp/draw.png"
+t2=$(date +%s)
+
+trials=$(tail -n +2 "$tmp/protocol/trials.csv" | cut -d, -f1-4 | sort -u | wc -l)
+loss=$(sed -n 's/^mod: .*loss \([^,]*\),.*/\1/p' "$tmp/train.log")
+effort=$(sed -n 's/^| grand mean | | \([0-9.]*\) .*| \([0-9.]*\) .*| \([0-9.]*\) .*/\1 \2 \3/p' "$tmp/protocol.log")
+echo "panda e2e ok: train 3x200 epochs (mod loss $loss), generate 20 steps, simulate 1 seed," \
+    "protocol $trials trials incl. playback (E_t rigid/mod/flex $effort N m), $(du -k "$rec" | cut -f1) KiB MCAP" \
+    "drawn; $((t2 - t1)) s run, $((t1 - t0)) s build"
