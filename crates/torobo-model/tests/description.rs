@@ -233,7 +233,10 @@ fn panda() -> RobotDescription {
 }
 
 /// The Panda's home ("ready") posture of franka_ros, rad.
-const PANDA_HOME: [f64; 7] = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398];
+const PANDA_HOME: [f64; 7] = {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+    [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4]
+};
 
 #[test]
 fn panda_description_loads_with_sane_values() {
