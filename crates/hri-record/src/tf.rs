@@ -210,6 +210,30 @@ mod tests {
     }
 
     #[test]
+    fn a_robots_tree_is_its_description_s() {
+        let torobo = TfTree::for_robot(&torobo_model::RobotDescription::torobo()).unwrap();
+        assert_eq!(torobo.edges(), TfTree::torobo().unwrap().edges());
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../torobo-model/robots/panda/panda.toml"
+        );
+        let panda = torobo_model::RobotDescription::from_file(path).unwrap();
+        let tf = TfTree::for_robot(&panda).unwrap();
+        assert_eq!(tf.root(), "panda_link0");
+        assert_eq!(tf.model().nq(), 7);
+        assert!(tf.edges().iter().any(|e| e.child == "panda_hand"));
+        // A description built on a caller's model carries no URDF text: a clear error.
+        let bare = torobo_model::RobotDescription::with_model(
+            torobo_model::description::TOROBO_DESCRIPTION,
+            torobo_model::Model::torobo(),
+            "t.toml",
+        )
+        .unwrap();
+        let e = TfTree::for_robot(&bare).unwrap_err().to_string();
+        assert!(e.contains("t.toml") && e.contains("no URDF text"), "{e}");
+    }
+
+    #[test]
     fn chained_transforms_give_the_fk_pose() {
         let mut tf = TfTree::torobo().unwrap();
         assert_eq!(tf.root(), "base_link");

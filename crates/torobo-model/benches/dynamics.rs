@@ -1,7 +1,8 @@
 //! Criterion benchmarks on the 16-joint Torobo (names fixed by the task): the dynamics
 //! (`rnea`, `gravity`, `crba`, `aba`) and one simulated second of the plant (`plant_1s`: 1000
 //! ticks of planner + servo + physics + sensors, a new target every 10 ticks, a force on the
-//! left wrist).
+//! left wrist); and the dynamics of the second robot, the 7-joint Franka Panda with its fingers
+//! locked (`panda/rnea`, `panda/crba`, `panda/aba`; `robots/panda/panda.toml`).
 //!
 //! Each is measured twice: by wall time under its plain name, and by the thread's CPU time
 //! (`thread_cpu/<name>`, clock_gettime(CLOCK_THREAD_CPUTIME_ID)), which is not inflated when
@@ -21,7 +22,26 @@ fn state(n: usize, k: f64) -> Vec<f64> {
 }
 
 fn dynamics_named<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) {
-    let model = Model::torobo();
+    dynamics_of(c, &Model::torobo(), prefix, true);
+}
+
+/// The Panda's model (its description: fingers locked).
+fn panda() -> Model {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/panda/panda.toml");
+    torobo_model::RobotDescription::from_file(path)
+        .expect("the Panda's description loads (tests/description.rs)")
+        .model()
+        .clone()
+}
+
+/// rnea, crba, aba (and gravity when `gravity`) of `model`, named `<prefix><name>`.
+fn dynamics_of<M: Measurement + 'static>(
+    c: &mut Criterion<M>,
+    model: &Model,
+    prefix: &str,
+    gravity: bool,
+) {
+    let model = model.clone();
     let mut data = Data::new(&model);
     let n = model.nq();
     let (q, v, a) = (state(n, 0.37), state(n, 1.3), state(n, 2.1));
@@ -37,9 +57,11 @@ fn dynamics_named<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str) 
             )[0]
         })
     });
-    c.bench_function(&format!("{prefix}gravity"), |b| {
-        b.iter(|| gravity_torque(&model, &mut data, black_box(&q))[0])
-    });
+    if gravity {
+        c.bench_function(&format!("{prefix}gravity"), |b| {
+            b.iter(|| gravity_torque(&model, &mut data, black_box(&q))[0])
+        });
+    }
     c.bench_function(&format!("{prefix}crba"), |b| {
         b.iter(|| crba(&model, &mut data, black_box(&q))[(0, 0)])
     });
@@ -93,11 +115,13 @@ fn plant_named<M: Measurement + 'static>(c: &mut Criterion<M>, name: &str) {
 fn wall(c: &mut Criterion) {
     dynamics_named(c, "");
     plant_named(c, "plant_1s");
+    dynamics_of(c, &panda(), "panda/", false);
 }
 
 fn cpu(c: &mut Criterion<ThreadCpu>) {
     dynamics_named(c, "thread_cpu/");
     plant_named(c, "thread_cpu/plant_1s");
+    dynamics_of(c, &panda(), "thread_cpu/panda/", false);
 }
 
 criterion_group!(benches, wall);
