@@ -657,3 +657,51 @@ fn the_train_hint_names_the_runs_flag() {
     let err = fails(&r, 1, &["a run is already there", "--resume", "--runs"]);
     assert!(!err.contains("--out"), "{err}");
 }
+
+fn robot_toml(name: &str) -> String {
+    repo()
+        .join(format!("crates/torobo-model/robots/{name}/{name}.toml"))
+        .display()
+        .to_string()
+}
+
+#[test]
+fn robot_flags_refuse_what_does_not_fit_the_robot() {
+    // Issue 22 section 5: a data set of another robot, designs that do not exist.
+    let tmp = tempfile::tempdir().unwrap();
+    let (panda, torobo) = (robot_toml("panda"), robot_toml("torobo"));
+    let p = primitives().display().to_string();
+    fails(
+        &xtask(
+            tmp.path(),
+            &[
+                "train",
+                "--profile",
+                "mod",
+                "--epochs",
+                "1",
+                "--robot",
+                &panda,
+                "--dataset",
+                &p,
+            ],
+        ),
+        1,
+        &["datasets/primitives", "12 joints", "learns 7", "panda.toml"],
+    );
+    assert!(!tmp.path().join("runs").exists(), "a run was started");
+    fails(
+        &xtask(
+            tmp.path(),
+            &["make-primitives", "--robot", &torobo, "--out", "ds"],
+        ),
+        1,
+        &["`torobo`", "panda"],
+    );
+    ok(&xtask(
+        tmp.path(),
+        &["make-primitives", "--robot", &panda, "--out", "pds"],
+    ));
+    let m = fs::read_to_string(tmp.path().join("pds/manifest.toml")).unwrap();
+    assert!(m.contains("panda_joint7"), "{m}");
+}
