@@ -235,7 +235,15 @@ fn panda() -> RobotDescription {
 /// The Panda's home ("ready") posture of franka_ros, rad.
 const PANDA_HOME: [f64; 7] = {
     use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
-    [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4]
+    [
+        0.0,
+        -FRAC_PI_4,
+        0.0,
+        -3.0 * FRAC_PI_4,
+        0.0,
+        FRAC_PI_2,
+        FRAC_PI_4,
+    ]
 };
 
 #[test]
