@@ -44,14 +44,20 @@ enum Cmd {
         #[arg(long, default_value = experiment::io::DEFAULT_FIGURES)]
         figures: PathBuf,
     },
-    /// Write the designed reference primitives A, B, C as a data set.
+    /// Write the designed reference primitives A, B, C as a data set (the Torobo's, or with
+    /// --robot the Panda's).
     MakePrimitives {
         /// Seed of the jitter.
         #[arg(long, default_value_t = experiment::data::primitives::DEFAULT_SEED)]
         seed: u64,
-        /// Output directory (default: datasets/primitives).
+        /// Output directory (default: datasets/primitives; with --robot:
+        /// datasets/<name>-primitives).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// The robot's description file (`crates/torobo-model/robots/<name>/<name>.toml`);
+        /// designed primitives exist for the Panda (docs/datasets.md). Default: the Torobo.
+        #[arg(long, conflicts_with = "figures")]
+        robot: Option<PathBuf>,
         /// Where the figure of the primitives goes (`primitives.{png,svg}`); by default
         /// docs/figures when --out is not given, and no figure when it is.
         #[arg(long)]
@@ -149,6 +155,10 @@ enum Cmd {
         /// Worker threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// The robot's description file: the data set must be on it, and recordings draw it.
+        /// Default: the Torobo.
+        #[arg(long)]
+        robot: Option<PathBuf>,
         // `--record-trials` selects `[PROFILE/]PAIR[:SEED]` here (PAIR: intention, evidence).
         #[command(flatten)]
         rec: record::RecordArgs,
@@ -176,6 +186,10 @@ enum Cmd {
         /// Network steps per trial (overrides the config).
         #[arg(long)]
         steps: Option<usize>,
+        /// The robot's description file (the config's `robot`; the config's `[plant]` and
+        /// `[controller]` layer over the robot's values). Default: the config's, else the Torobo.
+        #[arg(long)]
+        robot: Option<PathBuf>,
         #[command(flatten)]
         rec: record::RecordArgs,
     },
@@ -242,6 +256,10 @@ struct TrainArgs {
     /// Continue interrupted runs from their checkpoints.
     #[arg(long)]
     resume: bool,
+    /// The robot's description file (`crates/torobo-model/robots/<name>/<name>.toml`): the data
+    /// set must be on it (its columns the robot's learned joints and limits). Default: no check.
+    #[arg(long)]
+    robot: Option<PathBuf>,
 }
 
 type Res = Result<(), Box<dyn std::error::Error>>;
@@ -275,6 +293,9 @@ fn train(a: &TrainArgs) -> Res {
                 eprintln!("note: {p}: {note}");
             }
         }
+    }
+    if let Some(robot) = &a.robot {
+        check_dataset_robot(&a.dataset, robot)?;
     }
     let mp = MultiProgress::new();
     let t0 = std::time::Instant::now();
@@ -318,9 +339,39 @@ fn train(a: &TrainArgs) -> Res {
     Ok(())
 }
 
+/// The data set in `dir` is on the robot of the description file `robot`.
+fn check_dataset_robot(dir: &std::path::Path, robot: &std::path::Path) -> Res {
+    let robot = torobo_model::RobotDescription::from_file(robot)?;
+    let ds = experiment::data::dataset::Dataset::load(dir)?;
+    experiment::data::panda::check_dataset_robot(&ds, dir, &robot)?;
+    Ok(())
+}
+
 fn run(cli: Cli) -> Res {
     match cli.cmd {
-        Cmd::MakePrimitives { seed, out, figures } => {
+        Cmd::MakePrimitives {
+            seed,
+            out,
+            robot: Some(robot),
+            ..
+        } => {
+            let robot = torobo_model::RobotDescription::from_file(&robot)?;
+            if robot.name() != "panda" {
+                return Err(format!(
+                    "designed primitives exist for the robots `torobo` (no --robot) and \
+                     `panda`, not for `{}` (docs/robots.md: record demonstrations instead)",
+                    robot.name()
+                )
+                .into());
+            }
+            let out = out.unwrap_or_else(|| PathBuf::from("datasets/panda-primitives"));
+            let ds = experiment::data::panda::generate_panda_primitives(&robot, seed)?;
+            experiment::data::dataset::write_dataset(&out, &ds)?;
+            println!("wrote {}", out.display());
+        }
+        Cmd::MakePrimitives {
+            seed, out, figures, ..
+        } => {
             let figures = match (&out, figures) {
                 (_, Some(f)) => Some(f),
                 (None, None) => Some(PathBuf::from(experiment::io::DEFAULT_FIGURES)),
@@ -373,9 +424,16 @@ fn run(cli: Cli) -> Res {
             preroll,
             intentions,
             threads,
+            robot,
             rec,
         } => {
-            let plan = rec.plan()?;
+            let mut plan = rec.plan()?;
+            if let Some(r) = &robot {
+                check_dataset_robot(&dataset, r)?;
+                if let Some(p) = plan.as_mut() {
+                    p.robot = Some(r.clone());
+                }
+            }
             let opts = experiment::studies::simulate::SimOptions {
                 seeds,
                 steps,
@@ -413,13 +471,19 @@ fn run(cli: Cli) -> Res {
             config,
             seed,
             steps,
+            robot,
             rec,
         } => {
-            let plan = rec.plan()?;
-            let mut cfg = match config {
-                Some(p) => experiment::studies::protocol::ProtocolConfig::from_toml_file(&p)?,
-                None => experiment::studies::protocol::ProtocolConfig::default(),
+            use experiment::studies::protocol::ProtocolConfig;
+            let mut plan = rec.plan()?;
+            let mut cfg = match (config, &robot) {
+                (Some(p), r) => ProtocolConfig::from_toml_file_on(&p, r.as_deref())?,
+                (None, Some(r)) => ProtocolConfig::for_robot(r)?,
+                (None, None) => ProtocolConfig::default(),
             };
+            if let Some(p) = plan.as_mut() {
+                p.robot = cfg.robot.clone();
+            }
             cfg.seed = seed.unwrap_or(cfg.seed);
             cfg.steps = steps.unwrap_or(cfg.steps);
             let r = experiment::studies::protocol::run_protocol_recorded(

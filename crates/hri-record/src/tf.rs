@@ -39,6 +39,19 @@ impl TfTree {
         TfTree::new(Model::torobo(), torobo_model::TOROBO_URDF)
     }
 
+    /// The tree of a robot's description: its model and URDF text (the description must have
+    /// been loaded from files, or be the bundled Torobo: one built on a caller's model has no
+    /// URDF text, an error).
+    pub fn for_robot(robot: &torobo_model::RobotDescription) -> Result<TfTree, RecordError> {
+        let urdf = robot.urdf_text().ok_or_else(|| RecordError::Urdf {
+            msg: format!(
+                "the robot description {} has no URDF text (load it from its file)",
+                robot.file()
+            ),
+        })?;
+        TfTree::new(robot.model().clone(), urdf)
+    }
+
     /// The tree of `urdf` on `model` (which must have been built from the same URDF: every
     /// link of a joint must be a frame of the model).
     pub fn new(model: Model, urdf: &str) -> Result<TfTree, RecordError> {
@@ -194,6 +207,30 @@ mod tests {
                 t.rotation.z,
             )),
         )
+    }
+
+    #[test]
+    fn a_robots_tree_is_its_description_s() {
+        let torobo = TfTree::for_robot(&torobo_model::RobotDescription::torobo()).unwrap();
+        assert_eq!(torobo.edges(), TfTree::torobo().unwrap().edges());
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../torobo-model/robots/panda/panda.toml"
+        );
+        let panda = torobo_model::RobotDescription::from_file(path).unwrap();
+        let tf = TfTree::for_robot(&panda).unwrap();
+        assert_eq!(tf.root(), "panda_link0");
+        assert_eq!(tf.model().nq(), 7);
+        assert!(tf.edges().iter().any(|e| e.child == "panda_hand"));
+        // A description built on a caller's model carries no URDF text: a clear error.
+        let bare = torobo_model::RobotDescription::with_model(
+            torobo_model::description::TOROBO_DESCRIPTION,
+            torobo_model::Model::torobo(),
+            "t.toml",
+        )
+        .unwrap();
+        let e = TfTree::for_robot(&bare).unwrap_err().to_string();
+        assert!(e.contains("t.toml") && e.contains("no URDF text"), "{e}");
     }
 
     #[test]
