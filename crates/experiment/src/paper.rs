@@ -1,23 +1,12 @@
 //! Every constant the paper (Chame & Tani, ICRA 2020) fixes, once: the profiles, the rates, the
 //! protocol's pairings and the numbers of its Tables II and III.
 
-/// The paper's three profiles (spec section 3): the meta-prior `w` of both layers.
-pub const PROFILES: [(&str, f64); 3] = [("rigid", 0.01), ("mod", 0.001), ("flex", 0.0001)];
+pub use hri_sim::paper::{profile_w, NETWORK_HZ, PROFILES};
 
 /// The training seed of `cargo xtask reproduce`: the study's representative seed, the one
 /// whose Sim row over the three profiles is nearest the mean over the ten training seeds of
 /// the default study (docs/fidelity.md).
 pub const STUDY_SEED: u64 = 10;
-
-/// The meta-prior of a profile name (`rigid`, `mod`/`moderate`, `flex`/`flexible`).
-pub fn profile_w(name: &str) -> Option<f64> {
-    match name {
-        "rigid" => Some(0.01),
-        "mod" | "moderate" => Some(0.001),
-        "flex" | "flexible" => Some(0.0001),
-        _ => None,
-    }
-}
 
 /// The pairings (robot intention, human target) in the paper's order.
 pub const PAIRINGS: [(&str, &str); 6] = [
@@ -44,6 +33,3 @@ pub const PAPER_TABLE2: [[(f64, f64); 3]; 4] = [
 /// The paper's Table III grand means of the per-trial mean effort, N m (rigid, moderate,
 /// flexible).
 pub const PAPER_EFFORT: [f64; 3] = [1.84, 1.83, 1.97];
-
-/// The rate of the network block (generation and error regression), Hz (spec section 6).
-pub const NETWORK_HZ: f64 = 4.0;

@@ -5,7 +5,7 @@
 use experiment::data::dataset::Dataset;
 use experiment::jobs::models::check_model_fits;
 use experiment::jobs::train::{run_training, TrainFile, TrainJob};
-use experiment::Error;
+use hri_sim::Error;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -330,10 +330,10 @@ fn a_model_and_a_data_set_that_do_not_fit_are_an_error_naming_both() {
     );
     let dump = tmp.path().join("eval.safetensors");
     let e = experiment::jobs::eval::eval_dump(&model_path, &six, 1, &dump).unwrap_err();
-    assert!(matches!(e, Error::Mismatch { .. }), "{e}");
+    assert!(matches!(e.sim(), Some(Error::Mismatch { .. })), "{e}");
     assert!(!dump.exists());
     let e = experiment::jobs::eval::eval_dump(&model_path, &swapped, 1, &dump).unwrap_err();
-    assert!(matches!(e, Error::Mismatch { .. }), "{e}");
+    assert!(matches!(e.sim(), Some(Error::Mismatch { .. })), "{e}");
     // a 6-joint model on the 12-joint data
     let out6 = tmp.path().join("m6");
     let mut j = job(out6.clone(), 3);

@@ -2,7 +2,7 @@
 //! models, the evaluation dump, kinesthetic teaching, and the worker pool they run on.
 
 pub mod eval;
-pub mod models;
+pub use hri_sim::models;
 pub mod pool;
 pub mod teach;
 pub mod train;

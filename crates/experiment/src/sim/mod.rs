@@ -1,6 +1,5 @@
-//! The simulated world of a trial: the closed control loop (network target -> hybrid
-//! controller -> 1 kHz plant) and the simulated human.
+//! The simulated world of a trial, from [`hri_sim`]: the closed control loop, the simulated
+//! human and the recording of a trial.
 
-pub mod control_loop;
-pub mod human;
-pub mod record;
+pub use hri_sim::sim::{control_loop, human};
+pub use hri_sim::trial::record;

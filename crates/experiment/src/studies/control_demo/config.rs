@@ -4,12 +4,7 @@
 use std::f64::consts::PI;
 use std::path::PathBuf;
 
-use hybrid_ctrl::CtrlError;
-use torobo_model::{ModelError, PlantError};
-
-use crate::io::run::RunError;
-use crate::plot::PlotError;
-use crate::sim::control_loop::LoopError;
+pub use crate::error::ControlDemoError;
 
 /// Elbow reference: centre, rad.
 pub const REF_CENTRE: f64 = 0.8;
@@ -75,32 +70,6 @@ impl Interaction {
             Interaction::Incongruent => REF_CENTRE - REF_AMPLITUDE * (w * t).sin(),
         }
     }
-}
-
-/// Errors of the demo.
-#[derive(Debug, thiserror::Error)]
-pub enum ControlDemoError {
-    /// The robot model could not be built.
-    #[error("control demo: robot model: {0}")]
-    Model(#[from] ModelError),
-    /// The plant rejected a configuration or diverged.
-    #[error("control demo: plant: {0}")]
-    Plant(#[from] PlantError),
-    /// The controller rejected its configuration.
-    #[error("control demo: controller: {0}")]
-    Ctrl(#[from] CtrlError),
-    /// A figure could not be drawn or written.
-    #[error("control demo: {0}")]
-    Plot(#[from] PlotError),
-    /// A CSV could not be written.
-    #[error("control demo: {0}")]
-    Csv(#[from] RunError),
-    /// The closed loop failed.
-    #[error("control demo: {0}")]
-    Loop(#[from] LoopError),
-    /// A recording could not be written (`docs/recordings.md`).
-    #[error("control demo: {0}")]
-    Record(#[from] hri_record::RecordError),
 }
 
 /// Numbers of one condition (elbow only).

@@ -6,10 +6,10 @@ use crate::analysis::pca::Pca;
 use crate::error::Error;
 use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS};
 
-use super::config::ProtocolConfig;
-use super::trace::{TrialSummary, TrialTrace};
 use crate::paper::PAIRINGS;
 use crate::paper::PROFILE_NAMES;
+use hri_sim::trial::ProtocolConfig;
+use hri_sim::trial::{TrialSummary, TrialTrace};
 
 /// Fig. 8: PCA of theta_hat and theta_net over pairing B -> C, the last trial, per profile, the
 /// trajectories coloured by the observer's class.

@@ -16,16 +16,14 @@
 //!
 //! Documentation: `docs/protocol.md`.
 
-mod config;
 mod figure;
 mod output;
 mod run;
-mod trace;
-mod trial;
 
 pub use crate::paper::NETWORK_HZ;
 pub use crate::paper::{PAIRINGS, PAPER_EFFORT, PAPER_TABLE2};
-pub use config::ProtocolConfig;
+pub use hri_sim::trial::{
+    run_trial, run_trial_recorded, trial_seed, ProtocolConfig, StepRecord, Trial, TrialKind,
+    TrialSpec, TrialSummary, TrialTrace,
+};
 pub use run::{run_protocol, run_protocol_recorded, ProtocolReport};
-pub use trace::{trial_seed, StepRecord, TrialKind, TrialSpec, TrialSummary, TrialTrace};
-pub use trial::{run_trial, run_trial_recorded, Trial};

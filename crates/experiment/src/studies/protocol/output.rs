@@ -6,11 +6,11 @@ use crate::error::Error;
 use crate::io::run::RunDir;
 use crate::paper::PROFILES;
 
-use super::config::ProtocolConfig;
 use super::run::cell;
-use super::trace::{TrialSummary, TrialTrace};
 use crate::paper::PROFILE_NAMES;
 use crate::paper::{PAIRINGS, PAPER_EFFORT, PAPER_TABLE2};
+use hri_sim::trial::ProtocolConfig;
+use hri_sim::trial::{TrialSummary, TrialTrace};
 
 fn kind_name(trial: usize) -> String {
     if trial == 0 {

@@ -15,12 +15,12 @@ use crate::observer::Observer;
 use crate::paper::PROFILES;
 use crate::sim::record::RecordPlan;
 
-use super::config::ProtocolConfig;
 use super::figure::fig8;
 use super::output::{tables, write_trials_csv};
-use super::trace::{trial_seed, TrialKind, TrialSpec, TrialSummary, TrialTrace};
-use super::trial::run_trial_recorded;
 use crate::paper::PAIRINGS;
+use hri_sim::trial::run_trial_recorded;
+use hri_sim::trial::ProtocolConfig;
+use hri_sim::trial::{trial_seed, TrialKind, TrialSpec, TrialSummary, TrialTrace};
 
 /// Outcome of [`run_protocol`].
 #[derive(Debug, Clone)]

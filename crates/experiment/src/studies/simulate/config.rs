@@ -3,6 +3,10 @@
 
 use hri_common::ConfigError;
 
+#[cfg(test)]
+pub(super) use hri_sim::trial::playback::MAX_PREROLL_RULE;
+pub use hri_sim::trial::playback::{validate_preroll, DEFAULT_PREROLL, MAX_PREROLL};
+
 use crate::error::Error;
 use crate::paper::PROFILES;
 use mtrnn_cells::regressor::RegressorConfig;
@@ -38,15 +42,6 @@ impl RegressW {
         }
     }
 }
-
-/// The default preroll of the simulation study and of the protocol's Simulation row \[D\]
-/// (`docs/decisions.md`): the evidence is the intention's own recording for the first 20
-/// regressor calls, so the first regression window holds the intention's postures and the
-/// evidence changes as regression starts.
-pub const DEFAULT_PREROLL: usize = 20;
-
-/// Largest accepted preroll (a typo guard; runs are 300 steps in the paper).
-pub const MAX_PREROLL: usize = 100_000;
 
 /// Which (intention, evidence) pairs the simulation study runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -118,24 +113,6 @@ impl Default for SimOptions {
         }
     }
 }
-
-/// Checks a preroll against the run length; the error names `key`.
-pub fn validate_preroll(key: &str, preroll: usize, steps: usize) -> Result<(), ConfigError> {
-    if preroll > MAX_PREROLL {
-        return Err(ConfigError::new(key, preroll, MAX_PREROLL_RULE));
-    }
-    if preroll >= steps {
-        return Err(ConfigError::new(
-            key,
-            format!("{preroll} (a run has {steps} steps)"),
-            "must be smaller than the steps of a run (steps after the preroll are measured)",
-        ));
-    }
-    Ok(())
-}
-
-/// The rule of [`MAX_PREROLL`] (a test checks that the two agree).
-pub(super) const MAX_PREROLL_RULE: &str = "must be <= 100000";
 
 impl SimOptions {
     /// Checks every value; the error names the option.

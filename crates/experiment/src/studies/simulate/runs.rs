@@ -1,6 +1,8 @@
 //! One error-regression run against a played-back recording, and the runs of a model (one
 //! per intention, evidence and seed).
 
+pub use hri_sim::trial::playback::playback_posture;
+
 use super::config::EVIDENCE;
 use crate::error::Error;
 use crate::jobs::pool::par_map;
@@ -33,23 +35,6 @@ pub struct Trace {
     pub theta: Vec<f64>,
     /// Window-end posterior `d` of the High layer, row-major `steps x d_high`.
     pub d_high: Vec<f64>,
-}
-
-/// The posture played back at regressor call `n` (1-based): the intention's own recording
-/// `own` for `n <= preroll`, then the evidence `evidence` (both `T x j`, row-major, looped),
-/// phase-aligned as `P[(n + T - 2) % T]` (the FIFO alignment of `docs/error-regression.md`), so
-/// the switch continues from the same phase index.
-pub fn playback_posture<'a>(
-    n: usize,
-    own: &'a [f64],
-    evidence: &'a [f64],
-    preroll: usize,
-    j: usize,
-) -> &'a [f64] {
-    let src = if n <= preroll { own } else { evidence };
-    let t_len = src.len() / j;
-    let k = (n + t_len - 2) % t_len;
-    &src[k * j..(k + 1) * j]
 }
 
 fn check_recording(what: &str, p: &[f64], j: usize) -> Result<(), Error> {

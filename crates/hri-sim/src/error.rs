@@ -1,25 +1,23 @@
-//! The crate's one error type: a variant per module and lower-crate error, each naming the file,
-//! key or trial it concerns.
+//! The crate's one error type: a variant per room and lower-crate error, each naming the file,
+//! key or trial it concerns. It sits below the rooms that return it (`models`, `train`,
+//! `trial`) and above the rooms whose errors it wraps (`io`, `data`, `sim`, `observer`), so no
+//! folder imports it back (`tests/layering.rs`).
 
 use std::path::PathBuf;
 
 use mtrnn_cells::model_file::ModelFileError;
 use mtrnn_cells::TrainError;
 
-use crate::analysis::pca::PcaError;
 use crate::data::dataset::DatasetError;
 use crate::io::run::RunError;
-use crate::jobs::teach::TeachError;
 use crate::observer::ObserverError;
-use crate::plot::PlotError;
 use crate::sim::control_loop::LoopError;
 use crate::sim::human::HumanError;
-use crate::studies::control_demo::ControlDemoError;
 
 /// `Result` with the crate's [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// The error of every job and study of the crate; each names the file, key or trial. The
+/// The error of every job and trial of the crate; each names the file, key or trial. The
 /// errors of the rooms and lower crates are boxed, so a `Result` stays small on the hot path.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -117,18 +115,6 @@ pub enum Error {
     /// The closed control loop failed.
     #[error(transparent)]
     Loop(Box<LoopError>),
-    /// The control demo failed.
-    #[error(transparent)]
-    ControlDemo(Box<ControlDemoError>),
-    /// Kinesthetic teaching failed.
-    #[error(transparent)]
-    Teach(Box<TeachError>),
-    /// A figure failed.
-    #[error(transparent)]
-    Plot(Box<PlotError>),
-    /// A PCA failed.
-    #[error(transparent)]
-    Pca(Box<PcaError>),
     /// Error regression failed.
     #[error(transparent)]
     Regress(Box<mtrnn_cells::RegressError>),
@@ -294,24 +280,6 @@ impl From<LoopError> for Error {
     }
 }
 
-impl From<ControlDemoError> for Error {
-    fn from(e: ControlDemoError) -> Self {
-        Error::ControlDemo(Box::new(e))
-    }
-}
-
-impl From<TeachError> for Error {
-    fn from(e: TeachError) -> Self {
-        Error::Teach(Box::new(e))
-    }
-}
-
-impl From<PlotError> for Error {
-    fn from(e: PlotError) -> Self {
-        Error::Plot(Box::new(e))
-    }
-}
-
 impl From<mtrnn_cells::RegressError> for Error {
     fn from(e: mtrnn_cells::RegressError) -> Self {
         Error::Regress(Box::new(e))
@@ -351,12 +319,6 @@ impl From<hybrid_ctrl::CtrlError> for Error {
 impl From<hri_common::ConfigError> for Error {
     fn from(e: hri_common::ConfigError) -> Self {
         Error::ConfigValue(Box::new(e))
-    }
-}
-
-impl From<PcaError> for Error {
-    fn from(e: PcaError) -> Self {
-        Error::Pca(Box::new(e))
     }
 }
 

@@ -1,6 +1,6 @@
 //! Running a training: checkpoints, resume, the progress bar, and the three profiles.
 
-use super::config::{config_differences, TrainFile, TrainJob, CONFIGURED_W};
+use super::config::{config_differences, TrainJob, CONFIGURED_W};
 use super::log::{code_for, run_identity, write_log, Checkpoint, LogRow, TrainSummary};
 use crate::data::dataset::Dataset;
 use crate::error::Error;
@@ -9,7 +9,6 @@ use crate::paper::profile_w;
 use indicatif::{ProgressBar, ProgressStyle};
 use mtrnn_cells::model_file::save_checkpoint;
 use mtrnn_cells::Trainer;
-use std::path::Path;
 use std::time::Instant;
 
 /// Environment variable: the longest wall time between two checkpoints, seconds (default
@@ -371,34 +370,4 @@ pub fn progress_bar(profile: &str, epochs: u64) -> ProgressBar {
     );
     pb.set_prefix(profile.to_string());
     pb
-}
-
-/// Trains each of `profiles` into `runs/train-<profile>` on the worker pool, one worker per
-/// profile (`cargo xtask train --all`, `reproduce`). A failing profile does not stop the
-/// others: the result of every profile is returned, in order. With `progress`, each job adds
-/// its bar to it.
-pub fn train_profiles(
-    profiles: &[String],
-    dataset: &Path,
-    runs: &Path,
-    config: &TrainFile,
-    resume: bool,
-    progress: Option<&indicatif::MultiProgress>,
-) -> Result<Vec<Result<TrainSummary, Error>>, Error> {
-    crate::jobs::pool::par_map(
-        profiles,
-        profiles.len(),
-        |p| {
-            Ok(run_training(TrainJob {
-                profile: p.clone(),
-                dataset: dataset.to_path_buf(),
-                out: runs.join(format!("train-{p}")),
-                config: config.clone(),
-                resume,
-                stop_after: None,
-                progress: progress.map(|mp| mp.add(progress_bar(p, config.train.epochs))),
-            }))
-        },
-        || {},
-    )
 }

@@ -44,7 +44,7 @@ pub struct ProtocolConfig {
     pub observer: ObserverConfig,
     /// Playback (Simulation row) trials: regressor calls during which the evidence is the
     /// intention's own recording before the target's takes over (\[D\], `docs/decisions.md`;
-    /// [`crate::studies::simulate::playback_posture`]). Must be smaller than `steps`.
+    /// [`crate::trial::playback::playback_posture`]). Must be smaller than `steps`.
     pub playback_preroll: usize,
 }
 
@@ -61,7 +61,7 @@ impl Default for ProtocolConfig {
             plant: RobotDescription::torobo().plant().clone(),
             human: HumanConfig::default(),
             observer: ObserverConfig::default(),
-            playback_preroll: crate::studies::simulate::DEFAULT_PREROLL,
+            playback_preroll: crate::trial::playback::DEFAULT_PREROLL,
         }
     }
 }
@@ -113,7 +113,7 @@ impl ProtocolConfig {
             ));
         }
         self.regressor.check().map_err(|e| e.within("regressor"))?;
-        crate::studies::simulate::validate_preroll(
+        crate::trial::playback::validate_preroll(
             "playback_preroll",
             self.playback_preroll,
             self.steps,

@@ -16,7 +16,7 @@ use crate::observer::Observer;
 use crate::paper::NETWORK_HZ;
 use crate::sim::control_loop::{start_posture, ControlLoop};
 use crate::sim::human::Human;
-use crate::sim::record::Probe;
+use crate::trial::record::Probe;
 
 use super::config::ProtocolConfig;
 use super::trace::{StepRecord, TrialKind, TrialSpec};
@@ -181,7 +181,7 @@ impl<'a> Trial<'a> {
         }
         let evidence: &[f64] = match self.kind {
             TrialKind::Human => &self.theta_hat,
-            TrialKind::Playback => crate::studies::simulate::playback_posture(
+            TrialKind::Playback => crate::trial::playback::playback_posture(
                 self.n,
                 self.own,
                 self.target,

@@ -20,9 +20,9 @@ use torobo_model::joints::N_LEARNED;
 use crate::data::dataset::{
     torobo_arm_joints, Dataset, Manifest, Provenance, Sequence, SequenceEntry,
 };
-use crate::plot::{Figure, Legend, LineChart, Panel, Series};
 
-/// Generator name recorded in the manifest.
+/// Generator name recorded in the manifest: the function's path when the committed data set
+/// was made, kept so that a regenerated manifest stays byte-identical.
 pub const GENERATOR: &str = "experiment::data::primitives::generate_primitives";
 /// Steps per primitive (spec section 7).
 pub const STEPS: usize = 90;
@@ -210,35 +210,4 @@ pub fn generate_primitives(seed: u64) -> Dataset {
     };
     Dataset::new(manifest, sequences)
         .expect("the designs stay inside the joint limits for every seed (tested)")
-}
-
-/// A figure of a data set's joint angles (degrees) against step: one row per sequence, left arm
-/// on the left, right arm on the right, one line per joint.
-pub fn dataset_figure(ds: &Dataset, title: &str) -> Figure {
-    let names = ds.joint_names();
-    let half = ds.n_joints() / 2;
-    let rate = ds.rate_hz();
-    let mut panels = Vec::with_capacity(ds.sequences.len() * 2);
-    for seq in &ds.sequences {
-        for (arm, range) in [("left arm", 0..half), ("right arm", half..ds.n_joints())] {
-            let series = range
-                .map(|j| {
-                    let y: Vec<f64> = seq.joint(j).iter().map(|v| v.to_degrees()).collect();
-                    let x: Vec<f64> = (0..y.len()).map(|t| t as f64).collect();
-                    let short = names[j].rsplit('/').next().unwrap_or(names[j]);
-                    Series::line(short.replace("joint_", "joint "), x, y)
-                })
-                .collect();
-            panels.push(Panel::Line(LineChart {
-                title: format!("{} - {arm}", seq.label),
-                x_label: format!("step ({rate} Hz)"),
-                y_label: "angle (deg)".into(),
-                series,
-                legend: Legend::OutsideRight,
-                ..LineChart::default()
-            }));
-        }
-    }
-    Figure::grid(title, ds.sequences.len(), 2, panels)
-        .with_size(1500, 380 * ds.sequences.len() as u32 + 60)
 }

@@ -1,4 +1,4 @@
-//! Training jobs: the three cognitive profiles of the paper trained on a data set, with a run
+//! A training job: one cognitive profile of the paper trained on a data set, with a run
 //! directory, a CSV log, checkpoints, exact resume and a progress bar (spec section 3).
 
 mod config;
@@ -7,6 +7,4 @@ mod run;
 
 pub use config::{profile_w_overrides, TrainFile, TrainJob, CONFIGURED_W};
 pub use log::{code_for, read_log, LogRow, TrainSummary};
-pub use run::{
-    progress_bar, run_training, train_profiles, CHECKPOINT_SECONDS, CHECKPOINT_SECONDS_ENV,
-};
+pub use run::{progress_bar, run_training, CHECKPOINT_SECONDS, CHECKPOINT_SECONDS_ENV};

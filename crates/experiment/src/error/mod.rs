@@ -1,0 +1,201 @@
+//! The crate's one error type: the simulated world's ([`hri_sim::Error`]) wrapped, a variant
+//! per room error of the study, and the study's own failures, each naming the file, key or
+//! trial it concerns.
+//!
+//! The room sits below the rooms that return it (`jobs`, `studies`, `sweep`): the errors of
+//! teaching and of the control demo live here ([`teach`], [`control_demo`]) and their rooms
+//! re-export them, so no folder imports `error` back (`tests/layering.rs`).
+
+use std::path::PathBuf;
+
+mod control_demo;
+mod teach;
+
+pub use control_demo::ControlDemoError;
+pub use teach::TeachError;
+
+use crate::analysis::pca::PcaError;
+use crate::plot::PlotError;
+
+/// `Result` with the crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// The error of every job and study of the crate; each names the file, key or trial. The
+/// errors of the rooms and lower crates are boxed, so a `Result` stays small on the hot path.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The simulated world failed: a data set, the observer, the human, the control loop, a
+    /// training job, a trial or a lower crate ([`hri_sim::Error`], its message unchanged).
+    #[error(transparent)]
+    Sim(Box<hri_sim::Error>),
+    /// A config file is malformed or a value out of range.
+    #[error("{path}: {message}")]
+    Config {
+        /// The config file.
+        path: PathBuf,
+        /// What went wrong: the read or parse error, or the value out of range.
+        message: String,
+    },
+    /// The control demo failed.
+    #[error(transparent)]
+    ControlDemo(Box<ControlDemoError>),
+    /// Kinesthetic teaching failed.
+    #[error(transparent)]
+    Teach(Box<TeachError>),
+    /// A figure failed.
+    #[error(transparent)]
+    Plot(Box<PlotError>),
+    /// A PCA failed.
+    #[error(transparent)]
+    Pca(Box<PcaError>),
+    /// A configuration value is out of range, in the config `origin` names: its file, or the
+    /// options it belongs to (e.g. `simulation`).
+    #[error("{origin}: {source}")]
+    ConfigValueIn {
+        /// The config file, or the options.
+        origin: String,
+        /// The key, its value and the rule it breaks.
+        source: Box<hri_common::ConfigError>,
+    },
+    /// A file could not be read or written.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A file's content is malformed (a log, a summary).
+    #[error("{}: {why}", .path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the line where known.
+        why: String,
+    },
+    /// A value of a configuration or an input is out of range or inconsistent.
+    #[error("{what}: {why}")]
+    Value {
+        /// The configuration or input, e.g. `simulation` or a file path, and the key.
+        what: String,
+        /// What is wrong and what is required.
+        why: String,
+    },
+    /// A command-line argument is out of range (e.g. zero seeds).
+    #[error("{0}")]
+    Argument(String),
+    /// Something a job needs is missing from its inputs (a primitive, a sequence, a trial).
+    #[error("{what}: no {item}")]
+    Missing {
+        /// Where it was looked for (a file, the model, the observer).
+        what: String,
+        /// What is missing.
+        item: String,
+    },
+    /// A worker thread panicked (a bug): the only error without a typed cause.
+    #[error("{0}")]
+    Panicked(String),
+}
+
+impl Error {
+    /// [`Error::Value`]: `what` (the input and key) is wrong, `why`.
+    pub fn value(what: &str, why: String) -> Self {
+        Error::Value {
+            what: what.into(),
+            why,
+        }
+    }
+
+    /// [`Error::ConfigValueIn`]: the value of `source` in `origin` (a file or the options) is
+    /// out of range.
+    pub fn config_in(origin: impl std::fmt::Display, source: hri_common::ConfigError) -> Self {
+        Error::ConfigValueIn {
+            origin: origin.to_string(),
+            source: Box::new(source),
+        }
+    }
+
+    /// [`Error::Missing`]: `what` has no `item`.
+    pub fn missing(what: &str, item: String) -> Self {
+        Error::Missing {
+            what: what.into(),
+            item,
+        }
+    }
+
+    /// A `map_err` adapter giving [`Error::Io`] for `path`.
+    pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
+        move |source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// The simulated world's error, if this is one ([`Error::Sim`]).
+    pub fn sim(&self) -> Option<&hri_sim::Error> {
+        match self {
+            Error::Sim(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<hri_sim::Error> for Error {
+    fn from(e: hri_sim::Error) -> Self {
+        Error::Sim(Box::new(e))
+    }
+}
+
+/// `From` for the errors [`hri_sim::Error`] wraps: through it, into [`Error::Sim`].
+macro_rules! from_sim {
+    ($($t:ty),* $(,)?) => {$(
+        impl From<$t> for Error {
+            fn from(e: $t) -> Self {
+                Error::Sim(Box::new(hri_sim::Error::from(e)))
+            }
+        }
+    )*};
+}
+
+from_sim!(
+    hri_sim::data::dataset::DatasetError,
+    hri_sim::io::run::RunError,
+    hri_sim::io::memory::MemoryError,
+    hri_sim::observer::ObserverError,
+    hri_sim::sim::control_loop::LoopError,
+    hri_sim::sim::human::HumanError,
+    hri_record::RecordError,
+    mtrnn_cells::TrainError,
+    mtrnn_cells::model_file::ModelFileError,
+    mtrnn_cells::RegressError,
+    torobo_model::PlantError,
+    torobo_model::DescriptionError,
+    torobo_model::ModelError,
+    hybrid_ctrl::CtrlError,
+    hri_common::ConfigError,
+    pvrnn_core::softmax::CodeError,
+);
+
+impl From<ControlDemoError> for Error {
+    fn from(e: ControlDemoError) -> Self {
+        Error::ControlDemo(Box::new(e))
+    }
+}
+
+impl From<TeachError> for Error {
+    fn from(e: TeachError) -> Self {
+        Error::Teach(Box::new(e))
+    }
+}
+
+impl From<PlotError> for Error {
+    fn from(e: PlotError) -> Self {
+        Error::Plot(Box::new(e))
+    }
+}
+
+impl From<PcaError> for Error {
+    fn from(e: PcaError) -> Self {
+        Error::Pca(Box::new(e))
+    }
+}
