@@ -1,13 +1,13 @@
 //! The network side: `Model` (mtrnn_cells model files, safetensors names, generation),
-//! `Dataset` (experiment data sets), `train` (experiment training jobs) and `Regressor`
+//! `Dataset` (hri-sim data sets), `train` (hri-sim training jobs) and `Regressor`
 //! (mtrnn_cells error regression).
 
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-use experiment::data::dataset::Dataset;
-use experiment::jobs::train::{run_training, TrainFile, TrainJob, CONFIGURED_W};
+use hri_sim::data::dataset::Dataset;
+use hri_sim::train::{run_training, TrainFile, TrainJob, CONFIGURED_W};
 use indicatif::ProgressBar;
 use mtrnn_cells::export::{avar_tensors, export_safetensors, param_tensors};
 use mtrnn_cells::model_file::{load_model, save_model, Model};
@@ -266,7 +266,7 @@ fn generate_latent(m: &Model, b: usize, steps: usize, seed: u64, posterior_steps
     out
 }
 
-/// A data set of primitives (`experiment::data::dataset::Dataset`): a directory with
+/// A data set of primitives (`hri_sim::data::dataset::Dataset`): a directory with
 /// `manifest.toml` and one CSV per sequence.
 #[pyclass(module = "pvrnn_hri._core", name = "Dataset", frozen)]
 pub struct PyDataset {
@@ -360,7 +360,7 @@ impl PyDataset {
     }
 }
 
-/// Trains (or resumes) a model: an `experiment` training job writing the run directory
+/// Trains (or resumes) a model: an `hri-sim` training job writing the run directory
 /// `out_dir` (manifest.json, log.csv, checkpoint.bin, model.bin). `config` is a dict of the
 /// TOML config's keys or the path of a TOML file. `progress(epoch, epochs)` is called about
 /// every 50 ms (an exception it raises stops the job); Ctrl-C raises `KeyboardInterrupt`
@@ -458,7 +458,7 @@ pub fn train<'py>(
             d.set_item("epoch", summary.epoch)?;
             d.set_item("finished", summary.finished)?;
             let log = PyDict::new(py);
-            let col = |f: &dyn Fn(&experiment::jobs::train::LogRow) -> f64| {
+            let col = |f: &dyn Fn(&hri_sim::train::LogRow) -> f64| {
                 summary.log.iter().map(f).collect::<Vec<f64>>()
             };
             log.set_item("epoch", col(&|r| r.epoch as f64))?;

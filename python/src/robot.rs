@@ -261,7 +261,7 @@ impl PyController {
         limits_lo: Option<&Bound<'_, PyAny>>,
         limits_hi: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let torobo = experiment::sim::control_loop::torobo_controller();
+        let torobo = hri_sim::sim::control_loop::torobo_controller();
         let cfg = match config {
             None => torobo,
             Some(c) if is_path(c)? => {

@@ -1,12 +1,10 @@
-//! The study (`experiment`): the regression observer and one protocol trial, steppable.
+//! The simulated world (`hri-sim`): the regression observer and one protocol trial, steppable.
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use experiment::observer::{Observer, ObserverConfig};
-use experiment::studies::protocol::{
-    run_trial, ProtocolConfig, StepRecord, Trial, TrialKind, TrialSpec,
-};
+use hri_sim::observer::{Observer, ObserverConfig};
+use hri_sim::trial::{run_trial, ProtocolConfig, StepRecord, Trial, TrialKind, TrialSpec};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -16,7 +14,7 @@ use crate::convert::{
 };
 use crate::network::{sequence_index, PyDataset, PyModel};
 
-/// The regression observer (`experiment::observer::Observer`): a small MLP classifying a
+/// The regression observer (`hri_sim::observer::Observer`): a small MLP classifying a
 /// posture (12 arm angles, rad) as one of the primitives.
 #[pyclass(module = "pvrnn_hri._core", name = "Observer", frozen)]
 pub struct PyObserver {
@@ -125,7 +123,7 @@ impl PyObserver {
 struct TrialArgs {
     spec: TrialSpec,
     cfg: ProtocolConfig,
-    primitives: Arc<Vec<Vec<f64>>>,
+    primitives: Vec<Vec<f64>>,
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -195,7 +193,7 @@ fn trial_args(
             seed,
         },
         cfg,
-        primitives: Arc::new(primitives),
+        primitives,
     })
 }
 
@@ -257,17 +255,14 @@ pub fn records_dict<'py>(py: Python<'py>, rs: &[StepRecord]) -> PyResult<Bound<'
     Ok(d)
 }
 
-/// One protocol trial in progress (`experiment::studies::protocol::Trial`): the robot with its
+/// One protocol trial in progress (`hri_sim::trial::Trial`): the robot with its
 /// hybrid controller on the 1 kHz plant, error regression with `model`'s intention, and the
 /// simulated human leading toward `target` (or the target's recording played back). One
 /// `step()` is one network step (4 Hz, 250 controller ticks).
 #[pyclass(unsendable, module = "pvrnn_hri._core", name = "Trial")]
 pub struct PyTrial {
-    // Field order matters: `trial` borrows from `observer` and `primitives` and is dropped
-    // first (fields drop in declaration order).
-    trial: Trial<'static>,
+    trial: Trial,
     observer: Arc<Observer>,
-    primitives: Arc<Vec<Vec<f64>>>,
     labels: Vec<String>,
 }
 
@@ -297,20 +292,14 @@ impl PyTrial {
             model, observer, dataset, intention, target, kind, trial, seed, config,
         )?;
         let obs = Arc::clone(&observer.inner);
-        let prims = Arc::clone(&args.primitives);
-        // SAFETY: `obs_ref` and `prims_ref` point into the heap blocks of the two `Arc`s that
-        // `Self` stores beside the trial; those blocks are never mutated or freed while `Self`
-        // lives, and the trial is dropped before them (field order above).
-        let obs_ref: &'static Observer = unsafe { &*Arc::as_ptr(&obs) };
-        let prims_ref: &'static [Vec<f64>] = unsafe { &*(prims.as_slice() as *const [Vec<f64>]) };
+        let trial_obs = Arc::clone(&obs);
         let m = Arc::clone(&model.inner);
         let t = py
-            .detach(move || Trial::new(&m, obs_ref, prims_ref, args.spec, &args.cfg))
+            .detach(move || Trial::new(&m, trial_obs, &args.primitives, args.spec, &args.cfg))
             .map_err(|e| value_err(e.to_string()))?;
         Ok(Self {
             trial: t,
             observer: obs,
-            primitives: prims,
             labels: model.inner.labels.clone(),
         })
     }
@@ -342,7 +331,6 @@ impl PyTrial {
     /// The observer's class labels (the meaning of `class_net`, `class_hat`).
     #[getter]
     fn class_labels(&self) -> Vec<String> {
-        let _ = &self.primitives;
         self.observer.labels().to_vec()
     }
 

@@ -69,7 +69,8 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -
     let plan = RecordPlan::new(dir.path(), TrialSelection::all());
     // A fresh trial with its window full (untimed), recorded or not.
     let fresh = |record: bool| {
-        let mut t = Trial::new(&model, &observer, &prims, spec, &cfg).expect("trial");
+        let observer = std::sync::Arc::new(observer.clone());
+        let mut t = Trial::new(&model, observer, &prims, spec, &cfg).expect("trial");
         if record {
             let probe = plan
                 .start("bench", torobo_model::joints::N_LEARNED, Default::default())

@@ -112,7 +112,7 @@ impl Default for ControllerNodeConfig {
         Self {
             domain_id: 0,
             use_sim_time: false,
-            controller: experiment::sim::control_loop::torobo_controller(),
+            controller: hri_sim::sim::control_loop::torobo_controller(),
             plant_model: None,
             stale_timeout_s: 0.05,
             theta_net_timeout_s: 1.0,

@@ -1,14 +1,14 @@
 //! The inputs of one protocol trial over DDS (`cargo xtask ros trial`), loaded and checked in
 //! one place before anything runs: the command-line values, the memory the trial's records
 //! need, the data set, the model and whether the model fits the data set (the check
-//! `eval`, `simulate` and `protocol` make, `experiment::jobs::models::check_model_fits`).
+//! `eval`, `simulate` and `protocol` make, `hri_sim::models::check_model_fits`).
 
 use std::path::Path;
 
-use experiment::data::dataset::Dataset;
-use experiment::jobs::models::check_model_fits;
-use experiment::observer::{Observer, ObserverConfig};
-use experiment::studies::protocol::{trial_seed, ProtocolConfig, TrialKind, TrialSpec};
+use hri_sim::data::dataset::Dataset;
+use hri_sim::models::check_model_fits;
+use hri_sim::observer::{Observer, ObserverConfig};
+use hri_sim::trial::{trial_seed, ProtocolConfig, TrialKind, TrialSpec};
 use mtrnn_cells::model_file::Model;
 
 use crate::Ros2Error;
@@ -68,9 +68,9 @@ impl TrialSetup {
         if a.steps == 0 {
             return Err(arg("--steps", 0, "a trial needs at least one network step"));
         }
-        experiment::io::memory::check(
+        hri_sim::io::memory::check(
             || format!("--steps {}: the records of the trial's steps", a.steps),
-            experiment::io::memory::dds_trial_bytes(a.steps),
+            hri_sim::io::memory::dds_trial_bytes(a.steps),
         )
         .map_err(|e| Ros2Error::component("trial", e))?;
         // A human trial plays nothing back: no preroll (which must be shorter than the run).

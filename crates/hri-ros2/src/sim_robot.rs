@@ -29,7 +29,7 @@
 
 use std::time::Instant;
 
-use experiment::sim::human::{Human, HumanConfig};
+use hri_sim::sim::human::{Human, HumanConfig};
 use serde::{Deserialize, Serialize};
 use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use torobo_model::{ExtForce, Model, Plant, PlantConfig};

@@ -1,6 +1,6 @@
 //! One protocol trial over DDS: the three nodes on loopback in one process (one thread and one
 //! DDS participant each), simulated time, lock-step; and the same trial in process
-//! ([`experiment::studies::protocol::Trial`]) for comparison.
+//! ([`hri_sim::trial::Trial`]) for comparison.
 //!
 //! A recorder node (a fourth participant) collects `/hri_network/latent` (theta_hat and
 //! theta_net of every network step) and `/hri_controller/tau_ext` (tau_ext_hat at every period
@@ -11,8 +11,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use experiment::observer::Observer;
-use experiment::studies::protocol::{ProtocolConfig, Trial, TrialKind, TrialSpec, NETWORK_HZ};
+use hri_sim::observer::Observer;
+use hri_sim::trial::{ProtocolConfig, Trial, TrialKind, TrialSpec, NETWORK_HZ};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::RegressorConfig;
 use torobo_model::joints::{N_JOINTS, N_LEARNED};
@@ -302,8 +302,14 @@ pub fn run_in_process(
     spec: TrialSpec,
     cfg: &ProtocolConfig,
 ) -> Result<Vec<StepRow>, Ros2Error> {
-    let mut t = Trial::new(model, observer, primitives, spec, cfg)
-        .map_err(|e| Ros2Error::component("trial", e))?;
+    let mut t = Trial::new(
+        model,
+        std::sync::Arc::new(observer.clone()),
+        primitives,
+        spec,
+        cfg,
+    )
+    .map_err(|e| Ros2Error::component("trial", e))?;
     let mut rows = Vec::with_capacity(cfg.steps);
     for _ in 0..cfg.steps {
         let s = t.step().map_err(|e| Ros2Error::component("trial", e))?;

@@ -12,8 +12,8 @@
 
 mod common;
 
-use experiment::studies::protocol::{trial_seed, ProtocolConfig, TrialKind, TrialSpec};
 use hri_ros2::trial::{run_dds_trial, run_in_process, trial_nodes};
+use hri_sim::trial::{trial_seed, ProtocolConfig, TrialKind, TrialSpec};
 
 /// Network steps of the trial: the paper's 300 (75 s of simulated time; about 15 s of wall
 /// time here, measured with the test's own output).

@@ -364,7 +364,7 @@ fn network_restart_keeps_the_robot_safe() {
             "/hri_network/status".into(),
         ],
         human: Some(SimHumanConfig {
-            human: experiment::sim::human::HumanConfig::default(),
+            human: hri_sim::sim::human::HumanConfig::default(),
             target: s.prims[s.class("C")].clone(),
             trial: 1,
             seed: 7,

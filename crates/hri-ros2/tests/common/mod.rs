@@ -2,8 +2,8 @@
 //! primitives.
 #![allow(dead_code)]
 
-use experiment::data::dataset::Dataset;
-use experiment::observer::{Observer, ObserverConfig};
+use hri_sim::data::dataset::Dataset;
+use hri_sim::observer::{Observer, ObserverConfig};
 use mtrnn_cells::model_file::{load_model, Model};
 
 pub struct Setup {

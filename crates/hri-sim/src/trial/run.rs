@@ -2,6 +2,7 @@
 //! observer, stepped at their rates.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use hri_common::ConfigError;
 
@@ -22,16 +23,17 @@ use super::config::ProtocolConfig;
 use super::trace::{StepRecord, TrialKind, TrialSpec};
 
 /// One trial in progress: the closed loop of the module docs, one network step per
-/// [`Trial::step`]. Built once; stepping allocates nothing but the returned record.
-pub struct Trial<'a> {
+/// [`Trial::step`]. Built once; stepping allocates nothing but the returned record. It owns
+/// what it steps (the observer shared, its two primitives copied), so it borrows nothing.
+pub struct Trial {
     lp: ControlLoop,
     reg: Regressor,
     human: Option<Human>,
-    observer: &'a Observer,
+    observer: Arc<Observer>,
     /// The target primitive, `T x n` (n: the robot's learned joints).
-    target: &'a [f64],
+    target: Vec<f64>,
     /// The intention's own primitive, `T x n` (played back during the preroll).
-    own: &'a [f64],
+    own: Vec<f64>,
     /// Playback calls of the intention's own primitive.
     preroll: usize,
     kind: TrialKind,
@@ -47,15 +49,15 @@ pub struct Trial<'a> {
     rec: Option<Probe>,
 }
 
-impl<'a> Trial<'a> {
+impl Trial {
     /// A trial at its start: the robot at rest in its intention's first posture, the
     /// controller calibrated, on the robot of `cfg.robot` (the Torobo by default).
     /// `primitives[k]` is primitive `k` (`T x n`, rad, n learned joints, in the observer's label
-    /// order).
+    /// order); the trial copies the two it plays (the target and the intention's own).
     pub fn new(
         model: &Model,
-        observer: &'a Observer,
-        primitives: &'a [Vec<f64>],
+        observer: Arc<Observer>,
+        primitives: &[Vec<f64>],
         spec: TrialSpec,
         cfg: &ProtocolConfig,
     ) -> Result<Self, Error> {
@@ -137,8 +139,8 @@ impl<'a> Trial<'a> {
             reg,
             human,
             observer,
-            target: prim_t,
-            own: &primitives[own],
+            target: prim_t.to_vec(),
+            own: primitives[own].clone(),
             preroll: cfg.playback_preroll,
             kind,
             periods: (cfg.controller.tick_rate_hz / NETWORK_HZ).round() as usize,
@@ -183,8 +185,8 @@ impl<'a> Trial<'a> {
             TrialKind::Human => &self.theta_hat,
             TrialKind::Playback => crate::trial::playback::playback_posture(
                 self.n,
-                self.own,
-                self.target,
+                &self.own,
+                &self.target,
                 self.preroll,
                 j,
             ),
@@ -262,7 +264,8 @@ fn learned_sum(x: &[f64], learned: &[usize]) -> f64 {
     learned.iter().map(|&q| x[q].abs()).sum()
 }
 
-/// Runs one trial of `cfg.steps` network steps ([`Trial::new`], then [`Trial::step`]).
+/// Runs one trial of `cfg.steps` network steps ([`Trial::new`] on a copy of `observer`, then
+/// [`Trial::step`]).
 pub fn run_trial(
     model: &Model,
     observer: &Observer,
@@ -282,7 +285,7 @@ pub fn run_trial_recorded(
     cfg: &ProtocolConfig,
     probe: Option<Probe>,
 ) -> Result<Vec<StepRecord>, Error> {
-    let mut t = Trial::new(model, observer, primitives, spec, cfg)?;
+    let mut t = Trial::new(model, Arc::new(observer.clone()), primitives, spec, cfg)?;
     if let Some(p) = probe {
         t.record(p);
     }
