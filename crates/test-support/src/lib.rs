@@ -6,11 +6,13 @@
 //! - [`thread_cpu_seconds`]: CPU time of the calling thread, for timing examples that must not
 //!   count time the thread spent waiting for a core;
 //! - [`cpu`]: criterion measurements of the bench thread's CPU time ([`cpu::ThreadCpu`]) and the
-//!   whole process's ([`cpu::ProcessCpu`], helper threads included).
+//!   whole process's ([`cpu::ProcessCpu`], helper threads included);
+//! - [`layering`]: the one-way layering of a crate's rooms, read from its sources.
 
 #![warn(missing_docs)]
 
 pub mod cpu;
+pub mod layering;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;

@@ -1,4 +1,4 @@
-//! The error of the control demo (`crate::studies::control_demo`).
+//! The error of the control demo (room `studies`, `control_demo`), which re-exports it.
 
 use hri_sim::io::run::RunError;
 use hri_sim::sim::control_loop::LoopError;

@@ -1,4 +1,4 @@
-//! The error of kinesthetic teaching (`crate::jobs::teach`).
+//! The error of kinesthetic teaching (room `jobs`, `teach`), which re-exports it.
 
 use hri_common::ConfigError;
 use hri_sim::data::dataset::DatasetError;
