@@ -32,7 +32,7 @@ def regress(model: ph.Model, ds: ph.Dataset, steps: int, preroll: int, seed: int
     thetas, high, regressed = [], [], []
     for n in range(1, steps + 1):
         src = own if n <= preroll else evidence
-        # experiment::studies::simulate::playback_posture: P[(n + T - 2) % T], the FIFO's
+        # hri_sim::trial::playback::playback_posture: P[(n + T - 2) % T], the FIFO's
         # phase alignment (docs/error-regression.md), looped.
         theta_hat = src[(n + len(src) - 2) % len(src)]
         thetas.append(reg.step(theta_hat))
