@@ -3,8 +3,8 @@
 //! trial it concerns.
 //!
 //! The room sits below the rooms that return it (`jobs`, `studies`, `sweep`): the errors of
-//! teaching and of the control demo live here ([`teach`], [`control_demo`]) and their rooms
-//! re-export them, so no folder imports `error` back (`tests/layering.rs`).
+//! teaching and of the control demo live here ([`TeachError`], [`ControlDemoError`]) and
+//! their rooms re-export them, so no folder imports `error` back (`tests/layering.rs`).
 
 use std::path::PathBuf;
 

@@ -38,7 +38,7 @@ pub struct StepRecord {
 pub struct TrialTrace {
     /// Profile index into [`PROFILES`](crate::paper::PROFILES).
     pub profile: usize,
-    /// Pairing index into [`PAIRINGS`](super::PAIRINGS).
+    /// Pairing index into the protocol's pairings (`experiment::paper::PAIRINGS`).
     pub pairing: usize,
     /// Trial index 1..=3, or 0 for the playback simulation.
     pub trial: usize,
