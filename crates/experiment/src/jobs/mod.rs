@@ -4,7 +4,7 @@
 
 pub mod eval;
 pub mod import;
-pub mod models;
+pub use hri_sim::models;
 pub mod pool;
 pub mod teach;
 pub mod train;

@@ -14,7 +14,6 @@
 //! the file and the place; nothing is written unless the whole import succeeds.
 
 pub mod csv;
-mod error;
 pub mod manifest;
 pub mod mcap;
 pub mod resample;
@@ -30,7 +29,7 @@ use crate::data::dataset::{
     write_dataset, Dataset, Manifest, Provenance, Sequence, SequenceEntry, MANIFEST_FILE, MIN_STEPS,
 };
 use crate::error::Error;
-pub use error::ImportError;
+pub use crate::error::ImportError;
 pub use manifest::{ImportManifest, MANIFEST_JSON};
 pub use mcap::TimeBase;
 pub use segment::{Segment, Segmentation};

@@ -1,4 +1,5 @@
-//! What can be wrong with a recording to import, each error naming the file and the place.
+//! What can be wrong with a recording to import (room `jobs`, `import`, which re-exports it),
+//! each error naming the file and the place.
 
 use std::path::PathBuf;
 
@@ -175,7 +176,7 @@ pub enum ImportError {
         steps: usize,
         /// The rate, Hz.
         rate_hz: f64,
-        /// The minimum ([`crate::data::dataset::MIN_STEPS`]).
+        /// The minimum ([`hri_sim::data::dataset::MIN_STEPS`]).
         min: usize,
     },
     /// A resampled angle is outside the robot description's limits (without `--clamp`).
@@ -221,21 +222,21 @@ pub enum ImportError {
         /// The output directory.
         dir: PathBuf,
     },
-    /// Reading the file would need more memory than the limit ([`crate::io::memory`]).
+    /// Reading the file would need more memory than the limit ([`hri_sim::io::memory`]).
     #[error("{}: {source}", .path.display())]
     TooLarge {
         /// The file.
         path: PathBuf,
         /// The estimate and the limit.
-        source: crate::io::memory::MemoryError,
+        source: hri_sim::io::memory::MemoryError,
     },
     /// The data set could not be built or written.
     #[error(transparent)]
-    Dataset(Box<crate::data::dataset::DatasetError>),
+    Dataset(Box<hri_sim::data::dataset::DatasetError>),
 }
 
-impl From<crate::data::dataset::DatasetError> for ImportError {
-    fn from(e: crate::data::dataset::DatasetError) -> Self {
+impl From<hri_sim::data::dataset::DatasetError> for ImportError {
+    fn from(e: hri_sim::data::dataset::DatasetError) -> Self {
         ImportError::Dataset(Box::new(e))
     }
 }
