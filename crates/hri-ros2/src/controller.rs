@@ -1,9 +1,11 @@
 //! `hri_controller`: the hybrid controller of motor compliance as a ROS node.
 //!
-//! Subscribes `/joint_states` (positions, velocities, efforts of the 16 joints) and
-//! `/theta_net` (the network's 12 arm targets), runs [`hybrid_ctrl::Controller`] at its
+//! The robot is the configuration's [`Robot`] (default the Torobo): its joint names and count,
+//! learned joints, limits and controller model come from its description. Subscribes
+//! `/joint_states` (positions, velocities, efforts of every joint) and `/theta_net` (the
+//! network's targets of the learned joints), runs [`hybrid_ctrl::Controller`] at its
 //! `tick_rate_hz` (100 Hz) and publishes the targets as `std_msgs/msg/Float64MultiArray` on
-//! `/position_controller/commands` (16 values in the order of [`ControllerCore::joints`], the
+//! `/position_controller/commands` (one value per joint, in the order of [`ControllerCore::joints`], the
 //! form ros2_control's `forward_command_controller` takes), `tau_ext_hat` as a `JointState`
 //! (effort) on `/hri_controller/tau_ext` and a JSON status (modes, faults, staleness, rejected
 //! messages) on `/hri_controller/status`.
@@ -34,10 +36,10 @@ use hri_common::ConfigError;
 use hybrid_ctrl::laws::safe_target;
 use hybrid_ctrl::{Controller, ControllerConfig, CtrlError, JointMode, TickInput, TorqueAverager};
 use serde::{Deserialize, Serialize};
-use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use torobo_model::{rnea, Data, Model, Plant, PlantConfig, PlantError};
 
-use crate::joints::{arm_joint_names, torobo_joint_names, JointMap, MessageError, Needs, Sample};
+use crate::config::Robot;
+use crate::joints::{joint_names, learned_joint_names, JointMap, MessageError, Needs, Sample};
 use crate::msg::{Float64MultiArray, Header, JointState, StringMsg, Time};
 use crate::transport::{
     deadline, idle, reliable_qos, stopped, Keep, Pub, RosClock, RosNode, Sub, FLOAT64_MULTI_ARRAY,
@@ -81,9 +83,12 @@ pub struct ControllerNodeConfig {
     pub domain_id: u16,
     /// Follow `/clock` (simulated time) instead of the system clock; false.
     pub use_sim_time: bool,
-    /// The hybrid controller (`M_inter`, the study's defaults).
+    /// The robot (not a TOML key: [`Robot`]); the bundled Torobo.
+    #[serde(skip)]
+    pub robot: Robot,
+    /// The hybrid controller (`M_inter`, the robot's values: [`ControllerNodeConfig::for_robot`]).
     pub controller: ControllerConfig,
-    /// The robot model whose inverse dynamics give `tau_act`: `None` the nominal Torobo;
+    /// The robot model whose inverse dynamics give `tau_act`: `None` the robot's nominal model;
     /// `Some(plant)` the controller-side model of a simulated plant of that configuration (its
     /// perturbed inertial estimate, as the in-process loop uses).
     pub plant_model: Option<PlantConfig>,
@@ -112,6 +117,7 @@ impl Default for ControllerNodeConfig {
         Self {
             domain_id: 0,
             use_sim_time: false,
+            robot: Robot::default(),
             controller: hri_sim::sim::control_loop::torobo_controller(),
             plant_model: None,
             stale_timeout_s: 0.05,
@@ -127,6 +133,17 @@ impl Default for ControllerNodeConfig {
 }
 
 impl ControllerNodeConfig {
+    /// The defaults on `robot`: its controller values (the description's `[controller]`).
+    pub fn for_robot(robot: Robot) -> Result<Self, Ros2Error> {
+        let controller = hri_sim::sim::control_loop::controller_config(&robot)
+            .map_err(|e| Ros2Error::component("controller", e))?;
+        Ok(Self {
+            robot,
+            controller,
+            ..Self::default()
+        })
+    }
+
     /// Checks every value; the error ([`Ros2Error::ConfigValue`]) names the key, nested keys
     /// with their table (`controller.tau_th[9]`, `plant_model.viscous`).
     pub fn validate(&self) -> Result<(), Ros2Error> {
@@ -154,7 +171,7 @@ impl ControllerNodeConfig {
             .into());
         }
         if let Some(p) = &self.plant_model {
-            p.validate(N_JOINTS).map_err(|e| match e {
+            p.validate(self.robot.n_joints()).map_err(|e| match e {
                 PlantError::Config(source) => source.within("plant_model"),
                 other => ConfigError::new("plant_model", other, "must be a valid plant config"),
             })?;
@@ -231,16 +248,20 @@ fn mode_name(m: JointMode) -> &'static str {
 pub struct PeriodOutput {
     /// End of the period, ns of the ROS clock.
     pub stamp_ns: i64,
-    /// The published targets (16, model order).
-    pub command: Option<[f64; N_JOINTS]>,
+    /// The published targets (one per joint, model order).
+    pub command: Option<Vec<f64>>,
     /// `tau_ext_hat` of the tick (zero when held).
-    pub tau_ext_hat: [f64; N_JOINTS],
+    pub tau_ext_hat: Vec<f64>,
     /// `None` computed; else why held.
     pub hold: Option<HoldReason>,
 }
 
+/// At most this many `/theta_net` values are kept.
+const THETA_NETS: usize = 8;
+
 /// The controller without the middleware: samples and theta_net in, one output per period.
-/// Deterministic: the same sequence of calls gives the same outputs.
+/// Deterministic: the same sequence of calls gives the same outputs. Every buffer is sized for
+/// the robot at construction; samples and ticks do not allocate.
 pub struct ControllerCore {
     cfg: ControllerNodeConfig,
     ctrl: Controller,
@@ -250,20 +271,33 @@ pub struct ControllerCore {
     arm_map: JointMap,
     input: TickInput,
     avg: TorqueAverager,
-    prev: Option<Sample>,
+    /// The last sample [`ControllerCore::parse_joint_state`] accepted (added by `add`).
+    parsed: Sample,
+    /// The newest added sample (valid when `has_prev`).
+    prev: Sample,
+    has_prev: bool,
     t0_ns: Option<i64>,
     next_tick_ns: i64,
     period_ns: i64,
-    first_q: [f64; N_JOINTS],
-    /// The newest `/theta_net` values by stamp (at most a few): a period ending at `T` uses the
-    /// newest stamped before `T`, so one that arrives early (computed from the sample at `T`)
-    /// waits for the next period, as in the in-process loop.
-    theta_nets: std::collections::VecDeque<([f64; N_LEARNED], i64)>,
+    first_q: Vec<f64>,
+    /// The newest `/theta_net` values by stamp (at most [`THETA_NETS`]): a period ending at `T`
+    /// uses the newest stamped before `T`, so one that arrives early (computed from the sample
+    /// at `T`) waits for the next period, as in the in-process loop.
+    theta_nets: std::collections::VecDeque<(Vec<f64>, i64)>,
+    /// Buffers of dropped `/theta_net` values, reused.
+    spare: Vec<Vec<f64>>,
+    /// Scratch of `/theta_net` reads.
+    net_q: Vec<f64>,
     network: NetworkState,
-    hold_posture: [f64; N_LEARNED],
-    last_command: Option<[f64; N_JOINTS]>,
-    acc: [f64; N_JOINTS],
-    tau_act: [f64; N_JOINTS],
+    hold_posture: Vec<f64>,
+    last_command: Option<Vec<f64>>,
+    out: PeriodOutput,
+    /// Joint limits (q order) and the saturation bound `delta` of each joint.
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    delta: Vec<f64>,
+    acc: Vec<f64>,
+    tau_act: Vec<f64>,
     samples: u64,
     rejected: u64,
     held: u64,
@@ -276,13 +310,22 @@ fn secs_to_ns(s: f64) -> i64 {
     (s * 1e9).round() as i64
 }
 
+/// Copies `src` into the buffer `dst` (allocating only when `dst` is `None`).
+fn set_vec(dst: &mut Option<Vec<f64>>, src: &[f64]) {
+    match dst {
+        Some(d) => d.copy_from_slice(src),
+        None => *dst = Some(src.to_vec()),
+    }
+}
+
 impl ControllerCore {
-    /// A controller for the bundled Torobo; validates `cfg`.
+    /// A controller for the configuration's robot; validates `cfg`.
     pub fn new(cfg: ControllerNodeConfig) -> Result<Self, Ros2Error> {
         cfg.validate()?;
-        let nominal = Model::torobo();
-        let lo: [f64; N_JOINTS] = std::array::from_fn(|j| nominal.q_min()[j]);
-        let hi: [f64; N_JOINTS] = std::array::from_fn(|j| nominal.q_max()[j]);
+        let robot = cfg.robot.clone();
+        let nominal = robot.model().clone();
+        let lo = nominal.q_min().to_vec();
+        let hi = nominal.q_max().to_vec();
         let model = match &cfg.plant_model {
             None => nominal,
             Some(p) => Plant::new(nominal, p.clone())
@@ -290,30 +333,48 @@ impl ControllerCore {
                 .controller_model()
                 .clone(),
         };
-        let learned: Vec<usize> = (0..N_LEARNED).collect();
-        let ctrl = Controller::new(cfg.controller.clone(), &lo, &hi, &learned)
+        let ctrl = Controller::new(cfg.controller.clone(), &lo, &hi, &robot.learned_indices())
             .map_err(|e| Ros2Error::component("controller", e))?;
         let period_ns = secs_to_ns(1.0 / cfg.controller.tick_rate_hz);
         let data = Data::new(&model);
+        let (n, nl) = (robot.n_joints(), robot.n_learned());
+        let mut delta = vec![ctrl.config().held_delta; n];
+        for (k, &j) in ctrl.learned().iter().enumerate() {
+            delta[j] = ctrl.config().delta[k];
+        }
+        let (lo, hi) = (ctrl.limits().0.to_vec(), ctrl.limits().1.to_vec());
         Ok(Self {
+            input: ctrl.new_input(),
             ctrl,
             data,
             model,
-            map: JointMap::new(torobo_joint_names()),
-            arm_map: JointMap::new(arm_joint_names()),
-            input: TickInput::new(N_LEARNED, N_JOINTS),
-            avg: TorqueAverager::new(N_JOINTS),
-            prev: None,
+            map: JointMap::new(joint_names(&robot)),
+            arm_map: JointMap::new(learned_joint_names(&robot)),
+            avg: TorqueAverager::new(n),
+            parsed: Sample::zeros(n),
+            prev: Sample::zeros(n),
+            has_prev: false,
             t0_ns: None,
             next_tick_ns: 0,
             period_ns,
-            first_q: [0.0; N_JOINTS],
-            theta_nets: std::collections::VecDeque::new(),
+            first_q: vec![0.0; n],
+            theta_nets: std::collections::VecDeque::with_capacity(THETA_NETS + 1),
+            spare: (0..=THETA_NETS).map(|_| vec![0.0; nl]).collect(),
+            net_q: vec![0.0; nl],
             network: NetworkState::Waiting,
-            hold_posture: [0.0; N_LEARNED],
+            hold_posture: vec![0.0; nl],
             last_command: None,
-            acc: [0.0; N_JOINTS],
-            tau_act: [0.0; N_JOINTS],
+            out: PeriodOutput {
+                stamp_ns: 0,
+                command: None,
+                tau_ext_hat: vec![0.0; n],
+                hold: None,
+            },
+            lo,
+            hi,
+            delta,
+            acc: vec![0.0; n],
+            tau_act: vec![0.0; n],
             samples: 0,
             rejected: 0,
             held: 0,
@@ -327,6 +388,16 @@ impl ControllerCore {
     /// The joints of the commands, in order (the model's).
     pub fn joints(&self) -> &[String] {
         self.map.expected()
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.cfg.robot
+    }
+
+    /// The output of the last period (a zero, commandless output before the first).
+    pub fn output(&self) -> &PeriodOutput {
+        &self.out
     }
 
     /// The configuration.
@@ -351,7 +422,7 @@ impl ControllerCore {
 
     /// Stamp of the newest accepted sample, ns.
     pub fn last_sample_ns(&self) -> Option<i64> {
-        self.prev.map(|p| p.stamp_ns)
+        self.has_prev.then_some(self.prev.stamp_ns)
     }
 
     /// Samples added to the current period.
@@ -366,17 +437,22 @@ impl ControllerCore {
         self.last_error = Some(text);
     }
 
-    /// Validates a `/joint_states` message; a rejected one is logged and counted.
-    pub fn parse_joint_state(&mut self, msg: &JointState) -> Option<Sample> {
-        let r = self.map.sample(msg).and_then(|s| match self.prev {
-            Some(p) if s.stamp_ns <= p.stamp_ns => Err(MessageError::Stamp {
-                stamp: s.stamp_ns as f64 * 1e-9,
-                previous: p.stamp_ns as f64 * 1e-9,
-            }),
-            _ => Ok(s),
+    /// Validates a `/joint_states` message and keeps it for [`ControllerCore::add`]; returns
+    /// its stamp (ns). A rejected one is logged and counted.
+    pub fn parse_joint_state(&mut self, msg: &JointState) -> Option<i64> {
+        let r = self.map.sample_into(msg, &mut self.parsed).and_then(|()| {
+            let stamp = self.parsed.stamp_ns;
+            if self.has_prev && stamp <= self.prev.stamp_ns {
+                Err(MessageError::Stamp {
+                    stamp: stamp as f64 * 1e-9,
+                    previous: self.prev.stamp_ns as f64 * 1e-9,
+                })
+            } else {
+                Ok(stamp)
+            }
         });
         match r {
-            Ok(s) => Some(s),
+            Ok(stamp) => Some(stamp),
             Err(MessageError::Stamp { .. }) => None, // a repeat (start-up handshake): ignored
             Err(e) => {
                 let topic = self.cfg.topics.joint_states.clone();
@@ -393,66 +469,76 @@ impl ControllerCore {
 
     /// Whether the newest sample closes the current period.
     pub fn due(&self) -> bool {
-        matches!(self.prev, Some(p) if self.started() && p.stamp_ns >= self.next_tick_ns)
+        self.has_prev
+            && self.started()
+            && self.prev.stamp_ns >= self.next_tick_ns
             && !self.avg.is_empty()
     }
 
-    /// Adds an accepted sample (the caller ticks first when [`ControllerCore::due_before`]).
-    pub fn add(&mut self, s: Sample) {
+    /// Adds the sample [`ControllerCore::parse_joint_state`] accepted last (the caller ticks
+    /// first when [`ControllerCore::due_before`]).
+    pub fn add(&mut self) {
         self.samples += 1;
-        match (self.t0_ns, self.prev) {
-            (None, _) | (_, None) => {
+        let (s, p) = (&self.parsed, &self.prev);
+        match self.t0_ns.filter(|_| self.has_prev) {
+            None => {
                 self.t0_ns = Some(s.stamp_ns);
                 self.next_tick_ns = s.stamp_ns + self.period_ns;
-                self.first_q = s.q;
+                self.first_q.copy_from_slice(&s.q);
                 // A fresh start: the posture is the fallback safe target.
                 let _ = self.ctrl.reset(Some(&s.q));
-                self.prev = Some(s);
-                return;
             }
-            (Some(t0), Some(p)) => {
+            Some(t0) => {
                 let gap = s.stamp_ns - p.stamp_ns;
                 if gap as f64 * 1e-9 > self.cfg.stale_timeout_s {
                     // Samples resume after a gap: restart the motion estimate and realign the
                     // period grid; nothing is averaged across the gap.
-                    self.avg = TorqueAverager::new(N_JOINTS);
+                    self.avg = TorqueAverager::new(self.acc.len());
                     let k = (s.stamp_ns - t0 + self.period_ns - 1) / self.period_ns;
                     self.next_tick_ns = t0 + k.max(1) * self.period_ns;
                     if self.next_tick_ns <= s.stamp_ns {
                         self.next_tick_ns += self.period_ns;
                     }
-                    self.prev = Some(s);
-                    return;
+                } else {
+                    let dt = gap as f64 / 1e9;
+                    for j in 0..self.acc.len() {
+                        self.acc[j] = (s.v[j] - p.v[j]) / dt;
+                    }
+                    let r = rnea(&self.model, &mut self.data, &p.q, &p.v, &self.acc, &[]);
+                    for j in 0..self.tau_act.len() {
+                        self.tau_act[j] = -r[j];
+                    }
+                    self.avg.add(&s.tau, &self.tau_act);
                 }
-                let dt = gap as f64 / 1e9;
-                for j in 0..N_JOINTS {
-                    self.acc[j] = (s.v[j] - p.v[j]) / dt;
-                }
-                let r = rnea(&self.model, &mut self.data, &p.q, &p.v, &self.acc, &[]);
-                for j in 0..N_JOINTS {
-                    self.tau_act[j] = -r[j];
-                }
-                self.avg.add(&s.tau, &self.tau_act);
             }
         }
-        self.prev = Some(s);
+        std::mem::swap(&mut self.parsed, &mut self.prev);
+        self.has_prev = true;
     }
 
-    /// Validates a `/theta_net` message (the 12 arm joints, positions) and keeps it.
+    /// Validates a `/theta_net` message (the learned joints, positions) and keeps it.
     pub fn on_theta_net(&mut self, msg: &JointState) -> bool {
-        let mut q = [0.0; N_LEARNED];
-        let (mut v, mut t) = ([0.0; N_LEARNED], [0.0; N_LEARNED]);
         let needs = Needs {
             velocity: false,
             effort: false,
         };
-        match self.arm_map.read(msg, needs, &mut q, &mut v, &mut t) {
+        match self
+            .arm_map
+            .read(msg, needs, &mut self.net_q, &mut [], &mut [])
+        {
             Ok(()) => {
                 let stamp = msg.header.stamp.to_nanos();
                 if self.theta_nets.back().is_none_or(|&(_, s)| stamp > s) {
-                    self.theta_nets.push_back((q, stamp));
-                    while self.theta_nets.len() > 8 {
-                        self.theta_nets.pop_front();
+                    let mut buf = self
+                        .spare
+                        .pop()
+                        .unwrap_or_else(|| vec![0.0; self.net_q.len()]);
+                    buf.copy_from_slice(&self.net_q);
+                    self.theta_nets.push_back((buf, stamp));
+                    while self.theta_nets.len() > THETA_NETS {
+                        if let Some((b, _)) = self.theta_nets.pop_front() {
+                            self.spare.push(b);
+                        }
                     }
                 }
                 true
@@ -470,11 +556,16 @@ impl ControllerCore {
         self.theta_nets.back().map(|&(_, s)| s)
     }
 
-    /// The newest `/theta_net` stamped before `end_ns`; older ones are dropped.
-    fn theta_net_before(&mut self, end_ns: i64) -> Option<([f64; N_LEARNED], i64)> {
+    /// The stamp of the newest `/theta_net` stamped before `end_ns` (then the front of
+    /// `theta_nets`); older ones are dropped.
+    fn theta_net_before(&mut self, end_ns: i64) -> Option<i64> {
         let k = self.theta_nets.iter().rposition(|&(_, s)| s < end_ns)?;
-        self.theta_nets.drain(..k);
-        self.theta_nets.front().copied()
+        for _ in 0..k {
+            if let Some((b, _)) = self.theta_nets.pop_front() {
+                self.spare.push(b);
+            }
+        }
+        self.theta_nets.front().map(|&(_, s)| s)
     }
 
     /// The network step whose `/theta_net` the current period needs in lock-step (the latest
@@ -491,65 +582,66 @@ impl ControllerCore {
         Some(start + k * period)
     }
 
-    fn arm_reference(&mut self, now_ns: i64, theta_hat: &[f64; N_JOINTS]) -> [f64; N_LEARNED] {
+    /// Writes the learned joints' reference of the period ending at `now_ns` into the
+    /// controller's input (`theta_hat`: the newest sample's angles, q order).
+    fn arm_reference(&mut self, now_ns: i64) {
         let timeout = secs_to_ns(self.cfg.theta_net_timeout_s);
-        match self.theta_net_before(now_ns) {
+        let before = self.theta_net_before(now_ns);
+        let robot = &self.cfg.robot;
+        match before {
             None => {
                 self.network = NetworkState::Waiting;
-                std::array::from_fn(|j| self.first_q[j])
+                robot.gather_learned(&self.first_q, &mut self.input.theta_net);
             }
-            Some((q, s)) if now_ns - s <= timeout => {
+            Some(s) if now_ns - s <= timeout => {
                 self.network = NetworkState::Ok;
-                q
+                if let Some((q, _)) = self.theta_nets.front() {
+                    self.input.theta_net.copy_from_slice(q);
+                }
             }
             Some(_) => {
                 if self.network != NetworkState::Stale {
                     self.network = NetworkState::Stale;
-                    self.hold_posture = std::array::from_fn(|j| theta_hat[j]);
+                    robot.gather_learned(&self.prev.q, &mut self.hold_posture);
                     eprintln!(
                         "[WARN] {}: /theta_net older than {} s: holding the arm's posture",
                         self.cfg.node_name, self.cfg.theta_net_timeout_s
                     );
                 }
-                self.hold_posture
+                self.input.theta_net.copy_from_slice(&self.hold_posture);
             }
         }
     }
 
     /// Ticks the controller on the current period's samples; the period's end is its stamp.
     /// Call when [`ControllerCore::due`] or [`ControllerCore::due_before`].
-    pub fn tick(&mut self) -> PeriodOutput {
+    pub fn tick(&mut self) -> &PeriodOutput {
         let stamp = self.next_tick_ns;
-        let p = self.prev.expect("tick after a sample");
-        self.input.theta_hat.copy_from_slice(&p.q);
+        assert!(self.has_prev, "tick after a sample");
+        self.input.theta_hat.copy_from_slice(&self.prev.q);
         self.avg
             .take_into(&mut self.input.tau_hat, &mut self.input.tau_act);
-        let reference = self.arm_reference(stamp, &p.q);
-        self.input.theta_net.copy_from_slice(&reference);
-        let lo: [f64; N_JOINTS] = std::array::from_fn(|j| self.ctrl.limits().0[j]);
-        let hi: [f64; N_JOINTS] = std::array::from_fn(|j| self.ctrl.limits().1[j]);
+        self.arm_reference(stamp);
         let out = self.ctrl.tick(&self.input);
-        let mut cmd: [f64; N_JOINTS] = std::array::from_fn(|j| out.theta_star[j]);
-        let tau_ext_hat: [f64; N_JOINTS] = std::array::from_fn(|j| out.tau_ext_hat[j]);
-        for j in 0..N_JOINTS {
-            let delta = if j < N_LEARNED {
-                self.ctrl.config().delta[j]
-            } else {
-                self.cfg.controller.held_delta
-            };
+        let (lo, hi, q) = (&self.lo, &self.hi, &self.prev.q);
+        set_vec(&mut self.out.command, &out.theta_star);
+        self.out.tau_ext_hat.copy_from_slice(&out.tau_ext_hat);
+        let cmd = self.out.command.as_mut().expect("set above");
+        for (j, &delta) in self.delta.iter().enumerate() {
             // A check, not a second rounding: a target within the limits and within delta
             // (plus rounding) of the sensed angle passes unchanged.
             let ok = cmd[j].is_finite()
                 && cmd[j] >= lo[j]
                 && cmd[j] <= hi[j]
-                && (cmd[j] - p.q[j]).abs() <= delta * (1.0 + 1e-12) + 1e-15;
+                && (cmd[j] - q[j]).abs() <= delta * (1.0 + 1e-12) + 1e-15;
             if !ok {
-                let safe = safe_target(p.q[j], cmd[j], delta, lo[j], hi[j]);
+                let safe = safe_target(q[j], cmd[j], delta, lo[j], hi[j]);
                 let safe = if safe.is_finite() {
                     safe
                 } else {
                     self.last_command
-                        .map_or(p.q[j].clamp(lo[j], hi[j]), |c| c[j])
+                        .as_ref()
+                        .map_or(q[j].clamp(lo[j], hi[j]), |c| c[j])
                 };
                 if safe.to_bits() != cmd[j].to_bits() {
                     self.guarded += 1;
@@ -557,15 +649,12 @@ impl ControllerCore {
                 }
             }
         }
-        self.last_command = Some(cmd);
+        set_vec(&mut self.last_command, cmd);
         self.next_tick_ns += self.period_ns;
         self.last_hold = None;
-        PeriodOutput {
-            stamp_ns: stamp,
-            command: Some(cmd),
-            tau_ext_hat,
-            hold: None,
-        }
+        self.out.stamp_ns = stamp;
+        self.out.hold = None;
+        &self.out
     }
 
     /// Whether the clock has passed the current period's end by one more period with no sample
@@ -576,13 +665,17 @@ impl ControllerCore {
 
     /// The output of an overdue period: a tick on the samples it has, else the last safe
     /// target (stale when the newest sample is older than `stale_timeout_s`).
-    pub fn overdue_period(&mut self, now_ns: i64) -> PeriodOutput {
+    pub fn overdue_period(&mut self, now_ns: i64) -> &PeriodOutput {
         if !self.avg.is_empty() {
             return self.tick();
         }
         let stamp = self.next_tick_ns;
         self.next_tick_ns += self.period_ns;
-        let age = self.prev.map_or(i64::MAX, |p| now_ns - p.stamp_ns);
+        let age = if self.has_prev {
+            now_ns - self.prev.stamp_ns
+        } else {
+            i64::MAX
+        };
         let reason = if age as f64 * 1e-9 > self.cfg.stale_timeout_s {
             HoldReason::Stale
         } else {
@@ -598,12 +691,14 @@ impl ControllerCore {
         }
         self.held += 1;
         self.last_hold = Some(reason);
-        PeriodOutput {
-            stamp_ns: stamp,
-            command: self.last_command,
-            tau_ext_hat: [0.0; N_JOINTS],
-            hold: Some(reason),
+        match &self.last_command {
+            Some(c) => set_vec(&mut self.out.command, c),
+            None => self.out.command = None,
         }
+        self.out.tau_ext_hat.fill(0.0);
+        self.out.stamp_ns = stamp;
+        self.out.hold = Some(reason);
+        &self.out
     }
 
     /// The status after `out` (or before the first period).
@@ -620,9 +715,11 @@ impl ControllerCore {
             last_error: self.last_error.clone(),
             network: self.network,
             modes: o.mode.iter().map(|&m| mode_name(m).to_string()).collect(),
-            compliant: o.mode[..N_LEARNED]
+            compliant: self
+                .ctrl
+                .learned()
                 .iter()
-                .filter(|&&m| m == JointMode::Compliant)
+                .filter(|&&j| o.mode[j] == JointMode::Compliant)
                 .count(),
             guarded: self.guarded,
         }
@@ -687,10 +784,12 @@ impl ControllerNode {
         &self.core
     }
 
-    fn publish(&mut self, out: &PeriodOutput) -> Result<(), Ros2Error> {
-        if let Some(c) = out.command {
+    /// Publishes the core's last period output.
+    fn publish(&mut self) -> Result<(), Ros2Error> {
+        let out = self.core.output();
+        if let Some(c) = &out.command {
             self.cmd
-                .publish(Float64MultiArray::flat("joints", c.to_vec()))?;
+                .publish(Float64MultiArray::flat("joints", c.clone()))?;
         }
         self.tau_ext.publish(JointState {
             header: Header {
@@ -698,9 +797,9 @@ impl ControllerNode {
                 frame_id: String::new(),
             },
             name: self.core.joints().to_vec(),
-            position: out.command.map_or(Vec::new(), |c| c.to_vec()),
+            position: out.command.clone().unwrap_or_default(),
             velocity: Vec::new(),
-            effort: out.tau_ext_hat.to_vec(),
+            effort: out.tau_ext_hat.clone(),
         })?;
         let s = self.core.status(Some(out));
         self.publish_status(&s)
@@ -740,8 +839,8 @@ impl ControllerNode {
                 }
             }
         }
-        let out = self.core.tick();
-        self.publish(&out)
+        self.core.tick();
+        self.publish()
     }
 
     /// One pass over the subscriptions: theta_net, then samples (ticking as periods close),
@@ -752,11 +851,11 @@ impl ControllerNode {
         let mut n = 0;
         while let Some(m) = self.js.take()? {
             n += 1;
-            if let Some(s) = self.core.parse_joint_state(&m) {
-                if self.core.due_before(s.stamp_ns) {
+            if let Some(stamp) = self.core.parse_joint_state(&m) {
+                if self.core.due_before(stamp) {
                     self.tick_and_publish()?;
                 }
-                self.core.add(s);
+                self.core.add();
                 if self.core.due() {
                     self.tick_and_publish()?;
                 }
@@ -765,8 +864,8 @@ impl ControllerNode {
         if let Some(now) = self.clock.now() {
             let now = now.to_nanos();
             if self.core.overdue(now) {
-                let out = self.core.overdue_period(now);
-                self.publish(&out)?;
+                self.core.overdue_period(now);
+                self.publish()?;
             }
         }
         if self.last_idle_status.elapsed().as_secs_f64() > 0.2 {
@@ -792,21 +891,26 @@ impl ControllerNode {
 mod tests {
     use super::*;
 
-    fn msg(stamp_ns: i64, q: &[f64]) -> JointState {
+    /// A sample of the joints `names` at rest in `q`.
+    fn msg_of(names: &[String], stamp_ns: i64, q: &[f64]) -> JointState {
         JointState {
             header: Header {
                 stamp: Time::from_nanos(stamp_ns),
                 frame_id: String::new(),
             },
-            name: torobo_joint_names(),
+            name: names.to_vec(),
             position: q.to_vec(),
-            velocity: vec![0.0; N_JOINTS],
-            effort: vec![0.0; N_JOINTS],
+            velocity: vec![0.0; q.len()],
+            effort: vec![0.0; q.len()],
         }
     }
 
+    fn msg(stamp_ns: i64, q: &[f64]) -> JointState {
+        msg_of(&joint_names(&Robot::default()), stamp_ns, q)
+    }
+
     fn posture() -> Vec<f64> {
-        let mut q = vec![0.0; N_JOINTS];
+        let mut q = vec![0.0; Robot::default().n_joints()];
         q[1] = 1.2;
         q[3] = 0.8;
         q[7] = 1.2;
@@ -817,14 +921,15 @@ mod tests {
     /// Feeds samples 1 ms apart from `from` to `to` (inclusive), ticking as periods close.
     fn feed(c: &mut ControllerCore, from: i64, to: i64, q: &[f64]) -> Vec<PeriodOutput> {
         let mut outs = Vec::new();
+        let names = c.joints().to_vec();
         for k in from..=to {
-            if let Some(s) = c.parse_joint_state(&msg(k * 1_000_000, q)) {
-                if c.due_before(s.stamp_ns) {
-                    outs.push(c.tick());
+            if let Some(stamp) = c.parse_joint_state(&msg_of(&names, k * 1_000_000, q)) {
+                if c.due_before(stamp) {
+                    outs.push(c.tick().clone());
                 }
-                c.add(s);
+                c.add();
                 if c.due() {
-                    outs.push(c.tick());
+                    outs.push(c.tick().clone());
                 }
             }
         }
@@ -879,14 +984,14 @@ mod tests {
             outs.iter().map(|o| o.stamp_ns).collect::<Vec<_>>(),
             [10_000_000, 20_000_000, 30_000_000]
         );
-        let last = outs[2].command.unwrap();
+        let last = outs[2].command.clone().unwrap();
         assert!(!c.overdue(45_000_000));
         assert!(c.overdue(50_000_000));
         // 20 ms after the newest sample (timeout 50 ms): missing, not yet stale.
-        let o = c.overdue_period(50_000_000);
+        let o = c.overdue_period(50_000_000).clone();
         assert_eq!(o.hold, Some(HoldReason::Missing));
-        assert_eq!(o.command, Some(last));
-        let o = c.overdue_period(100_000_000);
+        assert_eq!(o.command, Some(last.clone()));
+        let o = c.overdue_period(100_000_000).clone();
         assert_eq!(o.hold, Some(HoldReason::Stale));
         assert_eq!(o.command, Some(last));
         assert_eq!(c.status(Some(&o)).held, 2);
@@ -918,19 +1023,19 @@ mod tests {
         let q = posture();
         feed(&mut c, 0, 600, &q);
         // A theta_net far outside the limits: the targets stay inside and within delta.
-        let mut far = msg(600_000_000, &[5.0; N_LEARNED]);
-        far.name.truncate(N_LEARNED);
+        let arm = learned_joint_names(c.robot());
+        let far = msg_of(&arm, 600_000_000, &vec![5.0; arm.len()]);
         assert!(c.on_theta_net(&far));
         let outs = feed(&mut c, 601, 900, &q);
         let (lo, hi) = (c.ctrl.limits().0.to_vec(), c.ctrl.limits().1.to_vec());
+        let learned = c.robot().learned_indices();
         for o in &outs {
-            let cmd = o.command.unwrap();
-            for j in 0..N_JOINTS {
+            let cmd = o.command.as_ref().unwrap();
+            for j in 0..q.len() {
                 assert!(cmd[j] >= lo[j] && cmd[j] <= hi[j]);
-                let delta = if j < N_LEARNED {
-                    c.ctrl.config().delta[j]
-                } else {
-                    c.cfg.controller.held_delta
+                let delta = match learned.iter().position(|&l| l == j) {
+                    Some(k) => c.ctrl.config().delta[k],
+                    None => c.cfg.controller.held_delta,
                 };
                 assert!((cmd[j] - q[j]).abs() <= delta + 1e-12, "joint {j}");
             }
@@ -951,5 +1056,74 @@ mod tests {
         feed(&mut c, 501, 750, &q);
         assert_eq!(c.next_tick_ns(), 760_000_000);
         assert_eq!(c.needed_theta_net_ns(), Some(750_000_000));
+    }
+
+    /// A 7-joint robot: the Franka Panda with its fingers locked, learning joints 2..7 (not a
+    /// prefix of q) and holding joint 1.
+    fn panda() -> Robot {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../torobo-model/robots/panda/panda.urdf"
+        );
+        let urdf = std::fs::read_to_string(path).unwrap();
+        let opts = torobo_model::UrdfOptions::default().lock("panda_finger_joint1", 0.0);
+        let model = Model::from_urdf_str_with(&urdf, None, "panda.urdf", &opts).unwrap();
+        let learned: Vec<String> = (2..=7).map(|i| format!("\"panda_joint{i}\"")).collect();
+        let text = format!(
+            "name = \"panda\"\nurdf = \"panda.urdf\"\nlearned = [{}]\n\
+             hands = [\"panda_hand\"]\n[plant]\nviscous = 0.1\ncoulomb = 0.05\n\
+             torque_noise_std = 0.01\n[controller]\nheld_reference = 0.0\n",
+            learned.join(", ")
+        );
+        torobo_model::RobotDescription::with_model(&text, model, "panda.toml")
+            .unwrap()
+            .into()
+    }
+
+    #[test]
+    fn the_core_runs_a_seven_joint_robot_with_held_joint_first() {
+        let robot = panda();
+        assert_eq!((robot.n_joints(), robot.n_learned()), (7, 6));
+        assert_eq!(robot.held(), [0]);
+        let cfg = ControllerNodeConfig {
+            plant_model: Some(robot.plant().clone()),
+            ..ControllerNodeConfig::for_robot(robot.clone()).unwrap()
+        };
+        let mut c = ControllerCore::new(cfg).unwrap();
+        assert_eq!(c.joints(), joint_names(&robot));
+        let q = vec![0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8];
+        let outs = feed(&mut c, 0, 600, &q);
+        assert_eq!(outs.len(), 60);
+        assert!(outs
+            .iter()
+            .all(|o| o.command.as_ref().unwrap().len() == 7 && o.tau_ext_hat.len() == 7));
+        // A Torobo sample is not this robot's: rejected, nothing ticks.
+        let before = c.status(None).rejected;
+        assert_eq!(c.parse_joint_state(&msg(601_000_000, &posture())), None);
+        assert_eq!(c.status(None).rejected, before + 1);
+        // The network asks joint 4 (learned #2) for +0.1 rad: its target follows within the
+        // saturation bound, the held joint 1 stays at its reference.
+        let arm = learned_joint_names(&robot);
+        assert_eq!(arm[2], "panda_joint4");
+        let mut net = vec![0.0; 6];
+        robot.gather_learned(&q, &mut net);
+        net[2] += 0.1;
+        assert!(c.on_theta_net(&msg_of(&arm, 600_000_000, &net)));
+        let outs = feed(&mut c, 601, 700, &q);
+        let (lo, hi) = (c.ctrl.limits().0.to_vec(), c.ctrl.limits().1.to_vec());
+        for o in &outs {
+            let cmd = o.command.as_ref().unwrap();
+            for j in 0..7 {
+                assert!(cmd[j] >= lo[j] && cmd[j] <= hi[j], "joint {j}");
+            }
+            assert!(cmd[3] > q[3], "joint 4 moves toward theta_net: {}", cmd[3]);
+            assert!(cmd[3] - q[3] <= c.ctrl.config().delta[2] + 1e-12);
+            assert!(cmd[0].abs() <= c.ctrl.config().held_delta + 1e-12);
+            assert!((cmd[2] - q[2]).abs() < 1e-9, "joint 3 keeps its posture");
+        }
+        let s = c.status(Some(&outs[outs.len() - 1]));
+        assert_eq!(s.modes.len(), 7);
+        assert_eq!(s.network, NetworkState::Ok);
+        assert_eq!(s.guarded, 0);
     }
 }

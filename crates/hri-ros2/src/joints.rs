@@ -2,19 +2,23 @@
 //! present once, arrays of matching length, values finite. A message that fails is an error
 //! naming the joint and the field; the nodes log it and act on nothing of it.
 
-use torobo_model::joints::{N_JOINTS, N_LEARNED};
+use torobo_model::RobotDescription;
 
 use crate::msg::JointState;
 
-/// The 16 joint names of the bundled Torobo model, in the model's (and the controller's) order:
-/// the 12 arm joints the network learns, then torso and head.
-pub fn torobo_joint_names() -> Vec<String> {
-    torobo_model::Model::torobo().joint_names().to_vec()
+/// The joint names of `robot`, in the model's (and the controller's and the commands') order.
+pub fn joint_names(robot: &RobotDescription) -> Vec<String> {
+    robot.model().joint_names().to_vec()
 }
 
-/// The 12 arm joint names (the network's joints), in model order.
-pub fn arm_joint_names() -> Vec<String> {
-    torobo_joint_names()[..N_LEARNED].to_vec()
+/// The names of the joints the network learns, in the network's order.
+pub fn learned_joint_names(robot: &RobotDescription) -> Vec<String> {
+    let names = robot.model().joint_names();
+    robot
+        .learned()
+        .iter()
+        .map(|l| names[l.index].clone())
+        .collect()
 }
 
 /// Why a joint-space message was rejected.
@@ -93,7 +97,7 @@ impl JointMap {
     }
 
     /// A map onto `expected` that ignores the other joints of a message (a node that reads a
-    /// subset of the robot, like the network's 12 arm joints of `/joint_states`).
+    /// subset of the robot, like the network's learned joints of `/joint_states`).
     pub fn subset(expected: Vec<String>) -> Self {
         Self {
             allow_extra: true,
@@ -182,27 +186,34 @@ impl JointMap {
 }
 
 /// One validated `/joint_states` sample of the whole robot, in model order.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Sample {
     /// Stamp, ns of the ROS clock.
     pub stamp_ns: i64,
     /// Positions, rad.
-    pub q: [f64; N_JOINTS],
+    pub q: Vec<f64>,
     /// Velocities, rad/s.
-    pub v: [f64; N_JOINTS],
+    pub v: Vec<f64>,
     /// Efforts (sensed joint torques), N m.
-    pub tau: [f64; N_JOINTS],
+    pub tau: Vec<f64>,
+}
+
+impl Sample {
+    /// A zero sample of `n` joints (a buffer to read into).
+    pub fn zeros(n: usize) -> Self {
+        Self {
+            stamp_ns: 0,
+            q: vec![0.0; n],
+            v: vec![0.0; n],
+            tau: vec![0.0; n],
+        }
+    }
 }
 
 impl JointMap {
-    /// Reads a whole-robot sample (positions, velocities and efforts of all 16 joints).
-    pub fn sample(&mut self, msg: &JointState) -> Result<Sample, MessageError> {
-        let mut s = Sample {
-            stamp_ns: msg.header.stamp.to_nanos(),
-            q: [0.0; N_JOINTS],
-            v: [0.0; N_JOINTS],
-            tau: [0.0; N_JOINTS],
-        };
+    /// Reads a whole-robot sample (positions, velocities and efforts of every expected joint)
+    /// into `s` (sized for the expected joints; no allocation). On error `s` keeps its values.
+    pub fn sample_into(&mut self, msg: &JointState, s: &mut Sample) -> Result<(), MessageError> {
         self.read(
             msg,
             Needs {
@@ -213,7 +224,8 @@ impl JointMap {
             &mut s.v,
             &mut s.tau,
         )?;
-        Ok(s)
+        s.stamp_ns = msg.header.stamp.to_nanos();
+        Ok(())
     }
 }
 
@@ -319,8 +331,14 @@ mod tests {
     }
 
     #[test]
-    fn torobo_names_are_sixteen_with_twelve_arm_joints() {
-        assert_eq!(torobo_joint_names().len(), N_JOINTS);
-        assert_eq!(arm_joint_names().len(), N_LEARNED);
+    fn torobo_names_are_the_models_with_the_learned_arm_joints() {
+        let robot = RobotDescription::torobo();
+        let names = joint_names(&robot);
+        assert_eq!(names.len(), robot.n_joints());
+        let learned = learned_joint_names(&robot);
+        assert_eq!(learned.len(), robot.n_learned());
+        let specs: Vec<String> = robot.learned_joints().into_iter().map(|j| j.name).collect();
+        assert_eq!(learned, specs);
+        assert!(learned.iter().all(|n| n.contains("_arm/")));
     }
 }

@@ -1,5 +1,7 @@
 //! The real-robot path of the study: the network, the hybrid controller and the simulated
-//! Torobo as ROS 2 nodes over RustDDS ([`ros2_client`], pure Rust: no ROS installation).
+//! robot as ROS 2 nodes over RustDDS ([`ros2_client`], pure Rust: no ROS installation). Every
+//! node runs on the robot of its configuration ([`config::Robot`], a shared
+//! [`torobo_model::RobotDescription`]; default the bundled Torobo).
 //!
 //! - [`network`]: `hri_network`, error regression at 4 Hz: `/joint_states` in, `/theta_net`
 //!   and the latent state out;

@@ -1,9 +1,10 @@
 //! `hri_network`: the PV-RNN's error regression as a ROS node.
 //!
 //! Subscribes `/joint_states`; every `period_s` (0.25 s: 4 Hz) of the ROS clock, starting
-//! `start_s` after the first sample, feeds the sensed arm posture (the 12 learned joints) to
+//! `start_s` after the first sample, feeds the sensed posture of the learned joints (the
+//! configuration's [`Robot`]'s, in the network's order) to
 //! [`mtrnn_cells::regressor::Regressor::step`] and publishes the next intended posture
-//! `theta_net` on `/theta_net` (`sensor_msgs/msg/JointState`, positions of the 12 arm joints,
+//! `theta_net` on `/theta_net` (`sensor_msgs/msg/JointState`, positions of the learned joints,
 //! stamped with the step's time) and the latent state as JSON ([`LatentState`]) on
 //! `/hri_network/latent` (`std_msgs/msg/String`).
 //!
@@ -14,9 +15,9 @@
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::{Regressor, RegressorConfig, StepOutput};
 use serde::{Deserialize, Serialize};
-use torobo_model::joints::N_LEARNED;
 
-use crate::joints::{arm_joint_names, JointMap, Needs};
+use crate::config::Robot;
+use crate::joints::{learned_joint_names, JointMap, Needs};
 use crate::msg::{Header, JointState, StringMsg, Time};
 use crate::transport::{
     idle, reliable_qos, stopped, Keep, Pub, RosClock, RosNode, Sub, JOINT_STATE, STRING,
@@ -56,6 +57,9 @@ pub struct NetworkNodeConfig {
     pub domain_id: u16,
     /// Follow `/clock`; false.
     pub use_sim_time: bool,
+    /// The robot (not a TOML key: [`Robot`]); the bundled Torobo.
+    #[serde(skip)]
+    pub robot: Robot,
     /// Error regression: window, iterations, `w`, the intention (a sequence index of the
     /// model), the seed.
     pub regressor: RegressorConfig,
@@ -74,6 +78,7 @@ impl Default for NetworkNodeConfig {
         Self {
             domain_id: 0,
             use_sim_time: false,
+            robot: Robot::default(),
             regressor: RegressorConfig::default(),
             period_s: 0.25,
             start_s: 0.5,
@@ -92,9 +97,9 @@ pub struct LatentState {
     pub stamp: f64,
     /// Stamp of the step, ns (exact).
     pub stamp_ns: i64,
-    /// The sensed arm posture the step regressed on, rad (12).
+    /// The sensed posture of the learned joints the step regressed on, rad.
     pub theta_hat: Vec<f64>,
-    /// The next intended posture, rad (12).
+    /// The next intended posture of the learned joints, rad.
     pub theta_net: Vec<f64>,
     /// Whether the window was regressed (the FIFO was full).
     pub regressed: bool,
@@ -119,8 +124,8 @@ fn finite(x: f64) -> Option<f64> {
 pub struct NetworkStep {
     /// Stamp, ns.
     pub stamp_ns: i64,
-    /// theta_net, rad (12).
-    pub theta_net: [f64; N_LEARNED],
+    /// theta_net of the learned joints, rad.
+    pub theta_net: Vec<f64>,
     /// The latent state.
     pub latent: LatentState,
 }
@@ -130,6 +135,8 @@ pub struct NetworkCore {
     cfg: NetworkNodeConfig,
     reg: Regressor,
     map: JointMap,
+    /// The sensed posture of the learned joints (a buffer).
+    q: Vec<f64>,
     next_ns: Option<i64>,
     rejected: u64,
     samples: u64,
@@ -149,21 +156,24 @@ impl NetworkCore {
                 ));
             }
         }
-        if model.net.layout().n_out == 0 || model.net.code().n_joints() != N_LEARNED {
+        let nl = cfg.robot.n_learned();
+        if model.net.layout().n_out == 0 || model.net.code().n_joints() != nl {
             return Err(Ros2Error::config(
                 "model",
                 format!(
-                    "the model codes {} joints; the robot's network has {N_LEARNED}",
-                    model.net.code().n_joints()
+                    "the model codes {} joints; the robot '{}' learns {nl}",
+                    model.net.code().n_joints(),
+                    cfg.robot.name()
                 ),
             ));
         }
         let reg = Regressor::new(&model.net, &model.a, cfg.regressor.clone())
             .map_err(|e| Ros2Error::component("regressor", e))?;
         Ok(Self {
+            map: JointMap::subset(learned_joint_names(&cfg.robot)),
+            q: vec![0.0; nl],
             cfg,
             reg,
-            map: JointMap::subset(arm_joint_names()),
             next_ns: None,
             rejected: 0,
             samples: 0,
@@ -188,13 +198,11 @@ impl NetworkCore {
     /// Takes one `/joint_states` message; returns a step when it is the first at or after the
     /// next step time.
     pub fn on_joint_state(&mut self, msg: &JointState) -> Result<Option<NetworkStep>, Ros2Error> {
-        let mut q = [0.0; N_LEARNED];
-        let (mut v, mut t) = ([0.0; N_LEARNED], [0.0; N_LEARNED]);
         let needs = Needs {
             velocity: false,
             effort: false,
         };
-        if let Err(e) = self.map.read(msg, needs, &mut q, &mut v, &mut t) {
+        if let Err(e) = self.map.read(msg, needs, &mut self.q, &mut [], &mut []) {
             self.rejected += 1;
             eprintln!(
                 "[ERROR] {}: rejected a message on {}: {e}",
@@ -213,15 +221,14 @@ impl NetworkCore {
         self.next_ns = Some(next + (self.cfg.period_s * 1e9).round() as i64);
         let out: &StepOutput = self
             .reg
-            .step(&q)
+            .step(&self.q)
             .map_err(|e| Ros2Error::component("regressor", e))?;
-        let mut theta_net = [0.0; N_LEARNED];
-        theta_net.copy_from_slice(&out.theta_net);
+        let theta_net = out.theta_net.clone();
         let latent = LatentState {
             step: out.step,
             stamp: stamp as f64 * 1e-9,
             stamp_ns: stamp,
-            theta_hat: q.to_vec(),
+            theta_hat: self.q.clone(),
             theta_net: out.theta_net.clone(),
             regressed: out.regressed,
             loss: finite(out.loss),
@@ -278,7 +285,7 @@ impl NetworkNode {
             theta,
             latent,
             status,
-            names: arm_joint_names(),
+            names: learned_joint_names(&cfg.robot),
             last_status: std::time::Instant::now() - std::time::Duration::from_secs(1),
             _node: node,
         })
@@ -297,7 +304,7 @@ impl NetworkNode {
                         frame_id: String::new(),
                     },
                     name: self.names.clone(),
-                    position: step.theta_net.to_vec(),
+                    position: step.theta_net,
                     velocity: Vec::new(),
                     effort: Vec::new(),
                 })?;

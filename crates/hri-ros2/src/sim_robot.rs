@@ -1,10 +1,11 @@
-//! `hri_sim_robot`: the simulated Torobo (the `torobo-model` plant at 1 kHz: planner, servo,
-//! physics, sensors) and optionally the simulated human, behind the topics of a real robot.
+//! `hri_sim_robot`: the simulated robot (the `torobo-model` plant of the configuration's
+//! [`Robot`], default the Torobo, at 1 kHz: planner, servo, physics, sensors) and optionally
+//! the simulated human holding the robot's hands, behind the topics of a real robot.
 //!
-//! Publishes `/joint_states` (sensed angles, the joint velocities, sensed torques of the 16
-//! joints) every `publish_every` physics ticks and `/clock` once per controller period, and
-//! takes joint targets from `/position_controller/commands` (`Float64MultiArray`, 16 values in
-//! model order), applied at the start of the next controller period like a
+//! Publishes `/joint_states` (sensed angles, the joint velocities, sensed torques of every
+//! joint) every `publish_every` physics ticks and `/clock` once per controller period, and
+//! takes joint targets from `/position_controller/commands` (`Float64MultiArray`, one value per
+//! joint in model order), applied at the start of the next controller period like a
 //! `forward_command_controller` does.
 //!
 //! # Lock-step handshake (`lockstep = true`, for deterministic tests)
@@ -19,7 +20,7 @@
 //!    command topic: the controller publishes exactly one per period, after the sample stamped
 //!    at the period's end. The command becomes the plant's target for period `p + 1`.
 //! 4. At every network step time (every 0.25 s from `human.start_s`) the human observes the
-//!    sensed arm posture, as in the in-process trial.
+//!    sensed posture of the learned joints, as in the in-process trial.
 //!
 //! So simulated time advances only when the controller has answered, and the controller ticks
 //! only when it has the period's samples (and, in lock-step, the network's `/theta_net` of the
@@ -31,10 +32,10 @@ use std::time::Instant;
 
 use hri_sim::sim::human::{Human, HumanConfig};
 use serde::{Deserialize, Serialize};
-use torobo_model::joints::{N_JOINTS, N_LEARNED};
-use torobo_model::{ExtForce, Model, Plant, PlantConfig};
+use torobo_model::{ExtForce, Plant, PlantConfig};
 
-use crate::joints::torobo_joint_names;
+use crate::config::Robot;
+use crate::joints::joint_names;
 use crate::msg::{Clock, Float64MultiArray, Header, JointState, StringMsg, Time};
 use crate::transport::{
     deadline, idle, reliable_qos, stopped, Keep, Pub, RosNode, Sub, CLOCK, FLOAT64_MULTI_ARRAY,
@@ -47,7 +48,7 @@ use crate::Ros2Error;
 pub struct SimHumanConfig {
     /// The human's behaviour.
     pub human: HumanConfig,
-    /// The target primitive, `T x 12` row-major, rad.
+    /// The target primitive, `T x` (learned joints) row-major, the network's order, rad.
     pub target: Vec<f64>,
     /// Trial 1..=3 (the human's learning schedule).
     pub trial: usize,
@@ -87,9 +88,13 @@ impl Default for SimRobotTopics {
 pub struct SimRobotConfig {
     /// DDS domain id, 0.
     pub domain_id: u16,
-    /// The plant (1 kHz physics, 10 ticks per controller period, sensor noise seed).
+    /// The robot (not a TOML key: [`Robot`]); the bundled Torobo.
+    #[serde(skip)]
+    pub robot: Robot,
+    /// The plant (1 kHz physics, 10 ticks per controller period, sensor noise seed): the
+    /// robot's ([`SimRobotConfig::for_robot`]).
     pub plant: PlantConfig,
-    /// Start posture (16 joints, rad); empty: all zero.
+    /// Start posture (one value per joint, model order, rad); empty: all zero.
     pub q0: Vec<f64>,
     /// Publish `/joint_states` every this many physics ticks (1: 1 kHz).
     pub publish_every: usize,
@@ -118,9 +123,11 @@ pub struct SimRobotConfig {
 
 impl Default for SimRobotConfig {
     fn default() -> Self {
+        let robot = Robot::default();
         Self {
             domain_id: 0,
-            plant: torobo_model::RobotDescription::torobo().plant().clone(),
+            plant: robot.plant().clone(),
+            robot,
             q0: Vec::new(),
             publish_every: 1,
             lockstep: false,
@@ -133,6 +140,17 @@ impl Default for SimRobotConfig {
             human: None,
             topics: SimRobotTopics::default(),
             node_name: "hri_sim_robot".into(),
+        }
+    }
+}
+
+impl SimRobotConfig {
+    /// The defaults on `robot`: its plant.
+    pub fn for_robot(robot: Robot) -> Self {
+        Self {
+            plant: robot.plant().clone(),
+            robot,
+            ..Self::default()
         }
     }
 }
@@ -161,6 +179,8 @@ pub struct SimRobotNode {
     human: Option<Human>,
     wrenches: Vec<ExtForce>,
     names: Vec<String>,
+    /// The sensed posture of the learned joints, for the human (a buffer).
+    learned_q: Vec<f64>,
     js: Pub<JointState>,
     clock: Pub<Clock>,
     cmd: Sub<Float64MultiArray>,
@@ -195,16 +215,21 @@ impl SimRobotNode {
                 format!("{} must be finite and >= 0", cfg.real_time_factor),
             ));
         }
-        let model = Model::torobo();
+        let model = cfg.robot.model().clone();
+        let n = model.nq();
         let q0 = if cfg.q0.is_empty() {
-            vec![0.0; N_JOINTS]
+            vec![0.0; n]
         } else {
             cfg.q0.clone()
         };
-        if q0.len() != N_JOINTS {
+        if q0.len() != n {
             return Err(Ros2Error::config(
                 "q0",
-                format!("{} values for {N_JOINTS} joints", q0.len()),
+                format!(
+                    "{} values for the {n} joints of '{}'",
+                    q0.len(),
+                    cfg.robot.name()
+                ),
             ));
         }
         let lo = model.q_min().to_vec();
@@ -216,14 +241,8 @@ impl SimRobotNode {
             .map_err(|e| Ros2Error::component("plant", e))?;
         if let Some(h) = &cfg.human {
             // Built here to check the configuration; rebuilt when the human takes hold.
-            Human::new(
-                &h.human,
-                &torobo_model::RobotDescription::torobo(),
-                &h.target,
-                h.trial,
-                h.seed,
-            )
-            .map_err(|e| Ros2Error::component("human", e))?;
+            Human::new(&h.human, &cfg.robot, &h.target, h.trial, h.seed)
+                .map_err(|e| Ros2Error::component("human", e))?;
         }
         let mut node = RosNode::new(&cfg.node_name, cfg.domain_id)?;
         let t = &cfg.topics;
@@ -245,8 +264,9 @@ impl SimRobotNode {
         Ok(Self {
             plant,
             human: None,
-            wrenches: Vec::with_capacity(4),
-            names: torobo_joint_names(),
+            wrenches: Vec::with_capacity(4 + cfg.robot.hands().len()),
+            names: joint_names(&cfg.robot),
+            learned_q: vec![0.0; cfg.robot.n_learned()],
             js,
             clock,
             cmd,
@@ -303,13 +323,12 @@ impl SimRobotNode {
     fn apply(&mut self, c: &Float64MultiArray) -> Result<bool, Ros2Error> {
         let off = c.layout.data_offset as usize;
         let data = c.data.get(off..).unwrap_or(&[]);
-        let bad = if data.len() != N_JOINTS {
-            Some(format!("{} values for {N_JOINTS} joints", data.len()))
+        let n = self.names.len();
+        let bad = if data.len() != n {
+            Some(format!("{} values for {n} joints", data.len()))
         } else if let Some(j) = data.iter().position(|x| !x.is_finite()) {
             Some(format!("joint '{}' is {}", self.names[j], data[j]))
-        } else if let Some(j) =
-            (0..N_JOINTS).find(|&j| data[j] < self.lo[j] || data[j] > self.hi[j])
-        {
+        } else if let Some(j) = (0..n).find(|&j| data[j] < self.lo[j] || data[j] > self.hi[j]) {
             self.report.outside_limits += 1;
             Some(format!(
                 "joint '{}' target {} outside [{}, {}]",
@@ -327,7 +346,7 @@ impl SimRobotNode {
             return Ok(false);
         }
         let sensed = self.plant.sensed().0;
-        for j in 0..N_JOINTS {
+        for j in 0..n {
             self.report.max_correction =
                 self.report.max_correction.max((data[j] - sensed[j]).abs());
         }
@@ -453,20 +472,15 @@ impl SimRobotNode {
                 if t >= start_ns && (t - start_ns) % obs_ns == 0 {
                     if self.human.is_none() {
                         self.human = Some(
-                            Human::new(
-                                &h.human,
-                                &torobo_model::RobotDescription::torobo(),
-                                &h.target,
-                                h.trial,
-                                h.seed,
-                            )
-                            .map_err(|e| Ros2Error::component("human", e))?,
+                            Human::new(&h.human, &self.cfg.robot, &h.target, h.trial, h.seed)
+                                .map_err(|e| Ros2Error::component("human", e))?,
                         );
                     }
-                    let mut arm = [0.0; N_LEARNED];
-                    arm.copy_from_slice(&self.plant.sensed().0[..N_LEARNED]);
+                    self.cfg
+                        .robot
+                        .gather_learned(self.plant.sensed().0, &mut self.learned_q);
                     if let Some(hu) = self.human.as_mut() {
-                        hu.observe(&arm);
+                        hu.observe(&self.learned_q);
                     }
                 }
             }

@@ -1,6 +1,7 @@
 //! One protocol trial over DDS: the three nodes on loopback in one process (one thread and one
 //! DDS participant each), simulated time, lock-step; and the same trial in process
-//! ([`hri_sim::trial::Trial`]) for comparison.
+//! ([`hri_sim::trial::Trial`]) for comparison. The robot is the protocol configuration's
+//! ([`ProtocolConfig::robot`]), shared by the three nodes, as in the in-process trial.
 //!
 //! A recorder node (a fourth participant) collects `/hri_network/latent` (theta_hat and
 //! theta_net of every network step) and `/hri_controller/tau_ext` (tau_ext_hat at every period
@@ -12,12 +13,13 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use hri_sim::observer::Observer;
+use hri_sim::sim::control_loop::start_posture;
 use hri_sim::trial::{ProtocolConfig, Trial, TrialKind, TrialSpec, NETWORK_HZ};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::RegressorConfig;
-use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use torobo_model::PlantConfig;
 
+use crate::config::Robot;
 use crate::controller::{ControllerNode, ControllerNodeConfig, ControllerStatus};
 use crate::msg::{JointState, StringMsg};
 use crate::network::{LatentState, NetworkNode, NetworkNodeConfig};
@@ -28,11 +30,12 @@ use crate::Ros2Error;
 /// One network step of a trial, as recorded.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepRow {
-    /// Network output, rad (12).
-    pub theta_net: [f64; N_LEARNED],
-    /// Sensed arm posture the step started from, rad (12).
-    pub theta_hat: [f64; N_LEARNED],
-    /// `E_t`: sum of `|tau_ext_hat|` over the arm joints at the step's last controller tick.
+    /// Network output, rad (the learned joints, the network's order).
+    pub theta_net: Vec<f64>,
+    /// Sensed posture of the learned joints the step started from, rad.
+    pub theta_hat: Vec<f64>,
+    /// `E_t`: sum of `|tau_ext_hat|` over the learned joints at the step's last controller
+    /// tick.
     pub effort: f64,
 }
 
@@ -60,8 +63,9 @@ pub struct TrialNodes {
 }
 
 /// Node configurations for `spec` (a human trial) under `cfg`, in DDS domain `domain_id`, with
-/// simulated time and lock-step. `primitives[k]`: primitive k, `T x 12`, in the observer's
-/// order; `own`: the index of the intention's primitive there.
+/// simulated time and lock-step, on the robot of `cfg` ([`ProtocolConfig::robot`]).
+/// `primitives[k]`: primitive k, `T x` (learned joints), in the observer's order; `own`: the
+/// index of the intention's primitive there.
 pub fn trial_nodes(
     model: &Model,
     primitives: &[Vec<f64>],
@@ -79,9 +83,14 @@ pub fn trial_nodes(
     let target = primitives
         .get(spec.target)
         .ok_or_else(|| Ros2Error::config("target", format!("no primitive #{}", spec.target)))?;
+    let robot: Robot = cfg
+        .robot()
+        .map_err(|e| Ros2Error::component("robot", e))?
+        .into();
+    let nl = robot.n_learned();
     let first = primitives
         .get(own)
-        .filter(|p| p.len() >= N_LEARNED)
+        .filter(|p| p.len() >= nl)
         .ok_or_else(|| Ros2Error::config("intention", format!("no primitive #{own}")))?;
     if spec.intention >= model.labels.len() {
         return Err(Ros2Error::config(
@@ -89,9 +98,12 @@ pub fn trial_nodes(
             format!("the model has no sequence #{}", spec.intention),
         ));
     }
-    let mut q0 = vec![0.0; N_JOINTS];
-    q0[..N_LEARNED].copy_from_slice(&first[..N_LEARNED]);
-    q0[N_LEARNED..].copy_from_slice(&cfg.controller.held_reference);
+    let held = cfg
+        .controller
+        .resolved(nl, robot.held().len())
+        .map_err(|e| Ros2Error::component("controller", e))?
+        .held_reference;
+    let q0 = start_posture(&robot, &first[..nl], &held);
     let plant = PlantConfig {
         seed: spec.seed,
         ..cfg.plant.clone()
@@ -102,6 +114,7 @@ pub fn trial_nodes(
     let network = NetworkNodeConfig {
         domain_id,
         use_sim_time: true,
+        robot: robot.clone(),
         regressor: RegressorConfig {
             intention: spec.intention,
             seed: spec.seed,
@@ -114,6 +127,7 @@ pub fn trial_nodes(
     let controller = ControllerNodeConfig {
         domain_id,
         use_sim_time: true,
+        robot: robot.clone(),
         controller: cfg.controller.clone(),
         plant_model: Some(plant.clone()),
         network_period_s: period_s,
@@ -123,6 +137,7 @@ pub fn trial_nodes(
     };
     let sim = SimRobotConfig {
         domain_id,
+        robot,
         plant,
         q0,
         publish_every: 1,
@@ -166,6 +181,7 @@ pub fn run_dds_trial(
     let tau_topic = nodes.controller.topics.tau_ext.clone();
     let status_topic = nodes.controller.topics.status.clone();
     let latent_topic = nodes.network.topics.latent.clone();
+    let learned = nodes.controller.robot.learned_indices();
 
     // The recorder first, so it hears everything.
     let mut rec = RosNode::new("hri_trial_recorder", domain)?;
@@ -225,7 +241,10 @@ pub fn run_dds_trial(
             }
             while let Some(m) = tau.take()? {
                 got = true;
-                let e: f64 = m.effort.iter().take(N_LEARNED).map(|v| v.abs()).sum();
+                let e: f64 = learned
+                    .iter()
+                    .map(|&j| m.effort.get(j).map_or(f64::NAN, |v| v.abs()))
+                    .sum();
                 efforts.insert(m.header.stamp.to_nanos(), e);
             }
             while let Some(m) = status.take()? {
@@ -273,14 +292,11 @@ pub fn run_dds_trial(
                     efforts.len()
                 )));
             };
-            let mut row = StepRow {
-                theta_net: [0.0; N_LEARNED],
-                theta_hat: [0.0; N_LEARNED],
+            rows.push(StepRow {
+                theta_net: l.theta_net.clone(),
+                theta_hat: l.theta_hat.clone(),
                 effort: e,
-            };
-            row.theta_net.copy_from_slice(&l.theta_net);
-            row.theta_hat.copy_from_slice(&l.theta_hat);
-            rows.push(row);
+            });
         }
         Ok(DdsTrial {
             steps: rows,
@@ -314,8 +330,8 @@ pub fn run_in_process(
     for _ in 0..cfg.steps {
         let s = t.step().map_err(|e| Ros2Error::component("trial", e))?;
         rows.push(StepRow {
-            theta_net: std::array::from_fn(|j| s.theta_net[j]),
-            theta_hat: std::array::from_fn(|j| s.theta_hat[j]),
+            theta_net: s.theta_net.to_vec(),
+            theta_hat: s.theta_hat.to_vec(),
             effort: s.effort,
         });
     }

@@ -59,7 +59,8 @@ fn dds_trial_matches_in_process_trial() {
         let hb = s.observer.classify(&b.theta_hat).unwrap();
         assert_eq!(ha, hb, "class of theta_hat at step {}", n + 1);
         to_target += usize::from(ca == spec.target);
-        for j in 0..12 {
+        assert_eq!(a.theta_net.len(), b.theta_net.len());
+        for j in 0..a.theta_net.len() {
             max_net = max_net.max((a.theta_net[j] - b.theta_net[j]).abs());
             max_hat = max_hat.max((a.theta_hat[j] - b.theta_hat[j]).abs());
         }

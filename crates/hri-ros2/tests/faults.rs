@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use hri_ros2::controller::{ControllerStatus, HoldReason, NetworkState};
-use hri_ros2::joints::torobo_joint_names;
+use hri_ros2::joints::joint_names;
 use hri_ros2::msg::{Clock, Float64MultiArray, Header, JointState, StringMsg, Time};
 use hri_ros2::sim_robot::SimHumanConfig;
 use hri_ros2::transport::{
@@ -102,21 +102,28 @@ impl Probe {
     }
 }
 
+/// The robot of these tests: the default, the bundled Torobo.
+fn robot() -> torobo_model::RobotDescription {
+    torobo_model::RobotDescription::torobo()
+}
+
 fn limits() -> (Vec<f64>, Vec<f64>) {
-    let m = torobo_model::Model::torobo();
+    let m = robot().model().clone();
     (m.q_min().to_vec(), m.q_max().to_vec())
 }
 
 fn inside_limits(c: &[f64]) -> bool {
     let (lo, hi) = limits();
-    c.len() == 16 && (0..16).all(|j| c[j].is_finite() && c[j] >= lo[j] && c[j] <= hi[j])
+    c.len() == lo.len() && (0..lo.len()).all(|j| c[j].is_finite() && c[j] >= lo[j] && c[j] <= hi[j])
 }
 
+/// Both arms at shoulder 1.2, elbow 0.8 rad (each arm's six learned joints), the rest 0.
 fn start_posture() -> Vec<f64> {
-    let mut q = vec![0.0; 16];
+    let r = robot();
+    let mut q = vec![0.0; r.n_joints()];
     let arm = [0.0, 1.2, 0.0, 0.8, 0.0, 0.0];
-    q[..6].copy_from_slice(&arm);
-    q[6..12].copy_from_slice(&arm);
+    let learned: Vec<f64> = arm.iter().cycle().take(r.n_learned()).copied().collect();
+    r.scatter_learned(&learned, &mut q);
     q
 }
 
@@ -240,7 +247,7 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
         ..ControllerNodeConfig::default()
     })
     .unwrap();
-    let names = torobo_joint_names();
+    let names = joint_names(&robot());
     let q = start_posture();
     std::thread::scope(|s| {
         let _guard = StopOnDrop(stop.clone());
@@ -294,9 +301,12 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
         js.publish(sample(31_000_000, &short_names, &short_q))
             .unwrap();
         // A theta_net with a NaN: rejected.
-        let mut arm = q[..12].to_vec();
+        let r = robot();
+        let mut arm = vec![0.0; r.n_learned()];
+        r.gather_learned(&q, &mut arm);
         arm[0] = f64::NAN;
-        net.publish(sample(31_000_000, &names[..12], &arm)).unwrap();
+        let arm_names = hri_ros2::joints::learned_joint_names(&r);
+        net.publish(sample(31_000_000, &arm_names, &arm)).unwrap();
         assert!(probe.wait(20.0, |p| p
             .statuses
             .last()
@@ -344,8 +354,9 @@ fn network_restart_keeps_the_robot_safe() {
         regressor,
         ..NetworkNodeConfig::default()
     };
-    let mut q0 = vec![0.0; 16];
-    q0[..12].copy_from_slice(&s.prims[s.class("B")][..12]);
+    let r = robot();
+    let mut q0 = vec![0.0; r.n_joints()];
+    r.scatter_learned(&s.prims[s.class("B")][..r.n_learned()], &mut q0);
     let mut ctrl = ControllerNode::new(ControllerNodeConfig {
         domain_id: domain,
         use_sim_time: true,
