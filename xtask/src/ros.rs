@@ -6,8 +6,8 @@ use std::sync::atomic::AtomicBool;
 
 use clap::Subcommand;
 use experiment::data::dataset::Dataset;
-use experiment::studies::protocol::ProtocolConfig;
-use hri_ros2::config::{from_toml_or_default, load_model};
+use experiment::sim::control_loop::{controller_config, start_posture};
+use hri_ros2::config::{from_toml_over, load_model, Robot};
 use hri_ros2::setup::{TrialArgs, TrialSetup};
 use hri_ros2::sim_robot::SimHumanConfig;
 use hri_ros2::trial::{run_dds_trial, run_in_process, trial_nodes};
@@ -34,6 +34,9 @@ pub enum RosCmd {
         /// Node parameters (TOML, keys of `NetworkNodeConfig`; docs/ros2.md).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The robot's description file (docs/robots.md); default the bundled Torobo.
+        #[arg(long)]
+        robot: Option<PathBuf>,
         /// DDS domain id (overrides the file).
         #[arg(long)]
         domain: Option<u16>,
@@ -44,9 +47,13 @@ pub enum RosCmd {
     /// `hri_controller`: the hybrid controller at 100 Hz, publishing
     /// /position_controller/commands.
     Controller {
-        /// Node parameters (TOML, keys of `ControllerNodeConfig`; docs/ros2.md).
+        /// Node parameters (TOML, keys of `ControllerNodeConfig`, over the robot's values;
+        /// docs/ros2.md).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The robot's description file (docs/robots.md); default the bundled Torobo.
+        #[arg(long)]
+        robot: Option<PathBuf>,
         /// DDS domain id (overrides the file).
         #[arg(long)]
         domain: Option<u16>,
@@ -57,12 +64,16 @@ pub enum RosCmd {
         #[arg(long)]
         commands: Option<String>,
     },
-    /// `hri_sim_robot`: the simulated Torobo (and optionally the simulated human) behind
+    /// `hri_sim_robot`: the simulated robot (and optionally the simulated human) behind
     /// /joint_states, /position_controller/commands and /clock.
     SimRobot {
-        /// Node parameters (TOML, keys of `SimRobotConfig`; docs/ros2.md).
+        /// Node parameters (TOML, keys of `SimRobotConfig`, over the robot's plant;
+        /// docs/ros2.md).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The robot's description file (docs/robots.md); default the bundled Torobo.
+        #[arg(long)]
+        robot: Option<PathBuf>,
         /// DDS domain id (overrides the file).
         #[arg(long)]
         domain: Option<u16>,
@@ -112,6 +123,10 @@ pub enum RosCmd {
         /// DDS domain id.
         #[arg(long, default_value_t = 71)]
         domain: u16,
+        /// The robot's description file (docs/robots.md; the protocol config's robot); default
+        /// the bundled Torobo.
+        #[arg(long)]
+        robot: Option<PathBuf>,
         /// The data set of the primitives.
         #[arg(long, default_value = "datasets/primitives")]
         dataset: PathBuf,
@@ -122,6 +137,14 @@ fn primitive(ds: &Dataset, label: &str, dataset: &Path) -> Result<Vec<f64>, Stri
     ds.sequence(label)
         .map(|s| s.values().to_vec())
         .ok_or_else(|| format!("{}: no primitive '{label}'", dataset.display()))
+}
+
+/// The robot of `--robot`, or the bundled Torobo.
+fn robot(path: Option<&Path>) -> Result<Robot, String> {
+    path.map_or_else(
+        || Ok(Robot::default()),
+        |p| Robot::from_file(p).map_err(|e| e.to_string()),
+    )
 }
 
 fn model_sequence(model: &Model, label: &str, path: &Path) -> Result<usize, String> {
@@ -142,11 +165,16 @@ pub fn ros(cmd: RosCmd) -> Res {
             model,
             intention,
             config,
+            robot: r,
             domain,
             use_sim_time,
         } => {
             let m = load_model(&model)?;
-            let mut cfg: NetworkNodeConfig = from_toml_or_default(config.as_deref())?;
+            let base = NetworkNodeConfig {
+                robot: robot(r.as_deref())?,
+                ..NetworkNodeConfig::default()
+            };
+            let mut cfg = from_toml_over(&base, config.as_deref())?;
             cfg.regressor.intention = model_sequence(&m, &intention, &model)?;
             cfg.domain_id = domain.unwrap_or(cfg.domain_id);
             cfg.use_sim_time |= use_sim_time;
@@ -156,11 +184,13 @@ pub fn ros(cmd: RosCmd) -> Res {
         }
         RosCmd::Controller {
             config,
+            robot: r,
             domain,
             use_sim_time,
             commands,
         } => {
-            let mut cfg: ControllerNodeConfig = from_toml_or_default(config.as_deref())?;
+            let base = ControllerNodeConfig::for_robot(robot(r.as_deref())?)?;
+            let mut cfg = from_toml_over(&base, config.as_deref())?;
             cfg.domain_id = domain.unwrap_or(cfg.domain_id);
             cfg.use_sim_time |= use_sim_time;
             if let Some(c) = commands {
@@ -172,6 +202,7 @@ pub fn ros(cmd: RosCmd) -> Res {
         }
         RosCmd::SimRobot {
             config,
+            robot: r,
             domain,
             intention,
             human_target,
@@ -182,17 +213,26 @@ pub fn ros(cmd: RosCmd) -> Res {
             dataset,
         } => {
             let ds = Dataset::load(&dataset)?;
-            let mut cfg: SimRobotConfig = from_toml_or_default(config.as_deref())?;
+            let base = SimRobotConfig::for_robot(robot(r.as_deref())?);
+            let mut cfg = from_toml_over(&base, config.as_deref())?;
             cfg.domain_id = domain.unwrap_or(cfg.domain_id);
             cfg.plant.seed = seed;
             cfg.duration_s = duration.unwrap_or(cfg.duration_s);
             cfg.real_time_factor = rtf.unwrap_or(cfg.real_time_factor);
             if cfg.q0.is_empty() {
                 let first = primitive(&ds, &intention, &dataset)?;
-                let ctrl = hybrid_ctrl_defaults();
-                let mut q0 = first[..12].to_vec();
-                q0.extend_from_slice(&ctrl);
-                cfg.q0 = q0;
+                let nl = cfg.robot.n_learned();
+                if first.len() < nl {
+                    return Err(format!(
+                        "{}: primitive '{intention}' has {} values, fewer than the {nl} learned joints of '{}'",
+                        dataset.display(),
+                        first.len(),
+                        cfg.robot.name()
+                    )
+                    .into());
+                }
+                let held = controller_config(&cfg.robot)?.held_reference;
+                cfg.q0 = start_posture(&cfg.robot, &first[..nl], &held);
             }
             if let Some(t) = human_target {
                 cfg.human = Some(SimHumanConfig {
@@ -215,6 +255,7 @@ pub fn ros(cmd: RosCmd) -> Res {
             trial,
             steps,
             domain,
+            robot: r,
             dataset,
         } => {
             let TrialSetup {
@@ -231,6 +272,7 @@ pub fn ros(cmd: RosCmd) -> Res {
                 target: &target,
                 trial,
                 steps,
+                robot: r.as_deref(),
             })?;
             let t0 = std::time::Instant::now();
             let local = run_in_process(&m, &observer, &prims, spec, &cfg)?;
@@ -250,7 +292,7 @@ pub fn ros(cmd: RosCmd) -> Res {
                 );
                 pi_local += usize::from(ca == spec.target);
                 pi_dds += usize::from(cb == spec.target);
-                for j in 0..12 {
+                for j in 0..a.theta_net.len().min(b.theta_net.len()) {
                     d_net = d_net.max((a.theta_net[j] - b.theta_net[j]).abs());
                 }
                 d_eff = d_eff.max((a.effort - b.effort).abs());
@@ -278,9 +320,4 @@ pub fn ros(cmd: RosCmd) -> Res {
         }
     }
     Ok(())
-}
-
-/// The controller's held reference of the torso and head (the default configuration's).
-fn hybrid_ctrl_defaults() -> Vec<f64> {
-    ProtocolConfig::default().controller.held_reference.to_vec()
 }

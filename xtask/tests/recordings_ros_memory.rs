@@ -245,6 +245,13 @@ fn ros_trial_checks_its_options_the_memory_and_the_model_against_the_data_set() 
         1,
         &["--intention", "Z", "mod.bin"],
     );
+    // The robot comes from its description file: an unreadable one is refused, named.
+    let missing = t.join("no_robot.toml");
+    fails(
+        &trial(&["--robot", missing.to_str().unwrap()]),
+        1,
+        &["--robot", "no_robot.toml"],
+    );
     // R3: exit 0 and p(I) 0.917.
     let swapped = right_arm_first(&t.join("swapped"));
     let out = run(

@@ -31,6 +31,8 @@ pub struct TrialArgs<'a> {
     pub trial: usize,
     /// Network steps.
     pub steps: usize,
+    /// The robot's description file (docs/robots.md); none: the bundled Torobo.
+    pub robot: Option<&'a Path>,
 }
 
 /// A trial ready to run in process and over DDS.
@@ -39,14 +41,15 @@ pub struct TrialSetup {
     pub model: Model,
     /// The observer, trained on the data set.
     pub observer: Observer,
-    /// The primitives in the observer's order, `T x 12` each.
+    /// The primitives in the observer's order, `T x` (the robot's learned joints) each.
     pub primitives: Vec<Vec<f64>>,
     /// The trial.
     pub spec: TrialSpec,
     /// The index of the intention's primitive in the observer's order.
     pub own: usize,
-    /// The protocol configuration (the defaults with `steps` and no playback preroll),
-    /// validated.
+    /// The protocol configuration (the defaults of the robot, [`ProtocolConfig::for_robot`],
+    /// with `steps` and no playback preroll), validated: [`ProtocolConfig::robot`] is the
+    /// trial's robot.
     pub cfg: ProtocolConfig,
 }
 
@@ -74,10 +77,15 @@ impl TrialSetup {
         )
         .map_err(|e| Ros2Error::component("trial", e))?;
         // A human trial plays nothing back: no preroll (which must be shorter than the run).
+        let base = match a.robot {
+            Some(p) => ProtocolConfig::for_robot(p)
+                .map_err(|e| Ros2Error::config("--robot", format!("{}: {e}", p.display())))?,
+            None => ProtocolConfig::default(),
+        };
         let cfg = ProtocolConfig {
             steps: a.steps,
             playback_preroll: 0,
-            ..ProtocolConfig::default()
+            ..base
         };
         cfg.check().map_err(|e| {
             if e.key == "steps" {
