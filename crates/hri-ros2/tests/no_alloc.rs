@@ -118,6 +118,10 @@ fn samples_theta_nets_and_ticks_do_not_allocate() {
         .unwrap()
         .into();
     let n = robot.n_joints();
-    assert_ne!(n, 16);
+    assert_ne!(
+        n,
+        Robot::default().n_joints(),
+        "another joint count than the Torobo's"
+    );
     check(robot, vec![0.1; n]);
 }
