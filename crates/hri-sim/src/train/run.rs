@@ -28,6 +28,30 @@ fn checkpoint_interval() -> std::time::Duration {
 }
 
 /// Whether every parameter and a-variable is finite (checked before a checkpoint).
+/// Saves the checkpoint of `trainer` now (`checkpoint.bin`) and the log beside it: the one
+/// save of the periodic checkpoints and of an interrupt.
+#[allow(clippy::too_many_arguments)]
+fn checkpoint(
+    job: &TrainJob,
+    trainer: &Trainer,
+    log: &[LogRow],
+    elapsed_s: f64,
+    run_id: &str,
+    ck_path: &std::path::Path,
+    run: &RunDir,
+    layers: usize,
+) -> Result<(), Error> {
+    let ck = Checkpoint {
+        profile: job.profile.clone(),
+        state: trainer.state(),
+        log: log.to_vec(),
+        elapsed_s,
+        run_id: run_id.to_string(),
+    };
+    save_checkpoint(ck_path, &ck)?;
+    write_log(run, layers, log)
+}
+
 fn params_finite(trainer: &Trainer) -> bool {
     trainer
         .net
@@ -246,15 +270,10 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
             // SIGINT/SIGTERM: checkpoint what was done, then let the lock go (on return)
             let e = trainer.epoch;
             if e > 0 && last_checkpoint != Some(e) && params_finite(&trainer) {
-                let ck = Checkpoint {
-                    profile: job.profile.clone(),
-                    state: trainer.state(),
-                    log: log.clone(),
-                    elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
-                    run_id: run_id.clone(),
-                };
-                save_checkpoint(&ck_path, &ck)?;
-                write_log(&run, layers, &log)?;
+                let elapsed_s = elapsed0 + start.elapsed().as_secs_f64();
+                checkpoint(
+                    &job, &trainer, &log, elapsed_s, &run_id, &ck_path, &run, layers,
+                )?;
                 last_checkpoint = Some(e);
             }
             return Err(Error::Interrupted {
@@ -312,15 +331,10 @@ pub fn run_training(job: TrainJob) -> Result<TrainSummary, Error> {
                     last_checkpoint,
                 });
             }
-            let ck = Checkpoint {
-                profile: job.profile.clone(),
-                state: trainer.state(),
-                log: log.clone(),
-                elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
-                run_id: run_id.clone(),
-            };
-            save_checkpoint(&ck_path, &ck)?;
-            write_log(&run, layers, &log)?;
+            let elapsed_s = elapsed0 + start.elapsed().as_secs_f64();
+            checkpoint(
+                &job, &trainer, &log, elapsed_s, &run_id, &ck_path, &run, layers,
+            )?;
             last_checkpoint = Some(e);
             last_save = Instant::now();
         }
