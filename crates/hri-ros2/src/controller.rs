@@ -42,8 +42,8 @@ use crate::config::Robot;
 use crate::joints::{joint_names, learned_joint_names, JointMap, MessageError, Needs, Sample};
 use crate::msg::{Float64MultiArray, Header, JointState, StringMsg, Time};
 use crate::transport::{
-    deadline, idle, reliable_qos, stopped, Keep, Pub, RosClock, RosNode, Sub, FLOAT64_MULTI_ARRAY,
-    JOINT_STATE, STRING,
+    deadline, idle, stopped, Pub, Qos, RosClock, RosNode, Sub, FLOAT64_MULTI_ARRAY, JOINT_STATE,
+    STRING,
 };
 use crate::Ros2Error;
 
@@ -736,7 +736,7 @@ pub struct ControllerNode {
     tau_ext: Pub<JointState>,
     status: Pub<StringMsg>,
     last_idle_status: Instant,
-    _node: RosNode,
+    node: RosNode,
 }
 
 impl ControllerNode {
@@ -747,25 +747,13 @@ impl ControllerNode {
         let mut node = RosNode::new(&cfg.node_name, cfg.domain_id)?;
         let clock = RosClock::new(&mut node, cfg.use_sim_time)?;
         let t = &cfg.topics;
-        let js = node.subscription(
-            &t.joint_states,
-            JOINT_STATE,
-            reliable_qos(200, Keep::Volatile),
-        )?;
-        let net = node.subscription(
-            &t.theta_net,
-            JOINT_STATE,
-            reliable_qos(10, Keep::TransientLocal),
-        )?;
+        let js = node.subscription(&t.joint_states, JOINT_STATE, Qos::Default(200))?;
+        let net = node.subscription(&t.theta_net, JOINT_STATE, Qos::Default(10))?;
         // Deep writer histories: a reliable reader that acknowledges late (a loaded machine)
         // still gets every period's command and status.
-        let cmd = node.publisher(
-            &t.commands,
-            FLOAT64_MULTI_ARRAY,
-            reliable_qos(200, Keep::TransientLocal),
-        )?;
-        let tau_ext = node.publisher(&t.tau_ext, JOINT_STATE, reliable_qos(200, Keep::Volatile))?;
-        let status = node.publisher(&t.status, STRING, reliable_qos(200, Keep::TransientLocal))?;
+        let cmd = node.publisher(&t.commands, FLOAT64_MULTI_ARRAY, Qos::Latched(200))?;
+        let tau_ext = node.publisher(&t.tau_ext, JOINT_STATE, Qos::Default(200))?;
+        let status = node.publisher(&t.status, STRING, Qos::Latched(200))?;
         Ok(Self {
             core,
             clock,
@@ -775,7 +763,7 @@ impl ControllerNode {
             tau_ext,
             status,
             last_idle_status: Instant::now() - std::time::Duration::from_secs(1),
-            _node: node,
+            node,
         })
     }
 
@@ -846,6 +834,7 @@ impl ControllerNode {
     /// One pass over the subscriptions: theta_net, then samples (ticking as periods close),
     /// then the clock (holding overdue periods). Does not block except for the lock-step wait.
     pub fn spin_once(&mut self) -> Result<usize, Ros2Error> {
+        self.node.check_qos();
         self.clock.update()?;
         self.drain_theta_net()?;
         let mut n = 0;

@@ -19,9 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::Robot;
 use crate::joints::{learned_joint_names, JointMap, Needs};
 use crate::msg::{Header, JointState, StringMsg, Time};
-use crate::transport::{
-    idle, reliable_qos, stopped, Keep, Pub, RosClock, RosNode, Sub, JOINT_STATE, STRING,
-};
+use crate::transport::{idle, stopped, Pub, Qos, RosClock, RosNode, Sub, JOINT_STATE, STRING};
 use crate::Ros2Error;
 
 /// Topics of the network node.
@@ -255,7 +253,7 @@ pub struct NetworkNode {
     status: Pub<StringMsg>,
     names: Vec<String>,
     last_status: std::time::Instant,
-    _node: RosNode,
+    node: RosNode,
 }
 
 impl NetworkNode {
@@ -266,18 +264,10 @@ impl NetworkNode {
         let mut node = RosNode::new(&cfg.node_name, cfg.domain_id)?;
         let clock = RosClock::new(&mut node, cfg.use_sim_time)?;
         let t = &cfg.topics;
-        let js = node.subscription(
-            &t.joint_states,
-            JOINT_STATE,
-            reliable_qos(200, Keep::Volatile),
-        )?;
-        let theta = node.publisher(
-            &t.theta_net,
-            JOINT_STATE,
-            reliable_qos(10, Keep::TransientLocal),
-        )?;
-        let latent = node.publisher(&t.latent, STRING, reliable_qos(10, Keep::TransientLocal))?;
-        let status = node.publisher(&t.status, STRING, reliable_qos(10, Keep::TransientLocal))?;
+        let js = node.subscription(&t.joint_states, JOINT_STATE, Qos::Default(200))?;
+        let theta = node.publisher(&t.theta_net, JOINT_STATE, Qos::Latched(10))?;
+        let latent = node.publisher(&t.latent, STRING, Qos::Latched(10))?;
+        let status = node.publisher(&t.status, STRING, Qos::Latched(10))?;
         Ok(Self {
             core,
             clock,
@@ -287,12 +277,13 @@ impl NetworkNode {
             status,
             names: learned_joint_names(&cfg.robot),
             last_status: std::time::Instant::now() - std::time::Duration::from_secs(1),
-            _node: node,
+            node,
         })
     }
 
     /// One pass over `/joint_states`; publishes the steps that fall due.
     pub fn spin_once(&mut self) -> Result<usize, Ros2Error> {
+        self.node.check_qos();
         self.clock.update()?;
         let mut n = 0;
         while let Some(m) = self.js.take()? {

@@ -38,8 +38,8 @@ use crate::config::Robot;
 use crate::joints::joint_names;
 use crate::msg::{Clock, Float64MultiArray, Header, JointState, StringMsg, Time};
 use crate::transport::{
-    deadline, idle, reliable_qos, stopped, Keep, Pub, RosNode, Sub, CLOCK, FLOAT64_MULTI_ARRAY,
-    JOINT_STATE, STRING,
+    deadline, idle, stopped, Pub, Qos, RosNode, Sub, CLOCK, FLOAT64_MULTI_ARRAY, JOINT_STATE,
+    STRING,
 };
 use crate::Ros2Error;
 
@@ -188,7 +188,7 @@ pub struct SimRobotNode {
     report: SimReport,
     lo: Vec<f64>,
     hi: Vec<f64>,
-    _node: RosNode,
+    node: RosNode,
 }
 
 impl SimRobotNode {
@@ -246,20 +246,12 @@ impl SimRobotNode {
         }
         let mut node = RosNode::new(&cfg.node_name, cfg.domain_id)?;
         let t = &cfg.topics;
-        let js = node.publisher(
-            &t.joint_states,
-            JOINT_STATE,
-            reliable_qos(200, Keep::Volatile),
-        )?;
-        let clock = node.publisher(&t.clock, CLOCK, reliable_qos(10, Keep::Volatile))?;
-        let cmd = node.subscription(
-            &t.commands,
-            FLOAT64_MULTI_ARRAY,
-            reliable_qos(100, Keep::TransientLocal),
-        )?;
+        let js = node.publisher(&t.joint_states, JOINT_STATE, Qos::Default(200))?;
+        let clock = node.publisher(&t.clock, CLOCK, Qos::Default(10))?;
+        let cmd = node.subscription(&t.commands, FLOAT64_MULTI_ARRAY, Qos::Default(100))?;
         let mut ready = Vec::new();
         for topic in &cfg.wait_ready {
-            ready.push(node.subscription(topic, STRING, reliable_qos(10, Keep::TransientLocal))?);
+            ready.push(node.subscription(topic, STRING, Qos::Default(10))?);
         }
         Ok(Self {
             plant,
@@ -274,7 +266,7 @@ impl SimRobotNode {
             report: SimReport::default(),
             lo,
             hi,
-            _node: node,
+            node,
             cfg,
         })
     }
@@ -379,6 +371,7 @@ impl SimRobotNode {
                     }
                 }
             }
+            self.node.check_qos();
             if Instant::now() > until {
                 let missing: Vec<&str> = self
                     .cfg
@@ -431,6 +424,7 @@ impl SimRobotNode {
                 }
             }
             self.publish_clock()?;
+            self.node.check_qos();
             self.report.periods += 1;
             let t = self.now().to_nanos();
             if self.cfg.lockstep {
@@ -450,6 +444,7 @@ impl SimRobotNode {
                     } else if stopped(stop) {
                         return Ok(self.report.clone());
                     } else {
+                        self.node.check_qos();
                         idle();
                     }
                 }
@@ -457,6 +452,7 @@ impl SimRobotNode {
                 if self.cfg.real_time_factor > 0.0 {
                     let due = t as f64 * 1e-9 / self.cfg.real_time_factor;
                     while wall0.elapsed().as_secs_f64() < due && !stopped(stop) {
+                        self.node.check_qos();
                         idle();
                     }
                 }

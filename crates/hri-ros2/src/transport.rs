@@ -1,9 +1,12 @@
 //! The thin layer over ros2-client: one DDS participant and node per ROS node, topics by their
-//! ROS names and types, reliable QoS, and the ROS clock (`/clock` when `use_sim_time`).
+//! ROS names and types, the QoS of ROS 2's conventions, and the ROS clock (`/clock` when `use_sim_time`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use ros2_client::dds::rustdds::{
+    self, DomainParticipantStatusEvent, DomainParticipantStatusListener, StatusEvented, GUID,
+};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
@@ -27,32 +30,64 @@ pub const STRING: TypeName = ("std_msgs", "String");
 /// `rosgraph_msgs/msg/Clock`.
 pub const CLOCK: TypeName = ("rosgraph_msgs", "Clock");
 
-/// Durability of a topic's QoS.
+/// The QoS profiles of the nodes' topics, after the ROS 2 conventions (docs/ros2.md, "QoS").
+///
+/// DDS matches a subscription only to publishers that offer at least what it requests:
+/// a volatile subscription matches volatile and transient-local publishers, a best-effort one
+/// matches reliable and best-effort publishers. So every subscription here requests no more
+/// than ROS 2's default publisher offers (reliable, volatile), and `/clock`'s requests no more
+/// than the sensor-data profile (best effort).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Keep {
-    /// Volatile: a late subscriber sees only what is published after it matched (sensor
-    /// streams: `/joint_states`, `/clock`).
-    Volatile,
-    /// Transient-local: a late subscriber gets the last `depth` samples (commands, theta_net,
-    /// status), so nothing published during discovery is lost.
-    TransientLocal,
+pub enum Qos {
+    /// ROS 2's default (`rmw_qos_profile_default`): reliable, volatile, keep last `depth`.
+    /// Every subscription but `/clock`'s, and the publishers of streams (`/joint_states`,
+    /// `tau_ext`, `/clock`), as `joint_state_broadcaster` publishes.
+    Default(usize),
+    /// Reliable, transient local, keep last `depth` (a latched topic, like
+    /// `/robot_description`): commands, `/theta_net`, the status and latent topics, so a
+    /// transient-local subscriber that joins late gets the newest samples; a default
+    /// (volatile) subscriber matches it too.
+    Latched(usize),
+    /// Best effort, volatile, keep last `depth` (rclcpp's `ClockQoS`): the `/clock`
+    /// subscription, which matches every publisher of `/clock` (`ros2 bag play --clock`
+    /// publishes best effort).
+    BestEffort(usize),
 }
 
-/// Reliable QoS with keep-last `depth` history.
-pub fn reliable_qos(depth: usize, keep: Keep) -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .durability(match keep {
-            Keep::Volatile => Durability::Volatile,
-            Keep::TransientLocal => Durability::TransientLocal,
-        })
-        .history(History::KeepLast { depth })
+impl Qos {
+    /// The ros2-client profile.
+    pub fn profile(self) -> QosProfile {
+        let base = QosProfile::publisher_default();
+        let (p, depth) = match self {
+            Qos::Default(d) => (
+                base.reliability_reliable(WhenFull::DEFAULT)
+                    .durability(Durability::Volatile),
+                d,
+            ),
+            Qos::Latched(d) => (
+                base.reliability_reliable(WhenFull::DEFAULT)
+                    .durability(Durability::TransientLocal),
+                d,
+            ),
+            Qos::BestEffort(d) => (
+                base.reliability_best_effort()
+                    .durability(Durability::Volatile),
+                d,
+            ),
+        };
+        p.history(History::KeepLast { depth })
+    }
 }
 
 /// One ROS node on its own DDS participant in domain `domain_id`.
 pub struct RosNode {
     node: Node,
     name: String,
+    events: DomainParticipantStatusListener,
+    /// The node's publishers and subscriptions: GUID, topic, whether a subscription.
+    endpoints: Vec<(GUID, String, bool)>,
+    incompatible: usize,
+    last_poll: Instant,
     // Dropped after the node: the participant announces its departure.
     _context: Context,
 }
@@ -82,6 +117,10 @@ impl RosNode {
         Ok(Self {
             node,
             name: name.to_string(),
+            events: context.domain_participant().status_listener(),
+            endpoints: Vec::new(),
+            incompatible: 0,
+            last_poll: Instant::now(),
             _context: context,
         })
     }
@@ -108,13 +147,15 @@ impl RosNode {
         &mut self,
         topic: &str,
         ty: TypeName,
-        qos: QosProfile,
+        qos: Qos,
     ) -> Result<Pub<M>, Ros2Error> {
+        let qos = qos.profile();
         let t = self.topic(topic, ty, &qos)?;
         let p = self
             .node
             .create_publisher::<M>(&t, Some(qos))
             .map_err(|e| Ros2Error::dds(format!("publisher {topic}"), e))?;
+        self.endpoints.push((p.guid(), topic.to_string(), false));
         Ok(Pub {
             inner: p,
             topic: topic.to_string(),
@@ -126,18 +167,89 @@ impl RosNode {
         &mut self,
         topic: &str,
         ty: TypeName,
-        qos: QosProfile,
+        qos: Qos,
     ) -> Result<Sub<M>, Ros2Error> {
+        let qos = qos.profile();
         let t = self.topic(topic, ty, &qos)?;
         let s = self
             .node
             .create_subscription::<M>(&t, Some(qos))
             .map_err(|e| Ros2Error::dds(format!("subscription {topic}"), e))?;
+        self.endpoints.push((s.guid(), topic.to_string(), true));
         Ok(Sub {
             inner: s,
             topic: topic.to_string(),
         })
     }
+}
+
+impl RosNode {
+    /// Logs every QoS mismatch the participant reported since the last call: a remote
+    /// publisher whose QoS one of this node's subscriptions cannot accept, or a remote
+    /// subscription this node's publisher cannot serve (DDS does not match them, so nothing
+    /// flows). Polls the participant at most every 50 ms; returns the number of mismatches
+    /// found so far.
+    pub fn check_qos(&mut self) -> usize {
+        if self.last_poll.elapsed() < Duration::from_millis(50) {
+            return self.incompatible;
+        }
+        self.last_poll = Instant::now();
+        while let Some(e) = self.events.try_recv_status() {
+            let (local, remote, requested, offered) = match e {
+                DomainParticipantStatusEvent::RemoteWriterQosIncompatible {
+                    local_reader,
+                    remote_writer,
+                    requested_qos,
+                    offered_qos,
+                } => (local_reader, remote_writer, requested_qos, offered_qos),
+                DomainParticipantStatusEvent::RemoteReaderQosIncompatible {
+                    local_writer,
+                    remote_reader,
+                    requested_qos,
+                    offered_qos,
+                } => (local_writer, remote_reader, requested_qos, offered_qos),
+                _ => continue,
+            };
+            let Some((_, topic, is_sub)) = self.endpoints.iter().find(|(g, ..)| *g == local) else {
+                continue;
+            };
+            self.incompatible += 1;
+            let (mine, theirs) = if *is_sub {
+                ("subscription", "publisher")
+            } else {
+                ("publisher", "subscription")
+            };
+            eprintln!(
+                "[WARN] {}: {mine} {topic}: a {theirs} ({:?}) has incompatible QoS and is not \
+                 matched: requested {}, offered {}",
+                self.name,
+                remote.prefix,
+                describe(&requested, false),
+                describe(&offered, true),
+            );
+        }
+        self.incompatible
+    }
+}
+
+/// Reliability and durability of a writer's (offered) or a reader's (requested) QoS, in
+/// ROS 2's words; an absent policy is the DDS default (a writer's reliable, a reader's best
+/// effort, volatile).
+fn describe(q: &rustdds::QosPolicies, writer: bool) -> String {
+    use rustdds::policy::{Durability as D, Reliability as R};
+    let r = match q.reliability() {
+        Some(R::Reliable { .. }) => "reliable",
+        Some(R::BestEffort) => "best effort",
+        None if writer => "reliable",
+        None => "best effort",
+    };
+    let d = match q.durability() {
+        Some(D::TransientLocal) => "transient local",
+        Some(D::Transient) => "transient",
+        Some(D::Persistent) => "persistent",
+        Some(D::Volatile) | None => "volatile",
+    };
+    format!("{r}, {d}")
 }
 
 /// A publisher that names its topic in errors.
@@ -187,7 +299,7 @@ impl RosClock {
     /// With `use_sim_time`, subscribes `/clock` on `node`; otherwise the system clock.
     pub fn new(node: &mut RosNode, use_sim_time: bool) -> Result<Self, Ros2Error> {
         let sub = if use_sim_time {
-            Some(node.subscription::<Clock>("/clock", CLOCK, reliable_qos(10, Keep::Volatile))?)
+            Some(node.subscription::<Clock>("/clock", CLOCK, Qos::BestEffort(10))?)
         } else {
             None
         };

@@ -24,7 +24,7 @@ use crate::controller::{ControllerNode, ControllerNodeConfig, ControllerStatus};
 use crate::msg::{JointState, StringMsg};
 use crate::network::{LatentState, NetworkNode, NetworkNodeConfig};
 use crate::sim_robot::{SimHumanConfig, SimReport, SimRobotConfig, SimRobotNode};
-use crate::transport::{idle, reliable_qos, Keep, RosNode, JOINT_STATE, STRING};
+use crate::transport::{idle, Qos, RosNode, JOINT_STATE, STRING};
 use crate::Ros2Error;
 
 /// One network step of a trial, as recorded.
@@ -185,21 +185,9 @@ pub fn run_dds_trial(
 
     // The recorder first, so it hears everything.
     let mut rec = RosNode::new("hri_trial_recorder", domain)?;
-    let latent = rec.subscription::<StringMsg>(
-        &latent_topic,
-        STRING,
-        reliable_qos(1000, Keep::TransientLocal),
-    )?;
-    let tau = rec.subscription::<JointState>(
-        &tau_topic,
-        JOINT_STATE,
-        reliable_qos(1000, Keep::Volatile),
-    )?;
-    let status = rec.subscription::<StringMsg>(
-        &status_topic,
-        STRING,
-        reliable_qos(1000, Keep::TransientLocal),
-    )?;
+    let latent = rec.subscription::<StringMsg>(&latent_topic, STRING, Qos::Default(1000))?;
+    let tau = rec.subscription::<JointState>(&tau_topic, JOINT_STATE, Qos::Default(1000))?;
+    let status = rec.subscription::<StringMsg>(&status_topic, STRING, Qos::Default(1000))?;
 
     let mut ctrl = ControllerNode::new(nodes.controller)?;
     let mut net = NetworkNode::new(model, nodes.network)?;

@@ -13,9 +13,7 @@ use hri_ros2::controller::{ControllerStatus, HoldReason, NetworkState};
 use hri_ros2::joints::joint_names;
 use hri_ros2::msg::{Clock, Float64MultiArray, Header, JointState, StringMsg, Time};
 use hri_ros2::sim_robot::SimHumanConfig;
-use hri_ros2::transport::{
-    reliable_qos, Keep, RosNode, Sub, CLOCK, FLOAT64_MULTI_ARRAY, JOINT_STATE, STRING,
-};
+use hri_ros2::transport::{Qos, RosNode, Sub, CLOCK, FLOAT64_MULTI_ARRAY, JOINT_STATE, STRING};
 use hri_ros2::{
     ControllerNode, ControllerNodeConfig, NetworkNode, NetworkNodeConfig, SimRobotConfig,
     SimRobotNode,
@@ -56,15 +54,11 @@ impl Probe {
             .subscription(
                 "/position_controller/commands",
                 FLOAT64_MULTI_ARRAY,
-                reliable_qos(1000, Keep::TransientLocal),
+                Qos::Default(1000),
             )
             .unwrap();
         let status = node
-            .subscription(
-                "/hri_controller/status",
-                STRING,
-                reliable_qos(1000, Keep::TransientLocal),
-            )
+            .subscription("/hri_controller/status", STRING, Qos::Default(1000))
             .unwrap();
         let pub_node = RosNode::new("probe_pub", domain).unwrap();
         (
@@ -223,21 +217,13 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
     let stop = Arc::new(AtomicBool::new(false));
     let (mut probe, mut pubn) = Probe::new(domain);
     let js = pubn
-        .publisher::<JointState>(
-            "/joint_states",
-            JOINT_STATE,
-            reliable_qos(200, Keep::Volatile),
-        )
+        .publisher::<JointState>("/joint_states", JOINT_STATE, Qos::Default(200))
         .unwrap();
     let clock = pubn
-        .publisher::<Clock>("/clock", CLOCK, reliable_qos(10, Keep::Volatile))
+        .publisher::<Clock>("/clock", CLOCK, Qos::Default(10))
         .unwrap();
     let net = pubn
-        .publisher::<JointState>(
-            "/theta_net",
-            JOINT_STATE,
-            reliable_qos(10, Keep::TransientLocal),
-        )
+        .publisher::<JointState>("/theta_net", JOINT_STATE, Qos::Latched(10))
         .unwrap();
     let mut ctrl = ControllerNode::new(ControllerNodeConfig {
         domain_id: domain,
