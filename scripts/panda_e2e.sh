@@ -6,8 +6,9 @@
 # the protocol on the Panda's plant and controller (one trial per pairing, 30 steps) with the
 # simulated human holding panda_hand, trial mod/BC:1 recorded as MCAP. Checks that every output
 # exists, that the protocol's recording reads back as the Panda's (`draw --robot` reads its
-# /joint_states by the Panda's joint names and draws it from the Panda's /tf tree), then prints
-# one summary line. Builds xtask with the test profile, whose dependencies
+# /joint_states by the Panda's joint names and draws it from the Panda's /tf tree), runs the
+# ROS 2 trial on the Panda (the three nodes over DDS, which must equal the trial in process) and
+# kinesthetic teaching of the Panda's designed primitives, then prints one summary line. Builds xtask with the test profile, whose dependencies
 # `cargo test --workspace` has already built. Leaves nothing behind (a temporary folder).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -55,6 +56,23 @@ test -s "$rec"
 # The recording is the Panda's: drawn on the Panda's tree (its /joint_states by the Panda's names).
 "$xtask" draw --robot "$robot" --input "$rec" --no-gif --out "$tmp/draw" > "$tmp/draw.log"
 test -s "$tmp/draw.png"
+
+# The ROS 2 trial on the Panda: the three nodes over DDS equal the same trial in process.
+"$xtask" ros trial --robot "$robot" --config "$tmp/protocol.toml" --dataset "$data" \
+    --model "$tmp/runs/train-mod/model.bin" --steps 20 --domain 78 > "$tmp/ros.log"
+grep -q 'classes equal: theta_net 20/20, theta_hat 20/20' "$tmp/ros.log"
+grep -q 'max |d theta_net| 0e0 rad, max |d E_t| 0e0 N m' "$tmp/ros.log"
+
+# Kinesthetic teaching on the Panda (the demonstrator's joint gains for the 7-joint arm).
+cat > "$tmp/teach.toml" <<'TOML'
+steps = 8
+lead_in_s = 0.5
+[demonstrator]
+joint_stiffness = [90.0, 90.0, 90.0, 90.0, 11.25, 11.25, 11.25]
+joint_damping = [3.0, 3.0, 3.0, 3.0, 0.3, 0.3, 0.3]
+TOML
+"$xtask" teach --robot "$robot" --designed "$data" --config "$tmp/teach.toml" --out "$tmp/taught" > "$tmp/teach.log"
+head -1 "$tmp/taught/A.csv" | grep -q '^panda_joint1,.*panda_joint7$'
 t2=$(date +%s)
 
 trials=$(tail -n +2 "$tmp/protocol/trials.csv" | cut -d, -f1-4 | sort -u | wc -l)
@@ -62,4 +80,4 @@ loss=$(sed -n 's/^mod: .*loss \([^,]*\),.*/\1/p' "$tmp/train.log")
 effort=$(sed -n 's/^| grand mean | | \([0-9.]*\) .*| \([0-9.]*\) .*| \([0-9.]*\) .*/\1 \2 \3/p' "$tmp/protocol.log")
 echo "panda e2e ok: train 3x200 epochs (mod loss $loss), generate 20 steps, simulate 1 seed," \
     "protocol $trials trials incl. playback (E_t rigid/mod/flex $effort N m), $(du -k "$rec" | cut -f1) KiB MCAP" \
-    "drawn; $((t2 - t1)) s run, $((t1 - t0)) s build"
+    "drawn, a ROS 2 trial equal to the in-process one, 3 taught primitives; $((t2 - t1)) s run, $((t1 - t0)) s build"

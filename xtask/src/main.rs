@@ -75,6 +75,13 @@ enum Cmd {
         /// Record each demonstration as an MCAP file into DIR (docs/recordings.md).
         #[arg(long, value_name = "DIR")]
         record: Option<PathBuf>,
+        /// The robot's description file (docs/robots.md); default the bundled Torobo.
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        /// The designed primitives to teach (a data set on the robot's learned joints); default
+        /// the Torobo's, generated from `designed_seed`.
+        #[arg(long, value_name = "DIR")]
+        designed: Option<PathBuf>,
     },
     /// Train a cognitive profile (or all three in parallel with --all).
     Train(TrainArgs),
@@ -455,12 +462,29 @@ fn run(cli: Cli) -> Res {
             out,
             config,
             record,
+            robot,
+            designed,
         } => {
-            let cfg = match config {
-                Some(p) => experiment::jobs::teach::TeachConfig::from_toml_file(&p)?,
-                None => experiment::jobs::teach::TeachConfig::default(),
+            use experiment::jobs::teach::{self, TeachConfig};
+            let cfg = match (config, &robot) {
+                (Some(p), r) => TeachConfig::from_toml_file_on(&p, r.as_deref())?,
+                (None, Some(r)) => TeachConfig::for_robot(r)?,
+                (None, None) => TeachConfig::default(),
             };
-            let r = experiment::jobs::teach::run_teach_recorded(&out, &cfg, record.as_deref())?;
+            let r = match designed {
+                Some(dir) => {
+                    let ds = experiment::data::dataset::Dataset::load(&dir)?;
+                    teach::run_teach_designed(&out, &cfg, &ds, record.as_deref())?
+                }
+                None if cfg.robot.is_some() => {
+                    return Err(
+                        "teach: a robot other than the bundled Torobo needs its designed \
+                                primitives: --designed DIR (e.g. datasets/panda-primitives)"
+                            .into(),
+                    )
+                }
+                None => teach::run_teach_recorded(&out, &cfg, record.as_deref())?,
+            };
             println!("{}\nwrote {}", r.markdown(), out.display());
         }
         Cmd::Protocol {

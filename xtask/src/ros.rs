@@ -127,6 +127,10 @@ pub enum RosCmd {
         /// the bundled Torobo.
         #[arg(long)]
         robot: Option<PathBuf>,
+        /// A protocol config (TOML, keys of `ProtocolConfig`, e.g. the human's `[human]` gains
+        /// for the robot's arm) over the robot's defaults; `--steps` replaces its `steps`.
+        #[arg(long)]
+        config: Option<PathBuf>,
         /// The data set of the primitives.
         #[arg(long, default_value = "datasets/primitives")]
         dataset: PathBuf,
@@ -256,6 +260,7 @@ pub fn ros(cmd: RosCmd) -> Res {
             steps,
             domain,
             robot: r,
+            config,
             dataset,
         } => {
             let TrialSetup {
@@ -273,6 +278,7 @@ pub fn ros(cmd: RosCmd) -> Res {
                 trial,
                 steps,
                 robot: r.as_deref(),
+                config: config.as_deref(),
             })?;
             let t0 = std::time::Instant::now();
             let local = run_in_process(&m, &observer, &prims, spec, &cfg)?;

@@ -173,3 +173,63 @@ fn the_torobos_data_set_is_refused_on_the_panda() {
     let torobo = torobo_model::RobotDescription::torobo();
     experiment::data::panda::check_dataset_robot(&ds, &dir, &torobo).unwrap();
 }
+
+/// The demonstrator of the Panda's teaching: the teaching defaults, joint-space gains for the
+/// 7-joint arm; a short recording.
+const TEACH: &str = "steps = 8\nlead_in_s = 0.5\n[demonstrator]\n\
+    joint_stiffness = [90.0, 90.0, 90.0, 90.0, 11.25, 11.25, 11.25]\n\
+    joint_damping = [3.0, 3.0, 3.0, 3.0, 0.3, 0.3, 0.3]\n";
+
+#[test]
+fn kinesthetic_teaching_records_the_pandas_primitives() {
+    use experiment::data::dataset::Dataset;
+    use experiment::jobs::teach::{teach_primitives, TeachConfig};
+    let robot = panda_toml();
+    let cfg = TeachConfig::from_toml_str_on(TEACH, "panda-teach.toml", Some(&robot)).unwrap();
+    assert_eq!(cfg.robot.as_deref(), Some(robot.as_path()));
+    let designed = Dataset::load(dataset()).unwrap();
+    let (ds, report) = teach_primitives(&designed, &cfg).unwrap();
+    assert_eq!(ds.n_joints(), 7);
+    assert_eq!(ds.manifest.joints, designed.manifest.joints);
+    assert_eq!(ds.sequences.len(), 3);
+    for (seq, r) in ds.sequences.iter().zip(&report.primitives) {
+        assert_eq!(seq.values().len(), 8 * 7, "{}", seq.label);
+        assert!(
+            r.min_limit_margin_rad > 0.0,
+            "{}: outside the limits",
+            seq.label
+        );
+        assert!(
+            r.mean_force_n > 0.0,
+            "{}: the demonstrator never pushed",
+            seq.label
+        );
+        assert!(r.rms_deviation_rad.is_finite());
+    }
+    // Deterministic from the seed.
+    let (again, _) = teach_primitives(&designed, &cfg).unwrap();
+    assert_eq!(ds.sequences[0].values(), again.sequences[0].values());
+}
+
+#[test]
+fn teaching_the_torobos_primitives_on_the_panda_is_refused() {
+    use experiment::data::primitives::generate_primitives;
+    use experiment::jobs::teach::{teach_primitives, TeachConfig, TeachError};
+    let cfg =
+        TeachConfig::from_toml_str_on(TEACH, "panda-teach.toml", Some(&panda_toml())).unwrap();
+    let e = teach_primitives(&generate_primitives(1), &cfg).unwrap_err();
+    assert!(matches!(e, TeachError::Designed { .. }), "{e}");
+    assert!(
+        e.to_string()
+            .contains("12 joints, expected the 7 learned joints of panda"),
+        "{e}"
+    );
+    // A config naming another robot than the command line's is refused, naming the file.
+    let e =
+        TeachConfig::from_toml_str_on("robot = \"other.toml\"\n", "t.toml", Some(&panda_toml()))
+            .unwrap_err();
+    assert!(
+        e.to_string().contains("t.toml") && e.to_string().contains("robot"),
+        "{e}"
+    );
+}

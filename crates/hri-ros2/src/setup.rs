@@ -33,6 +33,9 @@ pub struct TrialArgs<'a> {
     pub steps: usize,
     /// The robot's description file (docs/robots.md); none: the bundled Torobo.
     pub robot: Option<&'a Path>,
+    /// A protocol config file (TOML, keys of `ProtocolConfig`: the human, the plant, the
+    /// controller, the regressor) over the robot's defaults; `steps` replaces its `steps`.
+    pub config: Option<&'a Path>,
 }
 
 /// A trial ready to run in process and over DDS.
@@ -77,10 +80,12 @@ impl TrialSetup {
         )
         .map_err(|e| Ros2Error::component("trial", e))?;
         // A human trial plays nothing back: no preroll (which must be shorter than the run).
-        let base = match a.robot {
-            Some(p) => ProtocolConfig::for_robot(p)
+        let base = match (a.config, a.robot) {
+            (Some(c), r) => ProtocolConfig::from_toml_file_on(c, r)
+                .map_err(|e| Ros2Error::config("--config", e.to_string()))?,
+            (None, Some(p)) => ProtocolConfig::for_robot(p)
                 .map_err(|e| Ros2Error::config("--robot", format!("{}: {e}", p.display())))?,
-            None => ProtocolConfig::default(),
+            (None, None) => ProtocolConfig::default(),
         };
         let cfg = ProtocolConfig {
             steps: a.steps,

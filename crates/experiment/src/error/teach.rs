@@ -5,7 +5,7 @@ use hri_sim::data::dataset::DatasetError;
 use hri_sim::sim::control_loop::LoopError;
 use hri_sim::sim::human::HumanError;
 use hybrid_ctrl::CtrlError;
-use torobo_model::PlantError;
+use torobo_model::{DescriptionError, PlantError};
 
 /// Errors of the recording.
 #[derive(Debug, thiserror::Error)]
@@ -60,6 +60,9 @@ pub enum TeachError {
         /// The cause (boxed: it is large).
         source: Box<LoopError>,
     },
+    /// The robot's description file is missing or invalid (it names the file).
+    #[error("teach: {0}")]
+    Robot(#[from] DescriptionError),
     /// The recording is not a valid data set, or could not be written.
     #[error("teach: {0}")]
     Dataset(#[from] DatasetError),

@@ -1,11 +1,11 @@
 //! The teaching config ([`TeachConfig`]): the demonstrator, defaults, the errors and the checks.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use hri_common::ConfigError;
 use hybrid_ctrl::{ControllerConfig, CtrlError};
 use serde::{Deserialize, Serialize};
-use torobo_model::{Model, Plant, PlantConfig, PlantError};
+use torobo_model::{Plant, PlantConfig, PlantError, RobotDescription};
 
 pub use crate::error::TeachError;
 
@@ -65,6 +65,9 @@ pub struct TeachConfig {
     pub lead_in_s: f64,
     /// The demonstrator ([`demonstrator_default`]).
     pub demonstrator: HumanConfig,
+    /// The robot's description file (`robots/<name>/<name>.toml`; docs/robots.md); none: the
+    /// bundled Torobo. `plant` and `controller` must be that robot's ([`TeachConfig::for_robot`]).
+    pub robot: Option<PathBuf>,
     /// The simulated robot.
     pub plant: PlantConfig,
     /// The controller (put in `M_teach`); `held_reference` is the torso/head posture.
@@ -79,13 +82,33 @@ impl Default for TeachConfig {
             steps: primitives::STEPS,
             lead_in_s: 11.25,
             demonstrator: demonstrator_default(),
-            plant: torobo_model::RobotDescription::torobo().plant().clone(),
+            robot: None,
+            plant: RobotDescription::torobo().plant().clone(),
             controller: crate::sim::control_loop::torobo_controller(),
         }
     }
 }
 
 impl TeachConfig {
+    /// The defaults on the robot of the description file `path`: its plant and controller.
+    pub fn for_robot(path: &Path) -> Result<Self, TeachError> {
+        let robot = RobotDescription::from_file(path)?;
+        Ok(Self {
+            robot: Some(path.to_path_buf()),
+            controller: crate::sim::control_loop::controller_config(&robot)?,
+            plant: robot.plant().clone(),
+            ..Self::default()
+        })
+    }
+
+    /// The robot's description: `robot`'s file, or the bundled Torobo.
+    pub fn robot(&self) -> Result<RobotDescription, TeachError> {
+        match &self.robot {
+            Some(p) => Ok(RobotDescription::from_file(p)?),
+            None => Ok(RobotDescription::torobo()),
+        }
+    }
+
     /// Check every value; the error names the key (`demonstrator.*` for the demonstrator).
     pub fn validate(&self) -> Result<(), TeachError> {
         if !(2..=100_000).contains(&self.steps) {
@@ -108,7 +131,7 @@ impl TeachConfig {
             CtrlError::Config { source, .. } => TeachError::from(source.within("controller")),
             other => TeachError::Controller(other),
         })?;
-        Plant::new(Model::torobo(), self.plant.clone()).map_err(|e| match e {
+        Plant::new(self.robot()?.model().clone(), self.plant.clone()).map_err(|e| match e {
             PlantError::Config(source) => TeachError::from(source.within("plant")),
             other => TeachError::Plant(other),
         })?;
@@ -154,13 +177,43 @@ impl TeachConfig {
 
     /// Parse a TOML table (every key optional) and validate it; `origin` names the file.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<TeachConfig, TeachError> {
-        let cfg =
-            crate::io::layered::toml_over(&TeachConfig::default(), text).map_err(|message| {
-                TeachError::Parse {
-                    origin: origin.to_string(),
-                    message,
-                }
-            })?;
+        Self::from_toml_str_on(text, origin, None)
+    }
+
+    /// [`TeachConfig::from_toml_str`] on a robot: the values over the defaults of `robot` (a
+    /// description file, the command line's `--robot`) or, without it, of the table's own
+    /// `robot` key, else of the Torobo. A `robot` key naming another file than `robot` is an
+    /// error.
+    pub fn from_toml_str_on(
+        text: &str,
+        origin: &str,
+        robot: Option<&Path>,
+    ) -> Result<TeachConfig, TeachError> {
+        let parse = |message: String| TeachError::Parse {
+            origin: origin.to_string(),
+            message,
+        };
+        let raw: toml::Value = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let own = raw.get("robot").and_then(|r| r.as_str()).map(PathBuf::from);
+        if let (Some(given), Some(own)) = (robot, &own) {
+            if given != own {
+                let e = ConfigError::new(
+                    "robot",
+                    format!(
+                        "{} (the command line's: {})",
+                        own.display(),
+                        given.display()
+                    ),
+                    "must name the command line's robot description, or be left out",
+                );
+                return Err(TeachError::from(e).in_file(origin));
+            }
+        }
+        let base = match robot.or(own.as_deref()) {
+            Some(r) => Self::for_robot(r)?,
+            None => Self::default(),
+        };
+        let cfg = crate::io::layered::toml_over(&base, text).map_err(parse)?;
         cfg.validate().map_err(|e| e.in_file(origin))?;
         // `teach` records the designed primitives: check the rates against theirs now
         cfg.check_rate(primitives::RATE_HZ)
@@ -170,11 +223,16 @@ impl TeachConfig {
 
     /// Read and parse a TOML file ([`TeachConfig::from_toml_str`]).
     pub fn from_toml_file(path: &Path) -> Result<TeachConfig, TeachError> {
+        Self::from_toml_file_on(path, None)
+    }
+
+    /// Read and parse a TOML file on a robot ([`TeachConfig::from_toml_str_on`]).
+    pub fn from_toml_file_on(path: &Path, robot: Option<&Path>) -> Result<TeachConfig, TeachError> {
         let text = std::fs::read_to_string(path).map_err(|e| TeachError::Parse {
             origin: path.display().to_string(),
             message: e.to_string(),
         })?;
-        Self::from_toml_str(&text, &path.display().to_string())
+        Self::from_toml_str_on(&text, &path.display().to_string(), robot)
     }
 
     /// One-line summary for the manifest.

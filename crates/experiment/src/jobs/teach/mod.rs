@@ -20,4 +20,6 @@ pub use config::{
     demonstrator_default, TeachConfig, TeachError, DEFAULT_SEED, GENERATOR, REPORT_FILE,
 };
 pub use report::{PrimitiveReport, TeachReport};
-pub use run::{run_teach, run_teach_recorded, teach_primitives, teach_primitives_recorded};
+pub use run::{
+    run_teach, run_teach_designed, run_teach_recorded, teach_primitives, teach_primitives_recorded,
+};

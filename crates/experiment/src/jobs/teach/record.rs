@@ -1,7 +1,6 @@
 //! Recording one primitive in closed loop and measuring it against the reference.
 
 use hybrid_ctrl::{JointMode, RobotMode};
-use torobo_model::joints::N_LEARNED;
 use torobo_model::{PlantConfig, RobotDescription};
 
 use super::config::{TeachConfig, TeachError, MAX_SHIFT, PER_RAD};
@@ -19,8 +18,11 @@ pub(super) struct LoopStats {
     periods: usize,
 }
 
-/// Guides the robot along one designed primitive and records `steps` rows of sensed arm angles.
+/// Guides `robot` along one designed primitive and records `steps` rows of the sensed angles of
+/// its learned joints.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn record_one(
+    robot: &RobotDescription,
     label: &str,
     designed: &[f64],
     index: usize,
@@ -29,15 +31,15 @@ pub(super) fn record_one(
     cfg: &TeachConfig,
     mut rec: Option<&mut Probe>,
 ) -> Result<(Vec<f64>, LoopStats), TeachError> {
-    let t_len = designed.len() / N_LEARNED;
+    let n = robot.n_learned();
+    let t_len = designed.len() / n;
     // The demonstrator's step 0 is the designed step `-lead_steps`, so that recorded step k is
     // designed step k.
     let start = (t_len - lead_steps % t_len) % t_len;
     let mut target = Vec::with_capacity(designed.len());
     for i in 0..t_len {
-        target.extend_from_slice(row(designed, (start + i) as i64));
+        target.extend_from_slice(row(designed, n, (start + i) as i64));
     }
-    let robot = RobotDescription::torobo();
     let lp_err = |source| TeachError::Loop {
         label: label.to_owned(),
         source: Box::new(source),
@@ -51,11 +53,10 @@ pub(super) fn record_one(
         .resolved(robot.n_learned(), robot.held().len())
         .map_err(|e| lp_err(e.into()))?
         .held_reference;
-    let q0 = crate::sim::control_loop::start_posture(&robot, &target[..N_LEARNED], &held);
-    let mut lp =
-        ControlLoop::new(&robot, plant_cfg, cfg.controller.clone(), &q0).map_err(lp_err)?;
+    let q0 = crate::sim::control_loop::start_posture(robot, &target[..n], &held);
+    let mut lp = ControlLoop::new(robot, plant_cfg, cfg.controller.clone(), &q0).map_err(lp_err)?;
     lp.ctrl.set_robot_mode(RobotMode::Teach);
-    let net = target[..N_LEARNED].to_vec();
+    let net = target[..n].to_vec();
     for _ in 0..cfg.controller.calibration_ticks {
         lp.period(&net, |_, _| {}).map_err(lp_err)?;
     }
@@ -64,7 +65,7 @@ pub(super) fn record_one(
     }
     let mut human = Human::new(
         &cfg.demonstrator,
-        &robot,
+        robot,
         &target,
         1,
         derived_seed(cfg.seed, 2 * index as u64 + 1),
@@ -73,7 +74,7 @@ pub(super) fn record_one(
         label: label.to_owned(),
         source,
     })?;
-    let mut out = Vec::with_capacity(cfg.steps * N_LEARNED);
+    let mut out = Vec::with_capacity(cfg.steps * n);
     let mut stats = LoopStats {
         force_sum: 0.0,
         force_max: 0.0,
@@ -82,14 +83,14 @@ pub(super) fn record_one(
         periods: 0,
     };
     let total = lead_steps + cfg.steps;
-    for n in 0..total {
-        let theta_hat = &lp.input().theta_hat[..N_LEARNED];
-        let recording = n >= lead_steps;
+    for step in 0..total {
+        let theta_hat = &lp.input().theta_hat[..n];
+        let recording = step >= lead_steps;
         if recording {
             out.extend(theta_hat.iter().map(|x| (x * PER_RAD).round() / PER_RAD));
         }
         human.observe(theta_hat);
-        if n + 1 == total {
+        if step + 1 == total {
             break;
         }
         for _ in 0..periods_per_step {
@@ -102,11 +103,8 @@ pub(super) fn record_one(
                 })
                 .map_err(lp_err)?;
             if recording {
-                stats.effort_sum += o.tau_ext_hat[..N_LEARNED]
-                    .iter()
-                    .map(|v| v.abs())
-                    .sum::<f64>();
-                stats.compliant += o.mode[..N_LEARNED]
+                stats.effort_sum += o.tau_ext_hat[..n].iter().map(|v| v.abs()).sum::<f64>();
+                stats.compliant += o.mode[..n]
                     .iter()
                     .filter(|&&m| m == JointMode::Compliant)
                     .count();
@@ -123,19 +121,21 @@ pub(super) fn record_one(
     Ok((out, stats))
 }
 
+/// Measures the recording of `n` learned joints against the designed primitive.
 pub(super) fn report_one(
+    n: usize,
     label: &str,
     recorded: &[f64],
     designed: &[f64],
     limits: &[(f64, f64)],
     stats: &LoopStats,
 ) -> PrimitiveReport {
-    let steps = recorded.len() / N_LEARNED;
+    let steps = recorded.len() / n;
     let dev_at = |s: i64| {
         let sum: f64 = (0..steps)
             .map(|k| {
-                let d = row(designed, k as i64 + s);
-                recorded[k * N_LEARNED..(k + 1) * N_LEARNED]
+                let d = row(designed, n, k as i64 + s);
+                recorded[k * n..(k + 1) * n]
                     .iter()
                     .zip(d)
                     .map(|(x, y)| (x - y).powi(2))
@@ -152,20 +152,20 @@ pub(super) fn report_one(
         }
     }
     let max_dev = (0..recorded.len())
-        .map(|i| (recorded[i] - row(designed, (i / N_LEARNED) as i64)[i % N_LEARNED]).abs())
+        .map(|i| (recorded[i] - row(designed, n, (i / n) as i64)[i % n]).abs())
         .fold(0.0, f64::max);
     let margin = (0..recorded.len())
         .map(|i| {
-            let (lo, hi) = limits[i % N_LEARNED];
+            let (lo, hi) = limits[i % n];
             (recorded[i] - lo).min(hi - recorded[i])
         })
         .fold(f64::INFINITY, f64::min);
-    let rec_row = |k: usize| &recorded[k * N_LEARNED..(k + 1) * N_LEARNED];
+    let rec_row = |k: usize| &recorded[k * n..(k + 1) * n];
     let mut step_sizes: Vec<f64> = (0..steps - 1)
         .map(|k| rms_diff(rec_row(k), rec_row(k + 1)))
         .collect();
     step_sizes.sort_by(f64::total_cmp);
-    let t_des = designed.len() / N_LEARNED;
+    let t_des = designed.len() / n;
     let periods = stats.periods.max(1) as f64;
     PrimitiveReport {
         label: label.to_owned(),
@@ -176,10 +176,10 @@ pub(super) fn report_one(
         min_limit_margin_rad: margin,
         loop_jump_rad: rms_diff(rec_row(steps - 1), rec_row(0)),
         median_step_rad: step_sizes[step_sizes.len() / 2],
-        designed_loop_jump_rad: rms_diff(row(designed, t_des as i64 - 1), row(designed, 0)),
+        designed_loop_jump_rad: rms_diff(row(designed, n, t_des as i64 - 1), row(designed, n, 0)),
         mean_force_n: stats.force_sum / periods,
         max_force_n: stats.force_max,
         mean_effort_nm: stats.effort_sum / periods,
-        compliant_share: stats.compliant as f64 / (periods * N_LEARNED as f64),
+        compliant_share: stats.compliant as f64 / (periods * n as f64),
     }
 }

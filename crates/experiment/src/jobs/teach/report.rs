@@ -1,7 +1,6 @@
 //! The teaching report: per primitive and over the data set, and its helpers.
 
 use serde::Serialize;
-use torobo_model::joints::N_LEARNED;
 
 /// Numbers of one recorded primitive.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -92,9 +91,9 @@ pub(super) fn rms_diff(a: &[f64], b: &[f64]) -> f64 {
     (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / n).sqrt()
 }
 
-/// Row `k mod T` of a `T x 12` primitive.
-pub(super) fn row(values: &[f64], k: i64) -> &[f64] {
-    let t = (values.len() / N_LEARNED) as i64;
+/// Row `k mod T` of a `T x n` primitive.
+pub(super) fn row(values: &[f64], n: usize, k: i64) -> &[f64] {
+    let t = (values.len() / n) as i64;
     let i = k.rem_euclid(t) as usize;
-    &values[i * N_LEARNED..(i + 1) * N_LEARNED]
+    &values[i * n..(i + 1) * n]
 }

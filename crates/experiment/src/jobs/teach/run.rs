@@ -2,8 +2,6 @@
 
 use std::path::Path;
 
-use torobo_model::joints::N_LEARNED;
-
 use super::config::{TeachConfig, TeachError, GENERATOR, REPORT_FILE};
 use super::record::{record_one, report_one};
 use super::report::TeachReport;
@@ -13,10 +11,11 @@ use crate::data::primitives;
 use crate::io::atomic::write_atomic;
 use crate::sim::record::{RecordPlan, TrialSelection};
 
-/// Records the three primitives by kinesthetic teaching: for each designed primitive of
-/// `designed` (the output of [`primitives::generate_primitives`]), a demonstrator guides the robot
-/// in `M_teach` along it; the sensed arm angles at the data set's rate (4 Hz), `cfg.steps` steps,
-/// are the recorded sequence. Deterministic from `cfg.seed`.
+/// Records the primitives by kinesthetic teaching: for each designed primitive of `designed`
+/// (for the Torobo the output of [`primitives::generate_primitives`]), a demonstrator guides the
+/// robot of `cfg.robot` in `M_teach` along it; the sensed angles of its learned joints at the
+/// data set's rate (4 Hz), `cfg.steps` steps, are the recorded sequence. Deterministic from
+/// `cfg.seed`.
 pub fn teach_primitives(
     designed: &Dataset,
     cfg: &TeachConfig,
@@ -41,10 +40,27 @@ pub fn teach_primitives_recorded(
         name: name.clone(),
         reason,
     };
-    if designed.n_joints() != N_LEARNED {
+    let robot = cfg.robot()?;
+    let n = robot.n_learned();
+    if designed.n_joints() != n {
         return Err(bad_designed(format!(
-            "{} joints, expected the {N_LEARNED} arm joints",
-            designed.n_joints()
+            "{} joints, expected the {n} learned joints of {}",
+            designed.n_joints(),
+            robot.name()
+        )));
+    }
+    let want = robot.learned_joints();
+    if let Some((i, (got, want))) = designed
+        .manifest
+        .joints
+        .iter()
+        .zip(&want)
+        .enumerate()
+        .find(|(_, (got, want))| got.name != want.name)
+    {
+        return Err(bad_designed(format!(
+            "joint {i} is `{}`, the robot's learned joint {i} is `{}`",
+            got.name, want.name
         )));
     }
     if designed.sequences.is_empty() || designed.steps() < 2 {
@@ -69,11 +85,12 @@ pub fn teach_primitives_recorded(
                     "manifest".to_string(),
                     serde_json::to_string(cfg).expect("a config serialises"),
                 );
-                Some(p.start(&format!("teach_{}", seq.label), N_LEARNED, meta)?)
+                Some(p.start(&format!("teach_{}", seq.label), n, meta)?)
             }
             None => None,
         };
         let (values, stats) = record_one(
+            &robot,
             &seq.label,
             seq.values(),
             i,
@@ -86,13 +103,14 @@ pub fn teach_primitives_recorded(
             p.finish()?;
         }
         reports.push(report_one(
+            n,
             &seq.label,
             &values,
             seq.values(),
             &limits,
             &stats,
         ));
-        sequences.push(Sequence::new(&seq.label, &seq.file, N_LEARNED, values)?);
+        sequences.push(Sequence::new(&seq.label, &seq.file, n, values)?);
         entries.push(SequenceEntry {
             file: seq.file.clone(),
             label: seq.label.clone(),
@@ -133,8 +151,23 @@ pub fn run_teach_recorded(
     cfg: &TeachConfig,
     record: Option<&Path>,
 ) -> Result<TeachReport, TeachError> {
-    let designed = primitives::generate_primitives(cfg.designed_seed);
-    let (ds, report) = teach_primitives_recorded(&designed, cfg, record)?;
+    run_teach_designed(
+        out,
+        cfg,
+        &primitives::generate_primitives(cfg.designed_seed),
+        record,
+    )
+}
+
+/// [`run_teach_recorded`] on the designed primitives `designed` (`cargo xtask teach --designed
+/// DIR`; another robot than the Torobo brings its own, e.g. `datasets/panda-primitives`).
+pub fn run_teach_designed(
+    out: &Path,
+    cfg: &TeachConfig,
+    designed: &Dataset,
+    record: Option<&Path>,
+) -> Result<TeachReport, TeachError> {
+    let (ds, report) = teach_primitives_recorded(designed, cfg, record)?;
     write_dataset(out, &ds)?;
     let path = out.join(REPORT_FILE);
     let json = serde_json::to_string_pretty(&report).expect("the report serialises");
