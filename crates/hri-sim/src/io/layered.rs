@@ -1,6 +1,9 @@
 //! A TOML file over a base configuration, table by table: keys the file omits keep the base's
 //! values at every depth (a partial `plant` table keeps the robot's per-joint values).
 
+use std::path::{Path, PathBuf};
+
+use hri_common::ConfigError;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
@@ -11,6 +14,25 @@ pub fn toml_over<T: Serialize + DeserializeOwned>(base: &T, text: &str) -> Resul
     let mut table = toml::Table::try_from(base).map_err(|e| e.to_string())?;
     merge(&mut table, over);
     table.try_into().map_err(|e: toml::de::Error| e.to_string())
+}
+
+/// The robot a config file is on: the command line's `given` description file, else the
+/// table's own `robot` key, else none (the bundled Torobo). A `robot` key naming another file
+/// than `given` is an error (key `robot`).
+pub fn robot_of(table: &toml::Value, given: Option<&Path>) -> Result<Option<PathBuf>, ConfigError> {
+    let own = table
+        .get("robot")
+        .and_then(|r| r.as_str())
+        .map(PathBuf::from);
+    match (given, own) {
+        (Some(g), Some(o)) if g != o => Err(ConfigError::new(
+            "robot",
+            format!("{} (the command line's: {})", o.display(), g.display()),
+            "must name the command line's robot description, or be left out",
+        )),
+        (Some(g), _) => Ok(Some(g.to_path_buf())),
+        (None, own) => Ok(own),
+    }
 }
 
 /// `over`'s keys into `base`, recursively into the tables both have.
@@ -28,6 +50,19 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_robot_is_the_command_lines_else_the_files() {
+        let t: toml::Value = toml::from_str("robot = \"a.toml\"").unwrap();
+        let none: toml::Value = toml::from_str("steps = 3").unwrap();
+        let a = Path::new("a.toml");
+        assert_eq!(robot_of(&t, None).unwrap(), Some(a.to_path_buf()));
+        assert_eq!(robot_of(&t, Some(a)).unwrap(), Some(a.to_path_buf()));
+        assert_eq!(robot_of(&none, Some(a)).unwrap(), Some(a.to_path_buf()));
+        assert_eq!(robot_of(&none, None).unwrap(), None);
+        let e = robot_of(&t, Some(Path::new("b.toml"))).unwrap_err();
+        assert_eq!(e.key, "robot");
+    }
 
     #[derive(Debug, PartialEq, Serialize, serde::Deserialize)]
     #[serde(deny_unknown_fields)]

@@ -3,7 +3,9 @@
 //! Used by the control demo (Fig. 7), kinesthetic teaching and the protocol.
 
 use hybrid_ctrl::{Controller, ControllerConfig, CtrlError, TickInput, TickOutput, TorqueAverager};
-use torobo_model::{ExtForce, ModelError, Plant, PlantConfig, PlantError, RobotDescription};
+use torobo_model::{
+    DescriptionError, ExtForce, ModelError, Plant, PlantConfig, PlantError, RobotDescription,
+};
 
 /// Errors of the control loop.
 #[derive(Debug, thiserror::Error)]
@@ -38,6 +40,24 @@ pub struct ControlLoop {
     v_prev: Vec<f64>,
     acc: Vec<f64>,
     tau: Vec<f64>,
+}
+
+/// A robot's plant and controller (the values of its description file), the defaults of a
+/// config on that robot.
+pub fn robot_defaults(
+    robot: &RobotDescription,
+) -> Result<(PlantConfig, ControllerConfig), CtrlError> {
+    Ok((robot.plant().clone(), controller_config(robot)?))
+}
+
+/// The robot of a config's `robot` key: the description file `path`, or the bundled Torobo.
+pub fn robot_or_torobo(
+    path: Option<&std::path::Path>,
+) -> Result<RobotDescription, DescriptionError> {
+    path.map_or_else(
+        || Ok(RobotDescription::torobo()),
+        RobotDescription::from_file,
+    )
 }
 
 /// The controller's configuration of `robot`: hybrid-ctrl's defaults under the description's

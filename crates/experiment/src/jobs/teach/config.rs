@@ -93,20 +93,21 @@ impl TeachConfig {
     /// The defaults on the robot of the description file `path`: its plant and controller.
     pub fn for_robot(path: &Path) -> Result<Self, TeachError> {
         let robot = RobotDescription::from_file(path)?;
+        let (plant, controller) = crate::sim::control_loop::robot_defaults(&robot)?;
+        let robot = Some(path.to_path_buf());
         Ok(Self {
-            robot: Some(path.to_path_buf()),
-            controller: crate::sim::control_loop::controller_config(&robot)?,
-            plant: robot.plant().clone(),
+            robot,
+            plant,
+            controller,
             ..Self::default()
         })
     }
 
     /// The robot's description: `robot`'s file, or the bundled Torobo.
     pub fn robot(&self) -> Result<RobotDescription, TeachError> {
-        match &self.robot {
-            Some(p) => Ok(RobotDescription::from_file(p)?),
-            None => Ok(RobotDescription::torobo()),
-        }
+        Ok(crate::sim::control_loop::robot_or_torobo(
+            self.robot.as_deref(),
+        )?)
     }
 
     /// Check every value; the error names the key (`demonstrator.*` for the demonstrator).
@@ -194,23 +195,10 @@ impl TeachConfig {
             message,
         };
         let raw: toml::Value = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
-        let own = raw.get("robot").and_then(|r| r.as_str()).map(PathBuf::from);
-        if let (Some(given), Some(own)) = (robot, &own) {
-            if given != own {
-                let e = ConfigError::new(
-                    "robot",
-                    format!(
-                        "{} (the command line's: {})",
-                        own.display(),
-                        given.display()
-                    ),
-                    "must name the command line's robot description, or be left out",
-                );
-                return Err(TeachError::from(e).in_file(origin));
-            }
-        }
-        let base = match robot.or(own.as_deref()) {
-            Some(r) => Self::for_robot(r)?,
+        let robot = crate::io::layered::robot_of(&raw, robot)
+            .map_err(|e| TeachError::from(e).in_file(origin))?;
+        let base = match robot {
+            Some(r) => Self::for_robot(&r)?,
             None => Self::default(),
         };
         let cfg = crate::io::layered::toml_over(&base, text).map_err(parse)?;
