@@ -1,14 +1,11 @@
-//! The crate's one error type: the simulated world's ([`hri_sim::Error`]) wrapped, a variant
-//! per room error of the study, and the study's own failures, each naming the file, key or
-//! trial it concerns.
+//! The crate's one error type: the simulated world's ([`hri_sim::Error`], which also holds the
+//! generic failures: a file, a value, a missing item, an argument) wrapped, and a variant per
+//! room error of the study, each naming the file, key or trial it concerns.
 //!
 //! The room sits below the rooms that return it (`jobs`, `studies`, `sweep`): the errors of
 //! teaching, of the control demo and of an import live here ([`TeachError`],
 //! [`ControlDemoError`], [`ImportError`]) and
 //! their rooms re-export them, so no folder imports `error` back (`tests/layering.rs`).
-
-use std::path::PathBuf;
-
 mod control_demo;
 mod import;
 mod teach;
@@ -31,14 +28,6 @@ pub enum Error {
     /// training job, a trial or a lower crate ([`hri_sim::Error`], its message unchanged).
     #[error(transparent)]
     Sim(Box<hri_sim::Error>),
-    /// A config file is malformed or a value out of range.
-    #[error("{path}: {message}")]
-    Config {
-        /// The config file.
-        path: PathBuf,
-        /// What went wrong: the read or parse error, or the value out of range.
-        message: String,
-    },
     /// The control demo failed.
     #[error(transparent)]
     ControlDemo(Box<ControlDemoError>),
@@ -54,87 +43,28 @@ pub enum Error {
     /// A PCA failed.
     #[error(transparent)]
     Pca(Box<PcaError>),
-    /// A configuration value is out of range, in the config `origin` names: its file, or the
-    /// options it belongs to (e.g. `simulation`).
-    #[error("{origin}: {source}")]
-    ConfigValueIn {
-        /// The config file, or the options.
-        origin: String,
-        /// The key, its value and the rule it breaks.
-        source: Box<hri_common::ConfigError>,
-    },
-    /// A file could not be read or written.
-    #[error("{}: {source}", .path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// A file's content is malformed (a log, a summary).
-    #[error("{}: {why}", .path.display())]
-    Parse {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong, with the line where known.
-        why: String,
-    },
-    /// A value of a configuration or an input is out of range or inconsistent.
-    #[error("{what}: {why}")]
-    Value {
-        /// The configuration or input, e.g. `simulation` or a file path, and the key.
-        what: String,
-        /// What is wrong and what is required.
-        why: String,
-    },
-    /// A command-line argument is out of range (e.g. zero seeds).
-    #[error("{0}")]
-    Argument(String),
-    /// Something a job needs is missing from its inputs (a primitive, a sequence, a trial).
-    #[error("{what}: no {item}")]
-    Missing {
-        /// Where it was looked for (a file, the model, the observer).
-        what: String,
-        /// What is missing.
-        item: String,
-    },
-    /// A worker thread panicked (a bug): the only error without a typed cause.
-    #[error("{0}")]
-    Panicked(String),
 }
 
 impl Error {
-    /// [`Error::Value`]: `what` (the input and key) is wrong, `why`.
+    /// [`hri_sim::Error::Value`]: `what` (the input and key) is wrong, `why`.
     pub fn value(what: &str, why: String) -> Self {
-        Error::Value {
-            what: what.into(),
-            why,
-        }
+        hri_sim::Error::value(what, why).into()
     }
 
-    /// [`Error::ConfigValueIn`]: the value of `source` in `origin` (a file or the options) is
-    /// out of range.
+    /// [`hri_sim::Error::ConfigValueIn`]: the value of `source` in `origin` (a file or the
+    /// options) is out of range.
     pub fn config_in(origin: impl std::fmt::Display, source: hri_common::ConfigError) -> Self {
-        Error::ConfigValueIn {
-            origin: origin.to_string(),
-            source: Box::new(source),
-        }
+        hri_sim::Error::config_in(origin, source).into()
     }
 
-    /// [`Error::Missing`]: `what` has no `item`.
+    /// [`hri_sim::Error::Missing`]: `what` has no `item`.
     pub fn missing(what: &str, item: String) -> Self {
-        Error::Missing {
-            what: what.into(),
-            item,
-        }
+        hri_sim::Error::missing(what, item).into()
     }
 
-    /// A `map_err` adapter giving [`Error::Io`] for `path`.
+    /// A `map_err` adapter giving [`hri_sim::Error::Io`] for `path`.
     pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
-        move |source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+        move |source| hri_sim::Error::io(path)(source).into()
     }
 
     /// The simulated world's error, if this is one ([`Error::Sim`]).

@@ -28,13 +28,13 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
     let (net, a) = (&m.net, &m.a);
     let (seqs, steps) = (a.layout.seqs, a.layout.steps);
     if ds.steps() != steps {
-        return Err(Error::Value {
+        return Err(Error::from(hri_sim::Error::Value {
             what: dataset.display().to_string(),
             why: format!(
                 "{} steps per sequence, the model was trained on {steps}",
                 ds.steps()
             ),
-        });
+        }));
     }
     crate::io::memory::check(
         || {
@@ -57,16 +57,20 @@ pub fn eval_dump(model: &Path, dataset: &Path, seed: u64, out: &Path) -> Result<
     let mut y = vec![0.0f32; net.code().n_units()];
     let mut stats = EncodeStats::default();
     for (b, label) in m.labels.iter().enumerate() {
-        let s = ds.sequence(label).ok_or_else(|| Error::Missing {
-            what: dataset.display().to_string(),
-            item: format!("sequence '{label}' the model was trained on"),
+        let s = ds.sequence(label).ok_or_else(|| {
+            Error::from(hri_sim::Error::Missing {
+                what: dataset.display().to_string(),
+                item: format!("sequence '{label}' the model was trained on"),
+            })
         })?;
         for t in 0..steps {
             net.code()
                 .encode(&s.values()[t * j..(t + 1) * j], &mut y, &mut stats)
-                .map_err(|e| Error::Value {
-                    what: format!("{}: {label}, step {t}", dataset.display()),
-                    why: e.to_string(),
+                .map_err(|e| {
+                    Error::from(hri_sim::Error::Value {
+                        what: format!("{}: {label}, step {t}", dataset.display()),
+                        why: e.to_string(),
+                    })
                 })?;
             ws.set_target(t, b, &y);
         }

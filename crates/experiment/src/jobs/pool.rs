@@ -39,7 +39,12 @@ where
             .enumerate()
             .map(|(w, h)| {
                 h.join().unwrap_or_else(|_| {
-                    vec![(w, Err(Error::Panicked(format!("worker {w} panicked"))))]
+                    vec![(
+                        w,
+                        Err(Error::from(hri_sim::Error::Panicked(format!(
+                            "worker {w} panicked"
+                        )))),
+                    )]
                 })
             })
             .collect()
@@ -76,7 +81,9 @@ mod tests {
             3,
             |&j| {
                 if j % 7 == 5 {
-                    Err(Error::Argument(format!("job {j} failed")))
+                    Err(Error::from(hri_sim::Error::Argument(format!(
+                        "job {j} failed"
+                    ))))
                 } else {
                     Ok(j)
                 }

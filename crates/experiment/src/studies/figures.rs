@@ -81,9 +81,9 @@ fn curve(log: &[LogRow], f: impl Fn(&LogRow) -> f64) -> (Vec<f64>, Vec<f64>) {
 /// returns a plain-text report of the numbers behind them.
 pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, Error> {
     if seeds == 0 {
-        return Err(Error::Argument(
+        return Err(Error::from(hri_sim::Error::Argument(
             "figures: --seeds 0: Fig. 5 needs at least one noise seed (the paper: 10)".into(),
-        ));
+        )));
     }
     let mut report = String::new();
     let mut panels: Vec<Vec<Series>> = vec![Vec::new(), Vec::new(), Vec::new()];
@@ -113,34 +113,37 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
         }
         let model = load_run_model(&dir)?;
         let mpath = dir.join(crate::io::run::MANIFEST_FILE);
-        let manifest: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(&mpath).map_err(|source| Error::Io {
-                path: mpath.clone(),
-                source,
-            })?,
-        )
-        .map_err(|e| Error::Parse {
-            path: mpath.clone(),
-            why: format!("malformed run manifest: {e}"),
-        })?;
-        let ds_dir = manifest["config"]["dataset"]
-            .as_str()
-            .ok_or_else(|| Error::Parse {
+        let manifest: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&mpath).map_err(|source| {
+                Error::from(hri_sim::Error::Io {
+                    path: mpath.clone(),
+                    source,
+                })
+            })?)
+            .map_err(|e| {
+                Error::from(hri_sim::Error::Parse {
+                    path: mpath.clone(),
+                    why: format!("malformed run manifest: {e}"),
+                })
+            })?;
+        let ds_dir = manifest["config"]["dataset"].as_str().ok_or_else(|| {
+            Error::from(hri_sim::Error::Parse {
                 path: mpath.clone(),
                 why: "no `config.dataset` (the data set the model was trained on)".into(),
-            })?;
+            })
+        })?;
         let ds = Dataset::load(ds_dir)?;
         check_model_fits(&model, &dir.join("model.bin"), &ds, Path::new(ds_dir))?;
         let recorded: Vec<Vec<f64>> = model
             .labels
             .iter()
             .map(|l| {
-                ds.sequence(l)
-                    .map(|s| s.values().to_vec())
-                    .ok_or_else(|| Error::Missing {
+                ds.sequence(l).map(|s| s.values().to_vec()).ok_or_else(|| {
+                    Error::from(hri_sim::Error::Missing {
                         what: ds_dir.into(),
                         item: format!("sequence '{l}' the model was trained on"),
                     })
+                })
             })
             .collect::<Result<_, _>>()?;
         crate::io::memory::check(
@@ -238,20 +241,18 @@ pub fn generate_csv(
     out: &Path,
 ) -> Result<(), Error> {
     if steps == 0 {
-        return Err(Error::Argument(format!(
+        return Err(Error::from(hri_sim::Error::Argument(format!(
             "generate: --steps 0: nothing to generate (give at least 1 step; {} is not written)",
             out.display()
-        )));
+        ))));
     }
     let m = load_model(model)?;
-    let b = m
-        .labels
-        .iter()
-        .position(|l| l == label)
-        .ok_or_else(|| Error::Missing {
+    let b = m.labels.iter().position(|l| l == label).ok_or_else(|| {
+        Error::from(hri_sim::Error::Missing {
             what: model.display().to_string(),
             item: format!("intention '{label}' (trained: {:?})", m.labels),
-        })?;
+        })
+    })?;
     crate::io::memory::check(
         || format!("generate {}: {steps} steps", out.display()),
         crate::io::memory::generation_bytes(m.net.config(), m.net.code().n_joints(), steps),

@@ -67,13 +67,13 @@ fn circ_delta(a: f64, b: f64, t: f64) -> f64 {
 pub fn probe(cfg: &HumanConfig, target: &[f64], spec: &ProbeSpec) -> Result<ProbeResult, Error> {
     let t_len = target.len() / N_ARM;
     if t_len == 0 || target.len() != t_len * N_ARM {
-        return Err(Error::Value {
+        return Err(Error::from(hri_sim::Error::Value {
             what: "human probe: target".into(),
             why: format!(
                 "{} values is not a whole number of {N_ARM}-joint postures",
                 target.len()
             ),
-        });
+        }));
     }
     let row = |k: usize| &target[k * N_ARM..(k + 1) * N_ARM];
     let robot = torobo_model::RobotDescription::torobo();

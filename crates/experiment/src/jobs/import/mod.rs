@@ -623,9 +623,11 @@ pub fn import(cfg: &ImportConfig) -> Result<ImportReport, Error> {
     }
     let imported = build(cfg)?;
     std::fs::create_dir_all(&cfg.out).map_err(Error::io(&cfg.out))?;
-    let json = serde_json::to_string_pretty(&imported.manifest).map_err(|e| Error::Config {
-        path: cfg.out.join(MANIFEST_JSON),
-        message: e.to_string(),
+    let json = serde_json::to_string_pretty(&imported.manifest).map_err(|e| {
+        Error::from(hri_sim::Error::Config {
+            path: cfg.out.join(MANIFEST_JSON),
+            message: e.to_string(),
+        })
     })?;
     let jpath = cfg.out.join(MANIFEST_JSON);
     crate::io::atomic::write_atomic(&jpath, format!("{json}\n").as_bytes())

@@ -81,13 +81,13 @@ pub fn run_protocol_recorded(
     let n_learned = robot.n_learned();
     if let Some(p) = plan {
         if p.robot.is_some() && p.robot != cfg.robot {
-            return Err(Error::Value {
+            return Err(Error::from(hri_sim::Error::Value {
                 what: "the recording plan's robot".into(),
                 why: format!(
                     "{:?} is not the protocol's {:?} (config key `robot`)",
                     p.robot, cfg.robot
                 ),
-            });
+            }));
         }
         let trials: Vec<(&str, &str, &str, usize)> = PROFILES
             .iter()

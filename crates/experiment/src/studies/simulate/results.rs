@@ -118,16 +118,18 @@ pub(super) fn recorded(
     label: &str,
 ) -> Result<Vec<f64>, Error> {
     if !model.labels.iter().any(|l| l == label) {
-        return Err(Error::Missing {
+        return Err(Error::from(hri_sim::Error::Missing {
             what: "the model".into(),
             item: format!("primitive '{label}' (trained: {:?})", model.labels),
-        });
+        }));
     }
     ds.sequence(label)
         .map(|s| s.values().to_vec())
-        .ok_or_else(|| Error::Missing {
-            what: dir.display().to_string(),
-            item: format!("sequence '{label}'"),
+        .ok_or_else(|| {
+            Error::from(hri_sim::Error::Missing {
+                what: dir.display().to_string(),
+                item: format!("sequence '{label}'"),
+            })
         })
 }
 

@@ -196,19 +196,21 @@ pub fn run_specs_recorded(
         specs,
         threads,
         |s| {
-            let model = models.get(s.profile).ok_or_else(|| Error::Missing {
-                what: "the simulation".into(),
-                item: format!("model #{}", s.profile),
+            let model = models.get(s.profile).ok_or_else(|| {
+                Error::from(hri_sim::Error::Missing {
+                    what: "the simulation".into(),
+                    item: format!("model #{}", s.profile),
+                })
             })?;
             let intention = intentions[s.profile][s.intention];
             if intention == usize::MAX {
-                return Err(Error::Missing {
+                return Err(Error::from(hri_sim::Error::Missing {
                     what: "the model".into(),
                     item: format!(
                         "intention '{}' (trained: {:?})",
                         EVIDENCE[s.intention], model.labels
                     ),
-                });
+                }));
             }
             let cfg = RegressorConfig {
                 intention,

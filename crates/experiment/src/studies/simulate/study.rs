@@ -172,9 +172,11 @@ pub fn run_simulation_recorded(
         plan,
     )?;
 
-    std::fs::create_dir_all(out).map_err(|source| Error::Io {
-        path: out.to_path_buf(),
-        source,
+    std::fs::create_dir_all(out).map_err(|source| {
+        Error::from(hri_sim::Error::Io {
+            path: out.to_path_buf(),
+            source,
+        })
     })?;
     let mut headers: Vec<String> = ["profile", "evidence", "seed", "step", "loss"]
         .iter()
@@ -331,14 +333,12 @@ pub fn run_simulation_recorded(
         let mut data = Vec::new();
         let mut gen_rows = Vec::new();
         for ev in EVIDENCE {
-            let b = model
-                .labels
-                .iter()
-                .position(|l| l == ev)
-                .ok_or_else(|| Error::Missing {
+            let b = model.labels.iter().position(|l| l == ev).ok_or_else(|| {
+                Error::from(hri_sim::Error::Missing {
                     what: "the model".into(),
                     item: format!("intention '{ev}'"),
-                })?;
+                })
+            })?;
             let mut rng = substream(0, b as u64);
             let g = generate_with_intention(&model.net, &model.a, b, GENERATION_STEPS, 3, &mut rng);
             let high = g.d.last().map_or(&[][..], |v| v.as_slice());

@@ -65,16 +65,18 @@ pub(super) fn protocol_stage(
         threads.max(1),
         |&(k, trial, seed)| {
             let (il, hl) = PAIRINGS[k];
-            let intention =
-                pos(&model.labels, il, "model").map_err(|why| crate::error::Error::Value {
+            let intention = pos(&model.labels, il, "model").map_err(|why| {
+                crate::error::Error::from(hri_sim::Error::Value {
                     what: "sweep protocol".into(),
                     why,
-                })?;
-            let target =
-                pos(&labels, hl, "observer").map_err(|why| crate::error::Error::Value {
+                })
+            })?;
+            let target = pos(&labels, hl, "observer").map_err(|why| {
+                crate::error::Error::from(hri_sim::Error::Value {
                     what: "sweep protocol".into(),
                     why,
-                })?;
+                })
+            })?;
             let spec = TrialSpec {
                 intention,
                 target,
