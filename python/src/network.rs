@@ -7,6 +7,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use hri_sim::data::dataset::Dataset;
+use hri_sim::paper::profile_w;
 use hri_sim::train::{run_training, TrainFile, TrainJob, CONFIGURED_W};
 use indicatif::ProgressBar;
 use mtrnn_cells::export::{avar_tensors, export_safetensors, param_tensors};
@@ -15,33 +16,48 @@ use mtrnn_cells::{ErPass, GenState, Generator, Regressor, RegressorConfig, Sourc
 use numpy::ndarray::ArrayD;
 use numpy::{IntoPyArray, PyArray1};
 use pvrnn_core::rng::substream;
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::convert::{
-    arr1, arr2, check_readable, from_py, is_path, rust_err, to_py, value_err, vec_f64,
+    arg, arr1, arr2, check_readable, describe, from_py, is_path, rust_err, to_py, uint, value_err,
+    vec_f64, with_suffix,
 };
 
-/// Index of a sequence given by label (`str`) or index (`int`).
+/// Index of a sequence given by label (`str`) or index (`int`); `what` names the argument in
+/// the error (an unknown label or an index out of range: `ValueError`; another type:
+/// `TypeError`).
 pub fn sequence_index(labels: &[String], which: &Bound<'_, PyAny>, what: &str) -> PyResult<usize> {
-    if let Ok(i) = which.extract::<usize>() {
-        if i < labels.len() {
-            return Ok(i);
+    if let Ok(label) = which.extract::<String>() {
+        return labels.iter().position(|l| *l == label).ok_or_else(|| {
+            value_err(format!(
+                "{what}: no sequence '{label}' (trained: {labels:?})"
+            ))
+        });
+    }
+    let i: u64 = uint(which, what).map_err(|e| {
+        if e.is_instance_of::<pyo3::exceptions::PyTypeError>(which.py()) {
+            PyTypeError::new_err(format!(
+                "{what}: expected a label (str) or an index (int), got {}",
+                describe(which)
+            ))
+        } else {
+            with_suffix(
+                which.py(),
+                e,
+                &format!(" (an index of the {} sequences {labels:?})", labels.len()),
+            )
         }
-        return Err(value_err(format!(
+    })?;
+    match usize::try_from(i) {
+        Ok(i) if i < labels.len() => Ok(i),
+        _ => Err(value_err(format!(
             "{what}: index {i} out of range: the model has {} sequences {:?}",
             labels.len(),
             labels
-        )));
+        ))),
     }
-    let label: String = which
-        .extract()
-        .map_err(|_| value_err(format!("{what}: expected a label (str) or an index (int)")))?;
-    labels.iter().position(|l| *l == label).ok_or_else(|| {
-        value_err(format!(
-            "{what}: no sequence '{label}' (trained: {labels:?})"
-        ))
-    })
 }
 
 /// A trained PV-RNN: network, adaptive variables and sequence labels (an
@@ -57,13 +73,17 @@ impl PyModel {
     /// Loads a model file (`model.bin` of a training run); every inconsistency raises with the
     /// file named.
     #[staticmethod]
-    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+    fn load(py: Python<'_>, #[pyo3(from_py_with = arg::path)] path: PathBuf) -> PyResult<Self> {
         let m = py.detach(|| load_model(&path)).map_err(rust_err)?;
         Ok(Self { inner: Arc::new(m) })
     }
 
     /// Saves the model to `path` atomically (the format of `model.bin`).
-    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+    fn save(
+        &self,
+        py: Python<'_>,
+        #[pyo3(from_py_with = arg::path)] path: PathBuf,
+    ) -> PyResult<()> {
         let m = &self.inner;
         py.detach(|| save_model(&path, &m.net, &m.a, &m.labels))
             .map_err(rust_err)
@@ -71,7 +91,11 @@ impl PyModel {
 
     /// Writes the network and its adaptive variables as a safetensors file (the tensor names
     /// of `parameters()`, docs/model-files.md).
-    fn export_safetensors(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+    fn export_safetensors(
+        &self,
+        py: Python<'_>,
+        #[pyo3(from_py_with = arg::path)] path: PathBuf,
+    ) -> PyResult<()> {
         let m = &self.inner;
         py.detach(|| export_safetensors(&path, &m.net, Some(&m.a), &Default::default()))
             .map_err(rust_err)
@@ -153,10 +177,10 @@ impl PyModel {
         &self,
         py: Python<'py>,
         intention: &Bound<'py, PyAny>,
-        steps: usize,
-        seed: u64,
-        latent: bool,
-        posterior_steps: usize,
+        #[pyo3(from_py_with = arg::steps)] steps: usize,
+        #[pyo3(from_py_with = arg::seed)] seed: u64,
+        #[pyo3(from_py_with = arg::latent)] latent: bool,
+        #[pyo3(from_py_with = arg::posterior_steps)] posterior_steps: usize,
     ) -> PyResult<Bound<'py, PyAny>> {
         let m = Arc::clone(&self.inner);
         let b = sequence_index(&m.labels, intention, "intention")?;
@@ -280,7 +304,7 @@ pub struct PyDataset {
 impl PyDataset {
     /// Loads and validates the data set in `dir`.
     #[staticmethod]
-    fn load(py: Python<'_>, dir: PathBuf) -> PyResult<Self> {
+    fn load(py: Python<'_>, #[pyo3(from_py_with = arg::dir)] dir: PathBuf) -> PyResult<Self> {
         let ds = py.detach(|| Dataset::load(&dir)).map_err(rust_err)?;
         Ok(Self {
             inner: Arc::new(ds),
@@ -333,11 +357,11 @@ impl PyDataset {
     fn sequence<'py>(
         &self,
         py: Python<'py>,
-        label: &str,
+        #[pyo3(from_py_with = arg::label)] label: String,
     ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-        let s = self.inner.sequence(label).ok_or_else(|| {
+        let s = self.inner.sequence(&label).ok_or_else(|| {
             value_err(format!(
-                "{}: no sequence '{label}' (labels: {:?})",
+                "label: no sequence '{label}' in {} (labels: {:?})",
                 self.dir.display(),
                 self.inner.labels()
             ))
@@ -372,10 +396,10 @@ pub fn train<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
     dataset: &Bound<'py, PyAny>,
-    out_dir: PathBuf,
-    progress: Option<Bound<'py, PyAny>>,
-    resume: bool,
-    profile: Option<String>,
+    #[pyo3(from_py_with = arg::out_dir)] out_dir: PathBuf,
+    #[pyo3(from_py_with = arg::progress)] progress: Option<Bound<'py, PyAny>>,
+    #[pyo3(from_py_with = arg::resume)] resume: bool,
+    #[pyo3(from_py_with = arg::profile)] profile: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let cfg: TrainFile = if is_path(config)? {
         let p: PathBuf = config.extract()?;
@@ -392,6 +416,20 @@ pub fn train<'py>(
         return Err(value_err("dataset: expected a Dataset or a directory path"));
     };
     let profile = profile.unwrap_or_else(|| CONFIGURED_W.to_string());
+    // The checks run_training makes first, here so that a bad value is a ValueError naming
+    // its key before any file is touched.
+    cfg.train
+        .check()
+        .map_err(|e| value_err(format!("train config: {e}")))?;
+    let mut network = cfg.network.clone();
+    if let Some(w) = profile_w(&profile) {
+        for l in &mut network.layers {
+            l.w = w;
+        }
+    }
+    network
+        .validate()
+        .map_err(|e| value_err(format!("train config: {}", e.within("network"))))?;
     let total = cfg.train.epochs;
     let every = cfg.train.checkpoint_every.max(1);
     let mut epoch: Option<u64> = None;
@@ -437,6 +475,10 @@ pub fn train<'py>(
             (worker.join(), stop)
         });
         let summary = match result {
+            // The softmax code is built from the config's `dsoft_deg` and `sigma`.
+            Ok(Err(hri_sim::Error::Code(e))) => {
+                return Err(value_err(format!("train config: {e}")))
+            }
             Ok(r) => r.map_err(rust_err)?,
             Err(_) => {
                 return Err(crate::convert::PvrnnError::new_err(
@@ -493,26 +535,22 @@ impl PyRegressor {
                         posterior_steps = 3, er_pass = "spec", alpha = 0.1))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        model: &PyModel,
+        #[pyo3(from_py_with = arg::model)] model: Bound<'_, PyModel>,
         intention: &Bound<'_, PyAny>,
-        window: usize,
-        iterations: usize,
-        w: f64,
-        seed: u64,
-        posterior_steps: usize,
-        er_pass: &str,
-        alpha: f64,
+        #[pyo3(from_py_with = arg::window)] window: usize,
+        #[pyo3(from_py_with = arg::iterations)] iterations: usize,
+        #[pyo3(from_py_with = arg::w)] w: f64,
+        #[pyo3(from_py_with = arg::seed)] seed: u64,
+        #[pyo3(from_py_with = arg::posterior_steps)] posterior_steps: usize,
+        #[pyo3(from_py_with = arg::er_pass)] er_pass: &'static str,
+        #[pyo3(from_py_with = arg::alpha)] alpha: f64,
     ) -> PyResult<Self> {
-        let m = &model.inner;
+        let m = &model.get().inner;
         let b = sequence_index(&m.labels, intention, "intention")?;
-        let pass = match er_pass {
-            "spec" => ErPass::Spec,
-            "model" => ErPass::Model,
-            other => {
-                return Err(value_err(format!(
-                    "er_pass: '{other}': expected 'spec' or 'model'"
-                )))
-            }
+        let pass = if er_pass == "model" {
+            ErPass::Model
+        } else {
+            ErPass::Spec
         };
         let mut cfg = RegressorConfig {
             window,
@@ -550,7 +588,7 @@ impl PyRegressor {
     }
 
     /// Starts a new trial: zero states, empty window, noise re-seeded with `seed`.
-    fn reset(&mut self, seed: u64) {
+    fn reset(&mut self, #[pyo3(from_py_with = arg::seed)] seed: u64) {
         self.inner.reset(seed);
     }
 

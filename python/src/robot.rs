@@ -14,8 +14,8 @@ use torobo_model::{
 };
 
 use crate::convert::{
-    arr1, arr2, array_f64_any, check_readable, from_py, io_err, is_path, rust_err, to_py,
-    value_err, vec_f64,
+    arg, arr1, arr2, array_f64_any, check_readable, from_py, io_err, is_path, one_line, rust_err,
+    to_py, value_err, vec_f64, with_suffix,
 };
 
 /// A robot model with its workspace (`torobo_model::Model` + `Data`): dynamics and kinematics
@@ -34,18 +34,19 @@ impl PyRobot {
 
     fn q(&self, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
         vec_f64(obj, name, Some(self.model.nq())).map_err(|e| {
-            value_err(format!(
-                "{e} (the robot '{}' has {} joints)",
+            let note = format!(
+                " (the robot '{}' has {} joints)",
                 self.model.name(),
                 self.model.nq()
-            ))
+            );
+            with_suffix(obj.py(), e, &note)
         })
     }
 
     fn frame_id(&self, frame: &str) -> PyResult<FrameId> {
         self.model
             .frame(frame)
-            .map_err(|e| value_err(e.to_string()))
+            .map_err(|e| value_err(format!("frame: {e} (`frame_names` lists them)")))
     }
 }
 
@@ -73,7 +74,7 @@ impl PyRobot {
 
     /// A robot from a URDF file (`<stem>.armature.toml` beside it is read when present).
     #[staticmethod]
-    fn from_urdf(path: PathBuf) -> PyResult<Self> {
+    fn from_urdf(#[pyo3(from_py_with = arg::path)] path: PathBuf) -> PyResult<Self> {
         Model::from_urdf_file(&path)
             .map(Self::new)
             .map_err(model_err)
@@ -179,10 +180,10 @@ impl PyRobot {
         &mut self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
-        frame: &str,
+        #[pyo3(from_py_with = arg::frame)] frame: String,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = self.q(q, "q")?;
-        let f = self.frame_id(frame)?;
+        let f = self.frame_id(&frame)?;
         forward_kinematics(&self.model, &mut self.data, &q);
         let m = self.data.frame_pose(&self.model, f).to_homogeneous();
         let v: Vec<f64> = (0..4)
@@ -199,11 +200,11 @@ impl PyRobot {
         &mut self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
-        frame: &str,
+        #[pyo3(from_py_with = arg::frame)] frame: String,
         point: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = self.q(q, "q")?;
-        let f = self.frame_id(frame)?;
+        let f = self.frame_id(&frame)?;
         let p = match point {
             Some(p) => {
                 let p = vec_f64(p, "point", Some(3))?;
@@ -272,8 +273,8 @@ impl PyController {
                     .map_err(|e| value_err(e.to_string()))?
             }
             Some(c) => torobo
-                .with_table(from_py(c, "controller config")?, "controller config")
-                .map_err(|e| value_err(e.to_string()))?,
+                .with_table(from_py(c, "controller config")?, "(dict `config`)")
+                .map_err(|e| value_err(one_line(&e.to_string())))?,
         };
         let (mut lo, mut hi) = torobo_model::joints::limits_rad();
         if let Some(l) = limits_lo {
@@ -360,15 +361,10 @@ impl PyController {
 
     /// Sets the robot mode (`"inter"` or `"teach"`).
     #[setter]
-    fn set_robot_mode(&mut self, mode: &str) -> PyResult<()> {
-        let m = match mode {
-            "inter" => RobotMode::Inter,
+    fn set_robot_mode(&mut self, mode: &Bound<'_, PyAny>) -> PyResult<()> {
+        let m = match arg::choice(mode, "robot_mode", &["inter", "teach"])? {
             "teach" => RobotMode::Teach,
-            other => {
-                return Err(value_err(format!(
-                    "robot_mode: '{other}': expected 'inter' or 'teach'"
-                )))
-            }
+            _ => RobotMode::Inter,
         };
         self.inner.set_robot_mode(m);
         Ok(())

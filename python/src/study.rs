@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::{
-    arr1, arr2, check_readable, from_py, is_path, rust_err, to_py, value_err, vec_f64,
+    arg, arr1, arr2, check_readable, from_py, is_path, rust_err, to_py, value_err, vec_f64,
 };
 use crate::network::{sequence_index, PyDataset, PyModel};
 
@@ -30,14 +30,14 @@ impl PyObserver {
     #[pyo3(signature = (dataset, config = None))]
     fn train<'py>(
         py: Python<'py>,
-        dataset: &PyDataset,
+        #[pyo3(from_py_with = arg::dataset)] dataset: Bound<'py, PyDataset>,
         config: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(Self, Bound<'py, PyAny>)> {
         let cfg: ObserverConfig = match config {
             Some(c) => from_py(c, "observer config")?,
             None => ObserverConfig::default(),
         };
-        let ds = Arc::clone(&dataset.inner);
+        let ds = Arc::clone(&dataset.get().inner);
         let (obs, report) = py
             .detach(move || Observer::train(&ds, &cfg))
             .map_err(|e| value_err(e.to_string()))?;
@@ -51,7 +51,7 @@ impl PyObserver {
 
     /// Loads an observer saved by `save` or by `cargo xtask protocol` (`observer.json`).
     #[staticmethod]
-    fn load(path: PathBuf) -> PyResult<Self> {
+    fn load(#[pyo3(from_py_with = arg::path)] path: PathBuf) -> PyResult<Self> {
         let obs = Observer::load(&path).map_err(rust_err)?;
         Ok(Self {
             inner: Arc::new(obs),
@@ -59,7 +59,7 @@ impl PyObserver {
     }
 
     /// Saves the observer as JSON, atomically.
-    fn save(&self, path: PathBuf) -> PyResult<()> {
+    fn save(&self, #[pyo3(from_py_with = arg::path)] path: PathBuf) -> PyResult<()> {
         self.inner.save(&path).map_err(rust_err)
     }
 
@@ -170,14 +170,10 @@ fn trial_args(
             "target: no primitive '{target}' (observer classes: {labels:?})"
         ))
     })?;
-    let kind = match kind {
-        "human" => TrialKind::Human,
-        "playback" => TrialKind::Playback,
-        other => {
-            return Err(value_err(format!(
-                "kind: '{other}': expected 'human' or 'playback'"
-            )))
-        }
+    let kind = if kind == "playback" {
+        TrialKind::Playback
+    } else {
+        TrialKind::Human
     };
     if kind == TrialKind::Human && !(1..=3).contains(&trial) {
         return Err(value_err(format!(
@@ -277,19 +273,27 @@ impl PyTrial {
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        model: &Bound<'_, PyModel>,
-        observer: &PyObserver,
-        dataset: &PyDataset,
+        #[pyo3(from_py_with = arg::model)] model: Bound<'_, PyModel>,
+        #[pyo3(from_py_with = arg::observer)] observer: Bound<'_, PyObserver>,
+        #[pyo3(from_py_with = arg::dataset)] dataset: Bound<'_, PyDataset>,
         intention: &Bound<'_, PyAny>,
-        target: &str,
-        kind: &str,
-        trial: usize,
-        seed: u64,
+        #[pyo3(from_py_with = arg::target)] target: String,
+        #[pyo3(from_py_with = arg::kind)] kind: &'static str,
+        #[pyo3(from_py_with = arg::trial)] trial: usize,
+        #[pyo3(from_py_with = arg::seed)] seed: u64,
         config: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let model = model.get();
+        let (model, observer) = (model.get(), observer.get());
         let args = trial_args(
-            model, observer, dataset, intention, target, kind, trial, seed, config,
+            model,
+            observer,
+            dataset.get(),
+            intention,
+            &target,
+            kind,
+            trial,
+            seed,
+            config,
         )?;
         let obs = Arc::clone(&observer.inner);
         let trial_obs = Arc::clone(&obs);
@@ -314,7 +318,11 @@ impl PyTrial {
     }
 
     /// `n` network steps, stacked into arrays (as `run_trial` returns them).
-    fn run<'py>(&mut self, py: Python<'py>, n: usize) -> PyResult<Bound<'py, PyDict>> {
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        #[pyo3(from_py_with = arg::n)] n: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let t = &mut self.trial;
         let rs = py
             .detach(move || (0..n).map(|_| t.step()).collect::<Result<Vec<_>, _>>())
@@ -348,19 +356,28 @@ impl PyTrial {
 #[allow(clippy::too_many_arguments)]
 pub fn run_trial_py<'py>(
     py: Python<'py>,
-    model: &PyModel,
-    observer: &PyObserver,
-    dataset: &PyDataset,
+    #[pyo3(from_py_with = arg::model)] model: Bound<'py, PyModel>,
+    #[pyo3(from_py_with = arg::observer)] observer: Bound<'py, PyObserver>,
+    #[pyo3(from_py_with = arg::dataset)] dataset: Bound<'py, PyDataset>,
     intention: &Bound<'py, PyAny>,
-    target: &str,
-    kind: &str,
-    trial: usize,
-    seed: u64,
+    #[pyo3(from_py_with = arg::target)] target: String,
+    #[pyo3(from_py_with = arg::kind)] kind: &'static str,
+    #[pyo3(from_py_with = arg::trial)] trial: usize,
+    #[pyo3(from_py_with = arg::seed)] seed: u64,
     config: Option<&Bound<'py, PyAny>>,
-    steps: Option<usize>,
+    #[pyo3(from_py_with = arg::steps_or_none)] steps: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let (model, observer) = (model.get(), observer.get());
     let mut args = trial_args(
-        model, observer, dataset, intention, target, kind, trial, seed, config,
+        model,
+        observer,
+        dataset.get(),
+        intention,
+        &target,
+        kind,
+        trial,
+        seed,
+        config,
     )?;
     if let Some(s) = steps {
         args.cfg.steps = s;

@@ -179,8 +179,9 @@ def test_train_errors(tmp_path, dataset):
         ph.train({"train": {"epochz": 3}}, dataset, tmp_path / "a")
     with pytest.raises(OSError, match="t.toml"):
         ph.train(str(tmp_path / "t.toml"), dataset, tmp_path / "b")
-    with pytest.raises(ph.PvrnnError, match="epochs"):
+    with pytest.raises(ValueError, match=r"train config: `train.epochs` = 0: must be >= 1"):
         ph.train({"train": {"epochs": 0}}, dataset, tmp_path / "c")
+    assert not (tmp_path / "c").exists()
     with pytest.raises(OSError):
         ph.train(SMALL_TRAIN, tmp_path / "no-dataset", tmp_path / "d")
     ph.train({"train": {"epochs": 2, "checkpoint_every": 1}}, dataset, tmp_path / "e")
@@ -261,7 +262,7 @@ def test_regressor_steps_and_state(model, dataset):
 
 def test_regressor_errors(model):
     reg = ph.Regressor(model, "A", window=3, iterations=2)
-    with pytest.raises(ValueError, match=r"theta_hat: expected shape \(12,\), got \[3\]"):
+    with pytest.raises(ValueError, match=r"theta_hat: expected shape \(12,\), got shape \(3,\)$"):
         reg.step([0.0, 1.0, 2.0])
     bad = np.zeros(12)
     bad[4] = np.nan
@@ -290,7 +291,10 @@ def test_ctrl_c_from_outside_stops_at_a_checkpoint(tmp_path, dataset):
         f"ph.train({{'train': {{'epochs': 1000000, 'seed': 2, 'log_every': 20, "
         f"'checkpoint_every': 20}}}}, {str(DATASET)!r}, {str(out)!r}, profile='rigid')\n"
     )
-    proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
+    # cwd: not python/ (where `-c` would import the source folder pvrnn_hri/, not the wheel).
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script], stderr=subprocess.PIPE, text=True, cwd=tmp_path
+    )
     try:
         deadline = time.time() + 120
         while not (out / "checkpoint.bin").exists():

@@ -75,9 +75,9 @@ def test_fk_and_jacobian(robot):
 
 
 def test_robot_errors(robot, tmp_path):
-    with pytest.raises(ValueError, match=r"q: expected shape \(16,\), got \[3\].*16 joints"):
+    with pytest.raises(ValueError, match=r"q: expected shape \(16,\), got shape \(3,\).*16 joints"):
         robot.gravity([0.0, 0.0, 0.0])
-    with pytest.raises(ValueError, match=r"expected shape \(16,\), got \[2, 16\]"):
+    with pytest.raises(ValueError, match=r"expected shape \(16,\), got shape \(2, 16\)"):
         robot.gravity(np.zeros((2, 16)))
     q = np.zeros(16)
     q[2] = np.inf
