@@ -1,11 +1,14 @@
 """Load the three trained profiles, regress intention B against evidence C, and plot the
 latent PCA (the High layer's d at the window end, Fig. 6 style) and the joint trajectories.
 
-    python python/examples/regress_b_against_c.py [--runs runs] [--out docs/figures/python_example.png]
+    python python/examples/regress_b_against_c.py [--runs DIR] [--out docs/figures/python_example.png]
 
-`runs/train-{rigid,mod,flex}/model.bin` come from `cargo xtask reproduce` (or `cargo xtask
-train --all`). The evidence is the recording of primitive C played back: the first `preroll`
-calls show B itself (the robot performs its intention), then C (docs/decisions.md).
+The models are the ones the repository commits (`pvrnn_hri.load_committed`:
+crates/experiment/tests/fixtures/models/{rigid,mod,flex}.bin), so the script runs on a fresh
+clone; `--runs DIR` takes `DIR/train-{rigid,mod,flex}/model.bin` instead (the run directories
+of `cargo xtask reproduce` or `cargo xtask train --all`). The evidence is the recording of
+primitive C played back: the first `preroll` calls show B itself (the robot performs its
+intention), then C (docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -44,7 +47,8 @@ def regress(model: ph.Model, ds: ph.Dataset, steps: int, preroll: int, seed: int
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", default=str(ROOT / "runs"))
+    ap.add_argument("--runs", default=None,
+                    help="run directories DIR/train-<profile>/ (default: the committed models)")
     ap.add_argument("--dataset", default=str(ROOT / "datasets" / "primitives"))
     ap.add_argument("--out", default=str(ROOT / "docs" / "figures" / "python_example.png"))
     ap.add_argument("--steps", type=int, default=120)
@@ -53,7 +57,7 @@ def main() -> None:
     args = ap.parse_args()
 
     ds = ph.Dataset.load(args.dataset)
-    models = ph.load_profiles(args.runs)
+    models = ph.load_profiles(args.runs) if args.runs else ph.load_committed(ROOT)
     obs, _ = ph.Observer.train(ds)
     results = {p: regress(m, ds, args.steps, args.preroll, args.seed) for p, m in models.items()}
 

@@ -37,6 +37,8 @@ __all__ = [
     "Robot",
     "Trial",
     "__version__",
+    "COMMITTED_MODELS",
+    "load_committed",
     "load_profiles",
     "pca",
     "run_trial",
@@ -47,10 +49,34 @@ PROFILES: Tuple[str, ...] = ("rigid", "mod", "flex")
 """The three cognitive profiles of the study (meta-prior w = 0.01, 0.001, 0.0001)."""
 
 
+COMMITTED_MODELS = "crates/experiment/tests/fixtures/models"
+"""Where the repository keeps the study's three trained models, ``<profile>.bin`` (relative to
+the root of the clone)."""
+
+
+def load_committed(
+    repo: Union[str, os.PathLike] = ".", profiles: Sequence[str] = PROFILES
+) -> Dict[str, Model]:
+    """The trained models committed in the repository, by profile name:
+    ``<repo>/crates/experiment/tests/fixtures/models/<profile>.bin``, the default study's
+    trainings (training seed 10, 50,000 epochs; the files ``cargo xtask reproduce`` writes to
+    ``runs/train-<profile>/model.bin``). `repo` is the root of the clone; nothing needs to be
+    trained first."""
+    folder = Path(repo) / COMMITTED_MODELS
+    if not folder.is_dir():
+        raise FileNotFoundError(
+            f"repo: {folder}: no such folder; pass repo= the root of the pvrnn-hri clone "
+            f"(the committed models are in {COMMITTED_MODELS}/<profile>.bin)"
+        )
+    return {p: Model.load(folder / f"{p}.bin") for p in profiles}
+
+
 def load_profiles(
     runs: Union[str, os.PathLike] = "runs", profiles: Sequence[str] = PROFILES
 ) -> Dict[str, Model]:
-    """The trained models ``runs/train-<profile>/model.bin`` of `profiles`, by profile name."""
+    """The trained models ``runs/train-<profile>/model.bin`` of `profiles`, by profile name
+    (the run directories of ``cargo xtask reproduce`` or ``cargo xtask train --all``; for the
+    models the repository commits, see :func:`load_committed`)."""
     return {p: Model.load(Path(runs) / f"train-{p}" / "model.bin") for p in profiles}
 
 

@@ -5,11 +5,21 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
+from importlib.machinery import EXTENSION_SUFFIXES
 from pathlib import Path
 
 import pytest
 
-import pvrnn_hri as ph
+# The tests are of the installed package. `python -m pytest` inside python/ puts python/ first
+# on sys.path, and its pvrnn_hri/ is the package's source, without the compiled extension
+# (`_core`; only `maturin develop` builds it in place): then that folder leaves the path, so
+# that `import pvrnn_hri` finds the installed wheel.
+SRC = Path(__file__).resolve().parents[1]
+if not any((SRC / "pvrnn_hri" / f"_core{s}").exists() for s in EXTENSION_SUFFIXES):
+    sys.path[:] = [p for p in sys.path if Path(p or os.curdir).resolve() != SRC]
+
+import pvrnn_hri as ph  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 DATASET = ROOT / "datasets" / "primitives"
