@@ -2,7 +2,9 @@
 protocol trial, numpy arrays in and out (docs/python.md).
 
 Everything here is implemented in Rust (the extension module ``pvrnn_hri._core``, built with
-PyO3 from ``python/src``); this package re-exports it and adds two small numpy helpers.
+PyO3 from ``python/src``); this package re-exports it and adds the loaders of the trained
+models (``load_committed``: the ones the repository commits; ``load_profiles``: run
+directories) and a PCA.
 """
 
 from __future__ import annotations

@@ -1,4 +1,7 @@
-"""Type stubs of the extension module ``pvrnn_hri._core`` (python/src/*.rs)."""
+"""Type stubs of the extension module ``pvrnn_hri._core`` (python/src/*.rs).
+
+Every bad argument raises ValueError (a value out of range, an unknown label or option, any bad
+array) or TypeError (another type), the message naming the argument (docs/python.md)."""
 
 import os
 from typing import Any, Callable, Dict, List, Literal, Optional, Tuple, Union, overload
@@ -13,8 +16,8 @@ _F64 = npt.NDArray[np.float64]
 __version__: str
 
 class PvrnnError(Exception):
-    """An error of the Rust core that is neither a bad argument (ValueError) nor a file-system
-    error (OSError); the message is the Rust error's."""
+    """An error of the Rust core that is neither a bad argument (ValueError, TypeError) nor a
+    file-system error (OSError); the message is the Rust error's."""
 
 class Model:
     """A trained PV-RNN: network, adaptive variables and sequence labels (``model.bin``)."""
@@ -103,7 +106,9 @@ def train(
     profile: Optional[str] = None,
 ) -> Dict[str, Any]:
     """Runs (or resumes) a training job into `out_dir`; Ctrl-C raises KeyboardInterrupt after
-    the job stopped at its next checkpoint. Returns ``dir``, ``epoch``, ``finished``, ``log``."""
+    the job stopped at its next checkpoint. Returns ``dir``, ``epoch``, ``finished``, ``log``.
+    An unknown `profile` or a config value out of range raises ValueError before any file is
+    written; a run that cannot continue raises PvrnnError."""
 
 class Regressor:
     """Error regression with a trained model: ``step(theta_hat) -> theta_net`` per network step."""

@@ -4,6 +4,7 @@
 
 #![warn(missing_docs)]
 
+mod arg;
 mod convert;
 mod network;
 mod robot;

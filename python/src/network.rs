@@ -20,9 +20,9 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use crate::arg::{self, describe, uint};
 use crate::convert::{
-    arg, arr1, arr2, check_readable, describe, from_py, is_path, rust_err, to_py, uint, value_err,
-    vec_f64, with_suffix,
+    arr1, arr2, check_readable, from_py, is_path, rust_err, to_py, value_err, vec_f64, with_suffix,
 };
 
 /// Index of a sequence given by label (`str`) or index (`int`); `what` names the argument in
@@ -389,7 +389,9 @@ impl PyDataset {
 /// TOML config's keys or the path of a TOML file. `progress(epoch, epochs)` is called about
 /// every 50 ms (an exception it raises stops the job); Ctrl-C raises `KeyboardInterrupt`
 /// after the job stopped at its next checkpoint, so `resume=True` continues it to the result
-/// an uninterrupted job gives.
+/// an uninterrupted job gives. An unknown `profile` or a config value out of range raises
+/// `ValueError` naming the key before any file is written; a run that cannot continue
+/// (finished, another configuration, diverged) raises `PvrnnError`.
 #[pyfunction]
 #[pyo3(signature = (config, dataset, out_dir, progress = None, resume = false, profile = None))]
 pub fn train<'py>(

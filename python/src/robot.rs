@@ -13,9 +13,10 @@ use torobo_model::{
     ModelError, V3,
 };
 
+use crate::arg;
 use crate::convert::{
-    arg, arr1, arr2, array_f64_any, check_readable, from_py, io_err, is_path, one_line, rust_err,
-    to_py, value_err, vec_f64, with_suffix,
+    arr1, arr2, array_f64_any, check_readable, from_py, io_err, is_path, one_line, rust_err, to_py,
+    value_err, vec_f64, with_suffix,
 };
 
 /// A robot model with its workspace (`torobo_model::Model` + `Data`): dynamics and kinematics

@@ -9,8 +9,9 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::arg;
 use crate::convert::{
-    arg, arr1, arr2, check_readable, from_py, is_path, rust_err, to_py, value_err, vec_f64,
+    arr1, arr2, check_readable, from_py, is_path, rust_err, to_py, value_err, vec_f64,
 };
 use crate::network::{sequence_index, PyDataset, PyModel};
 
