@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # CI step of the Python package (called by .ci/run): build the wheel (profile `wheel`, no fat
-# LTO), install it into a fresh virtual environment with numpy, pytest and matplotlib from the
-# registry, and run python/tests. Prints pytest's summary line and the step's wall time.
+# LTO), install it into a fresh virtual environment with numpy, pytest, matplotlib and mypy
+# (the stubs' check, tests/test_docs.py) from the registry, and run python/tests. Prints
+# pytest's summary line and the step's wall time.
 #
 # PVRNN_XTASK names the `cargo xtask` binary the bit-for-bit tests compare with; .ci/run passes
 # the one `cargo test --workspace` built (target/debug/xtask), so the comparison is not skipped.
@@ -21,7 +22,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 python3 -m venv "$work/venv"
 py="$work/venv/bin/python"
-"$py" -m pip install -q --disable-pip-version-check maturin numpy pytest matplotlib
+"$py" -m pip install -q --disable-pip-version-check maturin numpy pytest matplotlib mypy
 (cd python && "$work/venv/bin/maturin" build --quiet --profile "${PVRNN_WHEEL_PROFILE:-wheel}" -o "$work/wheels")
 "$py" -m pip install -q --disable-pip-version-check "$work"/wheels/*.whl
 export PVRNN_REQUIRE_XTASK=${PVRNN_XTASK:+1}

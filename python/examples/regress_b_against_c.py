@@ -28,11 +28,15 @@ ROOT = Path(__file__).resolve().parents[2]
 COLORS = {"rigid": "#d62728", "mod": "#2ca02c", "flex": "#1f77b4"}
 
 
-def regress(model: ph.Model, ds: ph.Dataset, steps: int, preroll: int, seed: int):
+def regress(
+    model: ph.Model, ds: ph.Dataset, steps: int, preroll: int, seed: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """theta_net (steps, 12), the High layer's d at the window end (steps, d), regressed flags."""
     reg = ph.Regressor(model, "B", window=20, iterations=28, w=1e-5, seed=seed)
     own, evidence = ds.sequence("B"), ds.sequence("C")
-    thetas, high, regressed = [], [], []
+    thetas: list[np.ndarray] = []
+    high: list[np.ndarray] = []
+    regressed: list[bool] = []
     for n in range(1, steps + 1):
         src = own if n <= preroll else evidence
         # hri_sim::trial::playback::playback_posture: P[(n + T - 2) % T], the FIFO's

@@ -9,7 +9,6 @@ import ast
 import inspect
 import json
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -150,20 +149,18 @@ def test_the_stubs_match_the_extension():
     assert checked >= 35
 
 
-def test_mypy_strict_is_clean_on_the_first_example(tmp_path):
-    if shutil.which("mypy") is None and not _has_module("mypy"):
-        pytest.skip("mypy is not installed")
-    user = tmp_path / "user.py"
-    user.write_text(start_here_blocks()[0])
-    r = subprocess.run([sys.executable, "-m", "mypy", "--strict", str(user)],
-                       capture_output=True, text=True, cwd=tmp_path)
+def test_mypy_strict_is_clean_on_the_examples(tmp_path):
+    """The stubs type a user's script: the blocks of "Start here" and the example script pass
+    `mypy --strict` (python/ci.sh installs mypy; skipped without it)."""
+    pytest.importorskip("mypy")
+    files = []
+    for i, code in enumerate(start_here_blocks()):
+        files.append(tmp_path / f"block{i}.py")
+        files[-1].write_text(code)
+    files.append(ROOT / "python" / "examples" / "regress_b_against_c.py")
+    r = subprocess.run([sys.executable, "-m", "mypy", "--strict", "--no-incremental",
+                        *map(str, files)], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
-
-
-def _has_module(name: str) -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec(name) is not None
 
 
 def test_pytest_inside_python_imports_the_installed_package():
