@@ -23,6 +23,11 @@ pub struct RecordArgs {
     /// since the Unix epoch (`0`: times from each trial's start, the same bytes on every run).
     #[arg(long, value_name = "NS", default_value = "now", value_parser = parse_start, requires = "record")]
     pub record_start: u64,
+    /// Write the servo-rate streams (`/joint_states`, the human's wrenches; 1 kHz) at every
+    /// N-th servo tick only (10: 100 Hz), `/tf` every 10 of those; the network- and
+    /// controller-rate channels are kept whole.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..), requires = "record")]
+    pub record_every: u32,
 }
 
 fn parse_start(s: &str) -> Result<u64, String> {
@@ -47,6 +52,7 @@ impl RecordArgs {
         let mut plan = RecordPlan::new(dir, select);
         plan.config.start_ns = self.record_start;
         plan.config.rosbag2 = self.record_bag;
+        plan.config.servo_every = self.record_every;
         Ok(Some(plan))
     }
 }

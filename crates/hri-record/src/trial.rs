@@ -51,6 +51,12 @@ pub const TOPICS: [&str; 11] = [
 pub struct RecordConfig {
     /// Write `/tf` at every `tf_every`-th [`TrialRecorder::sensors`] call (1: every call).
     pub tf_every: u32,
+    /// Decimation of the servo-rate streams: the simulation's recorder
+    /// (`hri_sim::trial::record::Probe::tick`) writes `/joint_states` and the human's wrenches
+    /// at every `servo_every`-th servo tick (1: every tick, 1 kHz; 10: 100 Hz), so `/tf`
+    /// comes every `servo_every * tf_every` ticks. The network- and controller-rate channels
+    /// are not decimated.
+    pub servo_every: u32,
     /// Frame of the human's wrenches (the axes of force and torque).
     pub wrench_frame: String,
     /// The trial's start as ns since the Unix epoch: every log time and stamp is the trial's
@@ -66,6 +72,7 @@ impl Default for RecordConfig {
     fn default() -> Self {
         RecordConfig {
             tf_every: 10,
+            servo_every: 1,
             wrench_frame: "base_link".into(),
             start_ns: 0,
             rosbag2: false,
@@ -246,6 +253,11 @@ impl TrialRecorder {
                 msg: "tf_every must be at least 1".into(),
             });
         }
+        if cfg.servo_every == 0 {
+            return Err(RecordError::Config {
+                msg: "servo_every must be at least 1 (1: every servo tick)".into(),
+            });
+        }
         let names: Vec<String> = tf.model().joint_names().to_vec();
         if n_net > names.len() {
             return Err(RecordError::Config {
@@ -383,6 +395,11 @@ impl TrialRecorder {
         }
         self.sensor_calls = self.sensor_calls.wrapping_add(1);
         Ok(())
+    }
+
+    /// The recording's configuration.
+    pub fn config(&self) -> &RecordConfig {
+        &self.cfg
     }
 
     /// `/target` (the controller's target posture theta*, rad), `/tau_ext` (its

@@ -234,6 +234,7 @@ pub struct Probe {
     head: Vec<f32>,
     d32: Vec<f32>,
     zeros: Vec<f64>,
+    ticks: u64,
 }
 
 impl std::fmt::Debug for Probe {
@@ -264,6 +265,7 @@ impl Probe {
             head: Vec::new(),
             d32: Vec::new(),
             zeros: Vec::new(),
+            ticks: 0,
         }
     }
 
@@ -295,7 +297,8 @@ impl Probe {
     }
 
     /// A servo tick, before the plant steps: `/joint_states` (sensed angles and torques, the
-    /// plant's velocities), `/tf`, and the human's wrenches (zero without a human).
+    /// plant's velocities), `/tf`, and the human's wrenches (zero without a human); every
+    /// `servo_every`-th tick of the recording ([`RecordConfig::servo_every`]).
     pub fn tick(&mut self, plant: &Plant, human: Option<&Human>) {
         let (f, m) = match human {
             Some(h) => (h.last_force_vectors(), h.last_torque_vectors()),
@@ -306,13 +309,18 @@ impl Probe {
     }
 
     /// [`Probe::tick`] with the wrenches (force N, couple N m, world axes) on the left and
-    /// right wrists given.
+    /// right wrists given. Writes every `servo_every`-th tick ([`RecordConfig::servo_every`]).
     pub fn tick_with(
         &mut self,
         plant: &Plant,
         left: ([f64; 3], [f64; 3]),
         right: ([f64; 3], [f64; 3]),
     ) {
+        let tick = self.ticks;
+        self.ticks += 1;
+        if !tick.is_multiple_of(u64::from(self.rec.config().servo_every)) {
+            return;
+        }
         let t = self.t(plant.time());
         let (q, tau) = plant.sensed();
         let r = self.rec.sensors(t, q, plant.v(), tau);
@@ -469,6 +477,41 @@ mod tests {
             arr_at(&[nalgebra::Vector3::new(1.0, 2.0, 3.0)], 1),
             [0.0; 3]
         );
+    }
+
+    #[test]
+    fn servo_every_decimates_the_servo_rate_streams_only() {
+        let count = |every: u32| {
+            let dir = tempfile::tempdir().unwrap();
+            let mut plan = RecordPlan::new(dir.path(), TrialSelection::all());
+            plan.config.servo_every = every;
+            plan.create_dir().unwrap();
+            let mut probe = plan.start("decimated", 12, BTreeMap::new()).unwrap();
+            let mut plant = Plant::torobo();
+            let wrench = ([1.0, 2.0, 3.0], [0.0; 3]);
+            for _ in 0..100 {
+                probe.tick_with(&plant, wrench, wrench);
+                plant.step(&[]).unwrap();
+            }
+            let path = probe.finish().unwrap();
+            let rec = hri_record::read::Recording::open(&path).unwrap();
+            let js: Vec<(u64, hri_record::msg::JointState)> =
+                rec.messages("/joint_states").unwrap();
+            let w = rec
+                .messages::<hri_record::msg::WrenchStamped>("/human/left_wrench")
+                .unwrap();
+            let tf = rec.messages::<hri_record::msg::TFMessage>("/tf").unwrap();
+            (js.len(), w.len(), tf.len(), js[1].0 - js[0].0)
+        };
+        // 100 ticks of 1 ms: every tick, or every 10th (100 Hz); /tf every 10 written samples.
+        assert_eq!(count(1), (100, 100, 10, 1_000_000));
+        assert_eq!(count(10), (10, 10, 1, 10_000_000));
+        let dir = tempfile::tempdir().unwrap();
+        let mut plan = RecordPlan::new(dir.path(), TrialSelection::all());
+        plan.config.servo_every = 0;
+        plan.create_dir().unwrap();
+        let e = plan.start("zero", 12, BTreeMap::new()).unwrap_err();
+        assert!(e.to_string().contains("servo_every"), "{e}");
     }
 
     #[test]
