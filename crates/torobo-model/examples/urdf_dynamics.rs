@@ -5,8 +5,9 @@
 //! `cargo run --release -p torobo-model --example urdf_dynamics -- [--states N] [--seed S]
 //! [--lock JOINT=VALUE]... [--lenient] FILE...`
 //!
-//! `--lenient`: a file whose inertias the default check ([`InertiaCheck::Physical`]) refuses
-//! is loaded again with [`InertiaCheck::Lenient`]; the first error is kept as `strict_error`.
+//! `--lenient`: a file whose inertias or singular joint-space inertia the default check
+//! ([`InertiaCheck::Physical`]) refuses is loaded again with [`InertiaCheck::Lenient`]; the
+//! first error is kept as `strict_error` (ABA of a singular model is written as `NaN`).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -16,7 +17,17 @@ use torobo_model::{
 };
 
 fn list(x: &[f64]) -> String {
-    let s: Vec<String> = x.iter().map(|v| format!("{v:.17e}")).collect();
+    // A non-finite value (ABA of a singular mass matrix) as `NaN`, which Python's json reads.
+    let s: Vec<String> = x
+        .iter()
+        .map(|v| {
+            if v.is_finite() {
+                format!("{v:.17e}")
+            } else {
+                "NaN".into()
+            }
+        })
+        .collect();
     format!("[{}]", s.join(","))
 }
 
@@ -153,7 +164,8 @@ fn main() {
     for file in &files {
         let mut strict = String::new();
         let mut loaded = Model::from_urdf_file_with(file, &options);
-        if let Err(e @ ModelError::BadInertia { .. }) = &loaded {
+        if let Err(e @ (ModelError::BadInertia { .. } | ModelError::SingularInertia { .. })) = &loaded
+        {
             if lenient {
                 strict = format!(",\"strict_error\":{}", json_str(&e.to_string()));
                 let opts = options.clone().inertia(InertiaCheck::Lenient);

@@ -239,4 +239,8 @@ pub enum PlantError {
     /// A configuration value out of range; names the key.
     #[error("plant config: {0}")]
     Config(#[from] hri_common::ConfigError),
+    /// The model cannot be simulated (a singular joint-space inertia, which a model loaded
+    /// with `InertiaCheck::Lenient` may have).
+    #[error("plant: {0}")]
+    Model(Box<ModelError>),
 }

@@ -43,8 +43,8 @@ pub struct UrdfOptions {
 
 /// How strictly [`Model::from_urdf_str_with`] checks the inertia tensor of each moving link
 /// (links welded to the world never enter the dynamics: only their mass is checked, finite and
-/// at least 0). Every mode refuses a negative or non-finite mass and a non-finite tensor, and a model
-/// whose joint-space inertia is not positive definite.
+/// at least 0). Every mode refuses a negative or non-finite mass and a non-finite tensor;
+/// [`InertiaCheck::Physical`] also a model whose joint-space inertia is not positive definite.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum InertiaCheck {
     /// Refuse a tensor (about the centre of mass) that is not positive semi-definite or whose
@@ -53,8 +53,11 @@ pub enum InertiaCheck {
     /// distribution has it.
     #[default]
     Physical,
-    /// Accept any finite symmetric tensor, as Pinocchio does (many published URDFs carry CAD
-    /// or placeholder inertias that violate the triangle inequality).
+    /// Accept any finite symmetric tensor and a joint-space inertia that is singular or
+    /// indefinite, as Pinocchio does (many published URDFs carry CAD or placeholder inertias
+    /// that violate the triangle inequality, or massless finger links). Kinematics, RNEA,
+    /// gravity and CRBA are defined for such a model; ABA is not (it divides by a zero pivot, as
+    /// Pinocchio's does), and [`crate::Plant::new`] refuses it (`SingularInertia`).
     Lenient,
 }
 

@@ -199,7 +199,9 @@ impl Model {
                 }
             }
         }
-        crate::loader::check_mass_matrix(&model, file)?;
+        if options.inertia == crate::loader::InertiaCheck::Physical {
+            crate::loader::check_mass_matrix(&model, file)?;
+        }
         Ok(model)
     }
 

@@ -285,6 +285,39 @@ fn singular_joint_space_inertia_is_refused_naming_the_joint() {
     assert_eq!(m.nq(), 2);
 }
 
+/// `InertiaCheck::Lenient` loads a singular joint-space inertia, as Pinocchio does: RNEA and
+/// CRBA are defined there; the plant, which must invert it, refuses it naming the joint.
+#[test]
+fn lenient_loads_a_singular_inertia_and_the_plant_refuses_it() {
+    use torobo_model::loader::{InertiaCheck, UrdfOptions};
+    let body = [
+        link("a"),
+        r#"<link name="b"/>"#.to_string(),
+        joint("j1", "revolute", "base", "a").replace(r#"xyz="0 0 1""#, r#"xyz="1 0 0""#),
+        joint("j2", "revolute", "a", "b"),
+    ]
+    .concat();
+    let opts = UrdfOptions::default().inertia(InertiaCheck::Lenient);
+    let m = Model::from_urdf_str_with(&robot(&body), None, "test.urdf", &opts).unwrap();
+    assert_eq!(m.nq(), 2);
+    let mut data = torobo_model::Data::new(&m);
+    let tau: Vec<f64> = torobo_model::rnea(&m, &mut data, &[0.3, 0.2], &[0.1, 0.0], &[0.0; 2], &[])
+        .iter()
+        .copied()
+        .collect();
+    assert!(tau.iter().all(|t| t.is_finite()), "{tau:?}");
+    let mass = torobo_model::crba(&m, &mut data, &[0.3, 0.2]).clone();
+    assert_eq!(mass[(1, 1)], 0.0, "j2 moves nothing");
+    let cfg = torobo_model::PlantConfig {
+        viscous: vec![0.1; 2],
+        coulomb: vec![0.0; 2],
+        torque_noise_std: vec![0.0; 2],
+        ..Default::default()
+    };
+    let e = torobo_model::Plant::new(m, cfg).unwrap_err();
+    assert!(e.to_string().contains("'j2'"), "{e}");
+}
+
 #[test]
 fn inertia_not_positive_semi_definite() {
     let l = r#"<link name="a"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0.02" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>"#;

@@ -39,6 +39,8 @@ def pin_load(path):
 
 def pin_singular(model):
     """Whether Pinocchio's mass matrix is singular at a random configuration."""
+    if model.nv == 0:
+        return False
     data = model.createData()
     lo, hi = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
     bad = ~(np.isfinite(lo) & np.isfinite(hi))
@@ -72,6 +74,7 @@ def compare(model, robot):
         v[vidx] = x
         return v
 
+    singular = pin_singular(model)
     for c in robot["cases"]:
         q, v, a, tau = to_q(c["q"]), to_v(c["v"]), to_v(c["a"]), to_v(c["tau_in"])
         g = pin.computeGeneralizedGravity(model, data, q)[vidx]
@@ -85,6 +88,8 @@ def compare(model, robot):
             qdd = pin.aba(model, data, q, v, tau)[vidx]
         Mo = M[np.ix_(vidx, vidx)]
         for k, ref in (("g", g), ("M", Mo), ("rnea", t), ("aba", qdd)):
+            if k == "aba" and singular:
+                continue  # ABA divides by a zero pivot on both sides: not compared
             worst[k] = max(worst[k], rel(c[k], ref))
         pin.framesForwardKinematics(model, data, q)
         pin.computeJointJacobians(model, data, q)
@@ -104,6 +109,8 @@ def compare(model, robot):
         worst["fk"] = max(worst["fk"], rel(pos, pos_ref))
         if jac:
             worst["jac"] = max(worst["jac"], rel(np.hstack(jac), np.hstack(jac_ref)))
+    if singular:
+        worst["aba"] = float("nan")
     return worst
 
 
@@ -144,6 +151,8 @@ def main():
             if table:
                 print(f"| {short} | {model.nv} | loads | refused: {r['error']} |" + " |" * len(ALGOS))
             continue
+        if pin_singular(model):
+            n_singular += 1
         w = compare(model, r)
         for k in ALGOS:
             if w[k] > worst[k]:
@@ -151,14 +160,14 @@ def main():
             if w[k] > BAR:
                 failures.append(f"{short}: {k} differs by {w[k]:.2e} relative")
         if table:
-            cells = " | ".join(f"{w[k]:.1e}" for k in ALGOS)
+            cells = " | ".join("M singular" if np.isnan(w[k]) else f"{w[k]:.1e}" for k in ALGOS)
             print(f"| {short} | {len(r['joints'])} | loads | loads | {cells} |")
     print(
         f"pinocchio {pin.__version__}: {len(ours)} files, Pinocchio loads {n_pin}, ours loads "
         f"{n_ours} ({n_strict} with the default physical inertia check, the others with "
         f"InertiaCheck::Lenient)"
     )
-    print(f"  refused by ours as Pinocchio's mass matrix is singular too: {n_singular}")
+    print(f"  loaded with a singular mass matrix (Pinocchio's too; ABA not compared): {n_singular}")
     for s in strict_refusals:
         print("  physical check refuses:", s)
     for k in ALGOS:

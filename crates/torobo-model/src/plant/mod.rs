@@ -180,6 +180,8 @@ impl Plant {
     pub fn new(model: Model, cfg: PlantConfig) -> Result<Plant, PlantError> {
         let n = model.nq();
         cfg.validate_for(&model)?;
+        crate::loader::check_mass_matrix(&model, model.name())
+            .map_err(|e| PlantError::Model(Box::new(e)))?;
         let ctrl_model = model.perturbed(cfg.model_perturbation, cfg.seed ^ 0x005e_ed0f_c0de);
         let q0: Vec<f64> = (0..n)
             .map(|j| 0.0f64.clamp(model.q_min()[j], model.q_max()[j]))
