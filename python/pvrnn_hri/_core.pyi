@@ -178,14 +178,19 @@ class Robot:
         """``(6, nq)`` Jacobian of a point of `frame` (linear rows first)."""
 
 class Controller:
-    """The hybrid intermittent controller of the 16-joint robot."""
+    """The hybrid intermittent controller of a robot (default the bundled 16-joint Torobo)."""
 
     def __init__(
         self,
         config: Optional[Union[Dict[str, Any], _Path]] = None,
         limits_lo: Optional[_Vec] = None,
         limits_hi: Optional[_Vec] = None,
+        robot: Optional[_Path] = None,
     ) -> None: ...
+    @property
+    def n_joints(self) -> int: ...
+    @property
+    def n_learned(self) -> int: ...
     def tick(self, theta_net: _Vec, theta_hat: _Vec, tau_hat: _Vec, tau_act: _Vec) -> Dict[str, Any]:
         """One tick: theta_star, mode, tau_ext_hat, u_int, faults, any_fault, tick."""
     def reset(self, posture: Optional[_Vec] = None) -> None: ...

@@ -7,10 +7,9 @@ use hybrid_ctrl::{Controller, JointMode, RobotMode, TickInput};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use torobo_model::joints::{N_JOINTS, N_LEARNED};
 use torobo_model::{
     aba, crba, forward_kinematics, gravity_torque, point_jacobian, rnea, Data, FrameId, Model,
-    ModelError, V3,
+    ModelError, RobotDescription, V3,
 };
 
 use crate::arg;
@@ -243,61 +242,92 @@ fn mode_name(m: JointMode) -> &'static str {
     }
 }
 
-/// The hybrid intermittent controller of the 16-joint robot (`hybrid_ctrl::Controller`, spec
-/// section 5), one `tick` per control period.
+/// The hybrid intermittent controller (`hybrid_ctrl::Controller`, spec section 5) of a robot
+/// (default the bundled 16-joint Torobo), one `tick` per control period.
 #[pyclass(module = "pvrnn_hri._core", name = "Controller")]
 pub struct PyController {
     inner: Controller,
     input: TickInput,
+    n_joints: usize,
+    n_learned: usize,
 }
 
 #[pymethods]
 impl PyController {
-    /// A controller with `config` (a dict of `ControllerConfig` keys, missing keys keep their
-    /// defaults; or the path of a TOML file; `None`: the defaults) and joint limits
-    /// `limits_lo`, `limits_hi` (16 values each, rad; default: the spec's).
+    /// A controller of `robot` (the path of a robot description, `robots/<name>/<name>.toml`,
+    /// docs/robots.md; `None`: the bundled Torobo) with `config` (a dict of `ControllerConfig`
+    /// keys over the robot's values, missing keys keep them; or the path of a TOML file;
+    /// `None`: the robot's values) and joint limits `limits_lo`, `limits_hi` (one value per
+    /// joint of the robot, rad; default: the description's limits, the URDF's unless it
+    /// overrides them: on the Torobo the spec's).
     #[new]
-    #[pyo3(signature = (config = None, limits_lo = None, limits_hi = None))]
+    #[pyo3(signature = (config = None, limits_lo = None, limits_hi = None, robot = None))]
     fn new(
         config: Option<&Bound<'_, PyAny>>,
         limits_lo: Option<&Bound<'_, PyAny>>,
         limits_hi: Option<&Bound<'_, PyAny>>,
+        robot: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let torobo = hri_sim::sim::control_loop::torobo_controller();
+        let robot = match robot {
+            None => RobotDescription::torobo(),
+            Some(r) => {
+                let p = arg::path(r)?;
+                check_readable(&p)?;
+                RobotDescription::from_file(&p).map_err(|e| value_err(e.to_string()))?
+            }
+        };
+        let base = hri_sim::sim::control_loop::controller_config(&robot)
+            .map_err(|e| value_err(e.to_string()))?;
         let cfg = match config {
-            None => torobo,
+            None => base,
             Some(c) if is_path(c)? => {
                 let p: PathBuf = c.extract()?;
                 check_readable(&p)?;
-                torobo
-                    .with_toml_file(&p)
+                base.with_toml_file(&p)
                     .map_err(|e| value_err(e.to_string()))?
             }
-            Some(c) => torobo
+            Some(c) => base
                 .with_table(from_py(c, "controller config")?, "(dict `config`)")
                 .map_err(|e| value_err(one_line(&e.to_string())))?,
         };
-        let (mut lo, mut hi) = torobo_model::joints::limits_rad();
+        let (n, nl) = (robot.n_joints(), robot.n_learned());
+        let (lo0, hi0) = robot.code_limits();
+        let (mut lo, mut hi) = (lo0.to_vec(), hi0.to_vec());
         if let Some(l) = limits_lo {
-            lo.copy_from_slice(&vec_f64(l, "limits_lo", Some(N_JOINTS))?);
+            lo = vec_f64(l, "limits_lo", Some(n))?;
         }
         if let Some(h) = limits_hi {
-            hi.copy_from_slice(&vec_f64(h, "limits_hi", Some(N_JOINTS))?);
+            hi = vec_f64(h, "limits_hi", Some(n))?;
         }
-        let learned: Vec<usize> = (0..N_LEARNED).collect();
-        let inner =
-            Controller::new(cfg, &lo, &hi, &learned).map_err(|e| value_err(e.to_string()))?;
+        let inner = Controller::new(cfg, &lo, &hi, &robot.learned_indices())
+            .map_err(|e| value_err(e.to_string()))?;
         Ok(Self {
             inner,
-            input: TickInput::new(N_LEARNED, N_JOINTS),
+            input: TickInput::new(nl, n),
+            n_joints: n,
+            n_learned: nl,
         })
     }
 
+    /// Joints of the robot (the length of `theta_hat`, `tau_hat`, `tau_act`, `theta_star`).
+    #[getter]
+    fn n_joints(&self) -> usize {
+        self.n_joints
+    }
+
+    /// Joints the network learns (the length of `theta_net`).
+    #[getter]
+    fn n_learned(&self) -> usize {
+        self.n_learned
+    }
+
     /// One tick (non-finite values are passed to the controller, whose fault handling makes
-    /// those joints hold their last safe target): the network reference `theta_net` (12, rad), the measured angles `theta_hat`
-    /// (16, rad), the sensed torques `tau_hat` (16, N m) and the inverse-dynamics prediction
-    /// `tau_act` (16, N m) in; a dict out: `theta_star` (16 targets), `mode` (16 names),
-    /// `tau_ext_hat`, `u_int`, `faults` (16 bit sets), `any_fault`, `tick`.
+    /// those joints hold their last safe target): the network reference `theta_net`
+    /// (`n_learned`, rad; the Torobo's 12), the measured angles `theta_hat` (`n_joints`, rad;
+    /// the Torobo's 16), the sensed torques `tau_hat` (`n_joints`, N m) and the
+    /// inverse-dynamics prediction `tau_act` (`n_joints`, N m) in; a dict out: `theta_star`
+    /// (`n_joints` targets), `mode` (`n_joints` names), `tau_ext_hat`, `u_int`, `faults`
+    /// (`n_joints` bit sets), `any_fault`, `tick`.
     fn tick<'py>(
         &mut self,
         py: Python<'py>,
@@ -307,10 +337,11 @@ impl PyController {
         tau_act: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let any = |o, name, n| array_f64_any(o, name, &[Some(n)]).map(|(v, _)| v);
-        let tn = any(theta_net, "theta_net", N_LEARNED)?;
-        let th = any(theta_hat, "theta_hat", N_JOINTS)?;
-        let ts = any(tau_hat, "tau_hat", N_JOINTS)?;
-        let ta = any(tau_act, "tau_act", N_JOINTS)?;
+        let (n, nl) = (self.n_joints, self.n_learned);
+        let tn = any(theta_net, "theta_net", nl)?;
+        let th = any(theta_hat, "theta_hat", n)?;
+        let ts = any(tau_hat, "tau_hat", n)?;
+        let ta = any(tau_act, "tau_act", n)?;
         self.input
             .fill(&tn, &th, &ts, &ta)
             .map_err(|e| value_err(e.to_string()))?;
@@ -335,19 +366,15 @@ impl PyController {
         Ok(d)
     }
 
-    /// Restarts calibration; with `posture` (16, rad) the controller starts from it.
+    /// Restarts calibration; with `posture` (`n_joints`, rad) the controller starts from it.
     #[pyo3(signature = (posture = None))]
     fn reset(&mut self, posture: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         let p = match posture {
-            Some(p) => {
-                let mut a = [0.0; N_JOINTS];
-                a.copy_from_slice(&vec_f64(p, "posture", Some(N_JOINTS))?);
-                Some(a)
-            }
+            Some(p) => Some(vec_f64(p, "posture", Some(self.n_joints))?),
             None => None,
         };
         self.inner
-            .reset(p.as_ref().map(|a| &a[..]))
+            .reset(p.as_deref())
             .map_err(|e| value_err(e.to_string()))
     }
 

@@ -147,3 +147,19 @@ def test_controller_errors():
     assert np.all(np.isfinite(out["theta_star"]))
     with pytest.raises(ValueError, match="robot_mode"):
         ctrl.robot_mode = "dance"
+
+
+def test_controller_on_the_panda():
+    panda = ROOT / "crates/torobo-model/robots/panda/panda.toml"
+    ctrl = ph.Controller(robot=panda)
+    assert (ctrl.n_joints, ctrl.n_learned) == (7, 7)
+    torobo = ph.Controller()
+    assert (torobo.n_joints, torobo.n_learned) == (16, 12)
+    q = np.zeros(7)
+    out = ctrl.tick(q, q, q, q)
+    assert out["theta_star"].shape == (7,)
+    assert len(out["mode"]) == 7
+    with pytest.raises(ValueError, match="theta_hat"):
+        ctrl.tick(q, np.zeros(16), q, q)
+    with pytest.raises(FileNotFoundError):
+        ph.Controller(robot=ROOT / "no-such-robot.toml")
