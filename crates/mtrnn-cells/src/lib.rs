@@ -10,6 +10,7 @@ pub mod config;
 pub mod generate;
 pub mod io;
 pub mod network;
+pub mod nrl_io;
 pub mod regressor;
 pub mod train;
 mod window;
