@@ -43,6 +43,10 @@ pub enum Error {
     /// A PCA failed.
     #[error(transparent)]
     Pca(Box<PcaError>),
+    /// An NRL file could not be read or written, or NRL cannot represent the model
+    /// (`jobs::nrl`).
+    #[error(transparent)]
+    Nrl(Box<mtrnn_cells::nrl_io::NrlError>),
 }
 
 impl Error {
@@ -115,6 +119,12 @@ from_sim!(
 impl From<ControlDemoError> for Error {
     fn from(e: ControlDemoError) -> Self {
         Error::ControlDemo(Box::new(e))
+    }
+}
+
+impl From<mtrnn_cells::nrl_io::NrlError> for Error {
+    fn from(e: mtrnn_cells::nrl_io::NrlError) -> Self {
+        Error::Nrl(Box::new(e))
     }
 }
 

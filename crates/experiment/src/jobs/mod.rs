@@ -5,6 +5,7 @@
 pub mod eval;
 pub mod import;
 pub use hri_sim::models;
+pub mod nrl;
 pub mod pool;
 pub mod teach;
 pub mod train;
