@@ -11,6 +11,7 @@ mod bench;
 mod draw;
 mod ic;
 mod import;
+mod nrl;
 mod record;
 mod ros;
 mod sweep;
@@ -88,6 +89,11 @@ enum Cmd {
     /// Import demonstrations: a recording's JointState stream (MCAP, e.g. `ros2 bag record
     /// /joint_states`) or a CSV with a time column into a data set (docs/robots.md).
     Import(import::ImportArgs),
+    /// An NRL properties file, its data set (degrees) and saved model into a data set and a
+    /// model.bin (docs/nrl.md).
+    ImportNrl(nrl::ImportNrlArgs),
+    /// A model.bin and its data set as NRL's properties file, data set and model directory.
+    ExportNrl(nrl::ExportNrlArgs),
     /// Generate postures from a trained model with an intention.
     Generate {
         /// The model file.
@@ -525,6 +531,8 @@ fn run(cli: Cli) -> Res {
         }
         Cmd::Draw(a) => draw::main(a)?,
         Cmd::Import(a) => import::main(a)?,
+        Cmd::ImportNrl(a) => nrl::import(a)?,
+        Cmd::ExportNrl(a) => nrl::export(a)?,
         Cmd::Bench(a) => bench::main(a)?,
         Cmd::Sweep { cmd } => sweep::sweep(cmd)?,
         Cmd::Ros { cmd } => ros::ros(cmd)?,
