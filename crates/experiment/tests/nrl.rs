@@ -234,3 +234,23 @@ fn the_paper_network_default_is_nrls_pvrnn() {
     let p = NrlProps::parse(&text, Path::new("p.d")).unwrap();
     assert_eq!(nrl_io::network_config(&p), NetworkConfig::nrl(0.001));
 }
+
+#[test]
+fn the_model_nrl_saved_imports() {
+    // `crates/mtrnn-cells/tests/fixtures/nrl-model/small` (its README): NRL's own save.
+    let fx = repo().join("crates/mtrnn-cells/tests/fixtures/nrl-model/small");
+    let tmp = tempfile::tempdir().unwrap();
+    let mut cfg = ImportNrl::new(fx.join("small.d"), tmp.path());
+    cfg.data = Some(fx.join("data"));
+    cfg.model = Some(fx.join("model"));
+    let r = import_nrl(&cfg).unwrap();
+    assert_eq!(r.shape, (2, 12, 3));
+    let m = load_model(tmp.path().join(MODEL_FILE)).unwrap();
+    assert_eq!(m.net.params()[0], 0.465511f32);
+    assert_eq!(m.net.code().n_units(), 30);
+    let ds = Dataset::load(tmp.path().join("dataset")).unwrap();
+    assert_eq!(
+        ds.sequences[0].row(1)[1],
+        17.320507049560547f64.to_radians()
+    );
+}

@@ -496,3 +496,87 @@ fn unit_counts_are_nrls_or_an_error() {
         "{e}"
     );
 }
+
+/// The model NRL trained and saved itself (`tests/fixtures/nrl-model/small`, README there),
+/// imported, runs NRL's own forward pass (`forward.csv`, NRL's noise injected) to float32
+/// round-off: NRL computes in float, the project here in f64 from the same float parameters.
+#[test]
+fn nrl_saved_model_imports_and_reproduces_nrls_forward() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/nrl-model/small");
+    let props_path = dir.join("small.d");
+    let p = NrlProps::load(&props_path).unwrap();
+    let names: Vec<String> = (0..3).map(|j| format!("j{j}")).collect();
+    let code = nrl_io::softmax_code(&props_path, &p, &names).unwrap();
+    assert_eq!(code.n_units(), 30);
+    let (prims, steps) = (2, 12);
+    let (net32, a32) = nrl_io::read_model_dir::<f32>(
+        &dir.join("model"),
+        nrl_io::network_config(&p),
+        code.clone(),
+        prims,
+        steps,
+    )
+    .unwrap();
+    // The first value of L0_w_p.d (Wdh[0, 0]) is NRL's text exactly.
+    assert_eq!(net32.params()[0], 0.465511f32);
+    let (net, a): (Network<f64>, AVars<f64>) = (net32.cast(), a32.cast());
+    let mut ws = Workspace::new(&net, prims, steps);
+    let limits = vec![(-50.0, 50.0); 3];
+    for b in 0..prims {
+        let (deg, _) =
+            nrl_io::read_primitive_csv(&dir.join(format!("data/primitive_{b}_0.csv")), &limits)
+                .unwrap();
+        for t in 0..steps {
+            let rad: Vec<f64> = deg[t * 3..t * 3 + 3]
+                .iter()
+                .map(|d| d.to_radians())
+                .collect();
+            let mut y = vec![0.0; 30];
+            code.encode(&rad, &mut y, &mut Default::default()).unwrap();
+            ws.set_target(t, b, &y);
+        }
+    }
+    let text = std::fs::read_to_string(dir.join("forward.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), prims * steps);
+    let (zs, ds) = ([2usize, 1], [6usize, 4]);
+    for row in &rows {
+        let (b, t) = (row[0] as usize, row[1] as usize);
+        let col = t * prims + b;
+        let mut o = 2;
+        for k in 0..2 {
+            let z = zs[k];
+            ws.prior_eps_mut(k).unwrap()[col * z..(col + 1) * z].copy_from_slice(&row[o..o + z]);
+            ws.eps_mut(k)[col * z..(col + 1) * z].copy_from_slice(&row[o + z..o + 2 * z]);
+            o += 2 * z;
+        }
+    }
+    ws.forward(&net, &a);
+    let (mut worst_d, mut worst_x) = (0.0f64, 0.0f64);
+    for row in &rows {
+        let (b, t) = (row[0] as usize, row[1] as usize);
+        let mut o = 2 + 6;
+        for k in 0..2 {
+            let d = ds[k];
+            let q = &ws.d(k, t + 1)[b * d..(b + 1) * d];
+            let pr = &ws.prior_d(k, t + 1).unwrap()[b * d..(b + 1) * d];
+            for i in 0..d {
+                worst_d = worst_d.max((q[i] - row[o + i]).abs());
+                worst_d = worst_d.max((pr[i] - row[o + d + i]).abs());
+            }
+            o += 2 * d;
+        }
+        let mut x = vec![0.0; 30];
+        ws.output_into(t, b, &mut x);
+        for (i, xi) in x.iter().enumerate() {
+            worst_x = worst_x.max((xi - row[o + i]).abs());
+        }
+    }
+    eprintln!("NRL-saved model: d max abs error {worst_d:e}, X {worst_x:e}");
+    // Measured 2.3e-7 and 3.6e-8; a wrong mapping gives O(0.1).
+    assert!(worst_d < 1e-6, "d: {worst_d:e}");
+    assert!(worst_x < 1e-6, "X: {worst_x:e}");
+}
