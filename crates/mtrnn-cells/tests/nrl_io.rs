@@ -547,8 +547,7 @@ fn nrl_saved_model_imports_and_reproduces_nrls_forward() {
         let (b, t) = (row[0] as usize, row[1] as usize);
         let col = t * prims + b;
         let mut o = 2;
-        for k in 0..2 {
-            let z = zs[k];
+        for (k, &z) in zs.iter().enumerate() {
             ws.prior_eps_mut(k).unwrap()[col * z..(col + 1) * z].copy_from_slice(&row[o..o + z]);
             ws.eps_mut(k)[col * z..(col + 1) * z].copy_from_slice(&row[o + z..o + 2 * z]);
             o += 2 * z;
@@ -559,8 +558,7 @@ fn nrl_saved_model_imports_and_reproduces_nrls_forward() {
     for row in &rows {
         let (b, t) = (row[0] as usize, row[1] as usize);
         let mut o = 2 + 6;
-        for k in 0..2 {
-            let d = ds[k];
+        for (k, &d) in ds.iter().enumerate() {
             let q = &ws.d(k, t + 1)[b * d..(b + 1) * d];
             let pr = &ws.prior_d(k, t + 1).unwrap()[b * d..(b + 1) * d];
             for i in 0..d {
