@@ -103,3 +103,45 @@ fn pvrnnbeta_is_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn export_writes_absolute_paths_for_a_relative_out() {
+    let fx = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    let imp = tmp.path().join("imp");
+    let o = xtask(&[
+        "import-nrl",
+        "--props",
+        s(&fx.join("small.d")),
+        "--data",
+        s(&fx.join("data")),
+        "--model",
+        s(&fx.join("model")),
+        "--out",
+        s(&imp),
+    ]);
+    assert!(o.status.success());
+    let o = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .current_dir(tmp.path())
+        .args([
+            "export-nrl",
+            "--model",
+            "imp/model.bin",
+            "--dataset",
+            "imp/dataset",
+            "--out",
+            "rel",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let props = std::fs::read_to_string(tmp.path().join("rel/props.d")).unwrap();
+    let root = tmp.path().canonicalize().unwrap();
+    assert!(
+        props.contains(&format!(
+            "datapath={}\n",
+            root.join("rel/dataset").display()
+        )),
+        "{props}"
+    );
+}

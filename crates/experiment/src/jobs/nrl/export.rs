@@ -118,9 +118,9 @@ pub fn export_nrl(model: &Path, dataset: &Path, out: &Path, force: bool) -> Resu
     let mut activejoints = vec![false; robot.full_dof()];
     idx.iter().for_each(|&i| activejoints[i] = true);
     let (seqs, steps) = (m.a.layout.seqs, m.a.layout.steps);
-    let props = NrlProps {
-        datapath: out.join(DATASET_DIR).display().to_string(),
-        modelpath: out.join(MODEL_DIR).display().to_string(),
+    let mut props = NrlProps {
+        datapath: String::new(),
+        modelpath: String::new(),
         robot,
         activejoints,
         nsamples: vec![1; seqs],
@@ -197,6 +197,10 @@ pub fn export_nrl(model: &Path, dataset: &Path, out: &Path, force: bool) -> Resu
     }
     let data_dir = out.join(DATASET_DIR);
     std::fs::create_dir_all(&data_dir).map_err(Error::io(&data_dir))?;
+    // NRL resolves its paths from the working directory: write them absolute.
+    let abs = out.canonicalize().map_err(Error::io(out))?;
+    props.datapath = abs.join(DATASET_DIR).display().to_string();
+    props.modelpath = abs.join(MODEL_DIR).display().to_string();
     for (p, deg) in rows.iter().enumerate() {
         write_primitive_csv(&data_dir.join(primitive_file(p, 0)), deg, names.len())?;
     }
