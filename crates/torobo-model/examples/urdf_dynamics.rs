@@ -164,7 +164,8 @@ fn main() {
     for file in &files {
         let mut strict = String::new();
         let mut loaded = Model::from_urdf_file_with(file, &options);
-        if let Err(e @ (ModelError::BadInertia { .. } | ModelError::SingularInertia { .. })) = &loaded
+        if let Err(e @ (ModelError::BadInertia { .. } | ModelError::SingularInertia { .. })) =
+            &loaded
         {
             if lenient {
                 strict = format!(",\"strict_error\":{}", json_str(&e.to_string()));
