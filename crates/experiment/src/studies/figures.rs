@@ -89,6 +89,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
     let mut panels: Vec<Vec<Series>> = vec![Vec::new(), Vec::new(), Vec::new()];
     let mut fig5 = Vec::new();
     let mut fig5_rows: Vec<Vec<String>> = Vec::new();
+    let mut n_joints = 0;
     for (p, (profile, _)) in PROFILES.iter().enumerate() {
         let dir = runs.join(format!("train-{profile}"));
         let log = read_log(&dir.join("log.csv"))?;
@@ -134,6 +135,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
         })?;
         let ds = Dataset::load(ds_dir)?;
         check_model_fits(&model, &dir.join("model.bin"), &ds, Path::new(ds_dir))?;
+        n_joints = ds.n_joints();
         let recorded: Vec<Vec<f64>> = model
             .labels
             .iter()
@@ -214,7 +216,7 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
     Figure::single(LineChart {
         title: format!("mean and 10-90 % range over primitives x {seeds} noise seeds"),
         x_label: "generation step".into(),
-        y_label: "MSE (rad^2, 12 joints)".into(),
+        y_label: format!("MSE (rad^2, {n_joints} joints)"),
         series: fig5,
         log_y: false,
         legend: Legend::UpperLeft,
