@@ -248,8 +248,6 @@ fn mode_name(m: JointMode) -> &'static str {
 pub struct PyController {
     inner: Controller,
     input: TickInput,
-    n_joints: usize,
-    n_learned: usize,
 }
 
 #[pymethods]
@@ -304,21 +302,19 @@ impl PyController {
         Ok(Self {
             inner,
             input: TickInput::new(nl, n),
-            n_joints: n,
-            n_learned: nl,
         })
     }
 
     /// Joints of the robot (the length of `theta_hat`, `tau_hat`, `tau_act`, `theta_star`).
     #[getter]
     fn n_joints(&self) -> usize {
-        self.n_joints
+        self.input.theta_hat.len()
     }
 
     /// Joints the network learns (the length of `theta_net`).
     #[getter]
     fn n_learned(&self) -> usize {
-        self.n_learned
+        self.input.theta_net.len()
     }
 
     /// One tick (non-finite values are passed to the controller, whose fault handling makes
@@ -337,7 +333,7 @@ impl PyController {
         tau_act: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let any = |o, name, n| array_f64_any(o, name, &[Some(n)]).map(|(v, _)| v);
-        let (n, nl) = (self.n_joints, self.n_learned);
+        let (n, nl) = (self.n_joints(), self.n_learned());
         let tn = any(theta_net, "theta_net", nl)?;
         let th = any(theta_hat, "theta_hat", n)?;
         let ts = any(tau_hat, "tau_hat", n)?;
@@ -370,7 +366,7 @@ impl PyController {
     #[pyo3(signature = (posture = None))]
     fn reset(&mut self, posture: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         let p = match posture {
-            Some(p) => Some(vec_f64(p, "posture", Some(self.n_joints))?),
+            Some(p) => Some(vec_f64(p, "posture", Some(self.n_joints()))?),
             None => None,
         };
         self.inner

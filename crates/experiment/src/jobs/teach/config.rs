@@ -112,6 +112,11 @@ impl TeachConfig {
 
     /// Check every value; the error names the key (`demonstrator.*` for the demonstrator).
     pub fn validate(&self) -> Result<(), TeachError> {
+        self.validate_on(&self.robot()?)
+    }
+
+    /// [`TeachConfig::validate`] with the config's robot already loaded.
+    pub(super) fn validate_on(&self, robot: &RobotDescription) -> Result<(), TeachError> {
         if !(2..=100_000).contains(&self.steps) {
             return Err(
                 ConfigError::new("steps", self.steps, "must be an integer in [2, 100000]").into(),
@@ -132,7 +137,7 @@ impl TeachConfig {
             CtrlError::Config { source, .. } => TeachError::from(source.within("controller")),
             other => TeachError::Controller(other),
         })?;
-        Plant::new(self.robot()?.model().clone(), self.plant.clone()).map_err(|e| match e {
+        Plant::new(robot.model().clone(), self.plant.clone()).map_err(|e| match e {
             PlantError::Config(source) => TeachError::from(source.within("plant")),
             other => TeachError::Plant(other),
         })?;

@@ -30,7 +30,8 @@ pub fn teach_primitives_recorded(
     cfg: &TeachConfig,
     record: Option<&Path>,
 ) -> Result<(Dataset, TeachReport), TeachError> {
-    cfg.validate()?;
+    let robot = cfg.robot()?;
+    cfg.validate_on(&robot)?;
     let plan = record.map(|d| RecordPlan::new(d, TrialSelection::all()));
     if let Some(p) = &plan {
         p.create_dir()?;
@@ -40,7 +41,6 @@ pub fn teach_primitives_recorded(
         name: name.clone(),
         reason,
     };
-    let robot = cfg.robot()?;
     let n = robot.n_learned();
     if designed.n_joints() != n {
         return Err(bad_designed(format!(
