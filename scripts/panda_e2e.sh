@@ -36,14 +36,11 @@ test "$(wc -l < "$tmp/gen.csv")" -eq 21
     --seeds 1 --steps 20 --preroll 5 --record "$tmp/sim_rec" --record-trials mod/BA:0 > "$tmp/sim.log"
 test -s "$tmp/sim/simulation.csv"
 
-# The human's joint-space skill gains for the Panda's 7-joint arm: the Torobo shoulder's
-# (18 N m/rad, 1 N m s/rad at 60 N m) times effort / 60 N m, as panda.toml scales its values.
+# The human's joint-space skill gains for the Panda's 7-joint arm are its description's
+# ([human] in panda.toml).
 cat > "$tmp/protocol.toml" <<'TOML'
 trials = 1
 threads = 2
-[human]
-joint_stiffness = [26.1, 26.1, 26.1, 26.1, 3.6, 3.6, 3.6]
-joint_damping = [1.45, 1.45, 1.45, 1.45, 0.2, 0.2, 0.2]
 TOML
 "$xtask" protocol --robot "$robot" --runs "$tmp/runs" --dataset "$data" --out "$tmp/protocol" \
     --figures "$tmp/figures" --config "$tmp/protocol.toml" --steps 30 \
@@ -63,16 +60,19 @@ test -s "$tmp/draw.png"
 grep -q 'classes equal: theta_net 20/20, theta_hat 20/20' "$tmp/ros.log"
 grep -q 'max |d theta_net| 0e0 rad, max |d E_t| 0e0 N m' "$tmp/ros.log"
 
-# Kinesthetic teaching on the Panda (the demonstrator's joint gains for the 7-joint arm).
+# Kinesthetic teaching on the Panda (the demonstrator's joint gains for the 7-joint arm: the
+# description's [demonstrator]).
 cat > "$tmp/teach.toml" <<'TOML'
 steps = 8
 lead_in_s = 0.5
-[demonstrator]
-joint_stiffness = [90.0, 90.0, 90.0, 90.0, 11.25, 11.25, 11.25]
-joint_damping = [3.0, 3.0, 3.0, 3.0, 0.3, 0.3, 0.3]
 TOML
 "$xtask" teach --robot "$robot" --designed "$data" --config "$tmp/teach.toml" --out "$tmp/taught" > "$tmp/teach.log"
 head -1 "$tmp/taught/A.csv" | grep -q '^panda_joint1,.*panda_joint7$'
+
+# Fig. 7's control demo on the Panda's elbow (joint 4), from its home posture.
+"$xtask" control-demo --robot "$robot" --joint panda_joint4 --out "$tmp/demo" > "$tmp/demo.log"
+test -s "$tmp/demo/fig7_incongruent.csv"
+grep -q 'panda_joint4 angle' "$tmp/demo/fig7_congruent.svg"
 t2=$(date +%s)
 
 trials=$(tail -n +2 "$tmp/protocol/trials.csv" | cut -d, -f1-4 | sort -u | wc -l)

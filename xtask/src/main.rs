@@ -223,7 +223,8 @@ enum Cmd {
         #[command(subcommand)]
         cmd: sweep::SweepCmd,
     },
-    /// Fig. 7: the right elbow under the hybrid controller, congruent and incongruent push.
+    /// Fig. 7: the right elbow (or a joint of any robot: --robot, --joint) under the hybrid
+    /// controller, congruent and incongruent push.
     ControlDemo {
         /// Where figures go.
         #[arg(long, default_value = experiment::io::DEFAULT_FIGURES)]
@@ -234,6 +235,13 @@ enum Cmd {
         /// Record both conditions as MCAP files into DIR (docs/recordings.md).
         #[arg(long, value_name = "DIR")]
         record: Option<PathBuf>,
+        /// The robot's description file (docs/robots.md); default: the bundled Torobo.
+        #[arg(long, value_name = "PATH")]
+        robot: Option<PathBuf>,
+        /// The learned joint the reference drives (needed with --robot); default: the Torobo's
+        /// right elbow.
+        #[arg(long, value_name = "NAME")]
+        joint: Option<String>,
     },
 }
 
@@ -536,13 +544,16 @@ fn run(cli: Cli) -> Res {
         Cmd::Bench(a) => bench::main(a)?,
         Cmd::Sweep { cmd } => sweep::sweep(cmd)?,
         Cmd::Ros { cmd } => ros::ros(cmd)?,
-        Cmd::ControlDemo { out, seed, record } => {
-            let r = experiment::studies::control_demo::run_control_demo_recorded(
-                &out,
-                seed,
-                &Default::default(),
-                record.as_deref(),
-            )?;
+        Cmd::ControlDemo {
+            out,
+            seed,
+            record,
+            robot,
+            joint,
+        } => {
+            use experiment::studies::control_demo::{run_control_demo_recorded, setup_for};
+            let setup = setup_for(robot.as_deref(), joint.as_deref())?;
+            let r = run_control_demo_recorded(&out, seed, &setup, record.as_deref())?;
             println!("{r:?}");
         }
         Cmd::Reproduce {

@@ -478,3 +478,49 @@ fn closed_loop_the_arm_follows_the_human() {
     assert!(d_push < 0.05, "and stays near B: {d_push}");
     assert!(e_free < 0.5 && e_push > 2.0, "effort {e_free} -> {e_push}");
 }
+
+/// The probe on the Panda (its description's plant, controller and `[human]` gains, its
+/// designed primitive B): the human moves the 7-joint arm along B, the robot alone stays.
+#[test]
+fn closed_loop_on_the_panda() {
+    use experiment::sim::control_loop::controller_config;
+    use experiment::studies::human_probe::probe_on;
+    use experiment::studies::protocol::ProtocolConfig;
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let toml = std::path::Path::new(root).join("crates/torobo-model/robots/panda/panda.toml");
+    let robot = RobotDescription::from_file(&toml).unwrap();
+    let human = ProtocolConfig::for_robot(&toml).unwrap().human;
+    let ctrl = controller_config(&robot).unwrap();
+    let ds = Dataset::load(std::path::Path::new(root).join("datasets/panda-primitives")).unwrap();
+    let b = ds.sequence("B").unwrap().values().to_vec();
+    let run = |push| {
+        let spec = ProbeSpec {
+            push,
+            trial: 2,
+            ..ProbeSpec::default()
+        };
+        probe_on(&robot, &ctrl, &human, &b, &spec).unwrap()
+    };
+    let (with, alone) = (run(true), run(false));
+    println!("panda: human {with:?}; alone {alone:?}");
+    assert!(
+        with.progress > 4.0,
+        "the human moves the arm along B: {with:?}"
+    );
+    assert!(alone.progress.abs() < 1.0, "alone it stays: {alone:?}");
+    assert!(
+        with.effort > 2.0 * alone.effort,
+        "{with:?} against {alone:?}"
+    );
+    // A Torobo-sized target is refused, naming the robot.
+    let e = probe_on(
+        &robot,
+        &ctrl,
+        &human,
+        &primitive("B")[..12 * 3],
+        &ProbeSpec::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("7-joint postures of panda"), "{e}");
+}

@@ -830,7 +830,7 @@ fn trial_recording_of_the_study_imports_at_its_samples() {
     experiment::studies::control_demo::run_control_demo_recorded(
         &tmp.path().join("fig"),
         1,
-        &Default::default(),
+        &experiment::studies::control_demo::DemoSetup::torobo(),
         Some(&rec_dir),
     )
     .unwrap();

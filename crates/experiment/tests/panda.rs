@@ -25,12 +25,9 @@ fn dataset() -> PathBuf {
     root().join("datasets/panda-primitives")
 }
 
-/// The protocol config of the run: the Panda, one trial, the human's joint-space skill gains
-/// scaled from the Torobo's like the description's values (effort / 60 N m times the Torobo
-/// shoulder's 18 N m/rad and 1 N m s/rad).
-const PROTOCOL: &str = "trials = 1\nthreads = 2\nsteps = 30\n[human]\n\
-    joint_stiffness = [26.1, 26.1, 26.1, 26.1, 3.6, 3.6, 3.6]\n\
-    joint_damping = [1.45, 1.45, 1.45, 1.45, 0.2, 0.2, 0.2]\n";
+/// The protocol config of the run: the Panda, one trial; the human's joint-space skill gains are
+/// the description's `[human]` (scaled from the Torobo's like its other values).
+const PROTOCOL: &str = "trials = 1\nthreads = 2\nsteps = 30\n";
 
 fn train(runs: &Path) {
     let mut cfg = TrainFile::default();
@@ -79,6 +76,14 @@ fn the_panda_trains_simulates_and_runs_a_recorded_protocol_trial() {
     std::fs::write(&cfg_path, PROTOCOL).unwrap();
     let cfg = ProtocolConfig::from_toml_file_on(&cfg_path, Some(&panda_toml())).unwrap();
     assert_eq!(cfg.plant.viscous.len(), 7, "the Panda's plant");
+    assert_eq!(
+        cfg.human.joint_stiffness,
+        [26.1, 26.1, 26.1, 26.1, 3.6, 3.6, 3.6]
+    );
+    assert_eq!(
+        cfg.human.joint_damping,
+        [1.45, 1.45, 1.45, 1.45, 0.2, 0.2, 0.2]
+    );
     let mut plan = RecordPlan::new(
         &tmp.path().join("rec"),
         TrialSelection::parse("mod/BC:1").unwrap(),
@@ -174,11 +179,9 @@ fn the_torobos_data_set_is_refused_on_the_panda() {
     experiment::data::panda::check_dataset_robot(&ds, &dir, &torobo).unwrap();
 }
 
-/// The demonstrator of the Panda's teaching: the teaching defaults, joint-space gains for the
-/// 7-joint arm; a short recording.
-const TEACH: &str = "steps = 8\nlead_in_s = 0.5\n[demonstrator]\n\
-    joint_stiffness = [90.0, 90.0, 90.0, 90.0, 11.25, 11.25, 11.25]\n\
-    joint_damping = [3.0, 3.0, 3.0, 3.0, 0.3, 0.3, 0.3]\n";
+/// The Panda's teaching: the teaching defaults, the demonstrator's joint-space gains for the
+/// 7-joint arm from the description's `[demonstrator]`; a short recording.
+const TEACH: &str = "steps = 8\nlead_in_s = 0.5\n";
 
 #[test]
 fn kinesthetic_teaching_records_the_pandas_primitives() {
@@ -187,6 +190,14 @@ fn kinesthetic_teaching_records_the_pandas_primitives() {
     let robot = panda_toml();
     let cfg = TeachConfig::from_toml_str_on(TEACH, "panda-teach.toml", Some(&robot)).unwrap();
     assert_eq!(cfg.robot.as_deref(), Some(robot.as_path()));
+    assert_eq!(
+        cfg.demonstrator.joint_stiffness,
+        [90.0, 90.0, 90.0, 90.0, 11.25, 11.25, 11.25]
+    );
+    assert_eq!(
+        cfg.demonstrator.joint_damping,
+        [3.0, 3.0, 3.0, 3.0, 0.3, 0.3, 0.3]
+    );
     let designed = Dataset::load(dataset()).unwrap();
     let (ds, report) = teach_primitives(&designed, &cfg).unwrap();
     assert_eq!(ds.n_joints(), 7);

@@ -203,6 +203,21 @@ fn errors_name_the_file_the_key_and_the_joint() {
         "joints.\"right_arm/joint_4\".tau_th",
         Some("right_arm/joint_4"),
     );
+    err(
+        &small("[home]\n\"left_arm/joint_9\" = 0.1\n"),
+        "home.\"left_arm/joint_9\"",
+        Some("left_arm/joint_9"),
+    );
+    err(
+        &small("[home]\n\"left_arm/joint_4\" = 9.0\n"),
+        "outside the URDF's limits",
+        Some("left_arm/joint_4"),
+    );
+    err(
+        &small("[home]\n\"left_arm/joint_4\" = \"up\"\n"),
+        "home.\"left_arm/joint_4\"",
+        Some("left_arm/joint_4"),
+    );
     err(&small("colour = 1\n"), "colour", None);
     err(&small("[plant]\nservo_damping = 1\n"), "plant", None);
 }
@@ -245,6 +260,32 @@ const PANDA_HOME: [f64; 7] = {
         FRAC_PI_4,
     ]
 };
+
+/// The home postures: the Torobo's arms lowered with the elbows bent (the control demo's start),
+/// the Panda's franka_ros "ready" posture; a joint without a value sits at 0 clamped into its
+/// limits.
+#[test]
+fn home_postures_follow_the_files() {
+    let t = RobotDescription::torobo();
+    let arm = [0.0, 1.2, 0.0, 0.8, 0.0, 0.0];
+    let want: Vec<f64> = [&arm[..], &arm[..], &[0.0; 4][..]].concat();
+    assert_eq!(t.home(), &want[..]);
+    assert_eq!(panda().home(), PANDA_HOME);
+    // Without `[home]` the Panda's joint 4 (limits [-3.07, -0.07] rad) sits at its upper limit.
+    let p = panda();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/robots/panda/panda.toml"
+    ))
+    .unwrap();
+    let start = text.find("[home]").unwrap();
+    let end = start + text[start..].find("\n\n").unwrap();
+    let bare = format!("{}{}", &text[..start], &text[end..]);
+    let d = RobotDescription::with_model(&bare, p.model().clone(), "bare.toml").unwrap();
+    assert_eq!(d.home()[3], p.model().q_max()[3]);
+    assert!(d.home()[3] < 0.0);
+    assert_eq!(d.home()[0], 0.0);
+}
 
 #[test]
 fn panda_description_loads_with_sane_values() {

@@ -31,4 +31,15 @@ pub enum ControlDemoError {
     /// A recording could not be written (`docs/recordings.md`).
     #[error("control demo: {0}")]
     Record(#[from] hri_record::RecordError),
+    /// The robot description could not be loaded.
+    #[error("control demo: {0}")]
+    Description(#[from] torobo_model::DescriptionError),
+    /// The demo cannot run on this robot and joint (names the robot and the joint).
+    #[error("control demo on {robot}: {why}")]
+    Setup {
+        /// The robot's description file.
+        robot: String,
+        /// What is wrong.
+        why: String,
+    },
 }

@@ -5,9 +5,8 @@
 
 use std::fmt::Write as _;
 
-use hybrid_ctrl::RobotMode;
-use torobo_model::joints::{N_JOINTS, N_LEARNED as N_ARM};
-use torobo_model::PlantConfig;
+use hybrid_ctrl::{ControllerConfig, RobotMode};
+use torobo_model::{PlantConfig, RobotDescription};
 
 use crate::error::Error;
 use crate::sim::control_loop::ControlLoop;
@@ -52,7 +51,7 @@ impl Default for ProbeSpec {
 pub struct ProbeResult {
     /// The human's lock progress along the primitive, steps (the full tempo is 4 per second).
     pub progress: f64,
-    /// Mean over network steps of the summed |tau_ext_hat| of the 12 arm joints (Table III's
+    /// Mean over network steps of the summed |tau_ext_hat| of the learned joints (Table III's
     /// E_t), N m.
     pub effort: f64,
     /// Mean RMS joint distance of the arm to the primitive at the human's lock, rad.
@@ -63,39 +62,61 @@ fn circ_delta(a: f64, b: f64, t: f64) -> f64 {
     (a - b + t / 2.0).rem_euclid(t) - t / 2.0
 }
 
-/// Runs the probe: the human `cfg` wants `target` (row-major `T x 12`, rad).
+/// Runs the probe on the Torobo: the human `cfg` wants `target` (row-major `T x 12`, rad).
 pub fn probe(cfg: &HumanConfig, target: &[f64], spec: &ProbeSpec) -> Result<ProbeResult, Error> {
-    let t_len = target.len() / N_ARM;
-    if t_len == 0 || target.len() != t_len * N_ARM {
+    probe_on(
+        &RobotDescription::torobo(),
+        &crate::sim::control_loop::torobo_controller(),
+        cfg,
+        target,
+        spec,
+    )
+}
+
+/// [`probe`] on `robot` under the controller configuration `ccfg` (resolved for it): `target`
+/// is row-major `T x n_learned`, the learned joints in the network's order; the held joints
+/// start at the controller's held references.
+pub fn probe_on(
+    robot: &RobotDescription,
+    ccfg: &ControllerConfig,
+    cfg: &HumanConfig,
+    target: &[f64],
+    spec: &ProbeSpec,
+) -> Result<ProbeResult, Error> {
+    let n_arm = robot.n_learned();
+    let t_len = target.len() / n_arm;
+    if t_len == 0 || target.len() != t_len * n_arm {
         return Err(Error::from(hri_sim::Error::Value {
             what: "human probe: target".into(),
             why: format!(
-                "{} values is not a whole number of {N_ARM}-joint postures",
-                target.len()
+                "{} values is not a whole number of {n_arm}-joint postures of {}",
+                target.len(),
+                robot.name()
             ),
         }));
     }
-    let row = |k: usize| &target[k * N_ARM..(k + 1) * N_ARM];
-    let robot = torobo_model::RobotDescription::torobo();
-    let mut q0 = [0.0; N_JOINTS];
-    q0[..N_ARM].copy_from_slice(row(0));
+    let row = |k: usize| &target[k * n_arm..(k + 1) * n_arm];
+    let ccfg = ccfg
+        .resolved(n_arm, robot.held().len())
+        .map_err(hri_sim::Error::from)?;
+    let q0 = crate::sim::control_loop::start_posture(robot, row(0), &ccfg.held_reference);
     let pcfg = PlantConfig {
         seed: spec.plant_seed,
         ..robot.plant().clone()
     };
-    let ccfg = crate::sim::control_loop::torobo_controller();
     let calib = ccfg.calibration_ticks as usize;
     let periods = (ccfg.tick_rate_hz / crate::paper::NETWORK_HZ).round() as usize;
-    let mut lp = ControlLoop::new(&robot, pcfg, ccfg, &q0)?;
-    let mut net = [0.0; N_ARM];
-    net.copy_from_slice(&q0[..N_ARM]);
+    let learned = robot.learned_indices();
+    let mut lp = ControlLoop::new(robot, pcfg, ccfg, &q0)?;
+    let mut net = row(0).to_vec();
+    let mut theta = vec![0.0; n_arm];
     for _ in 0..calib {
         lp.period(&net, |_, _| {})?;
     }
     if spec.teach {
         lp.ctrl.set_robot_mode(RobotMode::Teach);
     }
-    let mut h = Human::new(cfg, &robot, target, spec.trial, spec.human_seed)?;
+    let mut h = Human::new(cfg, robot, target, spec.trial, spec.human_seed)?;
     let net_steps = (spec.seconds * crate::paper::NETWORK_HZ).round() as usize;
     let (mut progress, mut effort, mut dist) = (0.0, 0.0, 0.0);
     let mut prev = 0.0;
@@ -104,7 +125,7 @@ pub fn probe(cfg: &HumanConfig, target: &[f64], spec: &ProbeSpec) -> Result<Prob
         if spec.cooperate {
             net.copy_from_slice(row(n % t_len));
         }
-        let theta: [f64; N_ARM] = std::array::from_fn(|j| lp.input().theta_hat[j]);
+        robot.gather_learned(&lp.input().theta_hat, &mut theta);
         h.observe(&theta);
         let lock = h.robot_phase();
         if n > 0 {
@@ -114,13 +135,13 @@ pub fn probe(cfg: &HumanConfig, target: &[f64], spec: &ProbeSpec) -> Result<Prob
         let hw = (h.phase() - h.lead()).rem_euclid(t_f);
         let i = (hw.floor() as usize).min(t_len - 1);
         let f = hw - i as f64;
-        let d2: f64 = (0..N_ARM)
+        let d2: f64 = (0..n_arm)
             .map(|j| {
                 let (a, b) = (row(i)[j], row((i + 1) % t_len)[j]);
                 (theta[j] - (a + f * (b - a))).powi(2)
             })
             .sum();
-        dist += (d2 / N_ARM as f64).sqrt();
+        dist += (d2 / n_arm as f64).sqrt();
         let mut e_t = 0.0;
         for _ in 0..periods {
             let o = if spec.push {
@@ -128,7 +149,7 @@ pub fn probe(cfg: &HumanConfig, target: &[f64], spec: &ProbeSpec) -> Result<Prob
             } else {
                 lp.period(&net, |_, _| {})?
             };
-            e_t = o.tau_ext_hat[..N_ARM].iter().map(|x| x.abs()).sum::<f64>();
+            e_t = learned.iter().map(|&j| o.tau_ext_hat[j].abs()).sum::<f64>();
         }
         effort += e_t;
     }
@@ -144,6 +165,21 @@ pub fn probe(cfg: &HumanConfig, target: &[f64], spec: &ProbeSpec) -> Result<Prob
 /// held (`M_inter`) and in `M_teach`, trials 1-3, 4 s; then the cooperative robot, 8 s, trial 2,
 /// with and without the human.
 pub fn probe_table(cfg: &HumanConfig, primitives: &[(&str, &[f64])]) -> Result<String, Error> {
+    probe_table_on(
+        &RobotDescription::torobo(),
+        &crate::sim::control_loop::torobo_controller(),
+        cfg,
+        primitives,
+    )
+}
+
+/// [`probe_table`] on `robot` under `ccfg` ([`probe_on`]).
+pub fn probe_table_on(
+    robot: &RobotDescription,
+    ccfg: &ControllerConfig,
+    cfg: &HumanConfig,
+    primitives: &[(&str, &[f64])],
+) -> Result<String, Error> {
     let mut s = String::from(
         "| mode | h | trial | progress (steps) | effort E_t (N m) | dist (rad) |\n\
          |---|---|---|---|---|---|\n",
@@ -156,7 +192,7 @@ pub fn probe_table(cfg: &HumanConfig, primitives: &[(&str, &[f64])]) -> Result<S
                     trial,
                     ..ProbeSpec::default()
                 };
-                let r = probe(cfg, target, &spec)?;
+                let r = probe_on(robot, ccfg, cfg, target, &spec)?;
                 let mode = if teach { "M_teach" } else { "M_inter" };
                 let _ = writeln!(
                     s,
@@ -175,7 +211,7 @@ pub fn probe_table(cfg: &HumanConfig, primitives: &[(&str, &[f64])]) -> Result<S
                 trial: 2,
                 ..ProbeSpec::default()
             };
-            let r = probe(cfg, target, &spec)?;
+            let r = probe_on(robot, ccfg, cfg, target, &spec)?;
             let _ = writeln!(
                 s,
                 "| cooperative | {label} | push {push} | {:.2} | {:.2} | {:.3} |",

@@ -11,6 +11,14 @@ use serde::Serialize;
 /// deserialised. The error is the parser's message.
 pub fn toml_over<T: Serialize + DeserializeOwned>(base: &T, text: &str) -> Result<T, String> {
     let over: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    table_over(base, over)
+}
+
+/// [`toml_over`] with a parsed table (e.g. a section of a robot description).
+pub fn table_over<T: Serialize + DeserializeOwned>(
+    base: &T,
+    over: toml::Table,
+) -> Result<T, String> {
     let mut table = toml::Table::try_from(base).map_err(|e| e.to_string())?;
     merge(&mut table, over);
     table.try_into().map_err(|e: toml::de::Error| e.to_string())

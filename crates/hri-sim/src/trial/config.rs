@@ -67,15 +67,18 @@ impl Default for ProtocolConfig {
 }
 
 impl ProtocolConfig {
-    /// The defaults on the robot of the description file `path`: its plant and controller.
+    /// The defaults on the robot of the description file `path`: its plant, controller and
+    /// human (the description's `[human]` over [`HumanConfig::default`]).
     pub fn for_robot(path: &Path) -> Result<Self, Error> {
         let robot = RobotDescription::from_file(path)?;
         let (plant, controller) = crate::sim::control_loop::robot_defaults(&robot)?;
+        let human = HumanConfig::on_robot(&HumanConfig::default(), &robot, "human")?;
         let robot = Some(path.to_path_buf());
         Ok(Self {
             robot,
             plant,
             controller,
+            human,
             ..Self::default()
         })
     }

@@ -41,6 +41,12 @@ struct File {
     #[serde(default)]
     lock: toml::Table,
     #[serde(default)]
+    home: toml::Table,
+    #[serde(default)]
+    human: toml::Table,
+    #[serde(default)]
+    demonstrator: toml::Table,
+    #[serde(default)]
     plant: toml::Table,
     #[serde(default)]
     controller: toml::Table,
@@ -80,8 +86,11 @@ pub struct RobotDescription {
     held: Vec<usize>,
     code_limits: (Vec<f64>, Vec<f64>),
     hands: Vec<Hand>,
+    home: Vec<f64>,
     plant: PlantConfig,
     controller: toml::Table,
+    human: toml::Table,
+    demonstrator: toml::Table,
 }
 
 impl RobotDescription {
@@ -291,6 +300,32 @@ impl RobotDescription {
             })
             .collect();
 
+        // The home posture: `[home]`'s joints (inside the URDF's limits), the others at 0 clamped
+        // into their limits.
+        let mut home: Vec<f64> = (0..n)
+            .map(|j| 0.0f64.clamp(model.q_min()[j], model.q_max()[j]))
+            .collect();
+        for (name, v) in &f.home {
+            let key = format!("home.\"{name}\"");
+            let Some(j) = model.joint_index(name) else {
+                return Err(invalid(
+                    key,
+                    Some(name),
+                    "is not a movable joint of the URDF".into(),
+                ));
+            };
+            let x = number(&key, j, v)?;
+            let (lo, hi) = (model.q_min()[j], model.q_max()[j]);
+            if !(lo..=hi).contains(&x) {
+                return Err(invalid(
+                    key,
+                    Some(name),
+                    format!("{x} rad is outside the URDF's limits [{lo}, {hi}]"),
+                ));
+            }
+            home[j] = x;
+        }
+
         // The plant: its scalar keys from `[plant]`, each per-joint key from `[plant]` (a
         // number for every joint) and the joints' sections.
         let mut plant_table = f.plant.clone();
@@ -388,8 +423,11 @@ impl RobotDescription {
             held,
             code_limits: (code_lo, code_hi),
             hands,
+            home,
             plant,
             controller,
+            human: f.human,
+            demonstrator: f.demonstrator,
         })
     }
 
@@ -438,13 +476,29 @@ impl RobotDescription {
     pub fn held(&self) -> &[usize] {
         &self.held
     }
-    /// The frames the human holds.
+    /// The home posture (q order, rad): the `[home]` table's joints, the others at 0 clamped
+    /// into the URDF's limits. Where a study starts that has no data to start from.
+    pub fn home(&self) -> &[f64] {
+        &self.home
+    }
+    /// The frames the simulated human holds.
     pub fn hands(&self) -> &[Hand] {
         &self.hands
     }
     /// The plant's configuration for this robot (seed 0).
     pub fn plant(&self) -> &PlantConfig {
         &self.plant
+    }
+    /// The simulated human's values on this robot (`[human]`, its config's format: e.g. the
+    /// joint-space skill gains per joint of a hand's arm), validated where a protocol config is
+    /// built.
+    pub fn human_table(&self) -> &toml::Table {
+        &self.human
+    }
+    /// The kinesthetic teacher's values on this robot (`[demonstrator]`, the simulated human's
+    /// format, validated where a teaching config is built).
+    pub fn demonstrator_table(&self) -> &toml::Table {
+        &self.demonstrator
     }
     /// The controller's values, in `hybrid-ctrl`'s TOML format (module docs).
     pub fn controller_table(&self) -> &toml::Table {

@@ -90,16 +90,27 @@ impl Default for TeachConfig {
 }
 
 impl TeachConfig {
-    /// The defaults on the robot of the description file `path`: its plant and controller.
+    /// The defaults on the robot of the description file `path`: its plant, controller and
+    /// demonstrator (the description's `[demonstrator]` over the Torobo's).
     pub fn for_robot(path: &Path) -> Result<Self, TeachError> {
         let robot = RobotDescription::from_file(path)?;
         let (plant, controller) = crate::sim::control_loop::robot_defaults(&robot)?;
+        let base = Self::default();
+        let demonstrator = HumanConfig::on_robot(&base.demonstrator, &robot, "demonstrator")
+            .map_err(|e| TeachError::Parse {
+                origin: robot.file().to_string(),
+                message: match e {
+                    hri_sim::Error::Config { message, .. } => message,
+                    other => other.to_string(),
+                },
+            })?;
         let robot = Some(path.to_path_buf());
         Ok(Self {
             robot,
             plant,
             controller,
-            ..Self::default()
+            demonstrator,
+            ..base
         })
     }
 

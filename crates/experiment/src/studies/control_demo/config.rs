@@ -6,13 +6,10 @@ use std::path::PathBuf;
 
 pub use crate::error::ControlDemoError;
 
-/// Elbow reference: centre, rad.
-pub const REF_CENTRE: f64 = 0.8;
-
-/// Elbow reference: amplitude, rad.
+/// Reference: amplitude about the joint's home angle, rad.
 pub const REF_AMPLITUDE: f64 = 0.4;
 
-/// Elbow reference: frequency, Hz.
+/// Reference: frequency, Hz.
 pub const REF_FREQUENCY_HZ: f64 = 0.2;
 
 /// Plotted duration after the start-up calibration, s.
@@ -26,15 +23,6 @@ pub const PUSH_OFF_S: f64 = 10.0;
 
 /// Grip ramp (on and off), s.
 pub const GRIP_RAMP_S: f64 = 0.3;
-
-/// The person's stiffness toward the angle they want, N m/rad (at the elbow).
-pub const HUMAN_STIFFNESS: f64 = 6.0;
-
-/// The person's damping, N m s/rad.
-pub const HUMAN_DAMPING: f64 = 0.2;
-
-/// Largest elbow torque the person applies, N m.
-pub const HUMAN_MAX_TORQUE: f64 = 1.5;
 
 /// Congruent person: phase lead over the robot's reference, s.
 pub const CONGRUENT_LEAD_S: f64 = 0.4;
@@ -60,19 +48,19 @@ impl Interaction {
         }
     }
 
-    /// The elbow angle the person wants at time t, rad.
-    pub fn wanted(self, t: f64) -> f64 {
+    /// The joint angle the person wants at time t, about the reference's centre `centre`, rad.
+    pub fn wanted(self, centre: f64, t: f64) -> f64 {
         let w = 2.0 * PI * REF_FREQUENCY_HZ;
         match self {
             Interaction::Congruent => {
-                REF_CENTRE + CONGRUENT_AMPLITUDE * (w * (t + CONGRUENT_LEAD_S)).sin()
+                centre + CONGRUENT_AMPLITUDE * (w * (t + CONGRUENT_LEAD_S)).sin()
             }
-            Interaction::Incongruent => REF_CENTRE - REF_AMPLITUDE * (w * t).sin(),
+            Interaction::Incongruent => centre - REF_AMPLITUDE * (w * t).sin(),
         }
     }
 }
 
-/// Numbers of one condition (elbow only).
+/// Numbers of one condition (the demo's joint only).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConditionSummary {
     /// The interaction.

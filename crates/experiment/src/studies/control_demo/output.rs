@@ -49,7 +49,7 @@ pub(super) fn summarise(
     }
 }
 
-pub(super) fn figure(interaction: Interaction, s: &[Sample], tau_th: f64) -> Figure {
+pub(super) fn figure(interaction: Interaction, s: &[Sample], tau_th: f64, joint: &str) -> Figure {
     // Legend columns take their width from the longest label: pad so both panels align.
     const LABEL_WIDTH: usize = 22;
     let lab = |l: &str| format!("{l:<LABEL_WIDTH$}");
@@ -67,7 +67,7 @@ pub(super) fn figure(interaction: Interaction, s: &[Sample], tau_th: f64) -> Fig
         .map(|x| if x.compliant { bar } else { f64::NAN })
         .collect();
     let angles = LineChart {
-        title: "right elbow angle".into(),
+        title: format!("{joint} angle"),
         y_label: "angle (rad)".into(),
         series: vec![
             Series::line(
@@ -85,7 +85,7 @@ pub(super) fn figure(interaction: Interaction, s: &[Sample], tau_th: f64) -> Fig
         ..LineChart::default()
     };
     let torques = LineChart {
-        title: "right elbow torque".into(),
+        title: format!("{joint} torque"),
         y_label: "torque (N m)".into(),
         series: vec![
             Series::line(lab("person's torque"), t.clone(), col(|x| x.tau_human))

@@ -3,25 +3,21 @@
 use std::path::Path;
 
 use hybrid_ctrl::ControllerConfig;
-use torobo_model::joints::{N_JOINTS, N_LEARNED, RIGHT_ELBOW};
 
 use super::config::{ConditionSummary, ControlDemoError, Interaction};
 use super::output::{figure, summarise};
+use super::setup::DemoSetup;
 use super::simulate::simulate;
 use crate::io::run::{write_csv_table, RunError};
 use crate::sim::record::{RecordPlan, TrialSelection};
 
-/// Run both conditions with the default controller configuration, write
-/// `fig7_<condition>.png|svg|csv` into `out_dir`, return the numbers.
+/// Run both conditions on the Torobo's right elbow with its description's controller values
+/// (Fig. 7), write `fig7_<condition>.png|svg|csv` into `out_dir`, return the numbers.
 pub fn run_control_demo(
     out_dir: &Path,
     seed: u64,
 ) -> Result<Vec<ConditionSummary>, ControlDemoError> {
-    run_control_demo_with(
-        out_dir,
-        seed,
-        &crate::sim::control_loop::torobo_controller(),
-    )
+    run_control_demo_recorded(out_dir, seed, &DemoSetup::torobo(), None)
 }
 
 /// [`run_control_demo`] with a given controller configuration (e.g. loaded from TOML).
@@ -30,17 +26,24 @@ pub fn run_control_demo_with(
     seed: u64,
     cfg: &ControllerConfig,
 ) -> Result<Vec<ConditionSummary>, ControlDemoError> {
-    run_control_demo_recorded(out_dir, seed, cfg, None)
+    let setup = DemoSetup::new(
+        torobo_model::RobotDescription::torobo(),
+        cfg.clone(),
+        super::setup::TOROBO_JOINT,
+    )?;
+    run_control_demo_recorded(out_dir, seed, &setup, None)
 }
 
-/// [`run_control_demo_with`], recording each condition as `<record>/control_demo_<condition>.mcap`
-/// when `record` is given (`docs/recordings.md`; no network channels: the reference is fixed).
+/// Both conditions on `setup` (a robot and one of its joints), recording each condition as
+/// `<record>/control_demo_<condition>.mcap` when `record` is given (`docs/recordings.md`; no
+/// network channels: the reference is fixed).
 pub fn run_control_demo_recorded(
     out_dir: &Path,
     seed: u64,
-    cfg: &ControllerConfig,
+    setup: &DemoSetup,
     record: Option<&Path>,
 ) -> Result<Vec<ConditionSummary>, ControlDemoError> {
+    let cfg = &setup.ctrl;
     let plan = record.map(|d| RecordPlan::new(d, TrialSelection::all()));
     if let Some(p) = &plan {
         p.create_dir()?;
@@ -49,10 +52,7 @@ pub fn run_control_demo_recorded(
         path: out_dir.to_path_buf(),
         source,
     })?;
-    let tau_th = cfg
-        .resolved(N_LEARNED, N_JOINTS - N_LEARNED)
-        .map_err(ControlDemoError::from)?
-        .tau_th[RIGHT_ELBOW];
+    let tau_th = setup.tau_th();
     let mut summaries = Vec::with_capacity(2);
     for (i, interaction) in [Interaction::Congruent, Interaction::Incongruent]
         .into_iter()
@@ -68,25 +68,26 @@ pub fn run_control_demo_recorded(
                     "manifest".to_string(),
                     serde_json::to_string(cfg).expect("a config serialises"),
                 );
-                Some(p.start(
+                Some(p.start_on(
+                    &setup.robot,
                     &format!("control_demo_{}", interaction.name()),
-                    N_LEARNED,
+                    setup.robot.n_learned(),
                     meta,
                 )?)
             }
             None => None,
         };
         let samples = simulate(
+            setup,
             interaction,
             seed.wrapping_add(i as u64),
-            cfg,
             probe.as_mut(),
         )?;
         if let Some(p) = probe {
             p.finish()?;
         }
         let stem = out_dir.join(format!("fig7_{}", interaction.name()));
-        let saved = figure(interaction, &samples, tau_th).save(&stem)?;
+        let saved = figure(interaction, &samples, tau_th, setup.label()).save(&stem)?;
         let csv = stem.with_extension("csv");
         let headers = [
             "t_s",

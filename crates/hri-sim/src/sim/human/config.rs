@@ -95,6 +95,29 @@ impl Default for HumanConfig {
 }
 
 impl HumanConfig {
+    /// `base` with the robot description's `[section]` table over it (`human` or
+    /// `demonstrator`), checked; the error names the description file and the section.
+    pub fn on_robot(
+        base: &HumanConfig,
+        robot: &torobo_model::RobotDescription,
+        section: &str,
+    ) -> Result<HumanConfig, crate::Error> {
+        let table = match section {
+            "demonstrator" => robot.demonstrator_table(),
+            _ => robot.human_table(),
+        };
+        let fail = |message: String| crate::Error::Config {
+            path: robot.file().into(),
+            message: format!("[{section}]: {message}"),
+        };
+        if table.is_empty() {
+            return Ok(base.clone());
+        }
+        let cfg: HumanConfig = crate::io::layered::table_over(base, table.clone()).map_err(fail)?;
+        cfg.check().map_err(|e| fail(e.to_string()))?;
+        Ok(cfg)
+    }
+
     /// Check every value; the error names the key and the value.
     pub fn validate(&self) -> Result<(), HumanError> {
         self.check().map_err(HumanError::from)
