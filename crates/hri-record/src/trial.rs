@@ -100,7 +100,7 @@ pub struct ObserverSample<'a> {
     pub class_net_index: usize,
     /// Class index of `theta_hat`.
     pub class_hat_index: usize,
-    /// `E_t`: summed `|tau_ext_hat|` over the 12 arm joints, N m.
+    /// `E_t`: summed `|tau_ext_hat|` over the learned joints, N m.
     pub effort: f64,
     /// Mean summed force magnitude of the human's hands over the step, N.
     pub human_force: f64,
@@ -172,7 +172,7 @@ pub struct TrialRecorder {
     ch_compliant: Channel<StringMsg>,
     ch_observer: Channel<StringMsg>,
     ch_latent: Channel<StringMsg>,
-    /// The encoder of every 16-joint JointState (`/joint_states`, `/target`, `/tau_ext`).
+    /// The encoder of every full-robot JointState (`/joint_states`, `/target`, `/tau_ext`).
     js: JointStateCdr,
     net: JointState,
     wrench: WrenchStamped,

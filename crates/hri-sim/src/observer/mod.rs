@@ -1,10 +1,10 @@
 //! The regression observer of spec section 9: a feed-forward classifier of postures into the
 //! primitives A, B, C.
 //!
-//! Architecture (paper, section on the evaluation): 12 joint angles -> 150 tanh -> 15 tanh ->
-//! one sigmoid per class; the class of a posture is the argmax of the outputs \[D\]. Inputs are
-//! standardised with the training rows' per-joint mean and standard deviation (floored at
-//! [`ObserverConfig::min_input_sd_rad`]). Training is full-batch Adam on the binary
+//! Architecture (paper, section on the evaluation): the learned joint angles (the Torobo's 12)
+//! -> 150 tanh -> 15 tanh -> one sigmoid per class; the class of a posture is the argmax of the
+//! outputs \[D\]. Inputs are standardised with the training rows' per-joint mean and standard
+//! deviation (floored at [`ObserverConfig::min_input_sd_rad`]). Training is full-batch Adam on the binary
 //! cross-entropy of the sigmoid outputs against one-hot targets, on the primitives' rows plus
 //! freshly drawn Gaussian-noise copies every epoch; every `holdout_every`-th step of each
 //! primitive is held out and tested exactly and with noise. Details and measured numbers:

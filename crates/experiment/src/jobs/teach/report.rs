@@ -27,7 +27,7 @@ pub struct PrimitiveReport {
     pub mean_force_n: f64,
     /// Largest force of the demonstrator during the recording, both hands summed, N.
     pub max_force_n: f64,
-    /// Mean of sum_j |tau_ext_hat_j| over the 12 arm joints during the recording, N m.
+    /// Mean of sum_j |tau_ext_hat_j| over the learned joints during the recording, N m.
     pub mean_effort_nm: f64,
     /// Share of (controller tick, arm joint) pairs in the compliant scheme during the recording.
     pub compliant_share: f64,

@@ -3,7 +3,7 @@
 //! target `h != i`, and trials 1 to 3, one trial of 300 network steps in closed loop:
 //!
 //! ```text
-//! every 250 ms   Regressor.step(theta_hat)                   -> theta_net (12 arm joints)
+//! every 250 ms   Regressor.step(theta_hat)                   -> theta_net (the learned joints)
 //!                Human.observe(theta_hat)                    (phase lock)
 //! every 10 ms    ControlLoop.period(theta_net)               hybrid controller, M_inter
 //! every 1 ms     Human.act -> wrist wrenches; planner, servo, physics, sensors
@@ -12,7 +12,7 @@
 //! plus a "Simulation" trial per pairing with no human, the target primitive played back as the
 //! regressor's evidence. The regression observer classifies `theta_net` and the measured
 //! posture `theta_hat` at every network step: `p(I)` and `p(B)` are the fractions of steps
-//! classified as the human's target; `E_t` is the summed `|tau_ext_hat|` over the 12 arm joints.
+//! classified as the human's target; `E_t` is the summed `|tau_ext_hat|` over the learned joints.
 //!
 //! Documentation: `docs/protocol.md`.
 

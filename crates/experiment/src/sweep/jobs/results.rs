@@ -79,7 +79,7 @@ pub struct HumanTrial {
     pub p_i: f64,
     /// p(B): the same for the measured posture `theta_hat`.
     pub p_b: f64,
-    /// Mean effort `E_t` (summed `|tau_ext_hat|` over the 12 arm joints) over the steps, N m.
+    /// Mean effort `E_t` (summed `|tau_ext_hat|` over the learned joints) over the steps, N m.
     pub effort_mean: f64,
     /// Standard deviation of `E_t` over the steps, N m.
     pub effort_sd: f64,

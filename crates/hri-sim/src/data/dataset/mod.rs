@@ -27,7 +27,7 @@ pub const MANIFEST_FILE: &str = "manifest.toml";
 /// used by the study.
 pub const MIN_STEPS: usize = 3;
 
-/// The 12 learned joints with their limits in radians (spec section 1), from the robot model
+/// The Torobo's learned joints with their limits in radians (spec section 1), from its model
 /// ([`torobo_model::learned_joints`]).
 pub fn torobo_arm_joints() -> Vec<JointSpec> {
     torobo_model::learned_joints()
