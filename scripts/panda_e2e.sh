@@ -53,6 +53,9 @@ test -s "$rec"
 # The recording is the Panda's: drawn on the Panda's tree (its /joint_states by the Panda's names).
 "$xtask" draw --robot "$robot" --input "$rec" --no-gif --out "$tmp/draw" > "$tmp/draw.log"
 test -s "$tmp/draw.png"
+# Without --robot, draw takes the robot from the recording's /robot_description.
+"$xtask" draw --input "$rec" --no-gif --out "$tmp/draw_own" > "$tmp/draw_own.log"
+test -s "$tmp/draw_own.png"
 
 # The ROS 2 trial on the Panda: the three nodes over DDS equal the same trial in process.
 "$xtask" ros trial --robot "$robot" --config "$tmp/protocol.toml" --dataset "$data" \

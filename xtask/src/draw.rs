@@ -50,8 +50,8 @@ pub struct DrawArgs {
     /// Title of the figure.
     #[arg(long)]
     title: Option<String>,
-    /// The robot drawn: its description file (`crates/torobo-model/robots/<name>/<name>.toml`).
-    /// Default: the Torobo.
+    /// The robot drawn: its description file (`crates/torobo-model/robots/<name>/<name>.toml`);
+    /// default: a recording's own (`/robot_description`), else the Torobo.
     #[arg(long)]
     robot: Option<PathBuf>,
 }
@@ -93,9 +93,18 @@ pub fn main(a: DrawArgs) -> Res {
     if !(a.fps.is_finite() && a.fps > 0.0 && a.fps <= 100.0) {
         return Err(format!("--fps {} must be in (0, 100]", a.fps).into());
     }
-    let mut tf = match &a.robot {
-        Some(p) => TfTree::for_robot(&torobo_model::RobotDescription::from_file(p)?)?,
-        None => TfTree::torobo()?,
+    // A recording's own robot (its /robot_description) unless --robot names one.
+    let recorded = match (&a.robot, &a.input) {
+        (None, Some(input)) if input.extension().is_some_and(|x| x == "mcap") => {
+            let limit = experiment::io::memory::memory_limit()?.bytes;
+            TfTree::from_recording(input, limit)?
+        }
+        _ => None,
+    };
+    let mut tf = match (&a.robot, recorded) {
+        (Some(p), _) => TfTree::for_robot(&torobo_model::RobotDescription::from_file(p)?)?,
+        (None, Some(tf)) => tf,
+        (None, None) => TfTree::torobo()?,
     };
     let names = tf.model().joint_names().to_vec();
     let cell = (230, 250);

@@ -102,6 +102,63 @@ fn draw_refuses_unknown_joint_names_and_corrupted_recordings() {
     assert!(!t.join("bad.png").exists());
 }
 
+/// A recording of the UR5 (its URDF as `/robot_description`, `/joint_states` by its names, the
+/// wrist joints absent) draws without `--robot`: the tree is the recording's own, the absent
+/// joints locked; a name the recorded URDF lacks is refused naming it.
+#[test]
+fn draw_takes_the_robot_from_the_recording() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let urdf =
+        fs::read_to_string(repo().join("crates/torobo-model/robots/ur5/ur5_robot.urdf")).unwrap();
+    let write = |path: &Path, names: &[&str]| {
+        let mut f = McapFile::create(path).unwrap();
+        let mut desc = f
+            .ros2_channel::<hri_record::msg::StringMsg>("/robot_description", true)
+            .unwrap();
+        let msg = hri_record::msg::StringMsg { data: urdf.clone() };
+        f.write(&mut desc, 0, &msg).unwrap();
+        let mut ch = f
+            .ros2_channel::<JointState>("/joint_states", false)
+            .unwrap();
+        for k in 0..10u64 {
+            let msg = JointState {
+                header: Header {
+                    stamp: Time::from_nanos(k * 1_000_000),
+                    frame_id: String::new(),
+                },
+                name: names.iter().map(|s| s.to_string()).collect(),
+                position: vec![0.1 * k as f64; names.len()],
+                velocity: vec![],
+                effort: vec![],
+            };
+            f.write(&mut ch, k * 1_000_000, &msg).unwrap();
+        }
+        f.finish().unwrap();
+    };
+    write(
+        &t.join("ur5.mcap"),
+        &["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"],
+    );
+    let out = run(t, &["draw", "--input", "ur5.mcap", "--no-gif"], &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(t.join("ur5.png").exists());
+    write(
+        &t.join("bad.mcap"),
+        &["shoulder_pan_joint", "left_arm/joint_1"],
+    );
+    let out = run(t, &["draw", "--input", "bad.mcap", "--no-gif"], &[]);
+    fails(
+        &out,
+        1,
+        &["bad.mcap", "'left_arm/joint_1' is not a joint of the model"],
+    );
+}
+
 #[test]
 fn record_trials_that_match_no_trial_are_refused_before_anything_runs() {
     // R11: these were accepted; DIR stayed empty after a full run.

@@ -3,6 +3,8 @@
 //! `tf2_msgs/msg/TFMessage` (what `robot_state_publisher` publishes from `/joint_states`), and
 //! the world positions of the link origins for drawing.
 
+use std::path::Path;
+
 use torobo_model::{forward_kinematics, Data, FrameId, Model};
 
 use crate::msg::{Header, Quaternion, TFMessage, Time, Transform, TransformStamped, Vector3};
@@ -50,6 +52,48 @@ impl TfTree {
             ),
         })?;
         TfTree::new(robot.model().clone(), urdf)
+    }
+
+    /// The tree of the robot a recording carries: its `/robot_description` URDF, the joints its
+    /// first `/joint_states` message names kept movable and every other movable joint locked at 0
+    /// (clamped into its limits; a `<mimic>` follower with its leader), inertias checked
+    /// leniently (only the kinematics is used). `None` when the recording has no
+    /// `/robot_description`. Errors name the file.
+    pub fn from_recording(path: &Path, read_limit: u64) -> Result<Option<TfTree>, RecordError> {
+        let r = crate::read::Recording::open_with_limit(path, read_limit)?;
+        if !r.channels()?.iter().any(|c| c.topic == "/robot_description") {
+            return Ok(None);
+        }
+        let desc: Vec<(u64, crate::msg::StringMsg)> = r.messages("/robot_description")?;
+        let Some((_, urdf)) = desc.into_iter().next() else {
+            return Ok(None);
+        };
+        let states: Vec<(u64, crate::msg::JointState)> = r.messages("/joint_states")?;
+        let named: Vec<String> = states
+            .into_iter()
+            .next()
+            .map(|(_, m)| m.name)
+            .unwrap_or_default();
+        let err = |msg: String| RecordError::Content {
+            path: path.to_path_buf(),
+            msg,
+        };
+        let robot = urdf_rs::read_from_string(&urdf.data)
+            .map_err(|e| err(format!("/robot_description: {e}")))?;
+        let mut options =
+            torobo_model::UrdfOptions::default().inertia(torobo_model::InertiaCheck::Lenient);
+        for j in &robot.joints {
+            let movable = !matches!(j.joint_type, urdf_rs::JointType::Fixed);
+            if movable && j.mimic.is_none() && !named.contains(&j.name) {
+                let (lo, hi) = (j.limit.lower, j.limit.upper);
+                let at = if lo < hi { 0.0f64.clamp(lo, hi) } else { 0.0 };
+                options = options.lock(j.name.clone(), at);
+            }
+        }
+        let file = format!("{} (/robot_description)", path.display());
+        let model = Model::from_urdf_str_with(&urdf.data, None, &file, &options)
+            .map_err(|e| err(e.to_string()))?;
+        TfTree::new(model, &urdf.data).map(Some)
     }
 
     /// The tree of `urdf` on `model` (which must have been built from the same URDF: every
