@@ -73,9 +73,9 @@ enum Cmd {
         /// TOML config (keys of `TeachConfig`; missing keys keep the defaults).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Record each demonstration as an MCAP file into DIR (docs/recordings.md).
-        #[arg(long, value_name = "DIR")]
-        record: Option<PathBuf>,
+        /// Recording (each demonstration as an MCAP file) and live streaming.
+        #[command(flatten)]
+        rec: record::RecordArgs,
         /// The robot's description file (docs/robots.md); default the bundled Torobo.
         #[arg(long)]
         robot: Option<PathBuf>,
@@ -232,9 +232,9 @@ enum Cmd {
         /// Seed of the plant's noise.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Record both conditions as MCAP files into DIR (docs/recordings.md).
-        #[arg(long, value_name = "DIR")]
-        record: Option<PathBuf>,
+        /// Recording (both conditions as MCAP files) and live streaming.
+        #[command(flatten)]
+        rec: record::RecordArgs,
         /// The robot's description file (docs/robots.md); default: the bundled Torobo.
         #[arg(long, value_name = "PATH")]
         robot: Option<PathBuf>,
@@ -448,7 +448,7 @@ fn run(cli: Cli) -> Res {
             robot,
             rec,
         } => {
-            let mut plan = rec.plan()?;
+            let (mut plan, _live) = rec.plan()?;
             if let Some(r) = &robot {
                 check_dataset_robot(&dataset, r)?;
                 if let Some(p) = plan.as_mut() {
@@ -475,20 +475,28 @@ fn run(cli: Cli) -> Res {
         Cmd::Teach {
             out,
             config,
-            record,
+            rec,
             robot,
             designed,
         } => {
             use experiment::jobs::teach::{self, TeachConfig};
+            if rec.record_trials.is_some() {
+                return Err(
+                    "teach: --record-trials does not apply (every demonstration is \
+                            recorded)"
+                        .into(),
+                );
+            }
             let cfg = match (config, &robot) {
                 (Some(p), r) => TeachConfig::from_toml_file_on(&p, r.as_deref())?,
                 (None, Some(r)) => TeachConfig::for_robot(r)?,
                 (None, None) => TeachConfig::default(),
             };
+            let (plan, _live) = rec.plan()?;
             let r = match designed {
                 Some(dir) => {
                     let ds = experiment::data::dataset::Dataset::load(&dir)?;
-                    teach::run_teach_designed(&out, &cfg, &ds, record.as_deref())?
+                    teach::run_teach_designed(&out, &cfg, &ds, plan.as_ref())?
                 }
                 None if cfg.robot.is_some() => {
                     return Err(
@@ -497,7 +505,7 @@ fn run(cli: Cli) -> Res {
                             .into(),
                     )
                 }
-                None => teach::run_teach_recorded(&out, &cfg, record.as_deref())?,
+                None => teach::run_teach_recorded(&out, &cfg, plan.as_ref())?,
             };
             println!("{}\nwrote {}", r.markdown(), out.display());
         }
@@ -513,7 +521,7 @@ fn run(cli: Cli) -> Res {
             rec,
         } => {
             use experiment::studies::protocol::ProtocolConfig;
-            let mut plan = rec.plan()?;
+            let (mut plan, _live) = rec.plan()?;
             let mut cfg = match (config, &robot) {
                 (Some(p), r) => ProtocolConfig::from_toml_file_on(&p, r.as_deref())?,
                 (None, Some(r)) => ProtocolConfig::for_robot(r)?,
@@ -547,13 +555,21 @@ fn run(cli: Cli) -> Res {
         Cmd::ControlDemo {
             out,
             seed,
-            record,
+            rec,
             robot,
             joint,
         } => {
             use experiment::studies::control_demo::{run_control_demo_recorded, setup_for};
+            if rec.record_trials.is_some() {
+                return Err(
+                    "control-demo: --record-trials does not apply (both conditions are \
+                            recorded)"
+                        .into(),
+                );
+            }
             let setup = setup_for(robot.as_deref(), joint.as_deref())?;
-            let r = run_control_demo_recorded(&out, seed, &setup, record.as_deref())?;
+            let (plan, _live) = rec.plan()?;
+            let r = run_control_demo_recorded(&out, seed, &setup, plan.as_ref())?;
             println!("{r:?}");
         }
         Cmd::Reproduce {

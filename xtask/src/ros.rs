@@ -10,7 +10,7 @@ use experiment::sim::control_loop::{controller_config, start_posture};
 use hri_ros2::config::{from_toml_over, load_model, Robot};
 use hri_ros2::setup::{TrialArgs, TrialSetup};
 use hri_ros2::sim_robot::SimHumanConfig;
-use hri_ros2::trial::{run_dds_trial, run_in_process, trial_nodes};
+use hri_ros2::trial::{run_dds_trial, run_in_process_recorded, trial_nodes};
 use hri_ros2::Model;
 use hri_ros2::{
     ControllerNode, ControllerNodeConfig, NetworkNode, NetworkNodeConfig, SimRobotConfig,
@@ -134,6 +134,10 @@ pub enum RosCmd {
         /// The data set of the primitives.
         #[arg(long, default_value = "datasets/primitives")]
         dataset: PathBuf,
+        /// Recording and live streaming of the trial (its in-process twin, which the DDS
+        /// trial equals step for step; it runs first).
+        #[command(flatten)]
+        rec: crate::record::RecordArgs,
     },
 }
 
@@ -262,7 +266,11 @@ pub fn ros(cmd: RosCmd) -> Res {
             robot: r,
             config,
             dataset,
+            rec,
         } => {
+            if rec.record_trials.is_some() {
+                return Err("ros trial: --record-trials does not apply (one trial)".into());
+            }
             let TrialSetup {
                 model: m,
                 observer,
@@ -281,7 +289,22 @@ pub fn ros(cmd: RosCmd) -> Res {
                 config: config.as_deref(),
             })?;
             let t0 = std::time::Instant::now();
-            let local = run_in_process(&m, &observer, &prims, spec, &cfg)?;
+            let (plan, _live) = rec.plan()?;
+            let probe = match &plan {
+                Some(p) => {
+                    p.create_dir()?;
+                    let robot = cfg.robot()?;
+                    let mut meta = std::collections::BTreeMap::new();
+                    meta.insert("study".to_string(), "ros trial (in process)".to_string());
+                    meta.insert("intention".to_string(), intention.clone());
+                    meta.insert("target".to_string(), target.clone());
+                    meta.insert("trial".to_string(), trial.to_string());
+                    let name = format!("ros_trial_{intention}{target}_{trial}");
+                    Some(p.start_on(&robot, &name, robot.n_learned(), meta)?)
+                }
+                None => None,
+            };
+            let local = run_in_process_recorded(&m, &observer, &prims, spec, &cfg, probe)?;
             let local_s = t0.elapsed().as_secs_f64();
             let nodes = trial_nodes(&m, &prims, own, spec, &cfg, domain)?;
             let dds = run_dds_trial(&m, nodes, steps, 3600.0)?;

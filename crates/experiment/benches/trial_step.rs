@@ -2,7 +2,9 @@
 //! budget of 250 ms: error regression (W = 20, 28 iterations), 25 controller periods, 250
 //! servo and physics ticks with the human's wrenches, two observer calls. Paper-sized
 //! (untrained) network. `trial_step_recorded`: the same with the trial recorded as MCAP
-//! (docs/recordings.md), every channel at its default rate.
+//! (docs/recordings.md), every channel at its default rate. `trial_step_live`: recorded and
+//! streamed live (`--live`) to one viewer, a WebSocket client on another thread subscribed to
+//! every channel (Foxglove's protocol) that reads and drops what arrives.
 //!
 //! A step's cost depends on the trial's phase (the human pushes, the joints turn compliant),
 //! so both benches time the same steps: each batch of iterations runs fresh trials in chunks
@@ -27,6 +29,39 @@ use test_support::cpu::{ProcessCpu, ThreadCpu};
 
 /// Steps timed per fresh trial.
 const CHUNK: u64 = 80;
+
+/// A viewer of the live server on `port`: subscribes to every channel it is told of and reads
+/// until `stop` is set.
+fn viewer(port: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) {
+    use tungstenite::client::IntoClientRequest;
+    use tungstenite::stream::MaybeTlsStream;
+    use tungstenite::Message;
+    let mut req = format!("ws://127.0.0.1:{port}")
+        .into_client_request()
+        .expect("request");
+    req.headers_mut().insert(
+        "Sec-WebSocket-Protocol",
+        "foxglove.sdk.v1".parse().expect("header"),
+    );
+    let (mut ws, _) = tungstenite::connect(req).expect("viewer connects");
+    if let MaybeTlsStream::Plain(s) = ws.get_ref() {
+        s.set_read_timeout(Some(std::time::Duration::from_millis(50)))
+            .expect("timeout");
+    }
+    let mut next = 1u32;
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        if let Ok(Message::Text(t)) = ws.read() {
+            let v: serde_json::Value = serde_json::from_str(&t).expect("json");
+            for c in v["channels"].as_array().cloned().unwrap_or_default() {
+                let sub = serde_json::json!({"op": "subscribe",
+                    "subscriptions": [{"id": next, "channelId": c["id"]}]});
+                next += 1;
+                ws.send(Message::Text(sub.to_string().into()))
+                    .expect("subscribe");
+            }
+        }
+    }
+}
 
 fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -> M) {
     // criterion's report draws text with plotters, whose `ab_glyph` text (enabled by this
@@ -67,12 +102,22 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -
     };
     let dir = tempfile::tempdir().expect("temp dir");
     let plan = RecordPlan::new(dir.path(), TrialSelection::all());
-    // A fresh trial with its window full (untimed), recorded or not.
-    let fresh = |record: bool| {
+    let server = hri_record::LiveServer::start("127.0.0.1:0").expect("live server");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let watching = {
+        let (port, stop) = (server.port(), stop.clone());
+        std::thread::spawn(move || viewer(port, stop))
+    };
+    assert!(server.wait_for_client(std::time::Duration::from_secs(30)));
+    let mut live_plan = plan.clone();
+    live_plan.config.live = Some(hri_record::live::Live(server.clone()));
+    // A fresh trial with its window full (untimed): plain, recorded, or recorded and live.
+    let fresh = |mode: u8| {
         let observer = std::sync::Arc::new(observer.clone());
         let mut t = Trial::new(&model, observer, &prims, spec, &cfg).expect("trial");
-        if record {
-            let probe = plan
+        if mode > 0 {
+            let p = if mode == 2 { &live_plan } else { &plan };
+            let probe = p
                 .start("bench", torobo_model::joints::N_LEARNED, Default::default())
                 .expect("recording starts");
             t.record(probe);
@@ -83,13 +128,13 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -
         t.drain_recording().expect("recording drains");
         t
     };
-    let timed = |iters: u64, record: bool| {
+    let timed = |iters: u64, mode: u8| {
         let m = m();
         let mut total = m.zero();
         let mut left = iters;
         while left > 0 {
             let k = left.min(CHUNK);
-            let mut t = fresh(record);
+            let mut t = fresh(mode);
             let start = m.start();
             for _ in 0..k {
                 t.step().expect("step");
@@ -103,9 +148,12 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -
     };
     let mut g = c.benchmark_group(format!("{prefix}protocol"));
     g.sample_size(10);
-    g.bench_function("trial_step", |b| b.iter_custom(|n| timed(n, false)));
-    g.bench_function("trial_step_recorded", |b| b.iter_custom(|n| timed(n, true)));
+    g.bench_function("trial_step", |b| b.iter_custom(|n| timed(n, 0)));
+    g.bench_function("trial_step_recorded", |b| b.iter_custom(|n| timed(n, 1)));
+    g.bench_function("trial_step_live", |b| b.iter_custom(|n| timed(n, 2)));
     g.finish();
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    watching.join().expect("viewer");
 }
 
 fn wall(c: &mut Criterion) {

@@ -827,11 +827,15 @@ fn joints_are_selected_by_name_from_the_description() {
 fn trial_recording_of_the_study_imports_at_its_samples() {
     let tmp = tempfile::tempdir().unwrap();
     let rec_dir = tmp.path().join("rec");
+    let plan = experiment::sim::record::RecordPlan::new(
+        &rec_dir,
+        experiment::sim::record::TrialSelection::all(),
+    );
     experiment::studies::control_demo::run_control_demo_recorded(
         &tmp.path().join("fig"),
         1,
         &experiment::studies::control_demo::DemoSetup::torobo(),
-        Some(&rec_dir),
+        Some(&plan),
     )
     .unwrap();
     let rec = rec_dir.join("control_demo_congruent.mcap");

@@ -11,7 +11,8 @@
 //! - [`scan`]: a bounded MCAP reader (every size read from a file checked before it is used);
 //! - [`read`]: reading a recording back (through [`scan`], CDR decoding);
 //! - [`traj`]: trajectories to draw, from a recording or a CSV;
-//! - [`draw`]: postures drawn as line segments in two views (PNG/SVG strips, animated GIF).
+//! - [`draw`]: postures drawn as line segments in two views (PNG/SVG strips, animated GIF);
+//! - [`live`]: the recordings streamed to Foxglove over its WebSocket protocol (`--live`).
 
 #![warn(missing_docs)]
 
@@ -19,6 +20,7 @@ use std::path::PathBuf;
 
 pub mod bag;
 pub mod draw;
+pub mod live;
 pub mod msg;
 pub mod read;
 pub mod scan;
@@ -27,6 +29,7 @@ pub mod traj;
 pub mod trial;
 pub mod writer;
 
+pub use live::LiveServer;
 pub use msg::{append_cdr, decode_cdr, encode_cdr, JointStateCdr, RosMessage};
 pub use tf::TfTree;
 pub use trial::{now_ns, LatentSample, ObserverSample, RecordConfig, TrialRecorder};
@@ -86,6 +89,14 @@ pub enum RecordError {
         /// The file.
         path: PathBuf,
         /// What is missing or malformed.
+        msg: String,
+    },
+    /// The live server could not start, or a channel could not be advertised.
+    #[error("live server {addr}: {msg}")]
+    Live {
+        /// The address asked for.
+        addr: String,
+        /// What failed.
         msg: String,
     },
     /// A figure or animation could not be rendered.

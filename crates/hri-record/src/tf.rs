@@ -61,7 +61,11 @@ impl TfTree {
     /// `/robot_description`. Errors name the file.
     pub fn from_recording(path: &Path, read_limit: u64) -> Result<Option<TfTree>, RecordError> {
         let r = crate::read::Recording::open_with_limit(path, read_limit)?;
-        if !r.channels()?.iter().any(|c| c.topic == "/robot_description") {
+        if !r
+            .channels()?
+            .iter()
+            .any(|c| c.topic == "/robot_description")
+        {
             return Ok(None);
         }
         let desc: Vec<(u64, crate::msg::StringMsg)> = r.messages("/robot_description")?;

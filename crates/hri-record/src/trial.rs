@@ -66,6 +66,8 @@ pub struct RecordConfig {
     /// Write a rosbag2 directory (`<stem>/<stem>_0.mcap` and `<stem>/metadata.yaml`, which
     /// `ros2 bag info/play` and `rosbags` open) instead of the bare `<stem>.mcap`.
     pub rosbag2: bool,
+    /// Stream every channel to this live server as well (`--live`, [`crate::live`]).
+    pub live: Option<crate::live::Live>,
 }
 
 impl Default for RecordConfig {
@@ -76,6 +78,7 @@ impl Default for RecordConfig {
             wrench_frame: "base_link".into(),
             start_ns: 0,
             rosbag2: false,
+            live: None,
         }
     }
 }
@@ -285,7 +288,7 @@ impl TrialRecorder {
                 (Some(dir), file)
             }
         };
-        let mut file = McapFile::create(&path)?;
+        let mut file = McapFile::create_live(&path, cfg.live.as_ref().map(|l| l.0.clone()))?;
         file.metadata("manifest", manifest)?;
         let schemas = [
             ("/compliant_joints", schema_compliant()),

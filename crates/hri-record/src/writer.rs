@@ -52,6 +52,12 @@ struct Batch {
 
 /// A batch is handed to the writer thread once its payloads reach this many bytes.
 const BATCH_BYTES: usize = 1 << 18;
+/// The same for a file streamed live ([`McapFile::with_live`]): about 10 ms of a trial's
+/// channels, so a viewer lags by no more.
+const LIVE_BATCH_BYTES: usize = 1 << 13;
+
+/// A channel's live twin: the server's channel, and whether its last message is latched.
+type LiveChannel = (std::sync::Arc<foxglove::RawChannel>, bool);
 /// Batches in flight before the caller waits for the writer thread.
 const BATCHES_IN_FLIGHT: usize = 2;
 
@@ -69,6 +75,7 @@ enum Cmd {
         topic: String,
         encoding: &'static str,
         meta: BTreeMap<String, String>,
+        live: Option<LiveChannel>,
         reply: mpsc::Sender<Result<u16, String>>,
     },
     Metadata(mcap::records::Metadata),
@@ -85,7 +92,10 @@ fn run_writer(
     mut w: McapWriter,
     rx: mpsc::Receiver<Cmd>,
     spent: mpsc::Sender<Batch>,
+    server: Option<std::sync::Arc<crate::LiveServer>>,
 ) -> Result<McapWriter, String> {
+    // The live twins by MCAP channel id (ids are small and dense).
+    let mut live: Vec<Option<LiveChannel>> = Vec::new();
     for cmd in rx {
         match cmd {
             Cmd::Batch(mut b) => {
@@ -97,8 +107,15 @@ fn run_writer(
                         log_time: t,
                         publish_time: t,
                     };
-                    w.write_to_known_channel(&header, &b.data[from..to])
+                    let payload = &b.data[from..to];
+                    w.write_to_known_channel(&header, payload)
                         .map_err(|e| e.to_string())?;
+                    if let Some(Some((ch, latched))) = live.get(usize::from(channel_id)) {
+                        ch.log_with_meta(payload, foxglove::PartialMetadata::with_log_time(t));
+                        if let (true, Some(s)) = (*latched, &server) {
+                            s.latch(ch, payload);
+                        }
+                    }
                     from = to;
                 }
                 b.data.clear();
@@ -125,11 +142,19 @@ fn run_writer(
                 topic,
                 encoding,
                 meta,
+                live: twin,
                 reply,
             } => {
                 let r = w
                     .add_channel(schema, &topic, encoding, &meta)
                     .map_err(|e| e.to_string());
+                if let (Ok(id), Some(twin)) = (&r, twin) {
+                    let i = usize::from(*id);
+                    if live.len() <= i {
+                        live.resize(i + 1, None);
+                    }
+                    live[i] = Some(twin);
+                }
                 let failed = r.as_ref().err().cloned();
                 let _ = reply.send(r);
                 if let Some(e) = failed {
@@ -155,6 +180,8 @@ pub struct McapFile {
     spent: mpsc::Receiver<Batch>,
     batch: Batch,
     dst: PathBuf,
+    live: Option<std::sync::Arc<crate::LiveServer>>,
+    batch_bytes: usize,
 }
 
 impl std::fmt::Debug for McapFile {
@@ -177,6 +204,16 @@ impl Drop for McapFile {
 impl McapFile {
     /// Starts a recording that [`McapFile::finish`] will move to `dst` (its folder must exist).
     pub fn create(dst: &Path) -> Result<McapFile, RecordError> {
+        Self::create_live(dst, None)
+    }
+
+    /// [`McapFile::create`], streaming every channel to `live` as well when given (module
+    /// [`crate::live`]): the channels added afterwards are advertised there and the writer
+    /// thread sends each message to its subscribers as it writes it.
+    pub fn create_live(
+        dst: &Path,
+        live: Option<std::sync::Arc<crate::LiveServer>>,
+    ) -> Result<McapFile, RecordError> {
         let io = |e: std::io::Error| RecordError::Io {
             path: dst.to_path_buf(),
             msg: strip_path(e).to_string(),
@@ -192,16 +229,24 @@ impl McapFile {
             .map_err(|e| mcap_err(dst, e))?;
         let (tx, rx) = mpsc::sync_channel(BATCHES_IN_FLIGHT);
         let (spent_tx, spent) = mpsc::channel();
+        let server = live.clone();
         let worker = std::thread::Builder::new()
             .name("mcap-writer".into())
-            .spawn(move || run_writer(writer, rx, spent_tx))
+            .spawn(move || run_writer(writer, rx, spent_tx, server))
             .map_err(io)?;
+        let batch_bytes = if live.is_some() {
+            LIVE_BATCH_BYTES
+        } else {
+            BATCH_BYTES
+        };
         Ok(McapFile {
             tx: Some(tx),
             worker: Some(worker),
             spent,
             batch: Batch::default(),
             dst: dst.to_path_buf(),
+            live,
+            batch_bytes,
         })
     }
 
@@ -282,11 +327,16 @@ impl McapFile {
             "offered_qos_profiles".to_string(),
             if latched { QOS_LATCHED } else { QOS_VOLATILE }.to_string(),
         );
+        let live = match &self.live {
+            Some(s) => Some((s.channel(topic, T::TYPE_NAME, T::definition())?, latched)),
+            None => None,
+        };
         let id = self.ask(|reply| Cmd::Channel {
             schema,
             topic: topic.to_string(),
             encoding: "cdr",
             meta,
+            live,
             reply,
         })?;
         Ok(Channel {
@@ -301,7 +351,7 @@ impl McapFile {
         self.batch
             .index
             .push((id, seq, time_ns, self.batch.data.len()));
-        if self.batch.data.len() >= BATCH_BYTES {
+        if self.batch.data.len() >= self.batch_bytes {
             self.flush()?;
         }
         Ok(())

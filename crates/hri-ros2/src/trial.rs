@@ -306,6 +306,18 @@ pub fn run_in_process(
     spec: TrialSpec,
     cfg: &ProtocolConfig,
 ) -> Result<Vec<StepRow>, Ros2Error> {
+    run_in_process_recorded(model, observer, primitives, spec, cfg, None)
+}
+
+/// [`run_in_process`], recorded (and streamed live, `--live`) through `probe` when given.
+pub fn run_in_process_recorded(
+    model: &Model,
+    observer: &Observer,
+    primitives: &[Vec<f64>],
+    spec: TrialSpec,
+    cfg: &ProtocolConfig,
+    probe: Option<hri_sim::trial::record::Probe>,
+) -> Result<Vec<StepRow>, Ros2Error> {
     let mut t = Trial::new(
         model,
         std::sync::Arc::new(observer.clone()),
@@ -314,6 +326,9 @@ pub fn run_in_process(
         cfg,
     )
     .map_err(|e| Ros2Error::component("trial", e))?;
+    if let Some(p) = probe {
+        t.record(p);
+    }
     let mut rows = Vec::with_capacity(cfg.steps);
     for _ in 0..cfg.steps {
         let s = t.step().map_err(|e| Ros2Error::component("trial", e))?;
@@ -323,5 +338,7 @@ pub fn run_in_process(
             effort: s.effort,
         });
     }
+    t.finish_recording()
+        .map_err(|e| Ros2Error::component("trial", e))?;
     Ok(rows)
 }

@@ -9,7 +9,7 @@ use crate::data::dataset::SequenceEntry;
 use crate::data::dataset::{write_dataset, Dataset, Manifest, Provenance, Sequence};
 use crate::data::primitives;
 use crate::io::atomic::write_atomic;
-use crate::sim::record::{RecordPlan, TrialSelection};
+use crate::sim::record::RecordPlan;
 
 /// Records the primitives by kinesthetic teaching: for each designed primitive of `designed`
 /// (for the Torobo the output of [`primitives::generate_primitives`]), a demonstrator guides the
@@ -23,17 +23,17 @@ pub fn teach_primitives(
     teach_primitives_recorded(designed, cfg, None)
 }
 
-/// [`teach_primitives`], recording each demonstration as `<record>/teach_<label>.mcap` when
-/// `record` is given (`docs/recordings.md`; no network channels: there is no network).
+/// [`teach_primitives`], recording each demonstration as `<dir>/teach_<label>.mcap` when a
+/// plan is given (`docs/recordings.md`; no network channels: there is no network; the plan's
+/// trial selection does not apply, every demonstration is recorded).
 pub fn teach_primitives_recorded(
     designed: &Dataset,
     cfg: &TeachConfig,
-    record: Option<&Path>,
+    plan: Option<&RecordPlan>,
 ) -> Result<(Dataset, TeachReport), TeachError> {
     let robot = cfg.robot()?;
     cfg.validate_on(&robot)?;
-    let plan = record.map(|d| RecordPlan::new(d, TrialSelection::all()));
-    if let Some(p) = &plan {
+    if let Some(p) = plan {
         p.create_dir()?;
     }
     let name = designed.manifest.name.clone();
@@ -75,7 +75,7 @@ pub fn teach_primitives_recorded(
     let mut entries = Vec::with_capacity(designed.sequences.len());
     let mut reports = Vec::with_capacity(designed.sequences.len());
     for (i, seq) in designed.sequences.iter().enumerate() {
-        let mut probe = match &plan {
+        let mut probe = match plan {
             Some(p) => {
                 let mut meta = std::collections::BTreeMap::new();
                 meta.insert("study".to_string(), "teach".to_string());
@@ -85,7 +85,7 @@ pub fn teach_primitives_recorded(
                     "manifest".to_string(),
                     serde_json::to_string(cfg).expect("a config serialises"),
                 );
-                Some(p.start(&format!("teach_{}", seq.label), n, meta)?)
+                Some(p.start_on(&robot, &format!("teach_{}", seq.label), n, meta)?)
             }
             None => None,
         };
@@ -145,17 +145,17 @@ pub fn run_teach(out: &Path, cfg: &TeachConfig) -> Result<TeachReport, TeachErro
     run_teach_recorded(out, cfg, None)
 }
 
-/// [`run_teach`], recording each demonstration into `record` ([`teach_primitives_recorded`]).
+/// [`run_teach`], recording each demonstration as `plan` says ([`teach_primitives_recorded`]).
 pub fn run_teach_recorded(
     out: &Path,
     cfg: &TeachConfig,
-    record: Option<&Path>,
+    plan: Option<&RecordPlan>,
 ) -> Result<TeachReport, TeachError> {
     run_teach_designed(
         out,
         cfg,
         &primitives::generate_primitives(cfg.designed_seed),
-        record,
+        plan,
     )
 }
 
@@ -165,9 +165,9 @@ pub fn run_teach_designed(
     out: &Path,
     cfg: &TeachConfig,
     designed: &Dataset,
-    record: Option<&Path>,
+    plan: Option<&RecordPlan>,
 ) -> Result<TeachReport, TeachError> {
-    let (ds, report) = teach_primitives_recorded(designed, cfg, record)?;
+    let (ds, report) = teach_primitives_recorded(designed, cfg, plan)?;
     write_dataset(out, &ds)?;
     let path = out.join(REPORT_FILE);
     let json = serde_json::to_string_pretty(&report).expect("the report serialises");

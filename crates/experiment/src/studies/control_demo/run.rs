@@ -9,7 +9,7 @@ use super::output::{figure, summarise};
 use super::setup::DemoSetup;
 use super::simulate::simulate;
 use crate::io::run::{write_csv_table, RunError};
-use crate::sim::record::{RecordPlan, TrialSelection};
+use crate::sim::record::RecordPlan;
 
 /// Run both conditions on the Torobo's right elbow with its description's controller values
 /// (Fig. 7), write `fig7_<condition>.png|svg|csv` into `out_dir`, return the numbers.
@@ -35,17 +35,16 @@ pub fn run_control_demo_with(
 }
 
 /// Both conditions on `setup` (a robot and one of its joints), recording each condition as
-/// `<record>/control_demo_<condition>.mcap` when `record` is given (`docs/recordings.md`; no
-/// network channels: the reference is fixed).
+/// `<dir>/control_demo_<condition>.mcap` when a plan is given (`docs/recordings.md`; no network
+/// channels: the reference is fixed; both conditions are recorded whatever the plan selects).
 pub fn run_control_demo_recorded(
     out_dir: &Path,
     seed: u64,
     setup: &DemoSetup,
-    record: Option<&Path>,
+    plan: Option<&RecordPlan>,
 ) -> Result<Vec<ConditionSummary>, ControlDemoError> {
     let cfg = &setup.ctrl;
-    let plan = record.map(|d| RecordPlan::new(d, TrialSelection::all()));
-    if let Some(p) = &plan {
+    if let Some(p) = plan {
         p.create_dir()?;
     }
     std::fs::create_dir_all(out_dir).map_err(|source| RunError::Io {
@@ -58,7 +57,7 @@ pub fn run_control_demo_recorded(
         .into_iter()
         .enumerate()
     {
-        let mut probe = match &plan {
+        let mut probe = match plan {
             Some(p) => {
                 let mut meta = std::collections::BTreeMap::new();
                 meta.insert("study".to_string(), "control-demo".to_string());

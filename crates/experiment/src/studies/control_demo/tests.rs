@@ -82,7 +82,8 @@ fn demo_runs_on_the_panda_elbow() {
     let setup = setup_for(Some(std::path::Path::new(panda)), Some("panda_joint4")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec");
-    let s = run_control_demo_recorded(dir.path(), 3, &setup, Some(&rec)).unwrap();
+    let plan = crate::sim::record::RecordPlan::new(&rec, crate::sim::record::TrialSelection::all());
+    let s = run_control_demo_recorded(dir.path(), 3, &setup, Some(&plan)).unwrap();
     for c in &s {
         assert!(c.rms_free < 0.05, "{:?}: rms {}", c.interaction, c.rms_free);
         assert!(
