@@ -93,6 +93,7 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -
         labels: vec!["A".into(), "B".into(), "C".into()],
     };
     let cfg = ProtocolConfig::default();
+    let n_learned = torobo_model::RobotDescription::torobo().n_learned();
     let spec = TrialSpec {
         intention: 1,
         target: 2,
@@ -118,7 +119,7 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>, prefix: &str, m: fn() -
         if mode > 0 {
             let p = if mode == 2 { &live_plan } else { &plan };
             let probe = p
-                .start("bench", torobo_model::joints::N_LEARNED, Default::default())
+                .start("bench", n_learned, Default::default())
                 .expect("recording starts");
             t.record(probe);
         }

@@ -15,7 +15,6 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use torobo_model::joints::N_LEARNED;
 
 use crate::data::dataset::{
     torobo_arm_joints, Dataset, Manifest, Provenance, Sequence, SequenceEntry,
@@ -157,7 +156,8 @@ fn synthesise(design: &PrimitiveDesign, rng: &mut ChaCha8Rng) -> Vec<f64> {
         }
     }
     let omega = 2.0 * PI * design.cycles / STEPS as f64;
-    let mut values = Vec::with_capacity(STEPS * N_LEARNED);
+    // Both arms, the same waves (the right arm phase-shifted by `right`).
+    let mut values = Vec::with_capacity(STEPS * 2 * design.joints.len());
     for t in 0..STEPS {
         for (s, psi) in [0.0, right].into_iter().enumerate() {
             for (j, wave) in design.joints.iter().enumerate() {
@@ -173,9 +173,10 @@ fn synthesise(design: &PrimitiveDesign, rng: &mut ChaCha8Rng) -> Vec<f64> {
     values
 }
 
-/// The reference data set `primitives`: sequences A, B, C of 90 steps x 12 joints at 4 Hz, made
-/// deterministically from `seed` (ChaCha8).
+/// The reference data set `primitives`: sequences A, B, C of 90 steps on the Torobo's learned
+/// joints at 4 Hz, made deterministically from `seed` (ChaCha8).
 pub fn generate_primitives(seed: u64) -> Dataset {
+    let n_learned = torobo_arm_joints().len();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let designs = primitive_designs();
     let mut sequences = Vec::with_capacity(3);
@@ -184,7 +185,7 @@ pub fn generate_primitives(seed: u64) -> Dataset {
         let file = format!("{}.csv", d.label);
         let values = synthesise(d, &mut rng);
         sequences.push(
-            Sequence::new(d.label, &file, N_LEARNED, values)
+            Sequence::new(d.label, &file, n_learned, values)
                 .expect("90 rows of the Torobo's learned joints by construction"),
         );
         entries.push(SequenceEntry {
