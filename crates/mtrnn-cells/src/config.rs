@@ -68,6 +68,10 @@ impl Default for NetworkConfig {
 /// error, [`hri_common::ConfigError`], re-exported (`mtrnn_cells::ConfigError`).
 pub use hri_common::ConfigError;
 
+/// Layers a network may have ([`NetworkConfig::validate`]); the workspace's stack array of
+/// per-layer KL weights has this length.
+pub const MAX_LAYERS: usize = 16;
+
 impl NetworkConfig {
     /// The paper's network: Low 40 d / 4 z / tau 2, High 10 d / 1 z / tau 10, with meta-prior
     /// `w`, computed by the paper's equations (same-path prior, exact gradient).
@@ -108,11 +112,11 @@ impl NetworkConfig {
         if self.layers.is_empty() {
             return err("layers".into(), "[]".into(), "at least one layer is needed");
         }
-        if self.layers.len() > crate::workspace::MAX_LAYERS {
+        if self.layers.len() > MAX_LAYERS {
             return err(
                 "layers".into(),
                 format!("{} layers", self.layers.len()),
-                "at most 16 layers (workspace::MAX_LAYERS)",
+                "at most 16 layers (config::MAX_LAYERS)",
             );
         }
         for (k, l) in self.layers.iter().enumerate() {

@@ -15,7 +15,7 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
 use crate::cell;
-use crate::config::{GradientMode, PriorMode};
+use crate::config::{GradientMode, PriorMode, MAX_LAYERS};
 use crate::network::{AVars, Network};
 use pvrnn_core::kernels::matmul_nn;
 use pvrnn_core::loss::{neg_entropy, recon_batch, ReconScratch};
@@ -606,9 +606,6 @@ impl<T: Real> Workspace<T> {
         }
     }
 }
-
-/// Layers a workspace supports (a bound for the stack array of per-layer KL weights).
-pub const MAX_LAYERS: usize = 16;
 
 /// Eqs. 2-6 of one chain for all steps: heads from `d_{t-1}` (Eqs. 4, 6), z by
 /// reparameterisation (Eqs. 3, 5), the KL of Eq. 9 (posterior chain) summed per layer into
