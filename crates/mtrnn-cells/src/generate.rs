@@ -73,6 +73,11 @@ pub struct Generator<T> {
     x: Vec<T>,
     theta: Vec<f64>,
     posterior: bool,
+    /// [`Generator::prior_at`]: the states rounded to `T`, the products, the values.
+    prior_d: Vec<T>,
+    prior_pre: Vec<T>,
+    prior_mu: Vec<Vec<f64>>,
+    prior_sigma: Vec<Vec<f64>>,
 }
 
 impl<T: Real> Generator<T> {
@@ -86,6 +91,9 @@ impl<T: Real> Generator<T> {
                 .map(|l| vec![T::zero(); f(l.d, l.z)])
                 .collect()
         };
+        let per_layer_f64 = |f: &dyn Fn(usize) -> usize| -> Vec<Vec<f64>> {
+            cfg.layers.iter().map(|l| vec![0.0; f(l.z)]).collect()
+        };
         Self {
             x_in: (0..n).map(|k| vec![T::zero(); cfg.in_dim(k)]).collect(),
             pre: per_layer(&|_, z| 4 * z),
@@ -98,6 +106,10 @@ impl<T: Real> Generator<T> {
             x: vec![T::zero(); net.layout().n_out],
             theta: vec![0.0; net.code().n_joints()],
             posterior: false,
+            prior_d: Vec::new(),
+            prior_pre: Vec::new(),
+            prior_mu: per_layer_f64(&|z| z),
+            prior_sigma: per_layer_f64(&|z| z),
         }
     }
 
@@ -218,6 +230,43 @@ impl<T: Real> Generator<T> {
         }
     }
 
+    /// Eq. 4 at the states `d` (`d^k_{t-1}` of every layer, e.g. a regression window's end):
+    /// each layer's prior mean `tanh(W_mu^p d + b_mu^p)` and standard deviation
+    /// `exp(W_sigma^p d + b_sigma^p)`, for reporting (the recordings' `/latent`). The states
+    /// are rounded to `T` and the products summed in `T` column by column with separate
+    /// multiplies and adds, the activations taken in `f64`: the values do not depend on the
+    /// host's vector units. Only the first `d.len()` layers are computed.
+    pub fn prior_at(&mut self, net: &Network<T>, d: &[Vec<f64>]) -> PriorValues<'_> {
+        let cfg = net.config();
+        let p = net.params();
+        let nl = cfg.layers.len().min(d.len());
+        for k in 0..nl {
+            let (dk, z) = (cfg.layers[k].d, cfg.layers[k].z);
+            let ll = &net.layout().layers[k];
+            self.prior_d.clear();
+            self.prior_d.extend(d[k].iter().take(dk).map(|&v| T::of(v)));
+            self.prior_pre.clear();
+            self.prior_pre.resize(2 * z, T::zero());
+            // W_head is 4z x d, column-major: rows 0..z are W_mu^p, z..2z are W_sigma^p.
+            for (c, &dc) in self.prior_d.iter().enumerate() {
+                let col = &p[ll.w_head + c * 4 * z..ll.w_head + c * 4 * z + 2 * z];
+                for (h, &w) in self.prior_pre.iter_mut().zip(col) {
+                    *h = *h + w * dc;
+                }
+            }
+            let b = &p[ll.b_head..ll.b_head + 2 * z];
+            let (mu, sigma) = (&mut self.prior_mu[k], &mut self.prior_sigma[k]);
+            for r in 0..z {
+                mu[r] = (self.prior_pre[r] + b[r]).to_f64_exact().tanh();
+                sigma[r] = (self.prior_pre[z + r] + b[z + r]).to_f64_exact().exp();
+            }
+        }
+        PriorValues {
+            mu: &self.prior_mu[..nl],
+            sigma: &self.prior_sigma[..nl],
+        }
+    }
+
     /// The noise of the next [`Generator::step_with_noise`], per layer.
     pub fn eps_mut(&mut self, k: usize) -> &mut [T] {
         &mut self.eps[k]
@@ -275,6 +324,15 @@ pub struct Latent<'a, T> {
     pub sigma: &'a [T],
     /// The sample `z = mu + sigma eps`.
     pub z: &'a [T],
+}
+
+/// The prior of every layer at given states ([`Generator::prior_at`]), in `f64`.
+#[derive(Clone, Copy, Debug)]
+pub struct PriorValues<'a> {
+    /// Mean `mu^p` per layer, bottom first.
+    pub mu: &'a [Vec<f64>],
+    /// Standard deviation `sigma^p` per layer.
+    pub sigma: &'a [Vec<f64>],
 }
 
 /// The result of [`generate_with_intention`].

@@ -17,7 +17,9 @@ mod window;
 pub mod workspace;
 
 pub use config::{ConfigError, GradientMode, LayerConfig, NetworkConfig, PriorMode};
-pub use generate::{generate_with_intention, GenState, Generated, Generator, Latent, Source};
+pub use generate::{
+    generate_with_intention, GenState, Generated, Generator, Latent, PriorValues, Source,
+};
 pub use io::{model_file, safetensors as export};
 pub use network::{AVars, Network};
 pub use regressor::{ErPass, RegressError, Regressor, RegressorConfig, StepOutput};

@@ -451,6 +451,49 @@ fn prior_head(
 mod tests {
     use super::*;
 
+    /// States of the committed trained model (`mod.bin`) along a generation, as f64.
+    fn trained_states() -> (Network<f32>, Vec<Vec<Vec<f64>>>) {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../experiment/tests/fixtures/models/mod.bin"
+        );
+        let m = mtrnn_cells::io::model_file::load_model(path).unwrap();
+        let mut rng = pvrnn_core::rng_from_seed(7);
+        let g = mtrnn_cells::generate_with_intention(&m.net, &m.a, 1, 40, 3, &mut rng);
+        let states = (0..40)
+            .map(|t| {
+                g.d.iter()
+                    .map(|dk| dk[t].iter().map(|&v| f64::from(v)).collect())
+                    .collect()
+            })
+            .collect();
+        (m.net, states)
+    }
+
+    #[test]
+    fn the_generator_s_prior_equals_the_hand_copy_bit_for_bit() {
+        let (net, states) = trained_states();
+        let mut gen = mtrnn_cells::Generator::new(&net);
+        let (mut head, mut d32, mut mu, mut sigma) = (vec![], vec![], vec![], vec![]);
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        for d in &states {
+            prior_head(&net, d, &mut head, &mut d32, &mut mu, &mut sigma);
+            let p = gen.prior_at(&net, d);
+            assert_eq!(p.mu.len(), mu.len());
+            for (a, b) in p.mu.iter().chain(p.sigma).zip(mu.iter().chain(&sigma)) {
+                let (a, b): (Vec<u64>, Vec<u64>) = (
+                    a.iter().map(|v| v.to_bits()).collect(),
+                    b.iter().map(|v| v.to_bits()).collect(),
+                );
+                assert_eq!(a, b);
+                for v in a {
+                    h = (h ^ v).wrapping_mul(0x100_0000_01b3);
+                }
+            }
+        }
+        eprintln!("hash {h:#x}");
+    }
+
     #[test]
     fn a_tick_without_a_human_records_zero_wrenches() {
         let dir = tempfile::tempdir().unwrap();
