@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use hri_record::{LatentSample, ObserverSample, RecordConfig, RecordError, TfTree, TrialRecorder};
 use hybrid_ctrl::{JointMode, TickOutput};
 use mtrnn_cells::regressor::StepOutput;
-use mtrnn_cells::Network;
+use mtrnn_cells::{Generator, Network};
 use torobo_model::{Plant, RobotDescription};
 
 use crate::error::Error;
@@ -229,10 +229,9 @@ pub struct Probe {
     robot: RobotDescription,
     t0: f64,
     err: Option<hri_record::RecordError>,
-    mu: Vec<Vec<f64>>,
-    sigma: Vec<Vec<f64>>,
-    head: Vec<f32>,
-    d32: Vec<f32>,
+    /// The prior's values at the window end ([`Generator::prior_at`]), made at the first
+    /// network step.
+    gen: Option<Generator<f32>>,
     zeros: Vec<f64>,
     ticks: u64,
 }
@@ -260,10 +259,7 @@ impl Probe {
             robot,
             t0: 0.0,
             err: None,
-            mu: Vec::new(),
-            sigma: Vec::new(),
-            head: Vec::new(),
-            d32: Vec::new(),
+            gen: None,
             zeros: Vec::new(),
             ticks: 0,
         }
@@ -352,9 +348,8 @@ impl Probe {
     }
 
     /// A network step (0-based `step`) at plant time `plant_time`: `/theta_net`, `/observer`,
-    /// and `/latent` from the regressor's output and the prior of the generation step
-    /// (`mu = tanh(W_mu^p d + b_mu^p)`, `sigma = exp(W_sigma^p d + b_sigma^p)` at the window-end
-    /// state).
+    /// and `/latent` from the regressor's output and the prior of the generation step (Eq. 4
+    /// at the window-end state, [`Generator::prior_at`]).
     pub fn network(
         &mut self,
         plant_time: f64,
@@ -377,22 +372,18 @@ impl Probe {
     ) -> Result<(), RecordError> {
         self.check()?;
         let t = self.t(plant_time);
-        prior_head(
-            net,
-            &out.d_window_end,
-            &mut self.head,
-            &mut self.d32,
-            &mut self.mu,
-            &mut self.sigma,
-        );
+        let prior = self
+            .gen
+            .get_or_insert_with(|| Generator::new(net))
+            .prior_at(net, &out.d_window_end);
         let lat = LatentSample {
             step,
             regressed: out.regressed,
             loss: out.regressed.then_some(out.loss),
             d: &out.d_window_end,
             d_generated: &out.d_generated,
-            mu: &self.mu,
-            sigma: &self.sigma,
+            mu: prior.mu,
+            sigma: prior.sigma,
         };
         self.rec.network(t, &out.theta_net, obs, Some(&lat))?;
         Ok(())
@@ -408,42 +399,6 @@ impl Probe {
     pub fn finish(mut self) -> Result<PathBuf, RecordError> {
         self.check()?;
         self.rec.finish()
-    }
-}
-
-/// The prior's mean and standard deviation of every layer at the states `d`.
-fn prior_head(
-    net: &Network<f32>,
-    d: &[Vec<f64>],
-    head: &mut Vec<f32>,
-    d32: &mut Vec<f32>,
-    mu: &mut Vec<Vec<f64>>,
-    sigma: &mut Vec<Vec<f64>>,
-) {
-    let nl = net.config().layers.len().min(d.len());
-    mu.resize_with(nl, Vec::new);
-    sigma.resize_with(nl, Vec::new);
-    for k in 0..nl {
-        let (dk, z) = (net.config().layers[k].d, net.config().layers[k].z);
-        let ll = &net.layout().layers[k];
-        d32.clear();
-        d32.extend(d[k].iter().map(|&v| v as f32));
-        head.clear();
-        head.resize(2 * z, 0.0);
-        // W_head is 4z x d, column-major: rows 0..z are W_mu^p, z..2z are W_sigma^p.
-        for (c, &dc) in d32.iter().enumerate().take(dk) {
-            let col = &net.params()[ll.w_head + c * 4 * z..ll.w_head + c * 4 * z + 2 * z];
-            for (h, w) in head.iter_mut().zip(col) {
-                *h += w * dc;
-            }
-        }
-        let b = &net.params()[ll.b_head..ll.b_head + 2 * z];
-        mu[k].clear();
-        sigma[k].clear();
-        for r in 0..z {
-            mu[k].push(((head[r] + b[r]) as f64).tanh());
-            sigma[k].push(((head[z + r] + b[z + r]) as f64).exp());
-        }
     }
 }
 
@@ -470,28 +425,22 @@ mod tests {
         (m.net, states)
     }
 
+    /// The prior recorded in `/latent` is the one the hand copy of Eq. 4 in this file
+    /// computed until commit 4ebcd04 (which checked the two equal bit for bit): the bits of
+    /// every mu and sigma along a generation of the committed model hash to that copy's value.
     #[test]
-    fn the_generator_s_prior_equals_the_hand_copy_bit_for_bit() {
+    fn the_recorded_prior_is_bit_identical_to_the_former_hand_copy() {
         let (net, states) = trained_states();
-        let mut gen = mtrnn_cells::Generator::new(&net);
-        let (mut head, mut d32, mut mu, mut sigma) = (vec![], vec![], vec![], vec![]);
+        let mut gen = Generator::new(&net);
         let mut h = 0xcbf2_9ce4_8422_2325u64;
         for d in &states {
-            prior_head(&net, d, &mut head, &mut d32, &mut mu, &mut sigma);
             let p = gen.prior_at(&net, d);
-            assert_eq!(p.mu.len(), mu.len());
-            for (a, b) in p.mu.iter().chain(p.sigma).zip(mu.iter().chain(&sigma)) {
-                let (a, b): (Vec<u64>, Vec<u64>) = (
-                    a.iter().map(|v| v.to_bits()).collect(),
-                    b.iter().map(|v| v.to_bits()).collect(),
-                );
-                assert_eq!(a, b);
-                for v in a {
-                    h = (h ^ v).wrapping_mul(0x100_0000_01b3);
-                }
+            assert_eq!((p.mu.len(), p.sigma.len()), (2, 2));
+            for v in p.mu.iter().chain(p.sigma).flatten() {
+                h = (h ^ v.to_bits()).wrapping_mul(0x100_0000_01b3);
             }
         }
-        eprintln!("hash {h:#x}");
+        assert_eq!(h, 0xb036_aab4_5b74_1ea1);
     }
 
     #[test]
