@@ -15,6 +15,7 @@ from typing import Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ._core import PROFILES as _PROFILES
 from ._core import (
     Controller,
     Dataset,
@@ -47,8 +48,9 @@ __all__ = [
     "train",
 ]
 
-PROFILES: Tuple[str, ...] = ("rigid", "mod", "flex")
-"""The three cognitive profiles of the study (meta-prior w = 0.01, 0.001, 0.0001)."""
+PROFILES: Tuple[str, ...] = _PROFILES
+"""The three cognitive profiles of the study by their short names (meta-prior w = 0.01,
+0.001, 0.0001): ``hri_sim::paper::Profile``'s."""
 
 
 COMMITTED_MODELS = "crates/experiment/tests/fixtures/models"

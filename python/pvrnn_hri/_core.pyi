@@ -14,6 +14,7 @@ _Vec = npt.ArrayLike
 _F64 = npt.NDArray[np.float64]
 
 __version__: str
+PROFILES: Tuple[str, str, str]
 
 class PvrnnError(Exception):
     """An error of the Rust core that is neither a bad argument (ValueError, TypeError) nor a

@@ -26,5 +26,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<study::PyTrial>()?;
     m.add_function(wrap_pyfunction!(study::run_trial_py, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    let [rigid, moderate, flexible] =
+        hri_sim::paper::Profile::ALL.map(hri_sim::paper::Profile::name);
+    m.add("PROFILES", (rigid, moderate, flexible))?;
     Ok(())
 }

@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use experiment::jobs::train::TrainFile;
-use experiment::paper::PROFILES;
+use experiment::paper::Profile;
 use indicatif::MultiProgress;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -240,7 +240,7 @@ enum Cmd {
 #[derive(Args)]
 struct TrainArgs {
     /// Profile: rigid (w = 0.01), mod (0.001) or flex (0.0001).
-    #[arg(long, required_unless_present = "all", value_parser = ["rigid", "mod", "flex"])]
+    #[arg(long, required_unless_present = "all", value_parser = Profile::ALL.map(Profile::name))]
     profile: Option<String>,
     /// Train the three profiles in parallel.
     #[arg(long, conflicts_with = "profile")]
@@ -295,7 +295,7 @@ fn train(a: &TrainArgs) -> Res {
         cfg.train.log_every = l;
     }
     let profiles: Vec<String> = if a.all {
-        PROFILES.iter().map(|(p, _)| p.to_string()).collect()
+        Profile::ALL.iter().map(|p| p.name().to_string()).collect()
     } else {
         vec![a.profile.clone().expect("clap requires it")]
     };

@@ -2,9 +2,10 @@
 //! Figs. 4-7): `cargo run -p experiment --example plot_gallery -- OUT_DIR`.
 
 use experiment::analysis::pca::Pca;
+use experiment::paper::Profile;
 use experiment::plot::{
-    named_color, steps, Figure, Legend, LineChart, Panel, ScatterChart, Series, Trajectory,
-    PROFILE_COLORS as PROFILES,
+    named_color, profile_color, steps, Figure, Legend, LineChart, Panel, ScatterChart, Series,
+    Trajectory,
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -19,11 +20,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("KL (unweighted)", 1),
         ("KL (weighted, w KL)", 2),
     ] {
-        let series = PROFILES
-            .iter()
+        let series = Profile::ALL
+            .into_iter()
             .enumerate()
-            .map(|(p, (name, color))| {
-                let w = [0.01, 0.001, 0.0001][p];
+            .map(|(p, profile)| {
+                let w = profile.w();
                 let y = match k {
                     0 => curve(&|e| 300.0 * (-e / 4000.0).exp() + 0.5 + p as f64),
                     1 => curve(&|e| (10.0 + 200.0 * p as f64) * (1.0 - (-e / 8000.0).exp()) + 1.0),
@@ -31,7 +32,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         w * ((10.0 + 200.0 * p as f64) * (1.0 - (-e / 8000.0).exp()) + 1.0)
                     }),
                 };
-                Series::line(*name, epochs.clone(), y).with_color(*color)
+                Series::line(profile.long_name(), epochs.clone(), y)
+                    .with_color(profile_color(profile))
             })
             .collect();
         panels.push(Panel::Line(LineChart {
@@ -51,17 +53,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Figure::grid("Fig. 4 (synthetic): training curves", 1, 3, panels).save(out.join("fig4"))?;
 
     // Fig. 5: per-step MSE with a band
-    let series = PROFILES
-        .iter()
+    let series = Profile::ALL
+        .into_iter()
         .enumerate()
-        .map(|(p, (name, color))| {
+        .map(|(p, profile)| {
             let mean: Vec<f64> = (0..90)
                 .map(|t| 0.002 * (1.0 + p as f64 * 3.0) * (1.0 + (t as f64 / 9.0).sin().abs()))
                 .collect();
             let sd: Vec<f64> = mean.iter().map(|m| 0.4 * m).collect();
-            Series::line(*name, steps(90), mean)
+            Series::line(profile.long_name(), steps(90), mean)
                 .with_band(sd)
-                .with_color(*color)
+                .with_color(profile_color(profile))
         })
         .collect();
     Figure::single(LineChart {
@@ -77,7 +79,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // Fig. 6: PCA grid, 3 profiles x 2 columns
     let mut panels = Vec::new();
-    for (name, _) in PROFILES {
+    for profile in Profile::ALL {
         for col in ["generation", "error regression (intention B)"] {
             let n = 90;
             let cols = 10;
@@ -110,7 +112,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 })
                 .collect();
             panels.push(Panel::Scatter(ScatterChart {
-                title: format!("{name}: {col}"),
+                title: format!("{}: {col}", profile.long_name()),
                 x_label: format!("PC1 ({:.0} %)", 100.0 * pca.explained_variance_ratio[0]),
                 y_label: format!("PC2 ({:.0} %)", 100.0 * pca.explained_variance_ratio[1]),
                 series,

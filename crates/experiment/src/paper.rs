@@ -1,7 +1,7 @@
 //! Every constant the paper (Chame & Tani, ICRA 2020) fixes, once: the profiles, the rates, the
 //! protocol's pairings and the numbers of its Tables II and III.
 
-pub use hri_sim::paper::{profile_w, NETWORK_HZ, PROFILES};
+pub use hri_sim::paper::{profile_w, Profile, NETWORK_HZ};
 
 /// The training seed of `cargo xtask reproduce`: the study's representative seed, the one
 /// whose Sim row over the three profiles is nearest the mean over the ten training seeds of
@@ -17,9 +17,6 @@ pub const PAIRINGS: [(&str, &str); 6] = [
     ("C", "A"),
     ("C", "B"),
 ];
-
-/// Display names of the profiles in tables.
-pub const PROFILE_NAMES: [&str; 3] = ["rigid", "moderate", "flexible"];
 
 /// The paper's Table II, p(I) and p(B): rows Simulation, Trial 1-3; columns rigid, moderate,
 /// flexible (spec section 9).

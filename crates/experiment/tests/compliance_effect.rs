@@ -6,7 +6,7 @@
 //! measurement over training seeds is `docs/fidelity.md`.
 
 use experiment::jobs::train::TrainFile;
-use experiment::paper::PROFILES;
+use experiment::paper::Profile;
 use experiment::studies::simulate::{measure, nearest_primitive, simulate_run_cfg, EVIDENCE};
 use mtrnn_cells::model_file::{load_model, Model};
 use mtrnn_cells::regressor::RegressorConfig;
@@ -17,9 +17,9 @@ fn fixtures() -> PathBuf {
 }
 
 fn models() -> Vec<Model> {
-    PROFILES
+    Profile::ALL
         .iter()
-        .map(|(p, _)| load_model(fixtures().join(format!("{p}.bin"))).unwrap())
+        .map(|p| load_model(fixtures().join(format!("{p}.bin"))).unwrap())
         .collect()
 }
 
@@ -73,7 +73,7 @@ fn compliance(models: &[Model]) -> Vec<(f64, f64)> {
 #[test]
 fn committed_models_are_the_study_default() {
     let want = TrainFile::default();
-    for (m, (p, w)) in models().iter().zip(PROFILES) {
+    for (m, (p, w)) in models().iter().zip(Profile::ALL.map(|p| (p, p.w()))) {
         let c = m.net.config();
         assert_eq!(
             (c.prior, c.gradient),

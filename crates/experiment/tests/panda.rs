@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use experiment::jobs::train::{train_profiles, TrainFile};
-use experiment::paper::PROFILES;
+use experiment::paper::Profile;
 use experiment::sim::record::{RecordPlan, TrialSelection};
 use experiment::studies::protocol::{run_protocol_recorded, ProtocolConfig};
 use experiment::studies::simulate::{run_simulation_recorded, SimOptions};
@@ -35,7 +35,7 @@ const PROTOCOL: &str = "trials = 1\nthreads = 2\nsteps = 30\n[human]\n\
 fn train(runs: &Path) {
     let mut cfg = TrainFile::default();
     cfg.train.epochs = 30;
-    let profiles: Vec<String> = PROFILES.iter().map(|(p, _)| p.to_string()).collect();
+    let profiles: Vec<String> = Profile::ALL.iter().map(|p| p.name().to_string()).collect();
     for r in train_profiles(&profiles, &dataset(), runs, &cfg, false, None).unwrap() {
         r.unwrap();
     }

@@ -301,14 +301,19 @@ fn invalid_figures_are_reported_not_drawn() {
 
 #[test]
 fn fixed_colours_for_profiles_and_primitives() {
-    use experiment::plot::{named_color, PRIMITIVE_COLORS, PROFILE_COLORS};
-    assert_eq!(named_color("rigid"), Some(PROFILE_COLORS[0].1));
+    use experiment::paper::Profile;
+    use experiment::plot::{named_color, profile_color, PRIMITIVE_COLORS};
+    assert_eq!(named_color("rigid"), Some(profile_color(Profile::Rigid)));
+    assert_eq!(
+        named_color("flexible"),
+        Some(profile_color(Profile::Flexible))
+    );
     assert_eq!(named_color("C"), Some(PRIMITIVE_COLORS[2].1));
     assert_eq!(named_color("other"), None);
-    let all: Vec<_> = PROFILE_COLORS
-        .iter()
-        .chain(&PRIMITIVE_COLORS)
-        .map(|c| c.1)
+    let all: Vec<_> = Profile::ALL
+        .into_iter()
+        .map(profile_color)
+        .chain(PRIMITIVE_COLORS.iter().map(|c| c.1))
         .collect();
     for (i, a) in all.iter().enumerate() {
         assert!(

@@ -19,7 +19,7 @@ use std::path::PathBuf;
 pub use chart::{Band, LineChart, Panel, ScatterChart, Series, Trajectory};
 pub use figure::{Figure, SavedFigure};
 pub use plotters::style::RGBColor;
-pub use style::{ensure_font, named_color, PALETTE, PRIMITIVE_COLORS, PROFILE_COLORS};
+pub use style::{ensure_font, named_color, profile_color, PALETTE, PRIMITIVE_COLORS};
 use style::{AXIS_DESC_PX, FONT, LEGEND_PX, PANEL_TITLE_PX, TICK_PX, TITLE_PX};
 pub use ticks::{format_log_tick, format_tick, steps};
 

@@ -6,6 +6,7 @@ use std::sync::OnceLock;
 use plotters::style::{register_font, FontStyle, RGBColor};
 
 use super::PlotError;
+use crate::paper::Profile;
 
 /// Font family name the embedded DejaVu Sans is registered under.
 pub(super) const FONT: &str = "sans-serif";
@@ -20,12 +21,11 @@ pub(super) const TICK_PX: f64 = 16.0;
 /// Legend text size, px.
 pub(super) const LEGEND_PX: f64 = 16.0;
 
-/// Colours of the three cognitive profiles, the same in every figure.
-pub const PROFILE_COLORS: [(&str, RGBColor); 3] = [
-    ("rigid", RGBColor(31, 119, 180)),
-    ("moderate", RGBColor(44, 160, 44)),
-    ("flexible", RGBColor(214, 39, 40)),
-];
+/// The colour of a cognitive profile, the same in every figure ([`Profile::rgb`]).
+pub fn profile_color(p: Profile) -> RGBColor {
+    let (r, g, b) = p.rgb();
+    RGBColor(r, g, b)
+}
 
 /// Colours of the primitives A, B, C, the same in every figure.
 pub const PRIMITIVE_COLORS: [(&str, RGBColor); 3] = [
@@ -34,13 +34,19 @@ pub const PRIMITIVE_COLORS: [(&str, RGBColor); 3] = [
     ("C", RGBColor(23, 190, 207)),
 ];
 
-/// The colour of a profile or primitive name from [`PROFILE_COLORS`] / [`PRIMITIVE_COLORS`].
+/// The colour of a profile's long name ([`Profile::long_name`], [`profile_color`]) or a
+/// primitive's ([`PRIMITIVE_COLORS`]).
 pub fn named_color(name: &str) -> Option<RGBColor> {
-    PROFILE_COLORS
-        .iter()
-        .chain(&PRIMITIVE_COLORS)
-        .find(|(n, _)| *n == name)
-        .map(|(_, c)| *c)
+    Profile::ALL
+        .into_iter()
+        .find(|p| p.long_name() == name)
+        .map(profile_color)
+        .or_else(|| {
+            PRIMITIVE_COLORS
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, c)| *c)
+        })
 }
 
 /// The default series colours (Tableau 10), used in order when a series has no colour.

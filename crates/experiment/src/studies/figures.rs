@@ -6,8 +6,8 @@ use crate::error::Error;
 use crate::io::run::write_csv_table;
 use crate::jobs::models::{check_model_fits, load_run_model};
 use crate::jobs::train::{read_log, LogRow};
-use crate::paper::PROFILES;
-use crate::plot::{steps, Figure, Legend, LineChart, Panel, Series, PROFILE_COLORS};
+use crate::paper::Profile;
+use crate::plot::{profile_color, steps, Figure, Legend, LineChart, Panel, Series};
 use mtrnn_cells::generate_with_intention;
 use mtrnn_cells::model_file::{load_model, Model};
 use pvrnn_core::rng::substream;
@@ -90,10 +90,10 @@ pub fn training_figures(runs: &Path, out: &Path, seeds: u64) -> Result<String, E
     let mut fig5 = Vec::new();
     let mut fig5_rows: Vec<Vec<String>> = Vec::new();
     let mut n_joints = 0;
-    for (p, (profile, _)) in PROFILES.iter().enumerate() {
+    for profile in Profile::ALL {
         let dir = runs.join(format!("train-{profile}"));
         let log = read_log(&dir.join("log.csv"))?;
-        let (label, color) = PROFILE_COLORS[p];
+        let (label, color) = (profile.long_name(), profile_color(profile));
         let (x, y) = curve(&log, |r| r.recon);
         panels[0].push(Series::line(label, x, y).with_color(color));
         let (x, y) = curve(&log, |r| r.kl.iter().sum());

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use crate::error::Error;
 use crate::io::{DEFAULT_DATASET, DEFAULT_FIGURES, DEFAULT_RUNS};
 use crate::jobs::train::{train_profiles, TrainFile, TrainSummary};
-use crate::paper::{PROFILES, STUDY_SEED};
+use crate::paper::{Profile, STUDY_SEED};
 use crate::studies::control_demo::{run_control_demo, ConditionSummary};
 use crate::studies::figures::training_figures;
 use crate::studies::protocol::{run_protocol, ProtocolConfig, ProtocolReport};
@@ -56,7 +56,7 @@ impl Default for ReproduceConfig {
 /// What `reproduce` made: the trainings and each study's tables.
 #[derive(Debug)]
 pub struct ReproduceReport {
-    /// The three trainings, in the order of [`PROFILES`].
+    /// The three trainings, in the order of [`Profile::ALL`].
     pub trainings: Vec<TrainSummary>,
     /// Figs. 4-5: the training figures' table (markdown).
     pub training_figures: String,
@@ -137,7 +137,7 @@ pub fn reproduce(
         phase_seconds.push((name, clock.elapsed().as_secs_f64()));
         clock = std::time::Instant::now();
     };
-    let profiles: Vec<String> = PROFILES.iter().map(|(p, _)| p.to_string()).collect();
+    let profiles: Vec<String> = Profile::ALL.iter().map(|p| p.name().to_string()).collect();
     let results = train_profiles(
         &profiles,
         &cfg.dataset,

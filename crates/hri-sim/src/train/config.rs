@@ -74,7 +74,7 @@ impl TrainFile {
 
 /// The layer meta-priors of a config file that a profile of meta-prior `w` replaces: one note
 /// per `network.layers[k].w` that the file sets to another value (the profile sets `w` for
-/// every layer, [`crate::paper::PROFILES`]). The command line prints them, and the run's manifest records the
+/// every layer, [`crate::paper::Profile::w`]). The command line prints them, and the run's manifest records the
 /// `w` used; a job of profile [`CONFIGURED_W`] (sweeps) keeps the layers' `w` instead.
 pub fn profile_w_overrides(path: &Path, w: f64) -> Result<Vec<String>, Error> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::Config {

@@ -57,7 +57,7 @@ impl TrialSelection {
         for e in text.split(',').map(str::trim).filter(|e| !e.is_empty()) {
             let (profile, rest) = match e.split_once('/') {
                 Some((p, r)) => {
-                    if !crate::paper::PROFILES.iter().any(|(n, _)| *n == p) {
+                    if crate::paper::Profile::from_name(p).is_none() {
                         return Err(bad(e, "the profile must be rigid, mod or flex"));
                     }
                     (Some(p.to_string()), r)

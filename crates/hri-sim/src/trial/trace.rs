@@ -36,7 +36,7 @@ pub struct StepRecord {
 /// One trial: its identity and its steps.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrialTrace {
-    /// Profile index into [`PROFILES`](crate::paper::PROFILES).
+    /// Profile index into [`Profile::ALL`](crate::paper::Profile::ALL).
     pub profile: usize,
     /// Pairing index into the protocol's pairings (`experiment::paper::PAIRINGS`).
     pub pairing: usize,

@@ -6,8 +6,7 @@ use crate::analysis::pca::Pca;
 use crate::error::Error;
 use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS};
 
-use crate::paper::PAIRINGS;
-use crate::paper::PROFILE_NAMES;
+use crate::paper::{Profile, PAIRINGS};
 use hri_sim::trial::ProtocolConfig;
 use hri_sim::trial::{TrialSummary, TrialTrace};
 
@@ -24,7 +23,7 @@ pub(super) fn fig8(
         .position(|&(i, h)| i == "B" && h == "C")
         .unwrap_or(0);
     let mut panels = Vec::new();
-    for (p, name) in PROFILE_NAMES.iter().enumerate() {
+    for (p, name) in Profile::ALL.iter().map(|p| p.long_name()).enumerate() {
         let (t, _) = traces
             .iter()
             .find(|(x, _)| x.profile == p && x.pairing == k && x.trial == cfg.trials)
@@ -90,7 +89,7 @@ pub(super) fn fig8(
             "Fig. 8: PCA of theta_hat and theta_net, intention B, human target C, trial {}",
             cfg.trials
         ),
-        PROFILE_NAMES.len(),
+        Profile::ALL.len(),
         2,
         panels,
     )

@@ -4,10 +4,9 @@ use std::fmt::Write as _;
 
 use crate::error::Error;
 use crate::io::run::RunDir;
-use crate::paper::PROFILES;
+use crate::paper::Profile;
 
 use super::run::cell;
-use crate::paper::PROFILE_NAMES;
 use crate::paper::{PAIRINGS, PAPER_EFFORT, PAPER_TABLE2};
 use hri_sim::trial::ProtocolConfig;
 use hri_sim::trial::{TrialSummary, TrialTrace};
@@ -55,7 +54,7 @@ pub(super) fn write_trials_csv(
         traces.iter().flat_map(|(t, _)| {
             t.steps.iter().enumerate().map(move |(n, s)| {
                 let mut row = vec![
-                    PROFILES[t.profile].0.to_string(),
+                    Profile::ALL[t.profile].name().to_string(),
                     PAIRINGS[t.pairing].0.to_string(),
                     PAIRINGS[t.pairing].1.to_string(),
                     t.trial.to_string(),
@@ -92,7 +91,7 @@ pub(super) fn write_trials_csv(
         ],
         traces.iter().map(|(t, s)| {
             vec![
-                PROFILES[t.profile].0.to_string(),
+                Profile::ALL[t.profile].name().to_string(),
                 PAIRINGS[t.pairing].0.to_string(),
                 PAIRINGS[t.pairing].1.to_string(),
                 t.trial.to_string(),
@@ -117,7 +116,7 @@ pub(super) fn tables(
     cfg: &ProtocolConfig,
     observer_accuracy: f64,
 ) -> Result<String, Error> {
-    let np = PROFILES.len();
+    let np = Profile::ALL.len();
     let mut md = String::new();
     let _ = writeln!(
         md,
@@ -149,7 +148,7 @@ pub(super) fn tables(
             let _ = write!(line, " {:.3} / {:.3} ({pi:.3} / {pb:.3}) |", c[0], c[1]);
             rows2.push(vec![
                 kind_name(t),
-                PROFILES[p].0.to_string(),
+                Profile::ALL[p].name().to_string(),
                 c[0].to_string(),
                 c[1].to_string(),
                 pi.to_string(),
@@ -168,7 +167,7 @@ pub(super) fn tables(
             let n = sel.len().max(1) as f64;
             format!(
                 "{} {:.3} / {:.3}",
-                PROFILE_NAMES[p],
+                Profile::ALL[p].long_name(),
                 sel.iter().map(|s| s.p_i_after).sum::<f64>() / n,
                 sel.iter().map(|s| s.p_b_after).sum::<f64>() / n
             )
@@ -213,7 +212,7 @@ pub(super) fn tables(
                 rows3.push(vec![
                     format!("{i}{h}"),
                     t.to_string(),
-                    PROFILES[p].0.to_string(),
+                    Profile::ALL[p].name().to_string(),
                     s.effort_mean.to_string(),
                     s.effort_sd.to_string(),
                 ]);

@@ -12,7 +12,7 @@ use crate::io::run::RunDir;
 use crate::jobs::models::{check_model_fits, load_run_model};
 use crate::jobs::pool::par_map;
 use crate::observer::Observer;
-use crate::paper::PROFILES;
+use crate::paper::Profile;
 use crate::sim::record::RecordPlan;
 
 use super::figure::fig8;
@@ -89,12 +89,13 @@ pub fn run_protocol_recorded(
                 ),
             }));
         }
-        let trials: Vec<(&str, &str, &str, usize)> = PROFILES
+        let trials: Vec<(&str, &str, &str, usize)> = Profile::ALL
             .iter()
-            .flat_map(|(name, _)| {
+            .flat_map(|p| {
+                let name = p.name();
                 PAIRINGS
                     .iter()
-                    .flat_map(move |(i, h)| (0..=cfg.trials).map(move |t| (*name, *i, *h, t)))
+                    .flat_map(move |(i, h)| (0..=cfg.trials).map(move |t| (name, *i, *h, t)))
             })
             .collect();
         p.select.check_against("protocol", "trial", &trials)?;
@@ -112,11 +113,11 @@ pub fn run_protocol_recorded(
             })
         })
         .collect::<Result<_, _>>()?;
-    let models: Vec<Model> = PROFILES
+    let models: Vec<Model> = Profile::ALL
         .iter()
-        .map(|(p, _)| load_run_model(&runs.join(format!("train-{p}"))))
+        .map(|p| load_run_model(&runs.join(format!("train-{p}"))))
         .collect::<Result<_, _>>()?;
-    for (m, (p, _)) in models.iter().zip(PROFILES) {
+    for (m, p) in models.iter().zip(Profile::ALL) {
         check_model_fits(m, &runs.join(format!("train-{p}/model.bin")), &ds, dataset)?;
     }
     let index = |names: &[String], l: &str, what: &str| {
@@ -138,7 +139,7 @@ pub fn run_protocol_recorded(
         run.write_json("observer_report.json", &obs_report)?;
 
         // (profile, pairing, trial); trial 0 = playback simulation.
-        let jobs: Vec<(usize, usize, usize)> = (0..PROFILES.len())
+        let jobs: Vec<(usize, usize, usize)> = (0..Profile::ALL.len())
             .flat_map(|p| {
                 (0..PAIRINGS.len()).flat_map(move |k| (0..=cfg.trials).map(move |t| (p, k, t)))
             })
@@ -172,7 +173,7 @@ pub fn run_protocol_recorded(
                     seed,
                 };
                 let probe = match plan {
-                    Some(r) if r.select.contains(PROFILES[p].0, il, hl, t) => {
+                    Some(r) if r.select.contains(Profile::ALL[p].name(), il, hl, t) => {
                         let tname = if t == 0 {
                             "sim".to_string()
                         } else {
@@ -181,7 +182,7 @@ pub fn run_protocol_recorded(
                         let mut meta = BTreeMap::new();
                         meta.insert("manifest".into(), config_json.clone());
                         meta.insert("study".into(), "protocol".into());
-                        meta.insert("profile".into(), PROFILES[p].0.into());
+                        meta.insert("profile".into(), Profile::ALL[p].name().into());
                         meta.insert("intention".into(), il.into());
                         meta.insert("target".into(), hl.into());
                         meta.insert("trial".into(), t.to_string());
@@ -190,7 +191,7 @@ pub fn run_protocol_recorded(
                             "trials_csv".into(),
                             out.join("trials.csv").display().to_string(),
                         );
-                        let name = format!("{}_{il}{hl}_{tname}", PROFILES[p].0);
+                        let name = format!("{}_{il}{hl}_{tname}", Profile::ALL[p].name());
                         Some(r.start_on(&robot, &name, n_learned, meta)?)
                     }
                     _ => None,

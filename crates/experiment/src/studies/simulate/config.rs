@@ -8,7 +8,7 @@ pub(super) use hri_sim::trial::playback::MAX_PREROLL_RULE;
 pub use hri_sim::trial::playback::{validate_preroll, DEFAULT_PREROLL, MAX_PREROLL};
 
 use crate::error::Error;
-use crate::paper::PROFILES;
+use crate::paper::Profile;
 use mtrnn_cells::regressor::RegressorConfig;
 use serde::{Deserialize, Serialize};
 
@@ -26,18 +26,18 @@ pub const GENERATION_STEPS: usize = 90;
 pub enum RegressW {
     /// The spec's 1e-5 for every profile (section 4).
     Spec,
-    /// Each profile's training `w` ([`PROFILES`]), a sensitivity check.
+    /// Each profile's training `w` ([`Profile::ALL`]), a sensitivity check.
     Training,
     /// One value for every profile.
     Fixed(f64),
 }
 
 impl RegressW {
-    /// The `w` of profile `p` (index into [`PROFILES`]).
+    /// The `w` of profile `p` (index into [`Profile::ALL`]).
     pub fn of_profile(self, p: usize) -> f64 {
         match self {
             RegressW::Spec => RegressorConfig::default().w,
-            RegressW::Training => PROFILES[p].1,
+            RegressW::Training => Profile::ALL[p].w(),
             RegressW::Fixed(w) => w,
         }
     }

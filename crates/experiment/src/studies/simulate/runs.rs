@@ -6,7 +6,7 @@ pub use hri_sim::trial::playback::playback_posture;
 use super::config::EVIDENCE;
 use crate::error::Error;
 use crate::jobs::pool::par_map;
-use crate::paper::PROFILES;
+use crate::paper::Profile;
 use crate::sim::record::{Probe, RecordPlan};
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::{Regressor, RegressorConfig};
@@ -14,7 +14,7 @@ use mtrnn_cells::regressor::{Regressor, RegressorConfig};
 /// One simulated run: profile, evidence, seed and per-step outputs of the regressor.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimRun {
-    /// Index into [`PROFILES`].
+    /// Index into [`Profile::ALL`].
     pub profile: usize,
     /// Intention, index into [`EVIDENCE`].
     pub intention: usize,
@@ -218,7 +218,7 @@ pub fn run_specs_recorded(
                 ..regressors[s.profile].clone()
             };
             let (pname, il, el) = (
-                PROFILES.get(s.profile).map_or("model", |p| p.0),
+                Profile::ALL.get(s.profile).map_or("model", |p| p.name()),
                 EVIDENCE[s.intention],
                 EVIDENCE[s.evidence],
             );

@@ -10,10 +10,8 @@ use crate::data::dataset::Dataset;
 use crate::error::Error;
 use crate::io::run::write_csv_table;
 use crate::jobs::models::{check_model_fits, load_run_model};
-use crate::paper::PROFILES;
-use crate::plot::{
-    Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS, PROFILE_COLORS,
-};
+use crate::paper::Profile;
+use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS};
 use crate::sim::record::RecordPlan;
 use mtrnn_cells::generate_with_intention;
 use mtrnn_cells::model_file::Model;
@@ -91,27 +89,28 @@ pub fn run_simulation_recorded(
     } = *opts;
     if let Some(p) = plan {
         let pairs = intentions.pairs();
-        let trials: Vec<(&str, &str, &str, usize)> = PROFILES
+        let trials: Vec<(&str, &str, &str, usize)> = Profile::ALL
             .iter()
-            .flat_map(|(name, _)| {
+            .flat_map(|p| {
+                let name = p.name();
                 pairs.iter().flat_map(move |&(i, h)| {
-                    (0..seeds).map(move |s| (*name, EVIDENCE[i], EVIDENCE[h], s as usize))
+                    (0..seeds).map(move |s| (name, EVIDENCE[i], EVIDENCE[h], s as usize))
                 })
             })
             .collect();
         p.select.check_against("simulation", "seed", &trials)?;
     }
     let ds = Dataset::load(dataset)?;
-    let models: Vec<Model> = PROFILES
+    let models: Vec<Model> = Profile::ALL
         .iter()
-        .map(|(p, _)| load_run_model(&runs.join(format!("train-{p}"))))
+        .map(|p| load_run_model(&runs.join(format!("train-{p}"))))
         .collect::<Result<_, _>>()?;
-    for (m, (p, _)) in models.iter().zip(PROFILES) {
+    for (m, p) in models.iter().zip(Profile::ALL) {
         check_model_fits(m, &runs.join(format!("train-{p}/model.bin")), &ds, dataset)?;
     }
     let j = models[0].net.code().n_joints();
     let dh = models[0].net.config().layers.last().map_or(0, |l| l.d);
-    for (m, (p, _)) in models.iter().zip(PROFILES) {
+    for (m, p) in models.iter().zip(Profile::ALL) {
         if m.net.code().n_joints() != j || m.net.config().layers.last().map_or(0, |l| l.d) != dh {
             return Err(Error::value(
                 &runs
@@ -131,17 +130,17 @@ pub fn run_simulation_recorded(
         || {
             format!(
                 "simulation: {} profiles x {} pairs x {seeds} seeds x {steps} steps",
-                PROFILES.len(),
+                Profile::ALL.len(),
                 pairs.len()
             )
         },
-        (PROFILES.len() * pairs.len()) as f64
+        (Profile::ALL.len() * pairs.len()) as f64
             * seeds as f64
             * steps as f64
             * (j + dh + 2) as f64
             * 16.0,
     )?;
-    let specs: Vec<RunSpec> = (0..PROFILES.len())
+    let specs: Vec<RunSpec> = (0..Profile::ALL.len())
         .flat_map(|p| {
             pairs.iter().flat_map(move |&(i, h)| {
                 (0..seeds).map(move |s| RunSpec {
@@ -153,7 +152,7 @@ pub fn run_simulation_recorded(
             })
         })
         .collect();
-    let regressors: Vec<RegressorConfig> = (0..PROFILES.len())
+    let regressors: Vec<RegressorConfig> = (0..Profile::ALL.len())
         .map(|p| RegressorConfig {
             w: regress_w.of_profile(p),
             ..Default::default()
@@ -192,7 +191,7 @@ pub fn run_simulation_recorded(
         sims.iter().flat_map(|r| {
             (0..steps).map(move |t| {
                 let mut row = vec![
-                    PROFILES[r.profile].0.to_string(),
+                    Profile::ALL[r.profile].name().to_string(),
                     EVIDENCE[r.evidence].to_string(),
                     r.seed.to_string(),
                     (t + 1).to_string(),
@@ -231,7 +230,7 @@ pub fn run_simulation_recorded(
             Intentions::B => "intention B",
             Intentions::All => "all 6 i != h",
         },
-        (0..PROFILES.len()).map(|p| regress_w.of_profile(p)).collect::<Vec<_>>()
+        (0..Profile::ALL.len()).map(|p| regress_w.of_profile(p)).collect::<Vec<_>>()
     );
     let _ = writeln!(
         report,
@@ -241,7 +240,7 @@ pub fn run_simulation_recorded(
     let mut rows = Vec::new();
     let mut row_rows = Vec::new();
     let mut row_md = String::new();
-    for p in 0..PROFILES.len() {
+    for p in 0..Profile::ALL.len() {
         let res = pair_results(&sims, p, &pairs, &evidence, preroll);
         for r in &res {
             let frac = r.matched as f64 / r.seeds.max(1) as f64;
@@ -249,7 +248,7 @@ pub fn run_simulation_recorded(
             let _ = writeln!(
                 report,
                 "| {} | {} to {} | {}/{} | {frac:.2} | {}/{} | {} | {} | {:.3} | {:.3} | {:.2e} |",
-                PROFILE_COLORS[p].0,
+                Profile::ALL[p].long_name(),
                 r.intention,
                 r.evidence,
                 r.matched,
@@ -264,7 +263,7 @@ pub fn run_simulation_recorded(
             );
             let opt = |m: Option<f64>| m.map_or(String::new(), |m| m.to_string());
             rows.push(vec![
-                PROFILES[p].0.to_string(),
+                Profile::ALL[p].name().to_string(),
                 r.evidence.clone(),
                 r.seeds.to_string(),
                 r.matched.to_string(),
@@ -284,10 +283,10 @@ pub fn run_simulation_recorded(
             let _ = writeln!(
                 row_md,
                 "| {} | {n_pairs} | {pi:.3} | {pia:.3} |",
-                PROFILE_COLORS[p].0
+                Profile::ALL[p].long_name()
             );
             row_rows.push(vec![
-                PROFILES[p].0.to_string(),
+                Profile::ALL[p].name().to_string(),
                 n_pairs.to_string(),
                 seeds.to_string(),
                 preroll.to_string(),
@@ -388,7 +387,7 @@ pub fn run_simulation_recorded(
                 ..ScatterChart::default()
             })
         };
-        let name = PROFILE_COLORS[p].0;
+        let name = Profile::ALL[p].long_name();
         panels.push(chart(format!("{name}: generation"), &gen_rows, ""));
         panels.push(chart(
             format!("{name}: inference, intention {INTENTION}, preroll {preroll}"),
@@ -398,7 +397,7 @@ pub fn run_simulation_recorded(
     }
     Figure::grid(
         "Fig. 6: PCA of the High layer's d (white: start, squares: end)",
-        PROFILES.len(),
+        Profile::ALL.len(),
         2,
         panels,
     )

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use super::jobs::io;
 use super::tables::Row;
-use super::PAPER_POINTS;
 use crate::analysis::stats::Summary;
+use crate::paper::{Profile, PAPER_TABLE2};
 use crate::plot::{Figure, Legend, LineChart, LineStyle, Panel, Series, PALETTE};
 use crate::sweep::SweepError;
 
@@ -70,8 +70,8 @@ pub(super) fn compliance_figure(
     };
     let paper = Series::line(
         "paper (Table II)",
-        PAPER_POINTS.iter().map(|p| p.1).collect(),
-        PAPER_POINTS.iter().map(|p| p.2).collect(),
+        Profile::ALL.iter().map(|p| p.w()).collect(),
+        PAPER_TABLE2[0].iter().map(|p| p.0).collect(),
     )
     .with_style(LineStyle::None)
     .with_marker(7)

@@ -20,13 +20,6 @@ use super::grid::SEED_AXIS;
 use super::jobs::SweepIndex;
 use super::SweepError;
 
-/// The paper's Simulation row: (profile, training `w`, p(I)) (Table II).
-pub const PAPER_POINTS: [(&str, f64, f64); 3] = [
-    ("rigid", 0.01, 0.466),
-    ("moderate", 0.001, 0.761),
-    ("flexible", 0.0001, 0.843),
-];
-
 /// What [`summarize`] found and wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SummaryReport {
