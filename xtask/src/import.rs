@@ -53,7 +53,7 @@ pub struct ImportArgs {
     #[arg(long)]
     name: Option<String>,
     /// Network rate, Hz (spec section 6: 4).
-    #[arg(long, default_value_t = experiment::data::primitives::RATE_HZ)]
+    #[arg(long, default_value_t = experiment::paper::NETWORK_HZ)]
     rate: f64,
     /// The longest gap between a joint's samples inside a segment, s (default: two network
     /// periods).

@@ -31,7 +31,7 @@ pub struct ImportNrlArgs {
     #[arg(long, value_delimiter = ',')]
     labels: Option<Vec<String>>,
     /// The rows' rate, Hz (NRL records none).
-    #[arg(long, default_value_t = experiment::data::primitives::RATE_HZ)]
+    #[arg(long, default_value_t = experiment::paper::NETWORK_HZ)]
     rate: f64,
     /// Output directory: `dataset/` and `model.bin`.
     #[arg(long)]

@@ -27,6 +27,30 @@ pub const PAPER_TABLE2: [[(f64, f64); 3]; 4] = [
     [(0.302, 0.498), (0.590, 0.619), (0.405, 0.501)],
 ];
 
+/// The paper's Simulation row of Table II, p(I) per profile, as text: `rigid 0.466, moderate
+/// 0.761, flexible 0.843` (for the reports that quote it).
+pub fn paper_sim_row_text() -> String {
+    Profile::ALL
+        .iter()
+        .zip(&PAPER_TABLE2[0])
+        .map(|(p, (p_i, _))| format!("{} {p_i:.3}", p.long_name()))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The paper's Table III grand means of the per-trial mean effort, N m (rigid, moderate,
 /// flexible).
 pub const PAPER_EFFORT: [f64; 3] = [1.84, 1.83, 1.97];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sim_row_text_quotes_table_ii() {
+        assert_eq!(
+            paper_sim_row_text(),
+            "rigid 0.466, moderate 0.761, flexible 0.843"
+        );
+    }
+}

@@ -33,6 +33,7 @@
 use std::time::Instant;
 
 use hri_common::ConfigError;
+use hri_sim::paper::NETWORK_HZ;
 use hybrid_ctrl::laws::safe_target;
 use hybrid_ctrl::{Controller, ControllerConfig, CtrlError, JointMode, TickInput, TorqueAverager};
 use serde::{Deserialize, Serialize};
@@ -122,7 +123,7 @@ impl Default for ControllerNodeConfig {
             plant_model: None,
             stale_timeout_s: 0.05,
             theta_net_timeout_s: 1.0,
-            network_period_s: 0.25,
+            network_period_s: 1.0 / NETWORK_HZ,
             network_start_s: 0.5,
             lockstep: false,
             theta_net_wait_s: 10.0,

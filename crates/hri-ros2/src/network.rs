@@ -12,6 +12,7 @@
 //! `/joint_states` at 1 kHz that is the sample at exactly the step time, which the in-process
 //! trial reads too.
 
+use hri_sim::paper::NETWORK_HZ;
 use mtrnn_cells::model_file::Model;
 use mtrnn_cells::regressor::{Regressor, RegressorConfig, StepOutput};
 use serde::{Deserialize, Serialize};
@@ -78,7 +79,7 @@ impl Default for NetworkNodeConfig {
             use_sim_time: false,
             robot: Robot::default(),
             regressor: RegressorConfig::default(),
-            period_s: 0.25,
+            period_s: 1.0 / NETWORK_HZ,
             start_s: 0.5,
             topics: NetworkTopics::default(),
             node_name: "hri_network".into(),

@@ -66,6 +66,14 @@ pub struct EncodeStats {
     pub clamped: u64,
 }
 
+/// The number of output units of one joint of range `range` (rad) with spacing `dsoft`:
+/// `ceil(range / dsoft)`, at least 2 (spec section 3; a range that is an exact multiple of
+/// `dsoft` up to rounding gets no extra unit). In `f64` so that a caller summing many joints
+/// cannot overflow; [`SoftmaxCode::new`] lays its groups out with it.
+pub fn units(range: f64, dsoft: f64) -> f64 {
+    ((range / dsoft) - 1e-9).ceil().max(2.0)
+}
+
 impl SoftmaxCode {
     /// The spec's code: `dsoft` = 10 deg, `sigma` = 0.2, on the given joints.
     pub fn with_defaults(joints: Vec<JointSpec>) -> Result<Self, CodeError> {
@@ -91,7 +99,7 @@ impl SoftmaxCode {
                     max: j.max,
                 });
             }
-            let n = (((j.max - j.min) / dsoft) - 1e-9).ceil().max(2.0) as usize;
+            let n = units(j.max - j.min, dsoft) as usize;
             offsets.push(offsets.last().unwrap() + n);
         }
         Ok(Self {

@@ -18,7 +18,8 @@ use rand_distr::StandardNormal;
 use torobo_model::RobotDescription;
 
 use crate::data::dataset::{Dataset, DatasetError, Manifest, Provenance, Sequence, SequenceEntry};
-use crate::data::primitives::{JointWave, LABELS, RATE_HZ, STEPS};
+use crate::data::primitives::{JointWave, LABELS, STEPS};
+use crate::paper::NETWORK_HZ;
 
 /// Generator name recorded in the manifest.
 pub const GENERATOR: &str = "experiment::data::panda::generate_panda_primitives";
@@ -178,7 +179,7 @@ pub fn generate_designed(
     let manifest = Manifest {
         name: name.into(),
         description: Some(description.into()),
-        rate_hz: RATE_HZ,
+        rate_hz: NETWORK_HZ,
         provenance: Provenance {
             generator: generator.into(),
             seed,

@@ -26,8 +26,6 @@ use crate::data::dataset::{
 pub const GENERATOR: &str = "experiment::data::primitives::generate_primitives";
 /// Steps per primitive (spec section 7).
 pub const STEPS: usize = 90;
-/// Sampling rate, Hz (spec section 7).
-pub const RATE_HZ: f64 = 4.0;
 /// Seed of the committed `datasets/primitives`.
 pub const DEFAULT_SEED: u64 = 1;
 /// Primitive labels in file order.
@@ -199,7 +197,7 @@ pub fn generate_primitives(seed: u64) -> Dataset {
              docs/datasets.md"
                 .into(),
         ),
-        rate_hz: RATE_HZ,
+        rate_hz: crate::paper::NETWORK_HZ,
         provenance: Provenance {
             generator: GENERATOR.into(),
             seed,

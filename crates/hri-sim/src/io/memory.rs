@@ -75,11 +75,12 @@ pub fn check(what: impl FnOnce() -> String, bytes: f64) -> Result<(), MemoryErro
 }
 
 /// Output units of a softmax code with spacing `dsoft` over these limits (rad), as
-/// `SoftmaxCode::new` counts them, in `f64` so that no size overflows.
+/// `SoftmaxCode::new` counts them ([`pvrnn_core::softmax::units`]), in `f64` so that no size
+/// overflows.
 pub fn softmax_units(limits: &[(f64, f64)], dsoft: f64) -> f64 {
     limits
         .iter()
-        .map(|(lo, hi)| (((hi - lo) / dsoft) - 1e-9).ceil().max(2.0))
+        .map(|(lo, hi)| pvrnn_core::softmax::units(hi - lo, dsoft))
         .sum()
 }
 

@@ -102,7 +102,7 @@ impl ImportConfig {
             robot: format!("{} ({})", robot.name(), robot.file()),
             segmentation: Segmentation::Whole,
             names: None,
-            rate_hz: crate::data::primitives::RATE_HZ,
+            rate_hz: crate::paper::NETWORK_HZ,
             max_gap_s: None,
             clamp: false,
             trim: false,

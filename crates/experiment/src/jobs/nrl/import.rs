@@ -52,7 +52,7 @@ impl ImportNrl {
             data_only: false,
             sample: None,
             labels: None,
-            rate_hz: crate::data::primitives::RATE_HZ,
+            rate_hz: crate::paper::NETWORK_HZ,
             out: out.into(),
             force: false,
         }

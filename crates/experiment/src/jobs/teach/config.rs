@@ -209,7 +209,7 @@ impl TeachConfig {
         let cfg = crate::io::layered::toml_over(&base, text).map_err(parse)?;
         cfg.validate().map_err(|e| e.in_file(origin))?;
         // `teach` records the designed primitives: check the rates against theirs now
-        cfg.check_rate(primitives::RATE_HZ)
+        cfg.check_rate(crate::paper::NETWORK_HZ)
             .map_err(|e| TeachError::from(e).in_file(origin))?;
         Ok(cfg)
     }

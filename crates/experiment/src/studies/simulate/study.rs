@@ -10,7 +10,7 @@ use crate::data::dataset::Dataset;
 use crate::error::Error;
 use crate::io::run::write_csv_table;
 use crate::jobs::models::{check_model_fits, load_run_model};
-use crate::paper::Profile;
+use crate::paper::{paper_sim_row_text, Profile};
 use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COLORS};
 use crate::sim::record::RecordPlan;
 use mtrnn_cells::generate_with_intention;
@@ -298,8 +298,9 @@ pub fn run_simulation_recorded(
     let _ = writeln!(
         report,
         "\nSim row: p(I) (fraction of steps classified as the evidence), mean over the pairs \
-         i != h and the seeds (paper: rigid 0.466, moderate 0.761, flexible 0.843, over all 6 \
-         pairs).\n\n| profile | pairs | p(I) | p(I) after the preroll |\n|---|---|---|---|\n{row_md}"
+         i != h and the seeds (paper: {}, over all 6 pairs).\n\n| profile | pairs | p(I) | p(I) \
+         after the preroll |\n|---|---|---|---|\n{row_md}",
+        paper_sim_row_text()
     );
     write_csv_table(
         &out.join("transitions.csv"),

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use super::jobs::Job;
 use super::tables::Row;
 use crate::analysis::stats::Summary;
+use crate::paper::paper_sim_row_text;
 use crate::sweep::grid::format_number;
 use crate::sweep::jobs::SweepIndex;
 
@@ -49,8 +50,8 @@ pub(super) fn summary_md(
          [Student-t 95 % CI] over the training seeds (n). Pairs: k/n training seeds whose \
          error-regression seeds matched the evidence in the majority (median latency of the \
          switched runs). Protocol (when run): the protocol's Simulation row with the plant, the \
-         controller and the observer (p(I) / p(B) after the preroll). Paper Sim row: rigid \
-         0.466, moderate 0.761, flexible 0.843.\n"
+         controller and the observer (p(I) / p(B) after the preroll). Paper Sim row: {}.\n",
+        paper_sim_row_text()
     );
     let mut line = String::from("|");
     for k in gkeys {

@@ -85,7 +85,7 @@ impl Default for HumanConfig {
             phase_lead_steps: [1.0, 2.0, 3.0],
             stiffness_gain: [1.0, 1.15, 1.3],
             continuity_weight: 2e-5,
-            steps_per_s: 4.0,
+            steps_per_s: crate::paper::NETWORK_HZ,
             tremor_sd: 0.3,
             tremor_cutoff_hz: 8.0,
             grip_ramp_s: 0.5,
