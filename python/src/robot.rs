@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use hybrid_ctrl::{Controller, JointMode, RobotMode, TickInput};
+use hybrid_ctrl::{Controller, RobotMode, TickInput};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -231,17 +231,6 @@ impl PyRobot {
     }
 }
 
-fn mode_name(m: JointMode) -> &'static str {
-    match m {
-        JointMode::Calibrating => "calibrating",
-        JointMode::Active => "active",
-        JointMode::Compliant => "compliant",
-        JointMode::Hold => "hold",
-        JointMode::Held => "held",
-        JointMode::Fault => "fault",
-    }
-}
-
 /// The hybrid intermittent controller (`hybrid_ctrl::Controller`, spec section 5) of a robot
 /// (default the bundled 16-joint Torobo), one `tick` per control period.
 #[pyclass(module = "pvrnn_hri._core", name = "Controller")]
@@ -344,10 +333,7 @@ impl PyController {
         let o = self.inner.tick(&self.input);
         let d = PyDict::new(py);
         d.set_item("theta_star", arr1(py, o.theta_star.to_vec()))?;
-        d.set_item(
-            "mode",
-            o.mode.iter().map(|&m| mode_name(m)).collect::<Vec<_>>(),
-        )?;
+        d.set_item("mode", o.mode.iter().map(|&m| m.name()).collect::<Vec<_>>())?;
         d.set_item("tau_ext_hat", arr1(py, o.tau_ext_hat.to_vec()))?;
         d.set_item("u_int", arr1(py, o.u_int.to_vec()))?;
         d.set_item(

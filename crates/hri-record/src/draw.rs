@@ -19,15 +19,22 @@ use plotters::style::{register_font, FontStyle};
 use crate::tf::TfTree;
 use crate::RecordError;
 
-/// Font family the embedded DejaVu Sans is registered under.
-const FONT: &str = "sans-serif";
+/// Font family the embedded DejaVu Sans is registered under ([`ensure_font`]).
+pub const FONT: &str = "sans-serif";
 const LEFT: RGBColor = RGBColor(31, 119, 180);
 const RIGHT: RGBColor = RGBColor(214, 39, 40);
 const BODY: RGBColor = RGBColor(70, 70, 70);
 const GROUND: RGBColor = RGBColor(170, 170, 170);
 
-/// Registers the embedded font with plotters (once per process).
-fn ensure_font() -> Result<(), String> {
+/// The embedded font could not be registered ([`ensure_font`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("the embedded DejaVu font could not be registered")]
+pub struct FontError;
+
+/// Registers DejaVu Sans (regular and bold), embedded in the binary, as plotters' [`FONT`]
+/// once per process: the one font setup of both plotting stacks (these drawings and the
+/// experiment's figures), so text renders on a machine without system fonts.
+pub fn ensure_font() -> Result<(), FontError> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
@@ -36,7 +43,7 @@ fn ensure_font() -> Result<(), String> {
     if ok {
         Ok(())
     } else {
-        Err("the embedded DejaVu font could not be registered".into())
+        Err(FontError)
     }
 }
 
@@ -276,7 +283,7 @@ impl Strip {
     }
 
     fn render<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), String> {
-        ensure_font()?;
+        ensure_font().map_err(|e| e.to_string())?;
         let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
         root.fill(&WHITE).map_err(e)?;
         let (tw, _) = root.dim_in_pixel();
@@ -412,7 +419,7 @@ pub fn save_animation(
         path: path.to_path_buf(),
         msg,
     };
-    ensure_font().map_err(derr)?;
+    ensure_font().map_err(|e| derr(e.to_string()))?;
     let poses: Vec<Pose> = frames
         .iter()
         .map(|s| pose(tf, &s.q))

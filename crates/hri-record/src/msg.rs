@@ -178,8 +178,9 @@ const TRANSFORM_DEF: &str = "Vector3 translation\nQuaternion rotation\n";
 const TRANSFORM_STAMPED_DEF: &str =
     "std_msgs/Header header\nstring child_frame_id\nTransform transform\n";
 
-/// `builtin_interfaces/msg/Time`: seconds and nanoseconds.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// `builtin_interfaces/msg/Time`: seconds and nanoseconds (of the ROS clock). The one
+/// definition of the workspace: the ROS 2 nodes (`hri_ros2::msg`) re-export it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct Time {
     /// Whole seconds.
     pub sec: i32,
@@ -199,6 +200,22 @@ impl Time {
     /// Nanoseconds since the epoch (negative seconds count as 0).
     pub fn nanos(&self) -> u64 {
         self.sec.max(0) as u64 * 1_000_000_000 + self.nanosec as u64
+    }
+
+    /// The time `nanos` ns after the clock's zero, from a signed count (negative values
+    /// saturate at zero, seconds at `i32::MAX`).
+    pub fn from_signed_nanos(nanos: i64) -> Time {
+        Time::from_nanos(nanos.max(0) as u64)
+    }
+
+    /// Nanoseconds after the clock's zero, signed (a negative `sec` gives a negative count).
+    pub fn to_nanos(self) -> i64 {
+        i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
+    }
+
+    /// Seconds after the clock's zero (for display; times are compared in nanoseconds).
+    pub fn to_secs(self) -> f64 {
+        self.to_nanos() as f64 * 1e-9
     }
 }
 
@@ -475,5 +492,16 @@ mod tests {
             assert!(d.contains(t), "{t} missing");
         }
         assert_eq!(Time::from_nanos(1_500_000_000).nanos(), 1_500_000_000);
+        for n in [0i64, 1, 999_999_999, 1_000_000_000, 75_250_000_001] {
+            assert_eq!(Time::from_signed_nanos(n).to_nanos(), n);
+        }
+        assert_eq!(Time::from_signed_nanos(-5), Time::default());
+        assert_eq!(
+            Time::from_signed_nanos(1_500_000_000),
+            Time {
+                sec: 1,
+                nanosec: 500_000_000
+            }
+        );
     }
 }

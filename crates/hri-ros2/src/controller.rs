@@ -233,17 +233,6 @@ pub struct ControllerStatus {
     pub guarded: u64,
 }
 
-fn mode_name(m: JointMode) -> &'static str {
-    match m {
-        JointMode::Calibrating => "calibrating",
-        JointMode::Active => "active",
-        JointMode::Compliant => "compliant",
-        JointMode::Hold => "hold",
-        JointMode::Held => "held",
-        JointMode::Fault => "fault",
-    }
-}
-
 /// One period's result.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PeriodOutput {
@@ -715,7 +704,7 @@ impl ControllerCore {
             rejected: self.rejected,
             last_error: self.last_error.clone(),
             network: self.network,
-            modes: o.mode.iter().map(|&m| mode_name(m).to_string()).collect(),
+            modes: o.mode.iter().map(|&m| m.name().to_string()).collect(),
             compliant: self
                 .ctrl
                 .learned()
@@ -782,7 +771,7 @@ impl ControllerNode {
         }
         self.tau_ext.publish(JointState {
             header: Header {
-                stamp: Time::from_nanos(out.stamp_ns),
+                stamp: Time::from_signed_nanos(out.stamp_ns),
                 frame_id: String::new(),
             },
             name: self.core.joints().to_vec(),
@@ -885,7 +874,7 @@ mod tests {
     fn msg_of(names: &[String], stamp_ns: i64, q: &[f64]) -> JointState {
         JointState {
             header: Header {
-                stamp: Time::from_nanos(stamp_ns),
+                stamp: Time::from_signed_nanos(stamp_ns),
                 frame_id: String::new(),
             },
             name: names.to_vec(),

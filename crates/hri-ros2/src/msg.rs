@@ -2,64 +2,12 @@
 //! serializer) is the wire format of the ROS 2 interface definitions named on each type.
 //!
 //! Field order and types follow the `.msg` files of ROS 2 Humble and later exactly (CDR has
-//! no field names: the order is the format).
+//! no field names: the order is the format). The messages the recordings also carry (`Time`,
+//! `Header`, `JointState`, `String`) are defined once, in `hri_record::msg`, and re-exported
+//! here; the ones only the nodes speak are defined below.
 
+pub use hri_record::msg::{Header, JointState, StringMsg, Time};
 use serde::{Deserialize, Serialize};
-
-/// `builtin_interfaces/msg/Time`: seconds and nanoseconds (of the ROS clock).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
-pub struct Time {
-    /// Whole seconds.
-    pub sec: i32,
-    /// Nanoseconds, `0..1_000_000_000`.
-    pub nanosec: u32,
-}
-
-impl Time {
-    /// The time `nanos` ns after the clock's zero (negative values saturate at zero).
-    pub fn from_nanos(nanos: i64) -> Self {
-        let n = nanos.max(0);
-        Self {
-            sec: (n / 1_000_000_000).min(i64::from(i32::MAX)) as i32,
-            nanosec: (n % 1_000_000_000) as u32,
-        }
-    }
-
-    /// Nanoseconds after the clock's zero.
-    pub fn to_nanos(self) -> i64 {
-        i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
-    }
-
-    /// Seconds after the clock's zero (for display; times are compared in nanoseconds).
-    pub fn to_secs(self) -> f64 {
-        self.to_nanos() as f64 * 1e-9
-    }
-}
-
-/// `std_msgs/msg/Header`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Header {
-    /// Time of the data.
-    pub stamp: Time,
-    /// Coordinate frame (empty for joint-space data).
-    pub frame_id: String,
-}
-
-/// `sensor_msgs/msg/JointState`: per named joint, position (rad), velocity (rad/s) and effort
-/// (N m). Any of the three arrays may be empty; a non-empty one has one value per name.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct JointState {
-    /// Stamp and frame.
-    pub header: Header,
-    /// Joint names.
-    pub name: Vec<String>,
-    /// Positions, rad.
-    pub position: Vec<f64>,
-    /// Velocities, rad/s.
-    pub velocity: Vec<f64>,
-    /// Efforts, N m.
-    pub effort: Vec<f64>,
-}
 
 /// `std_msgs/msg/MultiArrayDimension`.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -114,31 +62,4 @@ impl Float64MultiArray {
 pub struct Clock {
     /// The current simulated time.
     pub clock: Time,
-}
-
-/// `std_msgs/msg/String`: the nodes' JSON status and latent-state messages.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct StringMsg {
-    /// The text (JSON for the nodes' diagnostics).
-    pub data: String,
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn time_round_trips_nanoseconds() {
-        for n in [0i64, 1, 999_999_999, 1_000_000_000, 75_250_000_001] {
-            assert_eq!(Time::from_nanos(n).to_nanos(), n);
-        }
-        assert_eq!(Time::from_nanos(-5), Time::default());
-        assert_eq!(
-            Time::from_nanos(1_500_000_000),
-            Time {
-                sec: 1,
-                nanosec: 500_000_000
-            }
-        );
-    }
 }

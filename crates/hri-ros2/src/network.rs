@@ -292,7 +292,7 @@ impl NetworkNode {
             if let Some(step) = self.core.on_joint_state(&m)? {
                 self.theta.publish(JointState {
                     header: Header {
-                        stamp: Time::from_nanos(step.stamp_ns),
+                        stamp: Time::from_signed_nanos(step.stamp_ns),
                         frame_id: String::new(),
                     },
                     name: self.names.clone(),

@@ -281,7 +281,7 @@ impl SimRobotNode {
     }
 
     fn now(&self) -> Time {
-        Time::from_nanos(self.plant.ticks() as i64 * self.tick_ns())
+        Time::from_signed_nanos(self.plant.ticks() as i64 * self.tick_ns())
     }
 
     fn publish_sample(&mut self) -> Result<(), Ros2Error> {

@@ -339,7 +339,7 @@ pub fn system_time() -> Time {
     let d = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap_or_default();
-    Time::from_nanos(d.as_nanos().min(i64::MAX as u128) as i64)
+    Time::from_signed_nanos(d.as_nanos().min(i64::MAX as u128) as i64)
 }
 
 /// Sleeps briefly between polls of the subscriptions (the nodes poll; no executor).

@@ -200,7 +200,7 @@ fn stale_joint_states_hold_the_last_safe_target() {
 fn sample(stamp_ns: i64, names: &[String], q: &[f64]) -> JointState {
     JointState {
         header: Header {
-            stamp: Time::from_nanos(stamp_ns),
+            stamp: Time::from_signed_nanos(stamp_ns),
             frame_id: String::new(),
         },
         name: names.to_vec(),
@@ -254,7 +254,7 @@ fn nan_or_missing_joint_is_an_error_and_no_command() {
         // Two good periods: two commands.
         clock
             .publish(Clock {
-                clock: Time::from_nanos(0),
+                clock: Time::from_signed_nanos(0),
             })
             .unwrap();
         for k in 1..=20 {

@@ -42,7 +42,7 @@ static GLOBAL: Counting = Counting;
 fn msg(names: &[String], stamp_ns: i64, q: &[f64]) -> JointState {
     JointState {
         header: Header {
-            stamp: Time::from_nanos(stamp_ns),
+            stamp: Time::from_signed_nanos(stamp_ns),
             frame_id: String::new(),
         },
         name: names.to_vec(),

@@ -90,7 +90,7 @@ fn the_clock_follows_a_best_effort_clock_publisher() {
         .unwrap();
     let mut clock = RosClock::new(&mut b, true).unwrap();
     let until = Instant::now() + Duration::from_secs(20);
-    let t = Time::from_nanos(1_500_000_000);
+    let t = Time::from_signed_nanos(1_500_000_000);
     while clock.now().is_none() && Instant::now() < until {
         p.publish(Clock { clock: t }).unwrap();
         std::thread::sleep(Duration::from_millis(20));

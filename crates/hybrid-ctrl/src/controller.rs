@@ -36,6 +36,21 @@ pub enum JointMode {
     Fault,
 }
 
+impl JointMode {
+    /// The mode's name in reports and messages: `calibrating`, `active`, `compliant`,
+    /// `hold`, `held`, `fault`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            JointMode::Calibrating => "calibrating",
+            JointMode::Active => "active",
+            JointMode::Compliant => "compliant",
+            JointMode::Hold => "hold",
+            JointMode::Held => "held",
+            JointMode::Fault => "fault",
+        }
+    }
+}
+
 /// Fault flags of one joint in one tick (bit set; empty = healthy).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Fault(u8);

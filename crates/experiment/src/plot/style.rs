@@ -1,15 +1,13 @@
 //! The look shared by every figure: the embedded font and its sizes, the colours of the
 //! profiles and primitives, the default palette.
 
-use std::sync::OnceLock;
-
-use plotters::style::{register_font, FontStyle, RGBColor};
+use plotters::style::RGBColor;
 
 use super::PlotError;
 use crate::paper::Profile;
 
 /// Font family name the embedded DejaVu Sans is registered under.
-pub(super) const FONT: &str = "sans-serif";
+pub(super) const FONT: &str = hri_record::draw::FONT;
 /// Figure title size, px.
 pub(super) const TITLE_PX: f64 = 30.0;
 /// Panel title size, px.
@@ -63,16 +61,8 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-/// Registers DejaVu Sans (regular and bold) as plotters' `sans-serif` once per process.
+/// Registers the embedded DejaVu Sans as plotters' [`FONT`] once per process: the font setup
+/// the robot drawings share ([`hri_record::draw::ensure_font`]).
 pub fn ensure_font() -> Result<(), PlotError> {
-    static REGISTERED: OnceLock<bool> = OnceLock::new();
-    let ok = *REGISTERED.get_or_init(|| {
-        register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
-            && register_font(FONT, FontStyle::Bold, dejavu::sans::bold()).is_ok()
-    });
-    if ok {
-        Ok(())
-    } else {
-        Err(PlotError::Font)
-    }
+    hri_record::draw::ensure_font().map_err(|_| PlotError::Font)
 }
