@@ -57,11 +57,6 @@ impl TrainConfig {
         }
         Ok(())
     }
-
-    /// [`TrainConfig::check`] with the error as its message ([`TrainError::Config`]).
-    pub fn validate(&self) -> Result<(), String> {
-        self.check().map_err(|e| e.to_string())
-    }
 }
 
 /// Errors setting up training.
@@ -80,9 +75,6 @@ pub enum TrainError {
         /// The cause.
         source: CodeError,
     },
-    /// A configuration error as text (what [`TrainConfig::validate`] returns).
-    #[error("{0}")]
-    Config(String),
     /// A configuration value is out of range: a `train.*` or `network.*` key.
     #[error("{0}")]
     ConfigValue(#[from] ConfigError),
@@ -323,13 +315,17 @@ mod tests {
             ConfigError::new("train.log_every", 0, "must be >= 1")
         );
         assert_eq!(
-            c.validate().unwrap_err(),
+            c.check().unwrap_err().to_string(),
             "`train.log_every` = 0: must be >= 1"
         );
         let mut c = TrainConfig::default();
         c.adam.alpha = -1.0;
         assert_eq!(
-            c.validate().unwrap_err(),
+            c.check().unwrap_err(),
+            ConfigError::new("train.adam.alpha", -1, "must be > 0")
+        );
+        assert_eq!(
+            c.check().unwrap_err().to_string(),
             "`train.adam.alpha` = -1: must be > 0"
         );
         assert!(TrainConfig::default().check().is_ok());

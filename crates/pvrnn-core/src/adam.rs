@@ -58,12 +58,6 @@ impl AdamConfig {
         }
         Ok(())
     }
-
-    /// [`AdamConfig::check`] with the error as its message, for callers that carry
-    /// configuration errors as text (`mtrnn_cells::RegressorConfig::validate`).
-    pub fn validate(&self) -> Result<(), String> {
-        self.check().map_err(|e| e.to_string())
-    }
 }
 
 /// Adam state: first and second moments for `len` parameters, and the step count.
@@ -181,15 +175,17 @@ mod tests {
             ConfigError::new("adam.beta2", 1, "must be in [0, 1)")
         );
         assert_eq!(
-            c.validate().unwrap_err(),
+            c.check().unwrap_err().to_string(),
             "`adam.beta2` = 1: must be in [0, 1)"
         );
         let c = AdamConfig {
             alpha: f64::NAN,
             ..Default::default()
         };
-        assert_eq!(c.validate().unwrap_err(), "`adam.alpha` = NaN: must be > 0");
+        assert_eq!(
+            c.check().unwrap_err().to_string(),
+            "`adam.alpha` = NaN: must be > 0"
+        );
         assert!(AdamConfig::default().check().is_ok());
-        assert!(AdamConfig::default().validate().is_ok());
     }
 }

@@ -14,6 +14,7 @@ pub mod merge;
 pub mod summary;
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use crate::error::Error;
 
@@ -46,7 +47,45 @@ pub enum SweepError {
     /// A job failed.
     #[error(transparent)]
     Job(#[from] Error),
-    /// Anything else, with its context.
-    #[error("{0}")]
-    Other(String),
+    /// A run option is out of range: `--jobs 0: must be in 1..=1024`.
+    #[error("{option} {value}: {why}")]
+    Option {
+        /// The option (`--jobs`, `shard`).
+        option: &'static str,
+        /// Its value as given.
+        value: String,
+        /// What is required.
+        why: &'static str,
+    },
+    /// The progress bar's template is bad.
+    #[error(transparent)]
+    Progress(#[from] indicatif::style::TemplateError),
+}
+
+/// Why one job of a sweep (a training or a simulate job) failed: typed until the run records
+/// it as text, in the job's manifest (`error`) and the report's failed list.
+#[derive(Debug, thiserror::Error)]
+pub enum JobError {
+    /// A step of the study failed: loading, simulating, writing a file.
+    #[error(transparent)]
+    Study(#[from] Error),
+    /// The job's training failed.
+    #[error("training {id}: {source}")]
+    Training {
+        /// The training's id.
+        id: String,
+        /// Why.
+        source: Error,
+    },
+    /// A directory of the job could not be created or removed.
+    #[error("{}: {source}", .path.display())]
+    Dir {
+        /// The directory.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A simulate job whose training failed (the training's error).
+    #[error("its training failed: {0}")]
+    TrainingFailed(Arc<JobError>),
 }

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::io::run::{git_state, hostname, rfc3339_utc, write_json_atomic};
 use crate::sweep::grid::Grid;
-use crate::sweep::SweepError;
+use crate::sweep::{JobError, SweepError};
 
 /// File name of a job's manifest.
 pub const MANIFEST: &str = "manifest.json";
@@ -245,24 +245,29 @@ pub(super) fn start_manifest(
     }
 }
 
-pub(super) fn write_manifest(dir: &Path, m: &JobManifest) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    write_json_atomic(&dir.join(MANIFEST), m).map_err(|e| e.to_string())
+pub(super) fn write_manifest(dir: &Path, m: &JobManifest) -> Result<(), JobError> {
+    std::fs::create_dir_all(dir).map_err(|source| JobError::Dir {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    write_json_atomic(&dir.join(MANIFEST), m).map_err(|e| JobError::Study(e.into()))
 }
 
+/// Ends a job's manifest: done, or failed with the error as its text (where a job's error
+/// becomes text).
 pub(super) fn end_manifest(
     dir: &Path,
     m: &mut JobManifest,
     t0: Instant,
-    result: &Result<(), String>,
-) -> Result<(), String> {
+    result: &Result<(), JobError>,
+) -> Result<(), JobError> {
     m.finished = Some(rfc3339_utc(SystemTime::now()));
     m.wall_s = Some(t0.elapsed().as_secs_f64());
     match result {
         Ok(()) => m.status = JobStatus::Done,
         Err(e) => {
             m.status = JobStatus::Failed;
-            m.error = Some(e.clone());
+            m.error = Some(e.to_string());
         }
     }
     write_manifest(dir, m)

@@ -2,6 +2,7 @@
 //! human, classified by the regression observer.
 
 use super::results::{HumanTrial, PlaybackTrial, ProtocolPair, ProtocolRow};
+use crate::error::Error;
 use crate::jobs::pool::par_map;
 use crate::sweep::grid::Cell;
 
@@ -13,7 +14,7 @@ pub(super) fn protocol_stage(
     cell: &Cell,
     model: &mtrnn_cells::model_file::Model,
     threads: usize,
-) -> Result<(Option<ProtocolRow>, Vec<HumanTrial>), String> {
+) -> Result<(Option<ProtocolRow>, Vec<HumanTrial>), Error> {
     use crate::observer::{Observer, ObserverConfig};
     use crate::studies::protocol::{
         run_trial, trial_seed, ProtocolConfig, TrialKind, TrialSpec, TrialSummary, TrialTrace,
@@ -31,17 +32,16 @@ pub(super) fn protocol_stage(
         threads: threads.max(1),
         ..ProtocolConfig::default()
     };
-    cfg.validate().map_err(|e| e.to_string())?;
-    let ds = crate::data::dataset::Dataset::load(&cell.dataset).map_err(|e| e.to_string())?;
-    let (observer, _) =
-        Observer::train(&ds, &ObserverConfig::default()).map_err(|e| e.to_string())?;
+    cfg.validate().map_err(Error::from)?;
+    let ds = crate::data::dataset::Dataset::load(&cell.dataset).map_err(Error::from)?;
+    let (observer, _) = Observer::train(&ds, &ObserverConfig::default()).map_err(Error::from)?;
     let labels = observer.labels().to_vec();
     let prims: Vec<Vec<f64>> = labels
         .iter()
         .map(|l| {
             ds.sequence(l)
                 .map(|q| q.values().to_vec())
-                .ok_or_else(|| format!("{}: no sequence '{l}'", cell.dataset))
+                .ok_or_else(|| Error::value(&cell.dataset, format!("no sequence '{l}'")))
         })
         .collect::<Result<_, _>>()?;
     let pos = |names: &[String], l: &str, what: &str| {
@@ -101,7 +101,7 @@ pub(super) fn protocol_stage(
         },
         || {},
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(Error::from)?;
     let human: Vec<HumanTrial> = sums
         .iter()
         .filter(|(_, t, _, _)| *t > 0)

@@ -3,6 +3,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -16,7 +17,7 @@ use super::stages::{simulate_cell, train_stage, Trained};
 use crate::io::run::write_json_atomic;
 use crate::jobs::pool::par_map;
 use crate::sweep::grid::{Cell, Grid};
-use crate::sweep::SweepError;
+use crate::sweep::{JobError, SweepError};
 
 /// What a shard did.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -76,7 +77,7 @@ fn run_unit(
     };
     let trained = train_stage(first, &tdir, opts, mp);
     bar.inc(1);
-    let fail_all = |o: &mut UnitOutcome, why: &str| {
+    let fail_all = |o: &mut UnitOutcome, why: Arc<JobError>| {
         for c in cells {
             let dir = sim_dir(&opts.out, &c.job_id());
             let prev = read_manifest(&dir);
@@ -92,9 +93,11 @@ fn run_unit(
                 c.config(),
                 prev.as_ref(),
             );
-            let r = Err(why.to_string());
+            let r = Err(JobError::TrainingFailed(Arc::clone(&why)));
             let _ = end_manifest(&dir, &mut m, Instant::now(), &r);
-            o.failed.push((c.job_id(), why.to_string()));
+            if let Err(e) = r {
+                o.failed.push((c.job_id(), e.to_string()));
+            }
             bar.inc(1);
         }
     };
@@ -106,8 +109,8 @@ fn run_unit(
             return o;
         }
         Err(e) => {
-            o.failed.push((tid.clone(), e.clone()));
-            fail_all(&mut o, &format!("its training failed: {e}"));
+            o.failed.push((tid.clone(), e.to_string()));
+            fail_all(&mut o, Arc::new(e));
             return o;
         }
         Ok(Trained::Stopped) => {
@@ -141,18 +144,18 @@ fn run_unit(
             prev.as_ref(),
         );
         if let Err(e) = write_manifest(&dir, &m) {
-            o.failed.push((id, e));
+            o.failed.push((id, e.to_string()));
             bar.inc(1);
             continue;
         }
         let t0 = Instant::now();
         let r = simulate_cell(c, &tdir, &dir, threads);
         if let Err(e) = end_manifest(&dir, &mut m, t0, &r) {
-            o.failed.push((id.clone(), e));
+            o.failed.push((id.clone(), e.to_string()));
         }
         match r {
             Ok(()) => o.simulated += 1,
-            Err(e) => o.failed.push((id, e)),
+            Err(e) => o.failed.push((id, e.to_string())),
         }
         bar.set_message(format!(
             "sim {} preroll {}",
@@ -176,16 +179,19 @@ pub fn run_grid(grid: &Grid, opts: &RunOptions) -> Result<RunReport, SweepError>
         message: e.to_string(),
     };
     if opts.jobs == 0 || opts.jobs > 1024 {
-        return Err(SweepError::Other(format!(
-            "--jobs {}: must be in 1..=1024",
-            opts.jobs
-        )));
+        return Err(SweepError::Option {
+            option: "--jobs",
+            value: opts.jobs.to_string(),
+            why: "must be in 1..=1024",
+        });
     }
     let (si, sn) = opts.shard;
     if sn == 0 || si >= sn {
-        return Err(SweepError::Other(format!(
-            "shard {si}/{sn}: expected 0 <= I < N"
-        )));
+        return Err(SweepError::Option {
+            option: "shard",
+            value: format!("{si}/{sn}"),
+            why: "expected 0 <= I < N",
+        });
     }
     std::fs::create_dir_all(&opts.out).map_err(|e| io(&opts.out, &e))?;
     let index = SweepIndex::of(grid);
@@ -218,7 +224,7 @@ pub fn run_grid(grid: &Grid, opts: &RunOptions) -> Result<RunReport, SweepError>
             "sweep {si}/{sn} [{{bar:30}}] {{pos}}/{{len}} stages ({} trainings, {n_jobs} jobs) {{elapsed}} eta {{eta}} {{msg}}",
             units.len()
         ))
-        .map_err(|e| SweepError::Other(e.to_string()))?
+?
         .progress_chars("=> "),
     );
     let threads = (opts.jobs / units.len().max(1)).max(1);

@@ -13,11 +13,13 @@ use super::manifest::{
 use super::options::RunOptions;
 use super::protocol::protocol_stage;
 use super::results::{run_records, SimResults};
+use crate::error::Error;
 use crate::io::run::{write_csv_table, write_json_atomic};
 use crate::jobs::models::{check_model_fits, load_run_model};
 use crate::jobs::train::{progress_bar, read_log, run_training, TrainJob, CONFIGURED_W};
 use crate::studies::simulate::{pair_results, recordings, run_specs, sim_row, RunSpec};
 use crate::sweep::grid::Cell;
+use crate::sweep::JobError;
 
 /// Outcome of a training stage.
 pub(super) enum Trained {
@@ -31,7 +33,7 @@ pub(super) fn train_stage(
     dir: &Path,
     opts: &RunOptions,
     mp: &MultiProgress,
-) -> Result<Trained, String> {
+) -> Result<Trained, JobError> {
     let prev = read_manifest(dir);
     let run = dir.join("run");
     if prev.as_ref().is_some_and(|m| m.status == JobStatus::Done) && run.join("model.bin").exists()
@@ -54,7 +56,10 @@ pub(super) fn train_stage(
         let resume = run.join("checkpoint.bin").exists();
         if !resume && run.exists() {
             // started but interrupted before its first checkpoint: start again
-            std::fs::remove_dir_all(&run).map_err(|e| format!("{}: {e}", run.display()))?;
+            std::fs::remove_dir_all(&run).map_err(|source| JobError::Dir {
+                path: run.clone(),
+                source,
+            })?;
         }
         let label = match &cell.profile {
             Some(p) => format!("{p} s{}", cell.train.train.seed),
@@ -76,7 +81,10 @@ pub(super) fn train_stage(
         });
         pb.finish_and_clear();
         mp.remove(&pb);
-        let s = r.map_err(|e| format!("training {id}: {e}"))?;
+        let s = r.map_err(|e| JobError::Training {
+            id: id.clone(),
+            source: e.into(),
+        })?;
         if !s.finished {
             outcome = Trained::Stopped;
         }
@@ -96,18 +104,18 @@ pub(super) fn simulate_cell(
     tdir: &Path,
     dir: &Path,
     threads: usize,
-) -> Result<(), String> {
+) -> Result<(), JobError> {
     let run = tdir.join("run");
-    let model = load_run_model(&run).map_err(|e| e.to_string())?;
-    let ds = crate::data::dataset::Dataset::load(&cell.dataset).map_err(|e| e.to_string())?;
+    let model = load_run_model(&run).map_err(Error::from)?;
+    let ds = crate::data::dataset::Dataset::load(&cell.dataset).map_err(Error::from)?;
     check_model_fits(
         &model,
         &run.join("model.bin"),
         &ds,
         Path::new(&cell.dataset),
     )
-    .map_err(|e| e.to_string())?;
-    let recorded = recordings(&model, Path::new(&cell.dataset)).map_err(|e| e.to_string())?;
+    .map_err(Error::from)?;
+    let recorded = recordings(&model, Path::new(&cell.dataset)).map_err(Error::from)?;
     let s = &cell.simulate;
     let pairs = s.intentions.pairs();
     let specs: Vec<RunSpec> = pairs
@@ -131,7 +139,7 @@ pub(super) fn simulate_cell(
         threads,
         || {},
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(Error::from)?;
     let res = pair_results(&sims, 0, &pairs, &recorded, s.preroll);
     let runs = run_records(&sims, &recorded, s.preroll);
     let (p_i, p_i_after) = sim_row(&res).unwrap_or((f64::NAN, f64::NAN));
@@ -186,7 +194,7 @@ pub(super) fn simulate_cell(
             ]
         }),
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(Error::from)?;
     let opt_u = |v: Option<usize>| v.map_or(String::new(), |v| v.to_string());
     write_csv_table(
         &dir.join("runs.csv"),
@@ -213,6 +221,6 @@ pub(super) fn simulate_cell(
             ]
         }),
     )
-    .map_err(|e| e.to_string())?;
-    write_json_atomic(&dir.join(RESULTS), &results).map_err(|e| e.to_string())
+    .map_err(Error::from)?;
+    write_json_atomic(&dir.join(RESULTS), &results).map_err(|e| JobError::Study(e.into()))
 }

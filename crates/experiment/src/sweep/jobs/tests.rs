@@ -38,3 +38,52 @@ fn shard_syntax() {
         assert!(parse_shard(bad).is_err(), "{bad}");
     }
 }
+
+#[test]
+fn bad_run_options_are_typed_errors_with_the_old_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = grid("[axes]\nprofile = [\"rigid\"]\n");
+    let mut opts = RunOptions::new(dir.path());
+    opts.progress = false;
+    opts.jobs = 0;
+    let e = run_grid(&g, &opts).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            crate::sweep::SweepError::Option {
+                option: "--jobs",
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert_eq!(e.to_string(), "--jobs 0: must be in 1..=1024");
+    opts.jobs = 1;
+    opts.shard = (2, 2);
+    let e = run_grid(&g, &opts).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            crate::sweep::SweepError::Option {
+                option: "shard",
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert_eq!(e.to_string(), "shard 2/2: expected 0 <= I < N");
+    assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none());
+}
+
+#[test]
+fn a_failed_training_s_jobs_carry_its_error() {
+    let train = crate::sweep::JobError::Dir {
+        path: "out/train/x".into(),
+        source: std::io::Error::other("disk full"),
+    };
+    let job = crate::sweep::JobError::TrainingFailed(std::sync::Arc::new(train));
+    assert_eq!(
+        job.to_string(),
+        "its training failed: out/train/x: disk full"
+    );
+}
