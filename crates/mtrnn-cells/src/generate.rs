@@ -240,18 +240,19 @@ impl<T: Real> Generator<T> {
         let cfg = net.config();
         let p = net.params();
         let nl = cfg.layers.len().min(d.len());
-        for k in 0..nl {
+        for (k, dk_state) in d.iter().enumerate().take(nl) {
             let (dk, z) = (cfg.layers[k].d, cfg.layers[k].z);
             let ll = &net.layout().layers[k];
             self.prior_d.clear();
-            self.prior_d.extend(d[k].iter().take(dk).map(|&v| T::of(v)));
+            self.prior_d
+                .extend(dk_state.iter().take(dk).map(|&v| T::of(v)));
             self.prior_pre.clear();
             self.prior_pre.resize(2 * z, T::zero());
             // W_head is 4z x d, column-major: rows 0..z are W_mu^p, z..2z are W_sigma^p.
             for (c, &dc) in self.prior_d.iter().enumerate() {
                 let col = &p[ll.w_head + c * 4 * z..ll.w_head + c * 4 * z + 2 * z];
                 for (h, &w) in self.prior_pre.iter_mut().zip(col) {
-                    *h = *h + w * dc;
+                    *h += w * dc;
                 }
             }
             let b = &p[ll.b_head..ll.b_head + 2 * z];
