@@ -245,7 +245,7 @@ pub fn ros(cmd: RosCmd) -> Res {
                     trial,
                     seed,
                     start_s: 0.5,
-                    observe_period_s: 0.25,
+                    observe_period_s: 1.0 / experiment::paper::NETWORK_HZ,
                 });
             }
             let mut node = SimRobotNode::new(cfg)?;
