@@ -100,8 +100,7 @@ pub(super) fn protocol_stage(
             Ok((k, trial, seed, t.summary_from(target, from)))
         },
         || {},
-    )
-    .map_err(Error::from)?;
+    )?;
     let human: Vec<HumanTrial> = sums
         .iter()
         .filter(|(_, t, _, _)| *t > 0)

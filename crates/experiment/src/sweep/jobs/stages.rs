@@ -115,7 +115,7 @@ pub(super) fn simulate_cell(
         Path::new(&cell.dataset),
     )
     .map_err(Error::from)?;
-    let recorded = recordings(&model, Path::new(&cell.dataset)).map_err(Error::from)?;
+    let recorded = recordings(&model, Path::new(&cell.dataset))?;
     let s = &cell.simulate;
     let pairs = s.intentions.pairs();
     let specs: Vec<RunSpec> = pairs
@@ -138,8 +138,7 @@ pub(super) fn simulate_cell(
         s.preroll,
         threads,
         || {},
-    )
-    .map_err(Error::from)?;
+    )?;
     let res = pair_results(&sims, 0, &pairs, &recorded, s.preroll);
     let runs = run_records(&sims, &recorded, s.preroll);
     let (p_i, p_i_after) = sim_row(&res).unwrap_or((f64::NAN, f64::NAN));
