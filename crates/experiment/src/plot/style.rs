@@ -61,7 +61,7 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-/// Registers the embedded DejaVu Sans as plotters' [`FONT`] once per process: the font setup
+/// Registers the embedded DejaVu Sans as plotters' `sans-serif` once per process: the font setup
 /// the robot drawings share ([`hri_record::draw::ensure_font`]).
 pub fn ensure_font() -> Result<(), PlotError> {
     hri_record::draw::ensure_font().map_err(|_| PlotError::Font)
