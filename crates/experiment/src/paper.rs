@@ -1,7 +1,7 @@
 //! Every constant the paper (Chame & Tani, ICRA 2020) fixes, once: the profiles, the rates, the
 //! protocol's pairings and the numbers of its Tables II and III.
 
-pub use hri_sim::paper::{profile_w, NETWORK_HZ, PROFILES};
+pub use hri_sim::paper::{profile_w, Profile, NETWORK_HZ};
 
 /// The training seed of `cargo xtask reproduce`: the study's representative seed, the one
 /// whose Sim row over the three profiles is nearest the mean over the ten training seeds of
@@ -18,9 +18,6 @@ pub const PAIRINGS: [(&str, &str); 6] = [
     ("C", "B"),
 ];
 
-/// Display names of the profiles in tables.
-pub const PROFILE_NAMES: [&str; 3] = ["rigid", "moderate", "flexible"];
-
 /// The paper's Table II, p(I) and p(B): rows Simulation, Trial 1-3; columns rigid, moderate,
 /// flexible (spec section 9).
 pub const PAPER_TABLE2: [[(f64, f64); 3]; 4] = [
@@ -30,6 +27,30 @@ pub const PAPER_TABLE2: [[(f64, f64); 3]; 4] = [
     [(0.302, 0.498), (0.590, 0.619), (0.405, 0.501)],
 ];
 
+/// The paper's Simulation row of Table II, p(I) per profile, as text: `rigid 0.466, moderate
+/// 0.761, flexible 0.843` (for the reports that quote it).
+pub fn paper_sim_row_text() -> String {
+    Profile::ALL
+        .iter()
+        .zip(&PAPER_TABLE2[0])
+        .map(|(p, (p_i, _))| format!("{} {p_i:.3}", p.long_name()))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The paper's Table III grand means of the per-trial mean effort, N m (rigid, moderate,
 /// flexible).
 pub const PAPER_EFFORT: [f64; 3] = [1.84, 1.83, 1.97];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sim_row_text_quotes_table_ii() {
+        assert_eq!(
+            paper_sim_row_text(),
+            "rigid 0.466, moderate 0.761, flexible 0.843"
+        );
+    }
+}

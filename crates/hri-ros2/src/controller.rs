@@ -33,6 +33,7 @@
 use std::time::Instant;
 
 use hri_common::ConfigError;
+use hri_sim::paper::NETWORK_HZ;
 use hybrid_ctrl::laws::safe_target;
 use hybrid_ctrl::{Controller, ControllerConfig, CtrlError, JointMode, TickInput, TorqueAverager};
 use serde::{Deserialize, Serialize};
@@ -122,7 +123,7 @@ impl Default for ControllerNodeConfig {
             plant_model: None,
             stale_timeout_s: 0.05,
             theta_net_timeout_s: 1.0,
-            network_period_s: 0.25,
+            network_period_s: 1.0 / NETWORK_HZ,
             network_start_s: 0.5,
             lockstep: false,
             theta_net_wait_s: 10.0,
@@ -230,17 +231,6 @@ pub struct ControllerStatus {
     pub compliant: usize,
     /// Targets the final safety check had to change (0 unless the controller misbehaves).
     pub guarded: u64,
-}
-
-fn mode_name(m: JointMode) -> &'static str {
-    match m {
-        JointMode::Calibrating => "calibrating",
-        JointMode::Active => "active",
-        JointMode::Compliant => "compliant",
-        JointMode::Hold => "hold",
-        JointMode::Held => "held",
-        JointMode::Fault => "fault",
-    }
 }
 
 /// One period's result.
@@ -714,7 +704,7 @@ impl ControllerCore {
             rejected: self.rejected,
             last_error: self.last_error.clone(),
             network: self.network,
-            modes: o.mode.iter().map(|&m| mode_name(m).to_string()).collect(),
+            modes: o.mode.iter().map(|&m| m.name().to_string()).collect(),
             compliant: self
                 .ctrl
                 .learned()
@@ -781,7 +771,7 @@ impl ControllerNode {
         }
         self.tau_ext.publish(JointState {
             header: Header {
-                stamp: Time::from_nanos(out.stamp_ns),
+                stamp: Time::from_signed_nanos(out.stamp_ns),
                 frame_id: String::new(),
             },
             name: self.core.joints().to_vec(),
@@ -884,7 +874,7 @@ mod tests {
     fn msg_of(names: &[String], stamp_ns: i64, q: &[f64]) -> JointState {
         JointState {
             header: Header {
-                stamp: Time::from_nanos(stamp_ns),
+                stamp: Time::from_signed_nanos(stamp_ns),
                 frame_id: String::new(),
             },
             name: names.to_vec(),
