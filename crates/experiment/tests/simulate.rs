@@ -145,3 +145,45 @@ fn with_a_preroll_the_run_follows_the_intention_until_the_evidence_changes() {
     // afterwards the evidence is C's and the runs part
     assert_ne!(pre.theta[p * 12..], own.theta[p * 12..]);
 }
+
+#[test]
+fn a_burn_in_precedes_the_run_and_is_not_in_its_trace() {
+    // B calls of open-loop generation first; the run's `steps` calls follow with the playback
+    // from its first frame, and only they are in the trace (measured).
+    let ds = Dataset::load(dataset()).unwrap();
+    let (b, c) = (
+        ds.sequence("B").unwrap().values().to_vec(),
+        ds.sequence("C").unwrap().values().to_vec(),
+    );
+    let model = untrained();
+    let (burn, steps) = (7, 16);
+    let cfg = RegressorConfig {
+        window: 6,
+        iterations: 3,
+        intention: 1,
+        seed: 4,
+        burn_in: burn,
+        ..RegressorConfig::default()
+    };
+    let run = simulate_run_cfg(&model, &b, &c, 0, steps, &cfg).unwrap();
+    assert_eq!(run.theta.len(), steps * 12);
+    assert_eq!(run.loss.len(), steps);
+    let mut reg = mtrnn_cells::Regressor::new(&model.net, &model.a, cfg.clone()).unwrap();
+    for n in 1..=burn {
+        // the burn-in discards its postures
+        reg.step(&b[(n % 5) * 12..(n % 5) * 12 + 12]).unwrap();
+    }
+    let mut theta = Vec::new();
+    for n in 1..=steps {
+        let p = experiment::studies::simulate::playback_posture(n, &b, &c, 0, 12);
+        theta.extend_from_slice(&reg.step(p).unwrap().theta_net);
+    }
+    assert_eq!(run.theta, theta);
+    // regression starts W + 1 calls into the run, as without a burn-in
+    assert!(run.loss[..6].iter().all(|l| l.is_nan()));
+    assert!(run.loss[6..].iter().all(|l| l.is_finite()));
+    // and the burn-in changes the run
+    let plain = RegressorConfig { burn_in: 0, ..cfg };
+    let none = simulate_run_cfg(&model, &b, &c, 0, steps, &plain).unwrap();
+    assert_ne!(none.theta, run.theta);
+}

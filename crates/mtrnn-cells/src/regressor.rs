@@ -47,6 +47,31 @@ pub struct RegressorConfig {
     pub seed: u64,
     /// Which model the window is regressed with.
     pub pass: ErPass,
+    /// Open-loop burn-in (issue 23 section 4; default 0, none): calls `1..=burn_in` only
+    /// generate, as the calls before a full window do (the intention's posterior for the first
+    /// `posterior_steps` steps, then the prior); their postures are checked and discarded. Call
+    /// `burn_in + 1`'s posture is the start posture, so the first window holds the targets of
+    /// network steps `burn_in + 1 ..= burn_in + W` and is regressed from the open-loop state
+    /// after step `burn_in` (zero a), instead of from the zero state. Left out of the
+    /// serialised config while 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub burn_in: usize,
+    /// Freeze the first window's first a-slot (issue 23 section 4; default off): during the
+    /// first regressing call (all its iterations) the a-variables of window step 1, every
+    /// layer's mean and log-sigma part, get no update and stay at their initial 0. The window
+    /// slides at the end of every regressing call, so this is also "the first window until it
+    /// first slides"; the slot then leaves the window. Left out of the serialised config while
+    /// off.
+    #[serde(skip_serializing_if = "is_false")]
+    pub freeze_first_slot: bool,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 /// The model of the window's forward and backward pass during error regression.
@@ -79,6 +104,8 @@ impl Default for RegressorConfig {
             posterior_steps: 3,
             seed: 1,
             pass: ErPass::Spec,
+            burn_in: 0,
+            freeze_first_slot: false,
         }
     }
 }
@@ -121,6 +148,13 @@ impl RegressorConfig {
             return Err(ConfigError::new("w", self.w, "must be finite and >= 0"));
         }
         self.adam.check()?;
+        if self.burn_in > 100_000 {
+            return Err(ConfigError::new(
+                "burn_in",
+                self.burn_in,
+                "must be in 0..=100000",
+            ));
+        }
         if self.posterior_steps > self.window {
             return Err(ConfigError::new(
                 "posterior_steps",
@@ -234,6 +268,8 @@ pub struct Regressor {
     zs: Vec<usize>,
     rng: SeededRng,
     calls: u64,
+    /// Regressing calls so far (the first one is the frozen slot's, [`RegressorConfig::freeze_first_slot`]).
+    regressions: u64,
     encode_stats: EncodeStats,
     out: StepOutput,
 }
@@ -266,6 +302,17 @@ fn copy_state(dst: &mut GenState<f32>, ws: &impl WindowStates, t: usize) {
     for k in 0..dst.h.len() {
         dst.h[k].copy_from_slice(ws.h(k, t));
         dst.d[k].copy_from_slice(ws.d(k, t));
+    }
+}
+
+fn copy_gen_state(dst: &mut GenState<f32>, src: &GenState<f32>) {
+    for (d, s) in dst
+        .h
+        .iter_mut()
+        .zip(&src.h)
+        .chain(dst.d.iter_mut().zip(&src.d))
+    {
+        d.copy_from_slice(s);
     }
 }
 
@@ -357,6 +404,7 @@ impl Regressor {
             fifo_head: 0,
             fifo_len: 0,
             calls: 0,
+            regressions: 0,
             encode_stats: EncodeStats::default(),
             zs: net.config().layers.iter().map(|l| l.z).collect(),
             out,
@@ -400,6 +448,18 @@ impl Regressor {
         &self.a_win
     }
 
+    /// The posterior state the next window is regressed from (`s0`): zero until the first
+    /// regression, or the open-loop state after the burn-in ([`RegressorConfig::burn_in`]).
+    pub fn window_start(&self) -> &GenState<f32> {
+        &self.s0
+    }
+
+    /// The best iteration's a-variables of the last regressing call, before the slide (the
+    /// layout of [`Regressor::window_a`]; zeros before the first regression).
+    pub fn best_a(&self) -> &[f32] {
+        &self.a_best
+    }
+
     /// Starts a new trial: zero states, empty FIFO, zero window a-variables and Adam moments,
     /// noise re-seeded with `seed`. Allocates nothing.
     pub fn reset(&mut self, seed: u64) {
@@ -418,6 +478,7 @@ impl Regressor {
         self.fifo_head = 0;
         self.fifo_len = 0;
         self.calls = 0;
+        self.regressions = 0;
         self.encode_stats = EncodeStats::default();
     }
 
@@ -427,7 +488,8 @@ impl Regressor {
     pub fn step(&mut self, theta_hat: &[f64]) -> Result<&StepOutput, RegressError> {
         self.net.code().check_posture(theta_hat)?;
         self.calls += 1;
-        if self.calls > 1 {
+        let burn_in = self.config.burn_in as u64;
+        if self.calls > burn_in + 1 {
             self.push(theta_hat);
         }
         let w = self.config.window;
@@ -465,6 +527,10 @@ impl Regressor {
             .step(&self.net, &mut self.gen_state, src, &mut self.rng);
         self.out.theta_net.copy_from_slice(th);
         store_d(&mut self.out.d_generated, &self.gen_state);
+        if self.calls == burn_in && burn_in > 0 {
+            // the burn-in's end state opens the first window
+            copy_gen_state(&mut self.s0, &self.gen_state);
+        }
         Ok(&self.out)
     }
 
@@ -490,6 +556,7 @@ impl Regressor {
     /// Steps 3-5 of spec section 4 on the full window; leaves the best window-end state in
     /// `best_end`.
     fn regress(&mut self) {
+        self.regressions += 1;
         if self.model_pass.is_some() {
             self.regress_model_pass();
         } else {
@@ -526,6 +593,7 @@ impl Regressor {
                 self.record_terms();
             }
             self.pass.backward(&self.net, &self.w_er, &mut self.a_grad);
+            self.freeze_slot();
             self.adam.begin_step();
             self.adam.update(0, &mut self.a_win.data, &self.a_grad);
         }
@@ -560,11 +628,27 @@ impl Regressor {
             }
             let w_er = Some(self.w_er.as_slice());
             ws.backward(&self.net, w_er, GradMode::AOnly, &mut [], &mut self.a_grad);
+            self.freeze_slot();
             self.adam.begin_step();
             self.adam.update(0, &mut self.a_win.data, &self.a_grad);
         }
         self.out.loss = best;
         self.model_pass = Some(ws);
+    }
+
+    /// [`RegressorConfig::freeze_first_slot`]: in the first regressing call, zeroes the gradient
+    /// of window slot 1 in every layer, so Adam's moments and the slot's a stay exactly 0.
+    fn freeze_slot(&mut self) {
+        if !(self.config.freeze_first_slot && self.regressions == 1) {
+            return;
+        }
+        let a = &self.a_win.layout;
+        for (k, &z) in self.zs.iter().enumerate() {
+            let off = a.offsets[k];
+            self.a_grad[off..off + 2 * z]
+                .iter_mut()
+                .for_each(|g| *g = 0.0);
+        }
     }
 
     /// First, last and best-iteration bookkeeping of one iteration's loss.

@@ -425,3 +425,159 @@ fn config_errors_name_the_key() {
     let e = Regressor::new(&m.net, &wrong, d).unwrap_err();
     assert!(matches!(e, RegressError::AVars(_)), "{e}");
 }
+
+#[test]
+fn burn_in_generates_open_loop_then_opens_the_window_on_its_end_state() {
+    // Calls 1..=B are the model's open-loop generation with the same seed (the intention's
+    // posterior for 3 steps, then the prior), whatever postures they are given; the first
+    // window starts from the state after step B and regresses once W targets followed it.
+    let m = model();
+    const B: usize = 25;
+    let cfg = RegressorConfig {
+        intention: 1,
+        seed: 9,
+        burn_in: B,
+        ..Default::default()
+    };
+    let w = cfg.window;
+    let mut reg = Regressor::new(&m.net, &m.a, cfg.clone()).unwrap();
+    let mut other = Regressor::new(&m.net, &m.a, cfg).unwrap();
+    let mut gen = mtrnn_cells::Generator::new(&m.net);
+    let mut state = mtrnn_cells::GenState::zeros(&m.net);
+    let mut rng = pvrnn_core::rng::rng_from_seed(9);
+    for call in 1..=B {
+        let t = call - 1;
+        let src = if t < 3 {
+            mtrnn_cells::Source::Posterior {
+                a: &m.a,
+                seq: 1,
+                step: t,
+            }
+        } else {
+            mtrnn_cells::Source::Prior
+        };
+        let want = gen.step(&m.net, &mut state, src, &mut rng).to_vec();
+        let o = reg.step(&m.prims[0][call % STEPS]).unwrap().clone();
+        let o2 = other.step(&m.prims[2][(call * 7) % STEPS]).unwrap();
+        assert!(!o.regressed, "call {call}");
+        assert_eq!(o.theta_net, want, "call {call}");
+        assert_eq!(
+            fingerprint(&o),
+            fingerprint(o2),
+            "postures ignored, call {call}"
+        );
+        assert_eq!(reg.fifo_len(), 0);
+    }
+    let start = reg.window_start();
+    assert_eq!(start.h, state.h);
+    assert_eq!(start.d, state.d);
+    assert!(start.d.iter().flatten().any(|&v| v != 0.0));
+    // call B+1's posture is the start posture; B+2 .. B+W+1 fill the FIFO
+    for n in 1..=w + 1 {
+        let o = reg.step(&m.prims[0][(n + STEPS - 2) % STEPS]).unwrap();
+        assert_eq!(o.regressed, n == w + 1, "call B + {n}");
+        assert_eq!(reg.fifo_len(), (n - 1).min(w));
+    }
+    // without a burn-in the first window starts from the zero state
+    let mut plain = regressor(m, 1, 9);
+    for call in 1..=w {
+        plain.step(&m.prims[0][call % STEPS]).unwrap();
+    }
+    assert!(plain.window_start().d.iter().flatten().all(|&v| v == 0.0));
+}
+
+#[test]
+fn burn_in_and_freeze_left_out_of_the_default_config() {
+    // Defaults serialise as before (job ids of earlier sweeps unchanged) and run as before.
+    let d = serde_json::to_value(RegressorConfig::default()).unwrap();
+    assert!(d.get("burn_in").is_none() && d.get("freeze_first_slot").is_none());
+    let set = serde_json::to_value(RegressorConfig {
+        burn_in: 3,
+        freeze_first_slot: true,
+        ..Default::default()
+    })
+    .unwrap();
+    assert_eq!(set["burn_in"], 3);
+    assert_eq!(set["freeze_first_slot"], true);
+    let m = model();
+    let e = Regressor::new(
+        &m.net,
+        &m.a,
+        RegressorConfig {
+            burn_in: 100_001,
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("`burn_in` = 100001: must be in 0..=100000"),
+        "{e}"
+    );
+    let explicit = RegressorConfig {
+        intention: 2,
+        seed: 4,
+        burn_in: 0,
+        freeze_first_slot: false,
+        ..Default::default()
+    };
+    let mut a = Regressor::new(&m.net, &m.a, explicit).unwrap();
+    let mut b = regressor(m, 2, 4);
+    for call in 1..=24 {
+        let p = &m.prims[0][(call + STEPS - 2) % STEPS];
+        let x = fingerprint(a.step(p).unwrap());
+        assert_eq!(x, fingerprint(b.step(p).unwrap()), "call {call}");
+    }
+}
+
+#[test]
+fn freeze_keeps_the_first_windows_first_slot_at_zero() {
+    let m = model();
+    let cfg = |freeze| RegressorConfig {
+        intention: 1,
+        seed: 3,
+        freeze_first_slot: freeze,
+        ..Default::default()
+    };
+    let w = RegressorConfig::default().window;
+    let slot = |reg: &Regressor, k: usize, t: usize| -> Vec<f32> {
+        let a = AVars {
+            layout: reg.window_a().layout.clone(),
+            data: reg.best_a().to_vec(),
+        };
+        let (mu, ls) = a.at(m.net.config(), k, t, 0);
+        mu.iter().chain(ls).copied().collect()
+    };
+    let mut frozen = Regressor::new(&m.net, &m.a, cfg(true)).unwrap();
+    let mut free = Regressor::new(&m.net, &m.a, cfg(false)).unwrap();
+    for call in 1..=w + 2 {
+        let p = &m.prims[0][(call + STEPS - 2) % STEPS];
+        let (a, b) = (
+            frozen.step(p).unwrap().clone(),
+            free.step(p).unwrap().clone(),
+        );
+        if call <= w {
+            assert_eq!(
+                fingerprint(&a),
+                fingerprint(&b),
+                "before regression, call {call}"
+            );
+            continue;
+        }
+        assert!(a.best_iteration > 0 && b.best_iteration > 0);
+        for k in 0..m.net.n_layers() {
+            let (f0, g0) = (slot(&frozen, k, 0), slot(&free, k, 0));
+            if call == w + 1 {
+                assert!(f0.iter().all(|&v| v == 0.0), "frozen slot of layer {k}");
+                assert!(g0.iter().any(|&v| v != 0.0), "free slot of layer {k}");
+            } else {
+                // only the first regressing call is frozen
+                assert!(f0.iter().any(|&v| v != 0.0), "second call, layer {k}");
+            }
+            assert!(
+                slot(&frozen, k, 1).iter().any(|&v| v != 0.0),
+                "slot 2, layer {k}"
+            );
+        }
+    }
+}

@@ -86,6 +86,11 @@ pub fn simulate_run_cfg(
 /// [`simulate_run_cfg`], recorded into `probe` when given: per step `/theta_net`, `/latent`,
 /// and the output posture as `/joint_states` and `/tf` (torso and head at 0 rad), so a viewer
 /// draws the network's motion (`docs/recordings.md`).
+///
+/// With a burn-in ([`RegressorConfig::burn_in`] = B > 0) the regressor first makes B calls
+/// that only generate (given the playback's first posture, which it discards); then come the
+/// `steps` calls of the run, call `B + n` given [`playback_posture`]`(n, ..)`. The trace (and
+/// the recording) holds those `steps` calls only, numbered from 1.
 pub fn simulate_run_recorded(
     model: &Model,
     own: &[f64],
@@ -106,6 +111,10 @@ pub fn simulate_run_recorded(
     // The recording draws its robot, the learned joints from theta_net, the others at 0.
     let robot = probe.as_deref().map(|p| p.robot().clone());
     let mut q = vec![0.0; robot.as_ref().map_or(0, |r| r.n_joints())];
+    let burn_in = cfg.burn_in;
+    for _ in 0..burn_in {
+        reg.step(playback_posture(1, own, evidence, preroll, j))?;
+    }
     for n in 1..=steps {
         let out = reg.step(playback_posture(n, own, evidence, preroll, j))?;
         loss.push(out.loss);

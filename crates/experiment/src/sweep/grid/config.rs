@@ -45,6 +45,25 @@ pub struct SimulateConfig {
     /// while it is the default.
     #[serde(skip_serializing_if = "is_default_human")]
     pub human: HumanConfig,
+    /// Open-loop burn-in of the simulation study (issue 23 section 4, `docs/fidelity.md`):
+    /// each run first makes this many extra regressor calls that only generate
+    /// ([`RegressorConfig::burn_in`]: the intention's posterior steps, then the prior; no
+    /// evidence, no regression), then its `steps` calls with the playback starting at its first
+    /// frame; the first window covers the `W` network steps after the burn-in and starts from
+    /// the state the burn-in reached. Only the `steps` calls after the burn-in are measured.
+    /// Simulation study only (refused with the protocol). Left out of the job's config while 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub burn_in: usize,
+    /// Freezes the first regression window's first a-slot at 0 in the simulation study
+    /// ([`RegressorConfig::freeze_first_slot`]: no update in the first regressing call, after
+    /// which the window slides and the slot leaves it). Simulation study only. Left out of the
+    /// job's config while off.
+    #[serde(skip_serializing_if = "is_false")]
+    pub freeze_first_a: bool,
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -67,6 +86,8 @@ impl Default for SimulateConfig {
             protocol_seeds: 0,
             protocol_trials: 0,
             human: HumanConfig::default(),
+            burn_in: 0,
+            freeze_first_a: false,
         }
     }
 }
@@ -116,6 +137,44 @@ impl SimulateConfig {
                 "must not be set: each run's intention is its pair's (simulate.intentions)",
             ));
         }
+        if self.regressor.burn_in != d.burn_in {
+            return Err(ConfigError::new(
+                "simulate.regressor.burn_in",
+                self.regressor.burn_in,
+                "must not be set: the simulation study's burn-in is simulate.burn_in",
+            ));
+        }
+        if self.regressor.freeze_first_slot != d.freeze_first_slot {
+            return Err(ConfigError::new(
+                "simulate.regressor.freeze_first_slot",
+                self.regressor.freeze_first_slot,
+                "must not be set: the simulation study's freeze is simulate.freeze_first_a",
+            ));
+        }
+        self.study_regressor()
+            .check()
+            .map_err(|e| e.within("simulate"))?;
+        let protocol = self.protocol_seeds > 0 || self.protocol_trials > 0;
+        if protocol && self.burn_in > 0 {
+            return Err(ConfigError::new(
+                "simulate.burn_in",
+                format!(
+                    "{} (protocol_seeds = {}, protocol_trials = {})",
+                    self.burn_in, self.protocol_seeds, self.protocol_trials
+                ),
+                "must be 0 when the protocol runs (the burn-in is a simulation-study option)",
+            ));
+        }
+        if protocol && self.freeze_first_a {
+            return Err(ConfigError::new(
+                "simulate.freeze_first_a",
+                format!(
+                    "true (protocol_seeds = {}, protocol_trials = {})",
+                    self.protocol_seeds, self.protocol_trials
+                ),
+                "must be false when the protocol runs (the freeze is a simulation-study option)",
+            ));
+        }
         if self.regressor.seed != d.seed {
             return Err(ConfigError::new(
                 "simulate.regressor.seed",
@@ -126,8 +185,18 @@ impl SimulateConfig {
         validate_preroll("simulate.preroll", self.preroll, self.steps)
     }
 
+    /// The regression of the simulation study's runs: [`SimulateConfig::regressor`] with the
+    /// burn-in and the freeze of the first a-slot set.
+    pub fn study_regressor(&self) -> RegressorConfig {
+        RegressorConfig {
+            burn_in: self.burn_in,
+            freeze_first_slot: self.freeze_first_a,
+            ..self.regressor.clone()
+        }
+    }
+
     /// The config as JSON with every key, also those left out of the job's config while they
-    /// have their defaults (`protocol_trials`, `human`): what grid keys are checked against
+    /// have their defaults (`protocol_trials`, `human`, `burn_in`, `freeze_first_a`): what grid keys are checked against
     /// and read from.
     pub fn full_json(&self) -> Json {
         let mut v = serde_json::to_value(self).unwrap_or(Json::Null);
@@ -136,6 +205,10 @@ impl SimulateConfig {
                 .or_insert_with(|| Json::from(self.protocol_trials));
             o.entry("human")
                 .or_insert_with(|| serde_json::to_value(&self.human).unwrap_or(Json::Null));
+            o.entry("burn_in")
+                .or_insert_with(|| Json::from(self.burn_in));
+            o.entry("freeze_first_a")
+                .or_insert_with(|| Json::from(self.freeze_first_a));
         }
         v
     }

@@ -8,6 +8,7 @@ use serde_json::Value as Json;
 
 use crate::jobs::train::TrainFile;
 use crate::sweep::SweepError;
+use mtrnn_cells::regressor::RegressorConfig;
 
 fn parse(text: &str) -> Result<Grid, SweepError> {
     Grid::parse(text, Path::new("sweep.toml"))
@@ -151,4 +152,82 @@ fn an_empty_grid_is_one_cell_of_the_base() {
     assert_eq!(g.cells.len(), 1);
     assert_eq!(g.cells[0].train, TrainFile::default());
     assert_eq!(g.cells[0].dataset, DEFAULT_DATASET);
+}
+
+#[test]
+fn burn_in_and_freeze_are_simulate_keys_left_out_of_default_ids() {
+    // Off, they are not in the job's config: the ids of earlier grids stay.
+    let plain = parse("[axes]\n\"train.seed\" = [1]\n").unwrap();
+    let off = parse(
+        "[base.simulate]\nburn_in = 0\nfreeze_first_a = false\n[axes]\n\"train.seed\" = [1]\n",
+    )
+    .unwrap();
+    assert_eq!(plain.cells[0].job_id(), off.cells[0].job_id());
+    let sim = &plain.cells[0].config()["simulate"];
+    assert!(sim.get("burn_in").is_none() && sim.get("freeze_first_a").is_none());
+    // As axes: each value is its own job on the same training, read into the regression.
+    let g = parse(
+        "[axes]\n\"train.seed\" = [1]\n\"simulate.burn_in\" = [0, 20]\n\
+         \"simulate.freeze_first_a\" = [false, true]\n[[exclude]]\n\"simulate.burn_in\" = 20\n\
+         \"simulate.freeze_first_a\" = true\n",
+    )
+    .unwrap();
+    assert_eq!(g.cells.len(), 3);
+    let train: std::collections::BTreeSet<_> = g.cells.iter().map(|c| c.train_id()).collect();
+    assert_eq!(train.len(), 1);
+    let b = g
+        .cells
+        .iter()
+        .find(|c| c.simulate.burn_in == 20)
+        .expect("burn-in cell");
+    assert_eq!(b.value_of("simulate.burn_in"), "20");
+    assert_eq!(b.simulate.study_regressor().burn_in, 20);
+    assert_eq!(b.config()["simulate"]["burn_in"], 20);
+    let f = g
+        .cells
+        .iter()
+        .find(|c| c.simulate.freeze_first_a)
+        .expect("freeze cell");
+    assert!(f.simulate.study_regressor().freeze_first_slot);
+    assert!(!f.simulate.regressor.freeze_first_slot);
+    assert_eq!(
+        plain.cells[0].simulate.study_regressor(),
+        plain.cells[0].simulate.regressor
+    );
+}
+
+#[test]
+fn bad_burn_in_and_freeze_values_name_the_file_and_the_key() {
+    let e = |text: &str| parse(text).unwrap_err().to_string();
+    let m = e("[base.simulate]\nburn_in = 100001\n");
+    assert!(
+        m.contains("sweep.toml") && m.contains("simulate.burn_in"),
+        "{m}"
+    );
+    let m = e("[axes]\n\"simulate.burn_in\" = [-1]\n");
+    assert!(
+        m.contains("sweep.toml") && m.contains("simulate.burn_in"),
+        "{m}"
+    );
+    let m = e("[axes]\n\"simulate.freeze_first_a\" = [1]\n");
+    assert!(m.contains("simulate.freeze_first_a"), "{m}");
+    let m = e("[base.simulate]\nburn_in = 20\nprotocol_seeds = 3\n");
+    assert!(
+        m.contains("`simulate.burn_in` = 20 (protocol_seeds = 3") && m.contains("protocol"),
+        "{m}"
+    );
+    let m = e("[base.simulate]\nfreeze_first_a = true\nprotocol_trials = 1\n");
+    assert!(m.contains("`simulate.freeze_first_a` = true"), "{m}");
+    // the regressor's own fields are not grid keys: the study's keys are the ones above
+    let m = e("[base.simulate.regressor]\nburn_in = 20\n");
+    assert!(m.contains("base.simulate.regressor.burn_in"), "{m}");
+    let bad = SimulateConfig {
+        regressor: RegressorConfig {
+            freeze_first_slot: true,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let m = bad.validate().unwrap_err().to_string();
+    assert!(m.contains("simulate.regressor.freeze_first_slot"), "{m}");
 }

@@ -123,7 +123,7 @@ pub(super) fn simulate_cell(
         .collect();
     let sims = run_specs(
         &[&model],
-        std::slice::from_ref(&s.regressor),
+        &[s.study_regressor()],
         &recorded,
         &specs,
         s.steps,
