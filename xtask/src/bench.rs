@@ -315,12 +315,20 @@ pub struct Overhead {
 }
 
 /// (feature, bench id with it, bench id without it, target ratio).
-const OVERHEAD_PAIRS: [(&str, &str, &str, Option<f64>); 1] = [(
-    "MCAP recording (issue 16: <= 1.2)",
-    "protocol/trial_step_recorded",
-    "protocol/trial_step",
-    Some(1.2),
-)];
+const OVERHEAD_PAIRS: [(&str, &str, &str, Option<f64>); 2] = [
+    (
+        "MCAP recording (issue 16: <= 1.2)",
+        "protocol/trial_step_recorded",
+        "protocol/trial_step",
+        Some(1.2),
+    ),
+    (
+        "--live to one viewer, over the recording",
+        "protocol/trial_step_live",
+        "protocol/trial_step_recorded",
+        None,
+    ),
+];
 
 /// The overheads of [`OVERHEAD_PAIRS`] found in `rows`, under each measurement.
 pub fn overheads(rows: &[Row]) -> Vec<Overhead> {
@@ -965,14 +973,18 @@ mod tests {
             row("thread_cpu/protocol/trial_step", 2.0e-3),
             row("thread_cpu/protocol/trial_step_recorded", 2.2e-3),
             row("process_cpu/protocol/trial_step_recorded", 3.0e-3),
+            row("process_cpu/protocol/trial_step_live", 3.3e-3),
         ];
         let o = overheads(&rows);
-        assert_eq!(o.len(), 2, "process_cpu lacks its plain bench");
+        assert_eq!(o.len(), 3, "process_cpu lacks its plain bench");
         assert_eq!(o[0].measure, "");
         assert!((o[0].ratio - 1.25).abs() < 1e-12);
         assert_eq!(o[1].measure, "thread_cpu/");
         assert!((o[1].ratio - 1.1).abs() < 1e-12);
         assert_eq!(o[1].target, Some(1.2));
+        assert_eq!(o[2].measure, "process_cpu/");
+        assert!((o[2].ratio - 1.1).abs() < 1e-12, "live over recorded");
+        assert_eq!(o[2].target, None);
     }
 
     #[test]
