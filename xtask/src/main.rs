@@ -168,6 +168,14 @@ enum Cmd {
         /// Worker threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// Open-loop regressor calls before the first regression window (the evidence and the
+        /// measured steps start after them; docs/fidelity.md, "Why the preroll is needed").
+        #[arg(long, default_value_t = 0)]
+        burn_in: usize,
+        /// Leave the first regression window's first a-slot at its initial value in the first
+        /// regressing call.
+        #[arg(long)]
+        freeze_first_a: bool,
         /// The robot's description file: the data set must be on it, and recordings draw it.
         /// Default: the Torobo.
         #[arg(long)]
@@ -445,6 +453,8 @@ fn run(cli: Cli) -> Res {
             preroll,
             intentions,
             threads,
+            burn_in,
+            freeze_first_a,
             robot,
             rec,
         } => {
@@ -461,6 +471,8 @@ fn run(cli: Cli) -> Res {
                 preroll,
                 intentions,
                 threads,
+                burn_in,
+                freeze_first_a,
                 ..Default::default()
             };
             let r = experiment::studies::simulate::run_simulation_recorded(

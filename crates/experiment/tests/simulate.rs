@@ -95,6 +95,24 @@ fn short_simulation_writes_csv_table_and_figure() {
     for f in ["fig6_pca.png", "fig6_pca.svg"] {
         assert!(std::fs::metadata(out.join(f)).unwrap().len() > 1000, "{f}");
     }
+    // `simulate --burn-in 6 --freeze-first-a`: the same measured steps (rows), other values.
+    let out_b = tmp.path().join("out-burn");
+    let burn = SimOptions {
+        burn_in: 6,
+        freeze_first_a: true,
+        ..opts
+    };
+    run_simulation_opts(&runs, &dataset(), &out_b, &burn).unwrap();
+    let (a, b) = (
+        std::fs::read_to_string(out_all.join("simulation.csv")).unwrap(),
+        std::fs::read_to_string(out_b.join("simulation.csv")).unwrap(),
+    );
+    assert_eq!(
+        a.lines().count(),
+        b.lines().count(),
+        "the measured steps only"
+    );
+    assert_ne!(a, b, "the burn-in and the frozen slot change the runs");
     // a missing model is an error naming its file
     std::fs::remove_file(runs.join("train-flex/model.bin")).unwrap();
     let e = run_simulation(&runs, &dataset(), &out, 1, 25).unwrap_err();

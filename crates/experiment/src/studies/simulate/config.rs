@@ -82,6 +82,9 @@ impl std::str::FromStr for Intentions {
     }
 }
 
+/// Largest accepted burn-in (a typo guard, as the regressor's).
+const MAX_BURN_IN: usize = 100_000;
+
 /// Options of the simulation study ([`run_simulation_opts`](super::run_simulation_opts)).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimOptions {
@@ -98,6 +101,17 @@ pub struct SimOptions {
     pub intentions: Intentions,
     /// Worker threads.
     pub threads: usize,
+    /// Open-loop calls before the first regression window ([`RegressorConfig::burn_in`];
+    /// the evidence and the measured steps start after them; docs/fidelity.md, "Why the
+    /// preroll is needed").
+    ///
+    /// [`RegressorConfig::burn_in`]: mtrnn_cells::regressor::RegressorConfig::burn_in
+    pub burn_in: usize,
+    /// The first regressing call leaves the window's first a-slot at its initial value
+    /// ([`RegressorConfig::freeze_first_slot`]).
+    ///
+    /// [`RegressorConfig::freeze_first_slot`]: mtrnn_cells::regressor::RegressorConfig::freeze_first_slot
+    pub freeze_first_a: bool,
 }
 
 impl Default for SimOptions {
@@ -110,6 +124,8 @@ impl Default for SimOptions {
             preroll: DEFAULT_PREROLL,
             intentions: Intentions::B,
             threads: 2,
+            burn_in: 0,
+            freeze_first_a: false,
         }
     }
 }
@@ -133,6 +149,13 @@ impl SimOptions {
                 "threads",
                 self.threads,
                 "must be in 1..=64",
+            ));
+        }
+        if self.burn_in > MAX_BURN_IN {
+            return Err(ConfigError::new(
+                "burn_in",
+                self.burn_in,
+                "must be in 0..=100000",
             ));
         }
         validate_preroll("preroll", self.preroll, self.steps)

@@ -86,6 +86,8 @@ pub fn run_simulation_recorded(
         preroll,
         intentions,
         threads,
+        burn_in,
+        freeze_first_a,
     } = *opts;
     if let Some(p) = plan {
         let pairs = intentions.pairs();
@@ -155,6 +157,8 @@ pub fn run_simulation_recorded(
     let regressors: Vec<RegressorConfig> = (0..Profile::ALL.len())
         .map(|p| RegressorConfig {
             w: regress_w.of_profile(p),
+            burn_in,
+            freeze_first_slot: freeze_first_a,
             ..Default::default()
         })
         .collect();

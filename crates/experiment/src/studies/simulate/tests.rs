@@ -94,6 +94,12 @@ fn a_bad_preroll_is_an_error_naming_the_option() {
     let e = o.validate().unwrap_err().to_string();
     assert!(e.starts_with("simulation: `preroll` = 300 "), "{e}");
     assert!(SimOptions::default().validate().is_ok());
+    let o = SimOptions {
+        burn_in: 100_001,
+        ..SimOptions::default()
+    };
+    let e = o.validate().unwrap_err().to_string();
+    assert!(e.starts_with("simulation: `burn_in` = 100001:"), "{e}");
     let e = validate_preroll("p", MAX_PREROLL + 1, usize::MAX).unwrap_err();
     assert_eq!(e.value, (MAX_PREROLL + 1).to_string());
     assert_eq!(e.why, format!("must be <= {MAX_PREROLL}"));
