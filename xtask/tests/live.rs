@@ -8,9 +8,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use hri_record::msg::JointState;
-use tungstenite::client::IntoClientRequest;
-use tungstenite::stream::MaybeTlsStream;
-use tungstenite::Message;
+use test_support::viewer::{Event, Viewer};
 
 #[test]
 fn control_demo_streams_its_joint_states_live() {
@@ -39,16 +37,7 @@ fn control_demo_streams_its_joint_states_live() {
         .and_then(|r| r.split_whitespace().next())
         .and_then(|p| p.parse().ok())
         .unwrap_or_else(|| panic!("no port in {line:?}"));
-    let mut req = format!("ws://127.0.0.1:{port}")
-        .into_client_request()
-        .unwrap();
-    req.headers_mut()
-        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
-    let (mut ws, _) = tungstenite::connect(req).unwrap();
-    if let MaybeTlsStream::Plain(s) = ws.get_ref() {
-        s.set_read_timeout(Some(Duration::from_millis(200)))
-            .unwrap();
-    }
+    let mut ws = Viewer::connect(port, Duration::from_millis(200));
     let t0 = Instant::now();
     let (mut subscribed, mut states) = (false, Vec::new());
     while states.len() < 20 {
@@ -57,28 +46,18 @@ fn control_demo_streams_its_joint_states_live() {
             "no joint states arrived"
         );
         match ws.read() {
-            Ok(Message::Text(t)) => {
-                let v: serde_json::Value = serde_json::from_str(&t).unwrap();
-                let channels = v["channels"].as_array().cloned().unwrap_or_default();
-                for c in channels.iter().filter(|c| c["topic"] == "/joint_states") {
-                    assert_eq!(c["schemaName"], "sensor_msgs/msg/JointState");
-                    let sub = serde_json::json!({"op": "subscribe",
-                        "subscriptions": [{"id": 3, "channelId": c["id"]}]});
-                    ws.send(Message::Text(sub.to_string().into())).unwrap();
+            Event::Advertise(channels) => {
+                for c in channels.iter().filter(|c| c.topic == "/joint_states") {
+                    assert_eq!(c.schema_name, "sensor_msgs/msg/JointState");
+                    ws.subscribe(&[(3, c.id)]);
                     subscribed = true;
                 }
             }
-            Ok(Message::Binary(b)) if b[0] == 1 => {
-                let m: JointState = hri_record::decode_cdr(&b[13..]).unwrap();
+            Event::Message { payload, .. } => {
+                let m: JointState = hri_record::decode_cdr(&payload).unwrap();
                 states.push(m);
             }
-            Ok(_) => {}
-            Err(tungstenite::Error::Io(e))
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) => {}
-            Err(e) => panic!("websocket: {e}"),
+            Event::Idle => {}
         }
     }
     assert!(subscribed);

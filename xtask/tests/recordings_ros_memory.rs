@@ -46,7 +46,19 @@ fn fails(out: &Output, code: i32, needles: &[&str]) -> String {
 
 /// A recording of `/joint_states` naming `names` (10 messages, 1 kHz).
 fn joint_states_recording(path: &Path, names: &[&str]) {
+    recording(path, names, None);
+}
+
+/// [`joint_states_recording`], with `urdf` as a latched `/robot_description` first when given.
+fn recording(path: &Path, names: &[&str], urdf: Option<&str>) {
     let mut f = McapFile::create(path).unwrap();
+    if let Some(text) = urdf {
+        let mut desc = f
+            .ros2_channel::<hri_record::msg::StringMsg>("/robot_description", true)
+            .unwrap();
+        let msg = hri_record::msg::StringMsg { data: text.into() };
+        f.write(&mut desc, 0, &msg).unwrap();
+    }
     let mut ch = f
         .ros2_channel::<JointState>("/joint_states", false)
         .unwrap();
@@ -111,31 +123,7 @@ fn draw_takes_the_robot_from_the_recording() {
     let t = tmp.path();
     let urdf =
         fs::read_to_string(repo().join("crates/torobo-model/robots/ur5/ur5_robot.urdf")).unwrap();
-    let write = |path: &Path, names: &[&str]| {
-        let mut f = McapFile::create(path).unwrap();
-        let mut desc = f
-            .ros2_channel::<hri_record::msg::StringMsg>("/robot_description", true)
-            .unwrap();
-        let msg = hri_record::msg::StringMsg { data: urdf.clone() };
-        f.write(&mut desc, 0, &msg).unwrap();
-        let mut ch = f
-            .ros2_channel::<JointState>("/joint_states", false)
-            .unwrap();
-        for k in 0..10u64 {
-            let msg = JointState {
-                header: Header {
-                    stamp: Time::from_nanos(k * 1_000_000),
-                    frame_id: String::new(),
-                },
-                name: names.iter().map(|s| s.to_string()).collect(),
-                position: vec![0.1 * k as f64; names.len()],
-                velocity: vec![],
-                effort: vec![],
-            };
-            f.write(&mut ch, k * 1_000_000, &msg).unwrap();
-        }
-        f.finish().unwrap();
-    };
+    let write = |path: &Path, names: &[&str]| recording(path, names, Some(&urdf));
     write(
         &t.join("ur5.mcap"),
         &["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"],

@@ -33,31 +33,14 @@ const CHUNK: u64 = 80;
 /// A viewer of the live server on `port`: subscribes to every channel it is told of and reads
 /// until `stop` is set.
 fn viewer(port: u16, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) {
-    use tungstenite::client::IntoClientRequest;
-    use tungstenite::stream::MaybeTlsStream;
-    use tungstenite::Message;
-    let mut req = format!("ws://127.0.0.1:{port}")
-        .into_client_request()
-        .expect("request");
-    req.headers_mut().insert(
-        "Sec-WebSocket-Protocol",
-        "foxglove.sdk.v1".parse().expect("header"),
-    );
-    let (mut ws, _) = tungstenite::connect(req).expect("viewer connects");
-    if let MaybeTlsStream::Plain(s) = ws.get_ref() {
-        s.set_read_timeout(Some(std::time::Duration::from_millis(50)))
-            .expect("timeout");
-    }
+    use test_support::viewer::{Event, Viewer};
+    let mut ws = Viewer::connect(port, std::time::Duration::from_millis(50));
     let mut next = 1u32;
     while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-        if let Ok(Message::Text(t)) = ws.read() {
-            let v: serde_json::Value = serde_json::from_str(&t).expect("json");
-            for c in v["channels"].as_array().cloned().unwrap_or_default() {
-                let sub = serde_json::json!({"op": "subscribe",
-                    "subscriptions": [{"id": next, "channelId": c["id"]}]});
+        if let Event::Advertise(channels) = ws.read() {
+            for c in channels {
+                ws.subscribe(&[(next, c.id)]);
                 next += 1;
-                ws.send(Message::Text(sub.to_string().into()))
-                    .expect("subscribe");
             }
         }
     }

@@ -3,40 +3,25 @@
 //! that subscribes as the app does and decodes what arrives.
 
 use std::collections::{BTreeMap, HashMap};
-use std::net::TcpStream;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use hri_record::live::Live;
 use hri_record::msg::{JointState, StringMsg};
 use hri_record::{decode_cdr, LiveServer, RecordConfig, TfTree, TrialRecorder};
-use tungstenite::client::IntoClientRequest;
-use tungstenite::stream::MaybeTlsStream;
-use tungstenite::{Message, WebSocket};
-
-type Ws = WebSocket<MaybeTlsStream<TcpStream>>;
-
-fn connect(port: u16) -> Ws {
-    let mut req = format!("ws://127.0.0.1:{port}")
-        .into_client_request()
-        .unwrap();
-    req.headers_mut()
-        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
-    let (ws, _) = tungstenite::connect(req).unwrap();
-    if let MaybeTlsStream::Plain(s) = ws.get_ref() {
-        s.set_read_timeout(Some(Duration::from_millis(100)))
-            .unwrap();
-    }
-    ws
-}
+use test_support::viewer::{Event, Viewer};
 
 /// Advertised channels: topic -> (channel id, schema name, message encoding).
 type Channels = HashMap<String, (u64, String, String)>;
 
+fn connect(port: u16) -> Viewer {
+    Viewer::connect(port, Duration::from_millis(100))
+}
+
 /// Reads until `until` holds (true) or `timeout` passes (false): the advertised channels and
-/// the binary message frames (subscription id, payload).
+/// the message frames (subscription id, payload).
 fn pump(
-    ws: &mut Ws,
+    ws: &mut Viewer,
     channels: &mut Channels,
     frames: &mut Vec<(u32, Vec<u8>)>,
     timeout: Duration,
@@ -48,50 +33,22 @@ fn pump(
             return false;
         }
         match ws.read() {
-            Ok(Message::Text(t)) => {
-                let v: serde_json::Value = serde_json::from_str(&t).unwrap();
-                if v["op"] == "advertise" {
-                    for c in v["channels"].as_array().unwrap() {
-                        channels.insert(
-                            c["topic"].as_str().unwrap().to_string(),
-                            (
-                                c["id"].as_u64().unwrap(),
-                                c["schemaName"].as_str().unwrap().to_string(),
-                                c["encoding"].as_str().unwrap().to_string(),
-                            ),
-                        );
-                    }
+            Event::Advertise(list) => {
+                for c in list {
+                    channels.insert(c.topic, (c.id, c.schema_name, c.encoding));
                 }
             }
-            Ok(Message::Binary(b)) => {
-                // Message data: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
-                if b[0] == 1 {
-                    let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
-                    frames.push((sub, b[13..].to_vec()));
-                }
-            }
-            Ok(_) => {}
-            Err(tungstenite::Error::Io(e))
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) => {}
-            Err(e) => panic!("websocket: {e}"),
+            Event::Message {
+                subscription,
+                payload,
+            } => frames.push((subscription, payload)),
+            Event::Idle => {}
         }
     }
     true
 }
 
 const T20: Duration = Duration::from_secs(20);
-
-fn subscribe(ws: &mut Ws, subs: &[(u32, u64)]) {
-    let list: Vec<serde_json::Value> = subs
-        .iter()
-        .map(|(id, ch)| serde_json::json!({"id": id, "channelId": ch}))
-        .collect();
-    let msg = serde_json::json!({"op": "subscribe", "subscriptions": list});
-    ws.send(Message::Text(msg.to_string().into())).unwrap();
-}
 
 #[test]
 fn a_recording_streams_its_joint_states_and_urdf_to_a_subscriber() {
@@ -116,7 +73,7 @@ fn a_recording_streams_its_joint_states_and_urdf_to_a_subscriber() {
         (schema.as_str(), enc.as_str()),
         ("sensor_msgs/msg/JointState", "cdr")
     );
-    subscribe(&mut ws, &[(7, js)]);
+    ws.subscribe(&[(7, js)]);
     // The subscription takes effect on the server's task: record until frames arrive.
     let mut k = 0u64;
     let t0 = Instant::now();
@@ -159,7 +116,7 @@ fn a_recording_streams_its_joint_states_and_urdf_to_a_subscriber() {
     assert!(pump(&mut late, &mut ch2, &mut fr2, T20, |c, _| {
         c.contains_key("/robot_description")
     }));
-    subscribe(&mut late, &[(1, ch2["/robot_description"].0)]);
+    late.subscribe(&[(1, ch2["/robot_description"].0)]);
     assert!(
         pump(&mut late, &mut ch2, &mut fr2, T20, |_, f| !f.is_empty()),
         "the latched URDF did not arrive"

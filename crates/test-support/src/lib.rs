@@ -7,12 +7,14 @@
 //!   count time the thread spent waiting for a core;
 //! - [`cpu`]: criterion measurements of the bench thread's CPU time ([`cpu::ThreadCpu`]) and the
 //!   whole process's ([`cpu::ProcessCpu`], helper threads included);
-//! - [`layering`]: the one-way layering of a crate's rooms, read from its sources.
+//! - [`layering`]: the one-way layering of a crate's rooms, read from its sources;
+//! - [`viewer`]: a client of a live trial (Foxglove's WebSocket protocol, `--live`).
 
 #![warn(missing_docs)]
 
 pub mod cpu;
 pub mod layering;
+pub mod viewer;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
