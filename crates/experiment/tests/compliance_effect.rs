@@ -9,7 +9,7 @@ use experiment::jobs::train::TrainFile;
 use experiment::paper::Profile;
 use experiment::studies::simulate::{measure, nearest_primitive, simulate_run_cfg, EVIDENCE};
 use mtrnn_cells::model_file::{load_model, Model};
-use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::regress::RegressorConfig;
 use std::path::{Path, PathBuf};
 
 fn fixtures() -> PathBuf {

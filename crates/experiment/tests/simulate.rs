@@ -7,7 +7,7 @@ use experiment::studies::simulate::{
     SimOptions, EVIDENCE,
 };
 use mtrnn_cells::model_file::Model;
-use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::regress::RegressorConfig;
 use mtrnn_cells::{AVars, Network, NetworkConfig};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};
 use std::path::PathBuf;

@@ -3,7 +3,7 @@
 //! Subscribes `/joint_states`; every `period_s` (0.25 s: 4 Hz) of the ROS clock, starting
 //! `start_s` after the first sample, feeds the sensed posture of the learned joints (the
 //! configuration's [`Robot`]'s, in the network's order) to
-//! [`mtrnn_cells::regressor::Regressor::step`] and publishes the next intended posture
+//! [`mtrnn_cells::regress::Regressor::step`] and publishes the next intended posture
 //! `theta_net` on `/theta_net` (`sensor_msgs/msg/JointState`, positions of the learned joints,
 //! stamped with the step's time) and the latent state as JSON ([`LatentState`]) on
 //! `/hri_network/latent` (`std_msgs/msg/String`).
@@ -14,7 +14,7 @@
 
 use hri_sim::paper::NETWORK_HZ;
 use mtrnn_cells::model_file::Model;
-use mtrnn_cells::regressor::{Regressor, RegressorConfig, StepOutput};
+use mtrnn_cells::regress::{Regressor, RegressorConfig, StepOutput};
 use serde::{Deserialize, Serialize};
 
 use crate::config::Robot;

@@ -16,7 +16,7 @@ use hri_sim::observer::Observer;
 use hri_sim::sim::control_loop::start_posture;
 use hri_sim::trial::{ProtocolConfig, Trial, TrialKind, TrialSpec, NETWORK_HZ};
 use mtrnn_cells::model_file::Model;
-use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::regress::RegressorConfig;
 use torobo_model::PlantConfig;
 
 use crate::config::Robot;

@@ -18,7 +18,7 @@ use hri_ros2::{
     ControllerNode, ControllerNodeConfig, NetworkNode, NetworkNodeConfig, SimRobotConfig,
     SimRobotNode,
 };
-use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::regress::RegressorConfig;
 
 /// The tests of this file run one at a time: each starts several DDS participants and real-time
 /// loops, and a 2-core CI machine runs them reliably only one after the other.

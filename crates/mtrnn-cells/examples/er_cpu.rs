@@ -1,25 +1,44 @@
 //! CPU time (user, this thread) per error-regression network step on the paper's
 //! configuration, robust to a loaded machine:
-//! `cargo run --release -p mtrnn-cells --example er_cpu -- 4000 [spec|model]` (the window pass:
-//! the one-column schedule, default, or the batched training schedule on a one-sequence window).
-use mtrnn_cells::{AVars, ErPass, Network, NetworkConfig, Regressor, RegressorConfig};
+//! `cargo run --release -p mtrnn-cells --example er_cpu -- 4000 [spec|model] [paper|nrl]` (the
+//! pass: the spec's, default, or the model's own variant; the network: the paper's
+//! configuration, default, or `NetworkConfig::nrl`, the free-running prior with NRL's gradient,
+//! whose own pass is NRL's regression).
+use mtrnn_cells::{
+    AVars, ErPass, GradientMode, Network, NetworkConfig, PriorMode, Regressor, RegressorConfig,
+};
 use pvrnn_core::{rng_from_seed, SoftmaxCode};
 
 use test_support::thread_cpu_seconds;
 
 /// Floating-point operations of one network step (multiply and add counted separately): per
 /// window step and iteration the forward matrix products (heads, layer inputs, output), the
-/// backward ones (their transposes), and one generation step.
+/// backward ones (their transposes), those of the prior chain of a free-running model's own
+/// pass (forward; backward too with the exact gradient) and NRL's inter-layer products; and one
+/// generation step.
 fn flops_per_step(net: &Network<f32>, cfg: &RegressorConfig) -> f64 {
     let n_out = net.layout().n_out as f64;
-    let mut per_t = 2.0 * 2.0 * n_out * net.config().layers[0].d as f64;
-    let mut gen = 2.0 * n_out * net.config().layers[0].d as f64;
-    for (k, l) in net.config().layers.iter().enumerate() {
+    let layers = &net.config().layers;
+    let mut chain = 0.0;
+    for (k, l) in layers.iter().enumerate() {
         let (d, z, i) = (l.d as f64, l.z as f64, net.config().in_dim(k) as f64);
-        per_t += 2.0 * 2.0 * (4.0 * z * d + d * i);
-        gen += 2.0 * (4.0 * z * d + d * i);
+        chain += 2.0 * (4.0 * z * d + d * i);
     }
-    per_t * (cfg.window * cfg.iterations) as f64 + gen
+    let out = 2.0 * n_out * layers[0].d as f64;
+    let own = cfg.pass == ErPass::Model;
+    let free = own && net.config().prior == PriorMode::FreeRunning;
+    let nrl = own && net.config().gradient == GradientMode::Nrl;
+    let mut per_t = 2.0 * out + 2.0 * chain;
+    if free {
+        per_t += if nrl { chain } else { 2.0 * chain };
+    }
+    if nrl {
+        per_t += layers
+            .windows(2)
+            .map(|p| 2.0 * 2.0 * (p[0].d * p[1].d) as f64)
+            .sum::<f64>();
+    }
+    per_t * (cfg.window * cfg.iterations) as f64 + out + chain
 }
 
 fn main() {
@@ -28,8 +47,12 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(4000);
     let mut rng = rng_from_seed(1);
+    let config = match std::env::args().nth(3).as_deref() {
+        Some("nrl") => NetworkConfig::nrl(0.001),
+        _ => NetworkConfig::paper(0.001),
+    };
     let net = Network::<f32>::new(
-        NetworkConfig::paper(0.001),
+        config,
         SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
         &mut rng,
     )
@@ -74,7 +97,9 @@ fn main() {
     let wall = w0.elapsed().as_secs_f64() / n as f64;
     let fl = flops_per_step(&net, &cfg);
     println!(
-        "{n} steps ({pass:?} pass): {:.3} ms cpu/step, {:.3} ms wall/step, {:.1} MFLOP/step, {:.2} GFLOP/s (cpu), last loss {loss:.4}",
+        "{n} steps ({pass:?} pass, {:?} prior, {:?} gradient): {:.3} ms cpu/step, {:.3} ms wall/step, {:.1} MFLOP/step, {:.2} GFLOP/s (cpu), last loss {loss:.4}",
+        net.config().prior,
+        net.config().gradient,
         1e3 * cpu,
         1e3 * wall,
         fl / 1e6,

@@ -1,7 +1,9 @@
 //! Step-by-step generation of one sequence (spec section 3, "Generation with an intention"):
 //! the posterior with given a-variables for the first steps, then the prior.
 
-use crate::cell;
+use crate::chain::forward::{self, ZFrom};
+use crate::chain::products::Single;
+use crate::chain::{self, Layer};
 use crate::network::{AVars, Network};
 use pvrnn_core::kernels::matmul_nn;
 use pvrnn_core::loss::softmax_groups;
@@ -54,21 +56,15 @@ pub enum Source<'a, T> {
     },
 }
 
-/// Preallocated scratch for generation; one step allocates nothing. The step runs the
-/// kernels of the crate's one cell (`cell.rs`), as training and error regression do.
+/// Preallocated scratch for generation; one step allocates nothing. The step runs the crate's
+/// one layer loop (`crate::chain`) for one step of one sequence, as training and error
+/// regression run it for their windows.
 #[derive(Clone, Debug)]
 pub struct Generator<T> {
-    x_in: Vec<Vec<T>>,
-    /// Head products `W_head d_{t-1}`, `4z`.
-    pre: Vec<Vec<T>>,
-    /// Activated heads `[mu_p; ls_p; mu_q; ls_q]`, `4z`.
-    head: Vec<Vec<T>>,
-    /// `[sigma of the sampled head; 1/sigma_p^2]`, `2z`.
-    cache: Vec<Vec<T>>,
-    /// Input products `W_in x_t`, `d`.
-    pre_h: Vec<Vec<T>>,
-    h_new: Vec<Vec<T>>,
-    eps: Vec<Vec<T>>,
+    /// One step of one sequence: block 0 the state before the step, block 1 after it.
+    layers: Vec<Layer<T>>,
+    /// The KL sums the loop returns (unused).
+    kl: Vec<f64>,
     logits: Vec<T>,
     x: Vec<T>,
     theta: Vec<f64>,
@@ -84,24 +80,12 @@ impl<T: Real> Generator<T> {
     /// Scratch for `net`.
     pub fn new(net: &Network<T>) -> Self {
         let cfg = net.config();
-        let n = cfg.layers.len();
-        let per_layer = |f: &dyn Fn(usize, usize) -> usize| -> Vec<Vec<T>> {
-            cfg.layers
-                .iter()
-                .map(|l| vec![T::zero(); f(l.d, l.z)])
-                .collect()
-        };
         let per_layer_f64 = |f: &dyn Fn(usize) -> usize| -> Vec<Vec<f64>> {
             cfg.layers.iter().map(|l| vec![0.0; f(l.z)]).collect()
         };
         Self {
-            x_in: (0..n).map(|k| vec![T::zero(); cfg.in_dim(k)]).collect(),
-            pre: per_layer(&|_, z| 4 * z),
-            head: per_layer(&|_, z| 4 * z),
-            cache: per_layer(&|_, z| 2 * z),
-            pre_h: per_layer(&|d, _| d),
-            h_new: per_layer(&|d, _| d),
-            eps: per_layer(&|_, z| z),
+            layers: chain::chain::<T, Single>(net, 1, 1, false),
+            kl: vec![0.0; cfg.layers.len()],
             logits: vec![T::zero(); net.layout().n_out],
             x: vec![T::zero(); net.layout().n_out],
             theta: vec![0.0; net.code().n_joints()],
@@ -122,8 +106,8 @@ impl<T: Real> Generator<T> {
         source: Source<'_, T>,
         rng: &mut SeededRng,
     ) -> &[f64] {
-        for e in &mut self.eps {
-            fill_normal(rng, e);
+        for l in &mut self.layers {
+            fill_normal(rng, &mut l.eps);
         }
         self.step_with_noise(net, state, source);
         &self.theta
@@ -145,56 +129,23 @@ impl<T: Real> Generator<T> {
     fn step_impl(&mut self, net: &Network<T>, state: &mut GenState<T>, source: Source<'_, T>) {
         let cfg = net.config();
         let p = net.params();
-        let nl = cfg.layers.len();
         self.posterior = matches!(source, Source::Posterior { .. });
-        for k in 0..nl {
-            let l = &cfg.layers[k];
-            let ll = &net.layout().layers[k];
-            let (d, z) = (l.d, l.z);
-            let pre = &mut self.pre[k];
-            matmul_nn(pre, &p[ll.w_head..], &state.d[k], 4 * z, d, 1, false);
-            let bh = &p[ll.b_head..ll.b_head + 4 * z];
-            let (hd, cache, eps) = (&mut self.head[k], &mut self.cache[k], &self.eps[k]);
-            let xin = &mut self.x_in[k];
-            let z_out = &mut xin[d..d + z];
-            match source {
-                Source::Prior => cell::prior_forward(pre, bh, eps, hd, cache, z_out),
-                Source::Posterior { a, seq, step } => {
-                    let aoff = a.layout.offsets[k] + (step * a.layout.seqs + seq) * 2 * z;
-                    let av = &a.data[aoff..aoff + 2 * z];
-                    cell::posterior_forward(pre, bh, av, None, eps, hd, cache, z_out);
-                }
-            }
-            let below = k.checked_sub(1).map(|b| state.d[b].as_slice());
-            let above = state.d.get(k + 1).map(Vec::as_slice);
-            cell::gather_input(xin, z, &state.d[k], below, above);
+        for ((l, h), d) in self.layers.iter_mut().zip(&state.h).zip(&state.d) {
+            l.h[..l.d].copy_from_slice(h);
+            l.d_out[..l.d].copy_from_slice(d);
         }
-        for k in 0..nl {
-            let l = &cfg.layers[k];
-            let ll = &net.layout().layers[k];
-            let pre_h = &mut self.pre_h[k];
-            matmul_nn(
-                pre_h,
-                &p[ll.w_in..],
-                &self.x_in[k],
-                l.d,
-                cfg.in_dim(k),
-                1,
-                false,
-            );
-            let bias = &p[ll.b_h..ll.b_h + l.d];
-            let inv_tau = T::of(1.0 / l.tau);
-            cell::leaky_forward(
-                inv_tau,
-                &state.h[k],
-                pre_h,
-                bias,
-                &mut self.h_new[k],
-                &mut state.d[k],
-            );
-        }
-        for k in 0..nl {
-            std::mem::swap(&mut state.h[k], &mut self.h_new[k]);
+        let z_from = match source {
+            Source::Prior => ZFrom::Prior,
+            Source::Posterior { a, seq, step } => ZFrom::Posterior {
+                a,
+                at: (step, seq),
+                prior_chain: None,
+            },
+        };
+        forward::run(&mut self.layers, net, &Single, z_from, 1, 1, &mut self.kl);
+        for ((l, h), d) in self.layers.iter().zip(&mut state.h).zip(&mut state.d) {
+            h.copy_from_slice(&l.h[l.d..2 * l.d]);
+            d.copy_from_slice(&l.d_out[l.d..2 * l.d]);
         }
         let d0 = cfg.layers[0].d;
         let n_out = net.layout().n_out;
@@ -222,17 +173,17 @@ impl<T: Real> Generator<T> {
     /// distribution z was drawn from (the posterior's or the prior's, by the step's source),
     /// and z itself.
     pub fn latent(&self, k: usize) -> Latent<'_, T> {
-        let z = self.eps[k].len();
+        let l = &self.layers[k];
+        let (d, z) = (l.d, l.z);
         let mu = if self.posterior {
-            &self.head[k][2 * z..3 * z]
+            &l.head[2 * z..3 * z]
         } else {
-            &self.head[k][..z]
+            &l.head[..z]
         };
-        let d = self.pre_h[k].len();
         Latent {
             mu,
-            sigma: &self.cache[k][..z],
-            z: &self.x_in[k][d..d + z],
+            sigma: &l.sigma_cache[..z],
+            z: &l.x_in[d..d + z],
         }
     }
 
@@ -276,7 +227,7 @@ impl<T: Real> Generator<T> {
 
     /// The noise of the next [`Generator::step_with_noise`], per layer.
     pub fn eps_mut(&mut self, k: usize) -> &mut [T] {
-        &mut self.eps[k]
+        &mut self.layers[k].eps
     }
 
     /// The softmax output `x` of the last step.

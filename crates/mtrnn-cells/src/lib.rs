@@ -6,15 +6,16 @@
 #![warn(missing_docs)]
 
 mod cell;
+mod chain;
 pub mod config;
 pub mod generate;
 pub mod io;
 pub mod network;
 pub mod nrl_io;
-pub mod regressor;
+pub mod regress;
 pub mod train;
-mod window;
-pub mod workspace;
+
+pub use train::workspace;
 
 pub use config::{ConfigError, GradientMode, LayerConfig, NetworkConfig, PriorMode};
 pub use generate::{
@@ -22,6 +23,6 @@ pub use generate::{
 };
 pub use io::{model_file, safetensors as export};
 pub use network::{AVars, Network};
-pub use regressor::{ErPass, RegressError, Regressor, RegressorConfig, StepOutput};
+pub use regress::{ErPass, RegressError, Regressor, RegressorConfig, StepOutput};
 pub use train::{TrainConfig, TrainError, Trainer, TrainerState};
 pub use workspace::{GradMode, Workspace};

@@ -319,9 +319,9 @@ fn free_running(m: &Model) -> (Network<f32>, AVars<f32>) {
 }
 
 #[test]
-fn model_pass_of_a_same_path_model_follows_the_spec_pass() {
-    // The one-sequence workspace and the specialised window pass compute the same equations
-    // (same noise draws); only the f32 summation order differs.
+fn model_pass_of_a_same_path_model_is_the_spec_pass() {
+    // A same-path, exact-gradient model's own variant is the spec's: both passes run the one
+    // layer loop with the same products and noise draws, so every output agrees bit for bit.
     let m = model();
     let mk = |pass| {
         let cfg = RegressorConfig {
@@ -333,23 +333,16 @@ fn model_pass_of_a_same_path_model_follows_the_spec_pass() {
         Regressor::new(&m.net, &m.a, cfg).unwrap()
     };
     let (mut spec, mut own) = (mk(ErPass::Spec), mk(ErPass::Model));
-    let mut worst = 0.0f64;
+    let mut regressed = 0;
     for call in 1..=26 {
         let row = (call + STEPS - 2) % STEPS;
         let a = spec.step(&m.prims[0][row]).unwrap().clone();
         let b = own.step(&m.prims[0][row]).unwrap();
-        assert_eq!(a.regressed, b.regressed);
-        worst = worst.max(err(&a.theta_net, &b.theta_net));
-        if a.regressed {
-            assert!(
-                (a.loss - b.loss).abs() <= 1e-3 * a.loss.abs().max(1.0),
-                "{} vs {}",
-                a.loss,
-                b.loss
-            );
-        }
+        // Debug prints each float's shortest round-trip form (and NaN before a full window).
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "call {call}");
+        regressed += usize::from(a.regressed);
     }
-    assert!(worst < 1e-3, "theta_net differs by {worst} rad");
+    assert!(regressed > 0);
 }
 
 #[test]

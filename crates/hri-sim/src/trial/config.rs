@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use hri_common::ConfigError;
 use hybrid_ctrl::{ControllerConfig, CtrlError};
-use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::regress::RegressorConfig;
 use serde::{Deserialize, Serialize};
 use torobo_model::{PlantConfig, PlantError, RobotDescription};
 

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use hri_record::{LatentSample, ObserverSample, RecordConfig, RecordError, TfTree, TrialRecorder};
 use hybrid_ctrl::{JointMode, TickOutput};
-use mtrnn_cells::regressor::StepOutput;
+use mtrnn_cells::regress::StepOutput;
 use mtrnn_cells::{Generator, Network};
 use torobo_model::{Plant, RobotDescription};
 

@@ -9,7 +9,7 @@ use hri_common::ConfigError;
 use hri_record::ObserverSample;
 use hybrid_ctrl::JointMode;
 use mtrnn_cells::model_file::Model;
-use mtrnn_cells::regressor::{Regressor, RegressorConfig};
+use mtrnn_cells::regress::{Regressor, RegressorConfig};
 use torobo_model::PlantConfig;
 
 use crate::error::Error;

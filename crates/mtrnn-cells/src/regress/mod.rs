@@ -12,20 +12,22 @@
 //! Everything a step touches is allocated in [`Regressor::new`]; [`Regressor::step`] allocates
 //! nothing (the integration test counts allocations).
 //!
-//! The window's forward and backward pass is the crate's `window::WindowPass`, the equations of
-//! [`crate::Workspace`] specialised to one sequence and frozen weights (checked against it, and
-//! in `f64` against finite differences, in its unit tests).
+//! The window's forward and backward pass is `window::WindowPass`: the crate's one layer loop
+//! on one sequence with frozen weights (checked against [`crate::Workspace`], and in `f64`
+//! against finite differences, in its unit tests), of the spec's variant or the model's own
+//! ([`ErPass`]); one Adam loop regresses either.
 
-use crate::config::{ALayout, ConfigError};
+mod window;
+
+use crate::config::{ALayout, ConfigError, GradientMode, PriorMode};
 use crate::generate::{GenState, Generator, Source};
 use crate::network::{AVars, Network};
-use crate::window::WindowPass;
-use crate::workspace::{GradMode, Workspace};
 use pvrnn_core::loss::neg_entropy;
 use pvrnn_core::rng::{rng_from_seed, SeededRng};
 use pvrnn_core::softmax::{CodeError, EncodeStats};
 use pvrnn_core::{Adam, AdamConfig};
 use serde::{Deserialize, Serialize};
+use window::WindowPass;
 
 /// Error-regression settings; the defaults are the spec's (section 4).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -239,13 +241,10 @@ pub struct Regressor {
     config: RegressorConfig,
     net: Network<f32>,
     a_train: AVars<f32>,
+    /// The window pass of the variant [`RegressorConfig::pass`] names.
     pass: WindowPass<f32>,
     /// The meta-prior of every layer during regression (`config.w`).
     w_er: Vec<f64>,
-    /// The window as a one-sequence [`Workspace`] of the model's variant ([`ErPass::Model`]).
-    model_pass: Option<Workspace<f32>>,
-    /// Targets of one window step, `n_out` (scratch of [`ErPass::Model`]).
-    y_step: Vec<f32>,
     /// `sum y log y` of every FIFO slot.
     y_log_y: Vec<f32>,
     /// Window a-variables, `W` slots per layer (column `t` = window step `t`).
@@ -274,34 +273,11 @@ pub struct Regressor {
     out: StepOutput,
 }
 
-/// The states of a window pass after step `t` (0 = the window's start state).
-trait WindowStates {
-    fn h(&self, k: usize, t: usize) -> &[f32];
-    fn d(&self, k: usize, t: usize) -> &[f32];
-}
-
-impl WindowStates for WindowPass<f32> {
-    fn h(&self, k: usize, t: usize) -> &[f32] {
-        WindowPass::h(self, k, t)
-    }
-    fn d(&self, k: usize, t: usize) -> &[f32] {
-        WindowPass::d(self, k, t)
-    }
-}
-
-impl WindowStates for Workspace<f32> {
-    fn h(&self, k: usize, t: usize) -> &[f32] {
-        Workspace::h(self, k, t)
-    }
-    fn d(&self, k: usize, t: usize) -> &[f32] {
-        Workspace::d(self, k, t)
-    }
-}
-
-fn copy_state(dst: &mut GenState<f32>, ws: &impl WindowStates, t: usize) {
+/// The states of `pass` after window step `t` (0 = the window's start state) into `dst`.
+fn copy_state(dst: &mut GenState<f32>, pass: &WindowPass<f32>, t: usize) {
     for k in 0..dst.h.len() {
-        dst.h[k].copy_from_slice(ws.h(k, t));
-        dst.d[k].copy_from_slice(ws.d(k, t));
+        dst.h[k].copy_from_slice(pass.h(k, t));
+        dst.d[k].copy_from_slice(pass.d(k, t));
     }
 }
 
@@ -359,8 +335,11 @@ impl Regressor {
         let config_w = config.w;
         let net = net.clone();
         let w = config.window;
-        let pass = WindowPass::new(&net, w);
-        let model_pass = (config.pass == ErPass::Model).then(|| Workspace::new(&net, 1, w));
+        let variant = match config.pass {
+            ErPass::Spec => (PriorMode::SamePath, GradientMode::Exact),
+            ErPass::Model => (net.config().prior, net.config().gradient),
+        };
+        let pass = WindowPass::new(&net, w, variant);
         let a_win = AVars::zeros(net.config(), 1, w);
         let na = a_win.data.len();
         let gen = Generator::new(&net);
@@ -389,8 +368,6 @@ impl Regressor {
             a_train: a_train.clone(),
             pass,
             w_er: vec![config_w; nl],
-            model_pass,
-            y_step: vec![0.0; n_out],
             y_log_y: vec![0.0; w],
             a_win,
             a_grad: vec![0.0; na],
@@ -557,11 +534,7 @@ impl Regressor {
     /// `best_end`.
     fn regress(&mut self) {
         self.regressions += 1;
-        if self.model_pass.is_some() {
-            self.regress_model_pass();
-        } else {
-            self.regress_spec_pass();
-        }
+        self.iterate();
         self.out.regressed = true;
         // Slide (step 5): s0 <- best state after the first step, a_{1..W-1} <- best a_{2..W},
         // a_W <- 0, Adam moments shift with their slots.
@@ -573,8 +546,9 @@ impl Regressor {
         slide(&mut self.adam.v, &a.layout, zs);
     }
 
-    /// The iterations of step 4 (spec section 4) with the spec's window pass.
-    fn regress_spec_pass(&mut self) {
+    /// The iterations of step 4 (spec section 4): Adam on the window's a-variables, keeping
+    /// the best iteration's.
+    fn iterate(&mut self) {
         let w = self.config.window;
         self.pass.set_initial_state(&self.s0);
         self.pass
@@ -598,42 +572,6 @@ impl Regressor {
             self.adam.update(0, &mut self.a_win.data, &self.a_grad);
         }
         self.out.loss = best;
-    }
-
-    /// The iterations of step 4 with the model's own variant ([`ErPass::Model`]).
-    fn regress_model_pass(&mut self) {
-        let (w, n_out) = (self.config.window, self.net.layout().n_out);
-        let mut ws = self.model_pass.take().expect("model pass");
-        for t in 0..w {
-            let slot = (self.fifo_head + t) % w;
-            self.y_step
-                .copy_from_slice(&self.fifo[slot * n_out..(slot + 1) * n_out]);
-            ws.set_target(t, 0, &self.y_step);
-        }
-        for (k, h0) in self.s0.h.iter().enumerate() {
-            ws.set_initial_state(k, h0);
-        }
-        let mut best = f64::INFINITY;
-        let e_max = self.config.iterations;
-        for e in 0..e_max {
-            ws.sample_noise(&mut self.rng);
-            let loss = ws.forward_w(&self.net, &self.a_win, Some(&self.w_er));
-            self.track(e, loss, &mut best);
-            if loss < best || e == 0 {
-                best = loss;
-                self.a_best.copy_from_slice(&self.a_win.data);
-                copy_state(&mut self.best_end, &ws, w);
-                copy_state(&mut self.best_first, &ws, 1);
-                self.record_sums(ws.recon_sum(), ws.kl_sums());
-            }
-            let w_er = Some(self.w_er.as_slice());
-            ws.backward(&self.net, w_er, GradMode::AOnly, &mut [], &mut self.a_grad);
-            self.freeze_slot();
-            self.adam.begin_step();
-            self.adam.update(0, &mut self.a_win.data, &self.a_grad);
-        }
-        self.out.loss = best;
-        self.model_pass = Some(ws);
     }
 
     /// [`RegressorConfig::freeze_first_slot`]: in the first regressing call, zeroes the gradient

@@ -1,60 +1,27 @@
-//! The window pass of error regression (spec section 4): the forward pass along the posterior
-//! path and BPTT to the a-variables of one window (`B = 1`, `T = W`), Eqs. 2-10 of the paper
-//! specialised to frozen weights. Generic over [`Real`]: the regressor runs it in `f32`, the
-//! finite-difference check below in `f64`.
+//! The window pass of error regression (spec section 4): the forward pass and BPTT to the
+//! a-variables of one window (`B = 1`, `T = W`), Eqs. 2-10 of the paper with frozen weights.
+//! The chains run through the crate's one layer loop (`crate::chain`) with the one-column
+//! products on weights padded and transposed once; this module adds the output layer (Eq. 10)
+//! with `W_out^T` kept, the targets read from the FIFO ring in place and the loss. Generic
+//! over [`Real`]: the regressor runs it in `f32`, the finite-difference check below in `f64`.
 
-use crate::cell;
+use crate::chain::products::{transpose, Column};
+use crate::chain::Chains;
+use crate::config::{GradientMode, PriorMode, MAX_LAYERS};
 use crate::generate::GenState;
 use crate::network::{AVars, Network};
-use pvrnn_core::kernels::{matvec_padded as matvec, LANES};
 use pvrnn_core::loss::{recon_batch, recon_fixed, ReconScratch};
-use pvrnn_core::rng::{fill_normal, SeededRng};
+use pvrnn_core::rng::SeededRng;
 use pvrnn_core::Real;
 
-/// Buffers of one layer of [`WindowPass`].
-#[derive(Clone, Debug)]
-struct PassLayer<T> {
-    d: usize,
-    z: usize,
-    in_dim: usize,
-    /// `h`, `d x (W+1)`; column 0 is `s0`.
-    h: Vec<T>,
-    /// `d = tanh(h)`, `d x (W+1)`.
-    d_out: Vec<T>,
-    /// `[d_{t-1}; z_t; d_{t-1}^{k-1}; d_{t-1}^{k+1}]`, `in x W`.
-    x_in: Vec<T>,
-    /// `[mu_p; ls_p; mu_q; ls_q]`, `4z x W`.
-    head: Vec<T>,
-    /// `[sigma_q; 1/sigma_p^2]`, `2z x W`.
-    cache: Vec<T>,
-    /// Noise `eps`, `z x W`.
-    eps: Vec<T>,
-    /// `W_head`, `4z x d`, rows zero-padded to a multiple of [`LANES`] (as all four below).
-    w_head_p: Vec<T>,
-    /// `W_in`, `d x in`.
-    w_in_p: Vec<T>,
-    /// `W_in^T`, `in x d` (weights are frozen: transposed once).
-    w_in_t: Vec<T>,
-    /// `W_head^T`, `d x 4z`.
-    w_head_t: Vec<T>,
-    tmp: Vec<T>,
-    dd: Vec<T>,
-    dd_prev: Vec<T>,
-    dh: Vec<T>,
-    dpre: Vec<T>,
-    dx: Vec<T>,
-    dhead: Vec<T>,
-}
-
-/// The forward pass along the posterior path and BPTT to the a-variables of one window
-/// (`B = 1`, `T = W`), the same equations as [`Workspace`] specialised to frozen weights: the
-/// transposed weights are made once, the targets are read from the FIFO ring in place, and the
-/// output softmax runs per step on contiguous columns.
+/// The forward pass and BPTT to the a-variables of one window (`B = 1`, `T = W`) of one model
+/// variant: the same equations as [`crate::Workspace`] with frozen weights.
 #[derive(Clone, Debug)]
 pub(crate) struct WindowPass<T> {
     steps: usize,
     n_out: usize,
-    layers: Vec<PassLayer<T>>,
+    chains: Chains<T>,
+    prod: Column<T>,
     /// Targets of the window in step order, transposed: `W x n_out` column-major (unit `r` of
     /// every step contiguous), and `sum y log y` per step.
     y_t: Vec<T>,
@@ -74,119 +41,54 @@ pub(crate) struct WindowPass<T> {
     pub(crate) kl_sums: Vec<f64>,
 }
 
-/// `n` rounded up to a multiple of [`LANES`].
-fn padded(n: usize) -> usize {
-    n.div_ceil(LANES) * LANES
-}
-
-/// A column-major `rows x cols` matrix with its rows zero-padded to [`padded`]`(rows)`.
-fn pad_rows<T: Real>(m: &[T], rows: usize, cols: usize) -> Vec<T> {
-    let rp = padded(rows);
-    let mut out = vec![T::zero(); rp * cols];
-    for c in 0..cols {
-        out[c * rp..c * rp + rows].copy_from_slice(&m[c * rows..(c + 1) * rows]);
-    }
-    out
-}
-
-fn transpose<T: Real>(m: &[T], rows: usize, cols: usize, out: &mut [T]) {
-    for c in 0..cols {
-        for r in 0..rows {
-            out[c + r * cols] = m[r + c * rows];
-        }
-    }
-}
-
 impl<T: Real> WindowPass<T> {
-    /// Buffers and transposed, row-padded weights of `net` for windows of `steps` steps.
-    pub(crate) fn new(net: &Network<T>, steps: usize) -> Self {
+    /// Buffers and the padded, transposed weights of `net` for windows of `steps` steps of the
+    /// model variant `(prior, gradient)`.
+    pub(crate) fn new(net: &Network<T>, steps: usize, variant: (PriorMode, GradientMode)) -> Self {
         let p = net.params();
-        let layers = net
-            .config()
-            .layers
-            .iter()
-            .enumerate()
-            .map(|(k, l)| {
-                let in_dim = net.config().in_dim(k);
-                let ll = &net.layout().layers[k];
-                let (d, z4) = (l.d, 4 * l.z);
-                let mut t_in = vec![T::zero(); in_dim * d];
-                transpose(&p[ll.w_in..], d, in_dim, &mut t_in);
-                let mut t_head = vec![T::zero(); z4 * d];
-                transpose(&p[ll.w_head..], z4, d, &mut t_head);
-                let w_head_p = pad_rows(&p[ll.w_head..ll.w_head + z4 * d], z4, d);
-                let w_in_p = pad_rows(&p[ll.w_in..ll.w_in + d * in_dim], d, in_dim);
-                let w_in_t = pad_rows(&t_in, in_dim, d);
-                let w_head_t = pad_rows(&t_head, d, z4);
-                PassLayer {
-                    d: l.d,
-                    z: l.z,
-                    in_dim,
-                    h: vec![T::zero(); l.d * (steps + 1)],
-                    d_out: vec![T::zero(); l.d * (steps + 1)],
-                    x_in: vec![T::zero(); in_dim * steps],
-                    head: vec![T::zero(); 4 * l.z * steps],
-                    cache: vec![T::zero(); 2 * l.z * steps],
-                    eps: vec![T::zero(); l.z * steps],
-                    w_head_p,
-                    w_in_p,
-                    w_in_t,
-                    w_head_t,
-                    tmp: vec![T::zero(); padded(4 * l.z).max(padded(l.d))],
-                    dd: vec![T::zero(); l.d],
-                    dd_prev: vec![T::zero(); l.d],
-                    dh: vec![T::zero(); l.d],
-                    dpre: vec![T::zero(); l.d],
-                    dx: vec![T::zero(); padded(in_dim)],
-                    dhead: vec![T::zero(); 4 * l.z],
-                }
-            })
-            .collect();
+        assert!(net.n_layers() <= MAX_LAYERS, "at most {MAX_LAYERS} layers");
         let n_out = net.layout().n_out;
         let d0 = net.config().layers[0].d;
         let mut w_out_t = vec![T::zero(); d0 * n_out];
-        transpose(&p[net.layout().w_out..], n_out, d0, &mut w_out_t);
+        transpose(&p[net.layout().w_out..], n_out, d0, d0, &mut w_out_t);
         Self {
             w_out_t,
             steps,
             n_out,
-            layers,
+            chains: Chains::new::<Column<T>>(net, variant, 1, steps),
+            prod: Column::new(net),
             y_t: vec![T::zero(); n_out * steps],
             y_log_y: vec![T::zero(); steps],
             logits_t: vec![T::zero(); n_out * steps],
             x_t: vec![T::zero(); n_out * steps],
             g_t: vec![T::zero(); n_out * steps],
             recon_scratch: ReconScratch::new(steps),
-            dd0: vec![T::zero(); net.config().layers[0].d * steps],
+            dd0: vec![T::zero(); d0 * steps],
             recon_sum: 0.0,
             kl_sums: vec![0.0; net.config().layers.len()],
         }
     }
 
-    /// `s0`: `h` of every layer, `d = tanh(h)` (as `Workspace::set_initial_state`).
+    /// `s0`: `h` of every layer, `d = tanh(h)`, in every chain.
     pub(crate) fn set_initial_state(&mut self, s0: &GenState<T>) {
-        for (l, h0) in self.layers.iter_mut().zip(&s0.h) {
-            l.h[..l.d].copy_from_slice(h0);
-            for (d, &h) in l.d_out[..l.d].iter_mut().zip(h0) {
-                *d = h.tanh();
-            }
+        for (k, h0) in s0.h.iter().enumerate() {
+            self.chains.set_initial_state(k, h0);
         }
     }
 
+    /// Fresh noise for every chain (the posterior's first).
     pub(crate) fn sample_noise(&mut self, rng: &mut SeededRng) {
-        for l in &mut self.layers {
-            fill_normal(rng, &mut l.eps);
-        }
+        self.chains.sample_noise(rng);
     }
 
+    /// `h` of layer `k` after window step `t` (0 = the start state).
     pub(crate) fn h(&self, k: usize, t: usize) -> &[T] {
-        let l = &self.layers[k];
-        &l.h[t * l.d..(t + 1) * l.d]
+        self.chains.h(k, t)
     }
 
+    /// `d` of layer `k` after window step `t`.
     pub(crate) fn d(&self, k: usize, t: usize) -> &[T] {
-        let l = &self.layers[k];
-        &l.d_out[t * l.d..(t + 1) * l.d]
+        self.chains.d(k, t)
     }
 
     /// The window's targets: step `t`'s is FIFO column `(head + t) % W` of `y` (`n_out` each),
@@ -214,51 +116,15 @@ impl<T: Real> WindowPass<T> {
     #[inline(always)]
     fn forward_impl(&mut self, net: &Network<T>, a: &AVars<T>, w: &[f64]) -> f64 {
         let p = net.params();
-        let (steps, nl) = (self.steps, self.layers.len());
-        self.kl_sums.iter_mut().for_each(|s| *s = 0.0);
-        for t in 0..steps {
-            for k in 0..nl {
-                let ll = &net.layout().layers[k];
-                let (lower, rest) = self.layers.split_at_mut(k);
-                let (cur, upper) = rest.split_first_mut().unwrap();
-                let (d, z, in_dim) = (cur.d, cur.z, cur.in_dim);
-                let z4 = 4 * z;
-                let prev = &cur.d_out[t * d..(t + 1) * d];
-                matvec(&mut cur.tmp, &cur.w_head_p, prev, padded(z4), d);
-                let bh = &p[ll.b_head..ll.b_head + z4];
-                let aoff = a.layout.offsets[k] + t * 2 * z;
-                let av = &a.data[aoff..aoff + 2 * z];
-                let hd = &mut cur.head[t * z4..(t + 1) * z4];
-                let cache = &mut cur.cache[t * 2 * z..(t + 1) * 2 * z];
-                let eps = &cur.eps[t * z..(t + 1) * z];
-                let xin = &mut cur.x_in[t * in_dim..(t + 1) * in_dim];
-                let z_out = &mut xin[d..d + z];
-                let kl = cell::posterior_forward(&cur.tmp, bh, av, None, eps, hd, cache, z_out);
-                self.kl_sums[k] += kl.to_f64_exact();
-                let below = lower.last().map(|lo| &lo.d_out[t * lo.d..(t + 1) * lo.d]);
-                let above = upper.first().map(|up| &up.d_out[t * up.d..(t + 1) * up.d]);
-                cell::gather_input(xin, z, prev, below, above);
-            }
-            for k in 0..nl {
-                let ll = &net.layout().layers[k];
-                let inv_tau = T::of(1.0 / net.config().layers[k].tau);
-                let cur = &mut self.layers[k];
-                let (d, in_dim) = (cur.d, cur.in_dim);
-                let xin = &cur.x_in[t * in_dim..(t + 1) * in_dim];
-                matvec(&mut cur.tmp, &cur.w_in_p, xin, padded(d), in_dim);
-                let bias = &p[ll.b_h..ll.b_h + d];
-                let (h_old, h_new) = cur.h[t * d..(t + 2) * d].split_at_mut(d);
-                let d_new = &mut cur.d_out[(t + 1) * d..(t + 2) * d];
-                cell::leaky_forward(inv_tau, h_old, &cur.tmp, bias, h_new, d_new);
-            }
-        }
+        let steps = self.steps;
+        self.chains.forward(net, &self.prod, a, &mut self.kl_sums);
         let n_out = self.n_out;
-        let d0 = self.layers[0].d;
+        let d0 = self.chains.post[0].d;
         T::gemm(
             &mut self.logits_t,
             steps,
             n_out,
-            &self.layers[0].d_out[d0..],
+            &self.chains.post[0].d_out[d0..],
             d0,
             steps,
             true,
@@ -307,8 +173,8 @@ impl<T: Real> WindowPass<T> {
     /// [`WindowPass::backward`]'s body, compiled into each path.
     #[inline(always)]
     fn backward_impl(&mut self, net: &Network<T>, w: &[f64], a_grad: &mut [T]) {
-        let (steps, nl) = (self.steps, self.layers.len());
-        let (n_out, d0) = (self.n_out, self.layers[0].d);
+        let steps = self.steps;
+        let (n_out, d0) = (self.n_out, self.chains.post[0].d);
         let z_total = net.config().z_total() as f64;
         T::gemm(
             &mut self.dd0,
@@ -325,64 +191,13 @@ impl<T: Real> WindowPass<T> {
             T::one(),
             false,
         );
-        for l in &mut self.layers {
-            l.dd.iter_mut().for_each(|v| *v = T::zero());
-            l.dh.iter_mut().for_each(|v| *v = T::zero());
+        let nl = self.chains.post.len();
+        let mut ws = [0.0f64; MAX_LAYERS];
+        for (s, &wk) in ws.iter_mut().zip(w) {
+            *s = wk / z_total;
         }
-        for t in (0..steps).rev() {
-            for k in 0..nl {
-                let inv_tau = T::of(1.0 / net.config().layers[k].tau);
-                let l = &mut self.layers[k];
-                let d = l.d;
-                if k == 0 {
-                    let src = &self.dd0[t * d..(t + 1) * d];
-                    l.dd.iter_mut().zip(src).for_each(|(a, &b)| *a += b);
-                }
-                let d_new = &l.d_out[(t + 1) * d..(t + 2) * d];
-                cell::leaky_backward(inv_tau, &l.dd, d_new, &mut l.dh, &mut l.dpre);
-                matvec(&mut l.dx, &l.w_in_t, &l.dpre, padded(l.in_dim), d);
-            }
-            for k in 0..nl {
-                let (lower, rest) = self.layers.split_at_mut(k);
-                let cur = &mut rest[0];
-                let (d, z) = (cur.d, cur.z);
-                cur.dd_prev.copy_from_slice(&cur.dx[..d]);
-                if let Some(lo) = lower.last_mut() {
-                    let off = d + z;
-                    lo.dd_prev
-                        .iter_mut()
-                        .zip(&cur.dx[off..off + lo.d])
-                        .for_each(|(a, &v)| *a += v);
-                }
-            }
-            for k in 0..nl.saturating_sub(1) {
-                let below = if k > 0 { self.layers[k - 1].d } else { 0 };
-                let (lo, hi) = self.layers.split_at_mut(k + 1);
-                let (cur, up) = (&lo[k], &mut hi[0]);
-                let off = cur.d + cur.z + below;
-                up.dd_prev
-                    .iter_mut()
-                    .zip(&cur.dx[off..off + up.d])
-                    .for_each(|(a, &v)| *a += v);
-            }
-            let mut aoff = 0;
-            for (l, &wk) in self.layers.iter_mut().zip(w) {
-                let ws = T::of(wk / z_total);
-                let (d, z) = (l.d, l.z);
-                let z4 = 4 * z;
-                let hd = &l.head[t * z4..(t + 1) * z4];
-                let cache = &l.cache[t * 2 * z..(t + 1) * 2 * z];
-                let eps = &l.eps[t * z..(t + 1) * z];
-                let dz = &l.dx[d..d + z];
-                let ag = &mut a_grad[aoff + t * 2 * z..aoff + (t + 1) * 2 * z];
-                cell::posterior_backward(ws, hd, cache, eps, dz, &mut l.dhead);
-                ag.copy_from_slice(&l.dhead[2 * z..]);
-                matvec(&mut l.tmp, &l.w_head_t, &l.dhead, padded(d), z4);
-                l.dd_prev.iter_mut().zip(&l.tmp).for_each(|(a, &v)| *a += v);
-                std::mem::swap(&mut l.dd, &mut l.dd_prev);
-                aoff += 2 * z * steps;
-            }
-        }
+        self.chains
+            .backward(net, &self.prod, &self.dd0, &ws[..nl], a_grad);
     }
 }
 
@@ -408,20 +223,25 @@ mod tests {
     use pvrnn_core::rng::fill_uniform;
     use pvrnn_core::{rng_from_seed, SoftmaxCode};
 
-    /// The specialised window pass equals the workspace (`B = 1`, `T = W`) up to rounding (its
-    /// products sum in another order): states, loss terms and the a-variable gradient, with the
-    /// same noise, targets and start state.
+    /// The window pass equals the workspace (`B = 1`, `T = W`) up to rounding (its one-column
+    /// products sum in another order), in every model variant: states, loss terms and the
+    /// a-variable gradient, with the same noise, targets and start state.
     #[test]
     fn window_pass_matches_workspace() {
-        for w in [7, 20] {
-            window_pass_matches_workspace_at(w);
+        for prior in [PriorMode::SamePath, PriorMode::FreeRunning] {
+            for gradient in [GradientMode::Exact, GradientMode::Nrl] {
+                for w in [7, 20] {
+                    window_pass_matches_workspace_at(w, (prior, gradient));
+                }
+            }
         }
     }
 
-    fn window_pass_matches_workspace_at(w: usize) {
+    fn window_pass_matches_workspace_at(w: usize, variant: (PriorMode, GradientMode)) {
         let mut rng = rng_from_seed(5);
         let mut config = NetworkConfig::paper(0.01);
         config.layers[1].w = 0.3;
+        (config.prior, config.gradient) = variant;
         let net = Network::<f32>::new(
             config,
             SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
@@ -457,17 +277,23 @@ mod tests {
             s0.set_h(k, &h);
             ws.set_initial_state(k, &h);
         }
-        let mut pass = WindowPass::new(&net, w);
+        let mut pass = WindowPass::new(&net, w, variant);
         pass.set_initial_state(&s0);
         ws.sample_noise(&mut rng);
         for k in 0..net.n_layers() {
-            pass.layers[k].eps.copy_from_slice(ws.eps(k));
+            pass.chains.post[k].eps.copy_from_slice(ws.eps(k));
+            if let Some(e) = ws.prior_eps_mut(k) {
+                pass.chains.prior[k].eps.copy_from_slice(e);
+            }
         }
         let lw = ws.forward(&net, &a);
         pass.set_targets(&fifo, &yly, head);
         let wk: Vec<f64> = net.config().layers.iter().map(|l| l.w).collect();
         let lp = pass.forward(&net, &a, &wk);
-        assert!((lw - lp).abs() < 1e-5 * lw.abs(), "loss {lw} vs {lp}");
+        assert!(
+            (lw - lp).abs() < 1e-5 * lw.abs(),
+            "{variant:?} W {w}: loss {lw} vs {lp}"
+        );
         let terms = ws.terms(&net);
         for k in 0..net.n_layers() {
             let (x, y) = (terms.kl[k], pass.kl_sums[k]);
@@ -478,8 +304,14 @@ mod tests {
             for t in 0..=w {
                 let close =
                     |x: &[f32], y: &[f32]| x.iter().zip(y).all(|(a, b)| (a - b).abs() < 1e-5);
-                assert!(close(ws.h(k, t), pass.h(k, t)), "h layer {k} step {t}");
-                assert!(close(ws.d(k, t), pass.d(k, t)), "d layer {k} step {t}");
+                assert!(
+                    close(ws.h(k, t), pass.h(k, t)),
+                    "{variant:?}: h layer {k} step {t}"
+                );
+                assert!(
+                    close(ws.d(k, t), pass.d(k, t)),
+                    "{variant:?}: d layer {k} step {t}"
+                );
             }
         }
         let mut gw = vec![0.0f32; a.data.len()];
@@ -489,17 +321,28 @@ mod tests {
         let scale = gw.iter().fold(0.0f32, |m, v| m.max(v.abs()));
         assert!(scale > 1e-4);
         for (i, (x, y)) in gw.iter().zip(&gp).enumerate() {
-            assert!((x - y).abs() <= 1e-4 * scale, "a_grad[{i}]: {x} vs {y}");
+            assert!(
+                (x - y).abs() <= 1e-4 * scale,
+                "{variant:?} W {w}: a_grad[{i}]: {x} vs {y}"
+            );
         }
     }
 
     /// The f64 window pass against central finite differences: every a-variable's gradient
-    /// (the regression's own code path, Eq. 7) with meta-priors that differ per layer.
+    /// (the regression's own code path, Eq. 7) with meta-priors that differ per layer, for both
+    /// prior variants with the exact gradient (NRL's is not the loss's gradient).
     #[test]
     fn window_pass_gradient_matches_finite_differences() {
+        for prior in [PriorMode::SamePath, PriorMode::FreeRunning] {
+            gradient_matches_finite_differences(prior);
+        }
+    }
+
+    fn gradient_matches_finite_differences(prior: PriorMode) {
         let w = 6;
         let mut rng = rng_from_seed(9);
         let mut cfg = NetworkConfig::paper(0.01);
+        cfg.prior = prior;
         cfg.layers[0].d = 8;
         cfg.layers[1].d = 4;
         let net = Network::<f64>::new(
@@ -535,7 +378,7 @@ mod tests {
             fill_uniform(&mut rng, 0.8, &mut h);
             s0.set_h(k, &h);
         }
-        let mut pass = WindowPass::<f64>::new(&net, w);
+        let mut pass = WindowPass::<f64>::new(&net, w, (prior, GradientMode::Exact));
         pass.set_initial_state(&s0);
         pass.set_targets(&fifo, &yly, 0);
         pass.sample_noise(&mut rng);
@@ -558,11 +401,11 @@ mod tests {
             worst = worst.max(err);
             assert!(
                 err < 1e-6,
-                "a[{i}]: analytic {gi} vs finite difference {fd}"
+                "{prior:?} a[{i}]: analytic {gi} vs finite difference {fd}"
             );
         }
         eprintln!(
-            "window pass, {} a-variables: worst |fd - grad| / max|grad| = {worst:.2e}",
+            "window pass {prior:?}, {} a-variables: worst |fd - grad| / max|grad| = {worst:.2e}",
             g.len()
         );
     }

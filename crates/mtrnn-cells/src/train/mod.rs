@@ -1,14 +1,17 @@
 //! Training on the ELBO (spec section 3): every epoch one full-batch forward/backward over all
-//! sequences and one Adam step on all weights, biases and a-variables.
+//! sequences and one Adam step on all weights, biases and a-variables, on the batched
+//! [`Workspace`].
+
+pub mod workspace;
 
 use crate::config::{ConfigError, NetworkConfig};
 use crate::generate::generate_with_intention;
 use crate::network::{AVars, Network};
-use crate::workspace::{GradMode, Workspace};
 use pvrnn_core::rng::{rng_from_seed, substream, SeededRng};
 use pvrnn_core::softmax::{CodeError, EncodeStats};
 use pvrnn_core::{Adam, AdamConfig, LossTerms, SoftmaxCode};
 use serde::{Deserialize, Serialize};
+use workspace::{GradMode, Workspace};
 
 /// Training settings; the defaults are the paper's (spec section 3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -3,104 +3,23 @@
 //! time, for every model variant of
 //! [`PriorMode`] x [`GradientMode`] (docs/fidelity.md).
 //!
-//! A *chain* is one recurrent rollout of all layers: the posterior chain (z from the posterior,
-//! Eqs. 5-6, read out to the joints) and, for [`PriorMode::FreeRunning`], a second prior chain
-//! from the zero state with z drawn from the prior (Eqs. 3-4), whose distributions the KL compares
-//! with the posterior's. Both chains run through the same per-chain kernels
-//! (`chain_forward`, `chain_backward`).
+//! The chains (posterior and free-running prior) run through the crate's one layer loop
+//! (`crate::chain`) with the batched products of training; this module adds the output layer
+//! (Eq. 10), the loss and the weight gradients.
 //!
 //! Every buffer is allocated once in [`Workspace::new`]; `forward` and `backward` allocate
 //! nothing. Matrices are column-major; the column of sequence `b` at step `t` is `t*B + b`.
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
-use crate::cell;
+use crate::chain::products::Batched;
+use crate::chain::{Chains, Layer};
 use crate::config::{GradientMode, PriorMode, MAX_LAYERS};
 use crate::network::{AVars, Network};
-use pvrnn_core::kernels::matmul_nn;
 use pvrnn_core::loss::{neg_entropy, recon_batch, ReconScratch};
 use pvrnn_core::reduce;
-use pvrnn_core::rng::{fill_normal, SeededRng};
+use pvrnn_core::rng::SeededRng;
 use pvrnn_core::{LossTerms, Real};
-
-/// Buffers of one layer of one chain.
-#[derive(Clone, Debug)]
-struct LayerWs<T> {
-    d: usize,
-    z: usize,
-    in_dim: usize,
-    /// `d` rounded up to a multiple of 4: the row stride of the padded products.
-    d_p: usize,
-    /// `in_dim` rounded up to a multiple of 4.
-    in_p: usize,
-    /// Internal state `h`, `d x (T+1)B`; block 0 is the initial state.
-    h: Vec<T>,
-    /// Layer output `d = tanh(h)` (Eq. 2), `d x (T+1)B`.
-    d_out: Vec<T>,
-    /// Layer input `[d_{t-1}; z_t; d_{t-1}^{k-1}; d_{t-1}^{k+1}]`, `in x TB`.
-    x_in: Vec<T>,
-    /// `[mu_p; log sigma_p; mu_q; log sigma_q]` after activation, `4z x TB` (Eqs. 4 and 6).
-    head: Vec<T>,
-    /// Noise `eps`, `z x TB`.
-    eps: Vec<T>,
-    /// `[sigma of the sampled head; 1/sigma_p^2]`, `2z x TB`, kept for the backward pass.
-    sigma_cache: Vec<T>,
-    /// dL/d(pre-activation of h) times `1/tau`, `d x TB`.
-    dpre: Vec<T>,
-    /// dL/d(head pre-activations), `4z x TB`.
-    dhead: Vec<T>,
-    /// dL/dd at the current step, `d x B`.
-    dd: Vec<T>,
-    /// dL/dd at the previous step, `d x B`.
-    dd_prev: Vec<T>,
-    /// dL/dh carried back through the leak, `d x B`.
-    dh: Vec<T>,
-    /// dL/dx_in at the current step, `in_p x B` (rows past `in` are zero).
-    dx: Vec<T>,
-    /// Scratch, `max(4z, d_p) x B`.
-    tmp: Vec<T>,
-    /// The posterior heads' rows of `dhead` at one step with the prior rows zeroed, `4z x B`
-    /// (the exact free-running gradient keeps the prior's gradient out of this chain).
-    dhead_q: Vec<T>,
-    /// `W_in` with rows zero-padded to `d_p`, refreshed at the start of each forward pass.
-    w_in_p: Vec<T>,
-    /// `W_in^T`, `in_p x d` (zero-padded rows), refreshed at the start of each backward pass.
-    w_in_t: Vec<T>,
-    /// `W_head^T`, `d_p x 4z` (zero-padded rows), refreshed at the start of each backward pass.
-    w_head_t: Vec<T>,
-}
-
-impl<T: Real> LayerWs<T> {
-    fn new(d: usize, z: usize, in_dim: usize, steps: usize, seqs: usize) -> Self {
-        let tb = steps * seqs;
-        let (d_p, in_p) = (pad4(d), pad4(in_dim));
-        let o = T::zero();
-        Self {
-            d,
-            z,
-            in_dim,
-            d_p,
-            in_p,
-            h: vec![o; d * (steps + 1) * seqs],
-            d_out: vec![o; d * (steps + 1) * seqs],
-            x_in: vec![o; in_dim * tb],
-            head: vec![o; 4 * z * tb],
-            eps: vec![o; z * tb],
-            sigma_cache: vec![o; 2 * z * tb],
-            dpre: vec![o; d * tb],
-            dhead: vec![o; 4 * z * tb],
-            dd: vec![o; d * seqs],
-            dd_prev: vec![o; d * seqs],
-            dh: vec![o; d * seqs],
-            dx: vec![o; in_p * seqs],
-            tmp: vec![o; (4 * z).max(d_p) * seqs],
-            dhead_q: vec![o; 4 * z * seqs],
-            w_in_p: vec![o; d_p * in_dim],
-            w_in_t: vec![o; in_p * d],
-            w_head_t: vec![o; 4 * z * d_p],
-        }
-    }
-}
 
 /// Preallocated buffers for forward and backward passes of `seqs` sequences of `steps` steps.
 #[derive(Clone, Debug)]
@@ -108,12 +27,10 @@ pub struct Workspace<T> {
     steps: usize,
     seqs: usize,
     n_out: usize,
-    prior: PriorMode,
-    gradient: GradientMode,
-    /// The posterior chain.
-    layers: Vec<LayerWs<T>>,
-    /// The free-running prior chain (empty for [`PriorMode::SamePath`]).
-    prior_layers: Vec<LayerWs<T>>,
+    /// The posterior chain and the free-running prior chain.
+    chains: Chains<T>,
+    /// The training products (weights padded and transposed at each pass).
+    prod: Batched<T>,
     /// Targets `y`, stored transposed: `TB x n_out`.
     y_t: Vec<T>,
     /// `sum y log y` per column.
@@ -140,28 +57,6 @@ pub enum GradMode {
     AOnly,
 }
 
-/// Where a chain's z comes from in [`chain_forward`].
-enum ZFrom<'a, T> {
-    /// The posterior with adaptive variables (Eqs. 5-6); the KL's prior from this chain's own
-    /// `d_{t-1}` (`None`) or from the free-running prior chain's heads.
-    Posterior {
-        a: &'a AVars<T>,
-        prior_chain: Option<&'a [LayerWs<T>]>,
-    },
-    /// The prior (Eqs. 3-4): the free-running chain.
-    Prior,
-}
-
-/// What feeds a chain's head gradients in [`chain_backward`].
-enum HeadGrad<'a, T> {
-    /// The posterior chain: the KL with meta-priors `ws_k = w_k / Z` and the reparameterised
-    /// z; `push_prior` sends the prior heads' gradient into this chain's `d_{t-1}`.
-    Posterior { ws: &'a [f64], push_prior: bool },
-    /// The free-running prior chain: the KL's gradient w.r.t. the prior heads (computed by the
-    /// posterior chain, in its `dhead`) plus the reparameterised prior z.
-    Prior { posterior: &'a [LayerWs<T>] },
-}
-
 impl<T: Real> Workspace<T> {
     /// Buffers for `net` (and its model variant), `seqs` sequences and `steps` steps; initial
     /// state zero.
@@ -170,28 +65,15 @@ impl<T: Real> Workspace<T> {
         let tb = steps * seqs;
         let z = T::zero();
         let cfg = net.config();
-        let chain = || -> Vec<LayerWs<T>> {
-            cfg.layers
-                .iter()
-                .enumerate()
-                .map(|(k, l)| LayerWs::new(l.d, l.z, cfg.in_dim(k), steps, seqs))
-                .collect()
-        };
-        let layers = chain();
-        let prior_layers = match cfg.prior {
-            PriorMode::SamePath => Vec::new(),
-            PriorMode::FreeRunning => chain(),
-        };
+        let chains = Chains::new::<Batched<T>>(net, (cfg.prior, cfg.gradient), seqs, steps);
         let n_out = net.layout().n_out;
         let d0 = cfg.layers[0].d;
         Self {
             steps,
             seqs,
             n_out,
-            prior: cfg.prior,
-            gradient: cfg.gradient,
-            layers,
-            prior_layers,
+            chains,
+            prod: Batched::new(net),
             y_t: vec![z; n_out * tb],
             y_log_y: vec![z; tb],
             logits_t: vec![z; n_out * tb],
@@ -216,7 +98,7 @@ impl<T: Real> Workspace<T> {
 
     /// The model variant this workspace computes.
     pub fn variant(&self) -> (PriorMode, GradientMode) {
-        (self.prior, self.gradient)
+        (self.chains.prior_mode, self.chains.gradient)
     }
 
     /// Sets the target of sequence `b` at step `t`: a softmax-coded posture (a distribution
@@ -243,66 +125,51 @@ impl<T: Real> Workspace<T> {
     /// Draws fresh noise `eps ~ N(0, I)` for every layer, step and sequence: the posterior
     /// chain's first, then the prior chain's (free-running models).
     pub fn sample_noise(&mut self, rng: &mut SeededRng) {
-        for l in self.layers.iter_mut().chain(self.prior_layers.iter_mut()) {
-            fill_normal(rng, &mut l.eps);
-        }
+        self.chains.sample_noise(rng);
     }
 
     /// Posterior noise of layer `k`, `z x TB` (to hold it fixed, or record it).
     pub fn eps(&self, k: usize) -> &[T] {
-        &self.layers[k].eps
+        &self.chains.post[k].eps
     }
 
     /// Mutable posterior noise of layer `k`.
     pub fn eps_mut(&mut self, k: usize) -> &mut [T] {
-        &mut self.layers[k].eps
+        &mut self.chains.post[k].eps
     }
 
     /// Mutable prior-chain noise of layer `k`, `z x TB`; `None` for a same-path model.
     pub fn prior_eps_mut(&mut self, k: usize) -> Option<&mut [T]> {
-        self.prior_layers.get_mut(k).map(|l| l.eps.as_mut_slice())
+        self.chains.prior.get_mut(k).map(|l| l.eps.as_mut_slice())
     }
 
     /// Sets the initial internal state `h_0` of layer `k` (`d x B`), and `d_0 = tanh(h_0)`,
     /// in both chains.
     pub fn set_initial_state(&mut self, k: usize, h0: &[T]) {
-        let n = self.layers[k].d * self.seqs;
-        for l in [Some(&mut self.layers[k]), self.prior_layers.get_mut(k)]
-            .into_iter()
-            .flatten()
-        {
-            l.h[..n].copy_from_slice(h0);
-            for (d, &h) in l.d_out[..n].iter_mut().zip(h0) {
-                *d = h.tanh();
-            }
-        }
+        self.chains.set_initial_state(k, h0);
     }
 
     /// Internal state `h` of layer `k` after step `t` (0 = initial), `d x B`.
     pub fn h(&self, k: usize, t: usize) -> &[T] {
-        let l = &self.layers[k];
-        let n = l.d * self.seqs;
-        &l.h[t * n..(t + 1) * n]
+        self.chains.h(k, t)
     }
 
     /// Output `d` of layer `k` after step `t` (0 = initial), `d x B`.
     pub fn d(&self, k: usize, t: usize) -> &[T] {
-        let l = &self.layers[k];
-        let n = l.d * self.seqs;
-        &l.d_out[t * n..(t + 1) * n]
+        self.chains.d(k, t)
     }
 
     /// `[mu_p; ls_p; mu_q; ls_q]` of layer `k` at step `t` (0-based), `4z x B`. For a
     /// free-running model the prior rows are the prior chain's.
     pub fn head(&self, k: usize, t: usize) -> &[T] {
-        let l = &self.layers[k];
+        let l = &self.chains.post[k];
         let n = 4 * l.z * self.seqs;
         &l.head[t * n..(t + 1) * n]
     }
 
     /// Output `d` of the prior chain's layer `k` after step `t`; `None` for same-path models.
     pub fn prior_d(&self, k: usize, t: usize) -> Option<&[T]> {
-        self.prior_layers.get(k).map(|l| {
+        self.chains.prior.get(k).map(|l| {
             let n = l.d * self.seqs;
             &l.d_out[t * n..(t + 1) * n]
         })
@@ -379,55 +246,24 @@ impl<T: Real> Workspace<T> {
     /// The body of [`Workspace::forward_w`].
     #[inline(always)]
     fn forward_impl(&mut self, net: &Network<T>, a: &AVars<T>, w: Option<&[f64]>) -> f64 {
-        assert_eq!(a.layout.steps, self.steps, "a-variables steps");
-        assert_eq!(a.layout.seqs, self.seqs, "a-variables sequences");
         assert_eq!(
             net.config().prior,
-            self.prior,
+            self.chains.prior_mode,
             "workspace of another prior mode"
         );
         let (bsz, steps) = (self.seqs, self.steps);
         let p = net.params();
-        for (k, l) in self
-            .layers
-            .iter_mut()
-            .enumerate()
-            .chain(self.prior_layers.iter_mut().enumerate())
-        {
-            let w_in = &p[net.layout().layers[k].w_in..];
-            pad_rows(w_in, l.d, l.in_dim, l.d_p, &mut l.w_in_p);
-        }
-        if self.prior == PriorMode::FreeRunning {
-            chain_forward(
-                &mut self.prior_layers,
-                net,
-                ZFrom::Prior,
-                bsz,
-                steps,
-                &mut self.kl_sums,
-            );
-        }
-        let prior_chain = match self.prior {
-            PriorMode::SamePath => None,
-            PriorMode::FreeRunning => Some(self.prior_layers.as_slice()),
-        };
-        chain_forward(
-            &mut self.layers,
-            net,
-            ZFrom::Posterior { a, prior_chain },
-            bsz,
-            steps,
-            &mut self.kl_sums,
-        );
+        self.prod.refresh_forward(net);
+        self.chains.forward(net, &self.prod, a, &mut self.kl_sums);
         // Eq. 10 for all steps at once, transposed: logits^T = D^T W_dx^T (+ b_x).
         let tb = steps * bsz;
         let n_out = self.n_out;
-        let d0 = self.layers[0].d;
+        let d0 = self.chains.post[0].d;
         T::gemm(
             &mut self.logits_t,
             tb,
             n_out,
-            &self.layers[0].d_out[d0 * bsz..],
+            &self.chains.post[0].d_out[d0 * bsz..],
             d0,
             tb,
             true,
@@ -493,17 +329,15 @@ impl<T: Real> Workspace<T> {
         let tb = steps * bsz;
         let p = net.params();
         let n_out = self.n_out;
-        let d0 = self.layers[0].d;
+        let nl = self.chains.post.len();
+        let d0 = self.chains.post[0].d;
         let z_total = net.config().z_total() as f64;
         let mut ws = [0.0f64; MAX_LAYERS];
-        assert!(
-            self.layers.len() <= MAX_LAYERS,
-            "at most {MAX_LAYERS} layers"
-        );
+        assert!(nl <= MAX_LAYERS, "at most {MAX_LAYERS} layers");
         for (k, l) in net.config().layers.iter().enumerate() {
             ws[k] = w.map_or(l.w, |w| w[k]) / z_total;
         }
-        let ws = &ws[..self.layers.len()];
+        let ws = &ws[..nl];
         // dL/dd^Low from the output, all steps at once: dd0 = W_dx^T G = W_dx^T (G^T)^T.
         T::gemm(
             &mut self.dd0,
@@ -530,7 +364,7 @@ impl<T: Real> Workspace<T> {
                 tb,
                 n_out,
                 true,
-                &self.layers[0].d_out[d0 * bsz..],
+                &self.chains.post[0].d_out[d0 * bsz..],
                 d0,
                 tb,
                 true,
@@ -542,83 +376,14 @@ impl<T: Real> Workspace<T> {
                 *g = reduce::sum(&self.g_t[r * tb..(r + 1) * tb]);
             }
         }
-        for (k, l) in self
-            .layers
-            .iter_mut()
-            .enumerate()
-            .chain(self.prior_layers.iter_mut().enumerate())
-        {
-            let ll = &net.layout().layers[k];
-            transpose(&p[ll.w_in..], l.d, l.in_dim, l.in_p, &mut l.w_in_t);
-            transpose(&p[ll.w_head..], 4 * l.z, l.d, l.d_p, &mut l.w_head_t);
-        }
-        let free = self.prior == PriorMode::FreeRunning;
-        let nrl = self.gradient == GradientMode::Nrl;
-        // Exact free-running: the prior heads act on the prior chain, so their gradient goes
-        // there. NRL pushes it into the posterior chain as if the prior read d^q_{t-1}.
-        let push_prior = !free || nrl;
-        chain_backward(
-            &mut self.layers,
-            net,
-            Some(&self.dd0),
-            HeadGrad::Posterior { ws, push_prior },
-            self.gradient,
-            bsz,
-            steps,
-        );
-        // a-variable gradients: dL/da_mu = dL/d(mu_q pre), dL/da_sigma = dL/d(ls_q).
-        let mut aoff = 0;
-        for l in &self.layers {
-            let z = l.z;
-            for col in 0..tb {
-                let dhd = &l.dhead[col * 4 * z..(col + 1) * 4 * z];
-                let o = aoff + col * 2 * z;
-                a_grad[o..o + z].copy_from_slice(&dhd[2 * z..3 * z]);
-                a_grad[o + z..o + 2 * z].copy_from_slice(&dhd[3 * z..4 * z]);
-            }
-            aoff += 2 * z * tb;
-        }
-        if free {
-            if nrl {
-                // NRL does not back-propagate the prior chain: its heads' gradient is the KL's
-                // alone, taken at the prior chain's states.
-                for (pl, ql) in self.prior_layers.iter_mut().zip(&self.layers) {
-                    let z2 = 2 * pl.z;
-                    let z4 = 2 * z2;
-                    for col in 0..tb {
-                        let (dst, src) = (&mut pl.dhead[col * z4..], &ql.dhead[col * z4..]);
-                        dst[..z2].copy_from_slice(&src[..z2]);
-                        dst[z2..z4].iter_mut().for_each(|v| *v = T::zero());
-                    }
-                }
-            } else {
-                chain_backward(
-                    &mut self.prior_layers,
-                    net,
-                    None,
-                    HeadGrad::Prior {
-                        posterior: &self.layers,
-                    },
-                    GradientMode::Exact,
-                    bsz,
-                    steps,
-                );
-            }
-            // The prior heads' parameters get their gradient from the prior chain only.
-            for l in &mut self.layers {
-                let z4 = 4 * l.z;
-                for col in 0..tb {
-                    l.dhead[col * z4..col * z4 + 2 * l.z]
-                        .iter_mut()
-                        .for_each(|v| *v = T::zero());
-                }
-            }
-        }
+        self.prod.refresh_backward(net);
+        self.chains.backward(net, &self.prod, &self.dd0, ws, a_grad);
         if mode == GradMode::All {
-            for (k, l) in self.layers.iter().enumerate() {
+            let nrl = self.chains.gradient == GradientMode::Nrl;
+            for (k, l) in self.chains.post.iter().enumerate() {
                 weight_grads(l, net, k, tb, false, false, grad);
             }
-            for (k, l) in self.prior_layers.iter().enumerate() {
+            for (k, l) in self.chains.prior.iter().enumerate() {
                 // NRL's prior chain is not back-propagated: only its heads have a gradient.
                 weight_grads(l, net, k, tb, true, nrl, grad);
             }
@@ -648,267 +413,12 @@ hri_common::dispatched! {
     ) = Workspace::backward_impl;
 }
 
-hri_common::dispatched! {
-    /// Eqs. 2-6 of one chain for all steps: heads from `d_{t-1}` (Eqs. 4, 6), z by
-    /// reparameterisation (Eqs. 3, 5), the KL of Eq. 9 (posterior chain) summed per layer into
-    /// `kl_sums`, then the leaky update of `h` (Eq. 2).
-    fn chain_forward[T: Real](
-        layers: &mut [LayerWs<T>],
-        net: &Network<T>,
-        z_from: ZFrom<'_, T>,
-        bsz: usize,
-        steps: usize,
-        kl_sums: &mut [f64],
-    ) = chain_forward_impl;
-}
-
-/// The body of [`chain_forward`].
-#[inline(always)]
-fn chain_forward_impl<T: Real>(
-    layers: &mut [LayerWs<T>],
-    net: &Network<T>,
-    z_from: ZFrom<'_, T>,
-    bsz: usize,
-    steps: usize,
-    kl_sums: &mut [f64],
-) {
-    let p = net.params();
-    let nl = layers.len();
-    let posterior = matches!(z_from, ZFrom::Posterior { .. });
-    if posterior {
-        kl_sums.iter_mut().for_each(|s| *s = 0.0);
-    }
-    for t in 0..steps {
-        for k in 0..nl {
-            let ll = &net.layout().layers[k];
-            let (d, z, in_dim) = {
-                let l = &layers[k];
-                (l.d, l.z, l.in_dim)
-            };
-            let z4 = 4 * z;
-            let (lower, rest) = layers.split_at_mut(k);
-            let (cur, upper) = rest.split_first_mut().unwrap();
-            let prev = &cur.d_out[t * d * bsz..(t + 1) * d * bsz];
-            // Heads: [mu_p; ls_p; mu_q; ls_q] pre-activations = W_head d_{t-1}.
-            matmul_nn(&mut cur.tmp, &p[ll.w_head..], prev, z4, d, bsz, false);
-            let bh = &p[ll.b_head..ll.b_head + z4];
-            let mut kl_sum = T::zero();
-            for b in 0..bsz {
-                let col = t * bsz + b;
-                let pre = &cur.tmp[b * z4..(b + 1) * z4];
-                let hd = &mut cur.head[col * z4..(col + 1) * z4];
-                let eps = &cur.eps[col * z..(col + 1) * z];
-                let xin = &mut cur.x_in[col * in_dim..(col + 1) * in_dim];
-                let sc = &mut cur.sigma_cache[col * 2 * z..(col + 1) * 2 * z];
-                let z_out = &mut xin[d..d + z];
-                match &z_from {
-                    ZFrom::Posterior { a, prior_chain } => {
-                        let aoff = a.layout.offsets[k];
-                        let av = &a.data[aoff + col * 2 * z..aoff + (col + 1) * 2 * z];
-                        let pc = prior_chain.map(|pc| &pc[k].head[col * z4..(col + 1) * z4]);
-                        kl_sum += cell::posterior_forward(pre, bh, av, pc, eps, hd, sc, z_out);
-                    }
-                    ZFrom::Prior => cell::prior_forward(pre, bh, eps, hd, sc, z_out),
-                }
-                let below = lower
-                    .last()
-                    .map(|lo| &lo.d_out[col * lo.d..(col + 1) * lo.d]);
-                let above = upper
-                    .first()
-                    .map(|up| &up.d_out[col * up.d..(col + 1) * up.d]);
-                cell::gather_input(xin, z, &prev[b * d..(b + 1) * d], below, above);
-            }
-            if posterior {
-                kl_sums[k] += kl_sum.to_f64_exact();
-            }
-        }
-        for k in 0..nl {
-            let ll = &net.layout().layers[k];
-            let tau = net.config().layers[k].tau;
-            let cur = &mut layers[k];
-            let (d, d_p, in_dim) = (cur.d, cur.d_p, cur.in_dim);
-            let x_t = &cur.x_in[t * bsz * in_dim..(t + 1) * bsz * in_dim];
-            matmul_nn(&mut cur.tmp, &cur.w_in_p, x_t, d_p, in_dim, bsz, false);
-            let (bias, inv_tau) = (&p[ll.b_h..ll.b_h + d], T::of(1.0 / tau));
-            let n = d * bsz;
-            let (h_old, h_new) = cur.h[t * n..(t + 2) * n].split_at_mut(n);
-            let d_new = &mut cur.d_out[(t + 1) * n..(t + 2) * n];
-            let pre = &cur.tmp[..d_p * bsz];
-            for (((hn, dn), ho), pr) in h_new
-                .chunks_exact_mut(d)
-                .zip(d_new.chunks_exact_mut(d))
-                .zip(h_old.chunks_exact(d))
-                .zip(pre.chunks_exact(d_p))
-            {
-                cell::leaky_forward(inv_tau, ho, pr, bias, hn, dn);
-            }
-        }
-    }
-}
-
-hri_common::dispatched! {
-    /// BPTT through one chain (Eqs. 2-6 backwards), leaving `dpre` and `dhead` of every step for
-    /// the weight gradients. `dd0` is the output's gradient into the Low layer (posterior chain).
-    /// [`GradientMode::Nrl`] routes the inter-layer gradient as NRL does: into `d^{k-1}` through
-    /// layer `k-1`'s own top-down matrix and into `d^{k+1}` through layer `k+1`'s own bottom-up
-    /// matrix, instead of the transposes of the matrices that read them.
-    fn chain_backward[T: Real](
-        layers: &mut [LayerWs<T>],
-        net: &Network<T>,
-        dd0: Option<&[T]>,
-        head_grad: HeadGrad<'_, T>,
-        gradient: GradientMode,
-        bsz: usize,
-        steps: usize,
-    ) = chain_backward_impl;
-}
-
-/// The body of [`chain_backward`].
-#[inline(always)]
-fn chain_backward_impl<T: Real>(
-    layers: &mut [LayerWs<T>],
-    net: &Network<T>,
-    dd0: Option<&[T]>,
-    head_grad: HeadGrad<'_, T>,
-    gradient: GradientMode,
-    bsz: usize,
-    steps: usize,
-) {
-    let nl = layers.len();
-    let p = net.params();
-    for l in layers.iter_mut() {
-        l.dd.iter_mut().for_each(|v| *v = T::zero());
-        l.dh.iter_mut().for_each(|v| *v = T::zero());
-    }
-    for t in (0..steps).rev() {
-        for k in 0..nl {
-            let tau = net.config().layers[k].tau;
-            let l = &mut layers[k];
-            let n = l.d * bsz;
-            if let (0, Some(dd0)) = (k, dd0) {
-                let src = &dd0[t * n..(t + 1) * n];
-                l.dd.iter_mut().zip(src).for_each(|(a, &b)| *a += b);
-            }
-            let d_new = &l.d_out[(t + 1) * n..(t + 2) * n];
-            let dpre = &mut l.dpre[t * n..(t + 1) * n];
-            cell::leaky_backward(T::of(1.0 / tau), &l.dd, d_new, &mut l.dh, dpre);
-            matmul_nn(&mut l.dx, &l.w_in_t, dpre, l.in_p, l.d, bsz, false);
-        }
-        // Route dL/dx_in back to the states of t-1 that fed it.
-        for k in 0..nl {
-            let (d, z) = (layers[k].d, layers[k].z);
-            for b in 0..bsz {
-                let (lower, rest) = layers.split_at_mut(k);
-                let cur = &mut rest[0];
-                let in_p = cur.in_p;
-                let dx = &cur.dx[b * in_p..(b + 1) * in_p];
-                cur.dd_prev[b * d..(b + 1) * d].copy_from_slice(&dx[..d]);
-                if k > 0 && gradient == GradientMode::Exact {
-                    // Bottom-up input of layer k reads d^{k-1}; its dd_prev is already set.
-                    let lo = &mut lower[k - 1];
-                    let off = d + z;
-                    lo.dd_prev[b * lo.d..(b + 1) * lo.d]
-                        .iter_mut()
-                        .zip(&dx[off..off + lo.d])
-                        .for_each(|(a, &v)| *a += v);
-                }
-            }
-        }
-        for k in 0..nl.saturating_sub(1) {
-            let (lo, hi) = layers.split_at_mut(k + 1);
-            let (cur, up) = (&mut lo[k], &mut hi[0]);
-            let below = if k > 0 {
-                net.config().layers[k - 1].d
-            } else {
-                0
-            };
-            let off = cur.d + cur.z + below;
-            match gradient {
-                GradientMode::Exact => {
-                    // Top-down input of layer k reads d^{k+1}.
-                    for b in 0..bsz {
-                        let dx = &cur.dx[b * cur.in_p..(b + 1) * cur.in_p];
-                        up.dd_prev[b * up.d..(b + 1) * up.d]
-                            .iter_mut()
-                            .zip(&dx[off..off + up.d])
-                            .for_each(|(a, &v)| *a += v);
-                    }
-                }
-                GradientMode::Nrl => {
-                    let n_cur = cur.d * bsz;
-                    let n_up = up.d * bsz;
-                    let w_td = &p[net.layout().layers[k].w_in + off * cur.d..];
-                    let dpre_up = &up.dpre[t * n_up..(t + 1) * n_up];
-                    matmul_nn(&mut cur.dd_prev, w_td, dpre_up, cur.d, up.d, bsz, true);
-                    let w_bu = &p[net.layout().layers[k + 1].w_in + (up.d + up.z) * up.d..];
-                    let dpre_cur = &cur.dpre[t * n_cur..(t + 1) * n_cur];
-                    matmul_nn(&mut up.dd_prev, w_bu, dpre_cur, up.d, cur.d, bsz, true);
-                }
-            }
-        }
-        // Heads: the KL terms and the reparameterised z.
-        for k in 0..nl {
-            let l = &mut layers[k];
-            let (d, z, in_p) = (l.d, l.z, l.in_p);
-            let z4 = 4 * z;
-            let mut push_all = true;
-            match &head_grad {
-                HeadGrad::Posterior { ws, push_prior } => {
-                    let ws = T::of(ws[k]);
-                    push_all = *push_prior;
-                    for b in 0..bsz {
-                        let col = t * bsz + b;
-                        let hd = &l.head[col * z4..(col + 1) * z4];
-                        let eps = &l.eps[col * z..(col + 1) * z];
-                        let dz = &l.dx[b * in_p + d..b * in_p + d + z];
-                        let dhd = &mut l.dhead[col * z4..(col + 1) * z4];
-                        let sc = &l.sigma_cache[col * 2 * z..(col + 1) * 2 * z];
-                        cell::posterior_backward(ws, hd, sc, eps, dz, dhd);
-                    }
-                }
-                HeadGrad::Prior { posterior } => {
-                    let q = &posterior[k];
-                    for b in 0..bsz {
-                        let col = t * bsz + b;
-                        let hd = &l.head[col * z4..(col + 1) * z4];
-                        let eps = &l.eps[col * z..(col + 1) * z];
-                        let dz = &l.dx[b * in_p + d..b * in_p + d + z];
-                        let kl = &q.dhead[col * z4..(col + 1) * z4];
-                        let dhd = &mut l.dhead[col * z4..(col + 1) * z4];
-                        let sc = &l.sigma_cache[col * 2 * z..(col + 1) * 2 * z];
-                        cell::prior_backward(kl, hd, sc, eps, dz, dhd);
-                    }
-                }
-            }
-            let n4 = z4 * bsz;
-            let dh_t: &[T] = if push_all {
-                &l.dhead[t * n4..(t + 1) * n4]
-            } else {
-                l.dhead_q.copy_from_slice(&l.dhead[t * n4..(t + 1) * n4]);
-                for c in l.dhead_q.chunks_exact_mut(z4) {
-                    c[..2 * z].iter_mut().for_each(|v| *v = T::zero());
-                }
-                &l.dhead_q
-            };
-            if l.d_p == d {
-                matmul_nn(&mut l.dd_prev, &l.w_head_t, dh_t, d, z4, bsz, true);
-            } else {
-                matmul_nn(&mut l.tmp, &l.w_head_t, dh_t, l.d_p, z4, bsz, false);
-                for (dp, tp) in l.dd_prev.chunks_exact_mut(d).zip(l.tmp.chunks_exact(l.d_p)) {
-                    dp.iter_mut().zip(tp).for_each(|(a, &v)| *a += v);
-                }
-            }
-            std::mem::swap(&mut l.dd, &mut l.dd_prev);
-        }
-    }
-}
-
 /// The weight and bias gradients of one layer of one chain from its `dpre` and `dhead`
 /// (overwriting `grad`, or adding to it with `accumulate`); `heads_only` skips `W_in` and
 /// `b_h` (a chain that is not back-propagated).
 #[allow(clippy::too_many_arguments)]
 fn weight_grads<T: Real>(
-    l: &LayerWs<T>,
+    l: &Layer<T>,
     net: &Network<T>,
     k: usize,
     tb: usize,
@@ -958,34 +468,6 @@ fn weight_grads<T: Real>(
         accumulate,
         &mut grad[ll.b_head..ll.b_head + z4],
     );
-}
-
-/// `n` rounded up to a multiple of 4, so the small products run without one-row tiles.
-fn pad4(n: usize) -> usize {
-    n.div_ceil(4) * 4
-}
-
-/// `out (cols_p x rows) = m^T` of a column-major `rows x cols` matrix, rows `cols..cols_p`
-/// of `out` zero.
-fn transpose<T: Real>(m: &[T], rows: usize, cols: usize, cols_p: usize, out: &mut [T]) {
-    for r in 0..rows {
-        let o = &mut out[r * cols_p..(r + 1) * cols_p];
-        for c in 0..cols {
-            o[c] = m[r + c * rows];
-        }
-        o[cols..].iter_mut().for_each(|v| *v = T::zero());
-    }
-}
-
-/// `out (rows_p x cols)`: a column-major `rows x cols` matrix with zero rows up to `rows_p`.
-fn pad_rows<T: Real>(m: &[T], rows: usize, cols: usize, rows_p: usize, out: &mut [T]) {
-    for (o, c) in out[..rows_p * cols]
-        .chunks_exact_mut(rows_p)
-        .zip(m[..rows * cols].chunks_exact(rows))
-    {
-        o[..rows].copy_from_slice(c);
-        o[rows..].iter_mut().for_each(|v| *v = T::zero());
-    }
 }
 
 hri_common::dispatched! {

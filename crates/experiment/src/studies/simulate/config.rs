@@ -9,7 +9,7 @@ pub use hri_sim::trial::playback::{validate_preroll, DEFAULT_PREROLL, MAX_PREROL
 
 use crate::error::Error;
 use crate::paper::Profile;
-use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::regress::RegressorConfig;
 use serde::{Deserialize, Serialize};
 
 /// The intention of every simulated run (spec section 9, Fig. 6).
@@ -105,12 +105,12 @@ pub struct SimOptions {
     /// the evidence and the measured steps start after them; docs/fidelity.md, "Why the
     /// preroll is needed").
     ///
-    /// [`RegressorConfig::burn_in`]: mtrnn_cells::regressor::RegressorConfig::burn_in
+    /// [`RegressorConfig::burn_in`]: mtrnn_cells::regress::RegressorConfig::burn_in
     pub burn_in: usize,
     /// The first regressing call leaves the window's first a-slot at its initial value
     /// ([`RegressorConfig::freeze_first_slot`]).
     ///
-    /// [`RegressorConfig::freeze_first_slot`]: mtrnn_cells::regressor::RegressorConfig::freeze_first_slot
+    /// [`RegressorConfig::freeze_first_slot`]: mtrnn_cells::regress::RegressorConfig::freeze_first_slot
     pub freeze_first_a: bool,
 }
 

@@ -9,7 +9,7 @@ use crate::jobs::pool::par_map;
 use crate::paper::Profile;
 use crate::sim::record::{Probe, RecordPlan};
 use mtrnn_cells::model_file::Model;
-use mtrnn_cells::regressor::{Regressor, RegressorConfig};
+use mtrnn_cells::regress::{Regressor, RegressorConfig};
 
 /// One simulated run: profile, evidence, seed and per-step outputs of the regressor.
 #[derive(Clone, Debug, PartialEq)]

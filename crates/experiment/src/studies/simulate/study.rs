@@ -15,7 +15,7 @@ use crate::plot::{Figure, Legend, Panel, ScatterChart, Trajectory, PRIMITIVE_COL
 use crate::sim::record::RecordPlan;
 use mtrnn_cells::generate_with_intention;
 use mtrnn_cells::model_file::Model;
-use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::regress::RegressorConfig;
 use pvrnn_core::rng::substream;
 use std::fmt::Write as _;
 use std::path::Path;

@@ -1,7 +1,7 @@
 //! The simulate stage's config ([`SimulateConfig`]) and the grid's default axis and data set.
 
 use hri_common::ConfigError;
-use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::regress::RegressorConfig;
 use serde::{Deserialize, Serialize};
 use serde_json::Value as Json;
 

@@ -8,7 +8,7 @@ use serde_json::Value as Json;
 
 use crate::jobs::train::TrainFile;
 use crate::sweep::SweepError;
-use mtrnn_cells::regressor::RegressorConfig;
+use mtrnn_cells::regress::RegressorConfig;
 
 fn parse(text: &str) -> Result<Grid, SweepError> {
     Grid::parse(text, Path::new("sweep.toml"))
