@@ -25,9 +25,10 @@ py="$work/venv/bin/python"
 "$py" -m pip install -q --disable-pip-version-check maturin numpy pytest matplotlib mypy
 (cd python && "$work/venv/bin/maturin" build --quiet --profile "${PVRNN_WHEEL_PROFILE:-wheel}" -o "$work/wheels")
 "$py" -m pip install -q --disable-pip-version-check "$work"/wheels/*.whl
-# Issue 24: the wheel runs on another x86-64 CPU. Under qemu-user emulating one without AVX
-# (Nehalem: x86-64 v2, numpy's baseline), it imports and trains 3 epochs on the portable kernels
-# and writes a model of the native run's size (its bytes are reported, not required: below).
+# Issue 24: the wheel runs on another x86-64 CPU. Under qemu-user emulating one without AVX and
+# FMA (Nehalem: x86-64 v2, numpy's baseline), it imports, trains 3 epochs on the portable kernels
+# and writes the native run's model.bin to the byte (the portable path computes the output
+# layer's products itself, in faer's order; faer alone multiplies and adds separately there).
 if [ "$(uname -m)" = x86_64 ] && command -v qemu-x86_64 >/dev/null; then
     cat > "$work/portable.py" <<'EOF_PY'
 import sys
@@ -37,14 +38,11 @@ assert ph.train(cfg, sys.argv[1], sys.argv[2], profile="mod")["finished"]
 EOF_PY
     "$py" "$work/portable.py" datasets/primitives "$work/native"
     qemu-x86_64 -cpu Nehalem "$py" "$work/portable.py" datasets/primitives "$work/emulated"
-    # Same length and header; the bytes are reported, not required: on 2026-12-24 they differed
-    # (payload CRC), cause not yet found (a suspect: glibc's exp/log, which pick other code on a
-    # CPU without FMA). The kernel paths are compared bit for bit on one CPU by
-    # scripts/portable_ci.sh and xtask's kernel-path test.
-    [ "$(wc -c < "$work/native/model.bin")" = "$(wc -c < "$work/emulated/model.bin")" ]
-    [ "$(head -c 8 "$work/emulated/model.bin")" = PVRNNMDL ]
-    if cmp -s "$work/native/model.bin" "$work/emulated/model.bin"; then same="the same"; else same="another"; fi
-    echo "python: the wheel imports and trains under qemu-x86_64 -cpu Nehalem ($same model.bin as the native run)"
+    cmp "$work/native/model.bin" "$work/emulated/model.bin" || {
+        echo "python: the model trained under qemu-x86_64 -cpu Nehalem differs from the native one" >&2
+        exit 1
+    }
+    echo "python: the wheel imports and trains under qemu-x86_64 -cpu Nehalem (the native run's model.bin, byte for byte)"
 fi
 export PVRNN_REQUIRE_XTASK=${PVRNN_XTASK:+1}
 set +e

@@ -7,7 +7,10 @@
 #    -p mtrnn-cells the features unify otherwise and cargo rebuilt: the step took 299 s, now 7 s);
 # 3. the same test binary under qemu-user emulating a CPU without AVX (`-cpu qemu64`, x86-64
 #    v1): the whole binary runs there (no SIGILL) and takes the portable path. Installs
-#    qemu-user when missing; prints the step's wall time.
+#    qemu-user when missing; prints the step's wall time;
+# 4. pvrnn-core's product tests under the same emulation: faer multiplies and adds separately on
+#    a CPU without FMA, so the portable path computes `Real::gemm` itself, in order with one
+#    fused multiply-add per product (the bits of faer on every CPU with FMA).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
@@ -40,4 +43,16 @@ grep -q 'skipped the avx2 path' <<<"$out" || {
     echo "portable: qemu64 should lack AVX2, but the avx2 path ran" >&2
     exit 1
 }
-echo "portable: no target CPU in the build flags; dispatch paths bit-identical; runs on qemu64 ($(( $(date +%s) - start )) s)"
+core=$(cargo test -q --workspace --lib --no-run --message-format=json 2>/dev/null |
+    python3 -c 'import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == "pvrnn_core":
+        print(m["executable"])')
+out=$(qemu-x86_64 -cpu qemu64 "$core" gemm 2>&1) || {
+    echo "$out"
+    echo "portable: pvrnn-core's products differ under qemu-x86_64 -cpu qemu64 (no FMA)" >&2
+    exit 1
+}
+echo "$out" | grep -E 'test result'
+echo "portable: no target CPU in the build flags; dispatch paths bit-identical; runs on qemu64; products in order without FMA ($(( $(date +%s) - start )) s)"

@@ -207,6 +207,48 @@ fn tanh_f32(x: f32) -> f32 {
     p / q
 }
 
+/// [`Real::gemm`] on the portable path: every element sums its `k` products in order with one
+/// fused multiply-add each, from zero, as faer does on a CPU with FMA
+/// (`gemm_sums_each_element_in_order`), then `c = alpha s` or `c += alpha s`. faer on a CPU
+/// without FMA (x86-64 before AVX2) multiplies and adds separately, so without this a model
+/// trained there would differ in its bits from one trained on any other host. `a` and `b` are
+/// `(data, rows, transposed)` of the stored matrices; `op(a)` is `m x k`, `op(b)` `k x n`.
+#[allow(clippy::too_many_arguments)]
+fn gemm_in_order<T: Float>(
+    c: &mut [T],
+    (m, n, k): (usize, usize, usize),
+    (a, a_rows, ta): (&[T], usize, bool),
+    (b, b_rows, tb): (&[T], usize, bool),
+    alpha: T,
+    accumulate: bool,
+) {
+    let av = |i: usize, l: usize| {
+        if ta {
+            a[l + i * a_rows]
+        } else {
+            a[i + l * a_rows]
+        }
+    };
+    let bv = |l: usize, j: usize| {
+        if tb {
+            b[j + l * b_rows]
+        } else {
+            b[l + j * b_rows]
+        }
+    };
+    for j in 0..n {
+        for i in 0..m {
+            let s = (0..k).fold(T::zero(), |s, l| av(i, l).mul_add(bv(l, j), s));
+            let e = &mut c[i + j * m];
+            *e = if accumulate {
+                *e + alpha * s
+            } else {
+                alpha * s
+            };
+        }
+    }
+}
+
 macro_rules! impl_real {
     ($t:ty, $name:literal) => {
         impl Real for $t {
@@ -242,6 +284,13 @@ macro_rules! impl_real {
                 alpha: Self,
                 accumulate: bool,
             ) {
+                if dispatch::active() == Isa::Portable {
+                    // faer on a CPU without FMA multiplies and adds separately (other bits).
+                    let k = if trans_a { a_rows } else { a_cols };
+                    let (a, b) = ((a, a_rows, trans_a), (b, b_rows, trans_b));
+                    gemm_in_order(c, (c_rows, c_cols, k), a, b, alpha, accumulate);
+                    return;
+                }
                 let a = MatRef::from_column_major_slice(&a[..a_rows * a_cols], a_rows, a_cols);
                 let b = MatRef::from_column_major_slice(&b[..b_rows * b_cols], b_rows, b_cols);
                 let a = if trans_a { a.transpose() } else { a };
@@ -390,6 +439,36 @@ mod tests {
                 f32::gemm(&mut c, m, n, &a, ar, ac, ta, &b, br, bc, tb, 1.0, false);
                 for (e, (x, y)) in c.iter().zip(&want).enumerate() {
                     assert_eq!(x.to_bits(), y.to_bits(), "{m}x{n}x{k} {ta} {tb} at {e}");
+                }
+            }
+        }
+    }
+
+    /// The portable path's in-order product gives faer's bits (on a CPU with FMA, where faer
+    /// sums in order: the test above), every operand transposed or not, replacing or adding to
+    /// `c`; on a CPU without FMA the test above fails for faer and this one still holds for
+    /// the portable path (checked under `qemu-x86_64 -cpu Nehalem`).
+    #[test]
+    fn portable_gemm_sums_in_order_like_faer() {
+        let (m, n, k) = (23, 17, 40);
+        let wave =
+            |len: usize, f: f32| -> Vec<f32> { (0..len).map(|e| (e as f32 * f).sin()).collect() };
+        for (ta, tb) in [(false, false), (true, false), (false, true), (true, true)] {
+            for acc in [false, true] {
+                let (a, b) = (wave(m * k, 0.377), wave(k * n, 0.913));
+                let (ar, ac) = if ta { (k, m) } else { (m, k) };
+                let (br, bc) = if tb { (n, k) } else { (k, n) };
+                let c0 = wave(m * n, 0.5);
+                let mut portable = c0.clone();
+                let ops = ((&a[..], ar, ta), (&b[..], br, tb));
+                gemm_in_order(&mut portable, (m, n, k), ops.0, ops.1, 1.0, acc);
+                if dispatch::active() == Isa::Portable {
+                    continue;
+                }
+                let mut faer = c0.clone();
+                f32::gemm(&mut faer, m, n, &a, ar, ac, ta, &b, br, bc, tb, 1.0, acc);
+                for (e, (x, y)) in portable.iter().zip(&faer).enumerate() {
+                    assert_eq!(x.to_bits(), y.to_bits(), "{ta} {tb} acc {acc} at {e}");
                 }
             }
         }
