@@ -1,5 +1,7 @@
 //! CPU time (user, this thread) per training epoch, robust to a loaded machine:
-//! `cargo run --release -p mtrnn-cells --example epoch_cpu -- 2000`.
+//! `cargo run --release -p mtrnn-cells --example epoch_cpu -- 2000 [paper|nrl]` (the network:
+//! the paper's configuration, default, or `NetworkConfig::nrl`, NRL's computation with its two
+//! chains, like for like with NRL's own epoch).
 use mtrnn_cells::{AVars, GradMode, Network, NetworkConfig, Workspace};
 use pvrnn_core::{rng_from_seed, Adam, AdamConfig, SoftmaxCode};
 
@@ -11,8 +13,12 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(2000);
     let mut rng = rng_from_seed(1);
+    let config = match std::env::args().nth(2).as_deref() {
+        Some("nrl") => NetworkConfig::nrl(0.001),
+        _ => NetworkConfig::paper(0.001),
+    };
     let mut net = Network::<f32>::new(
-        NetworkConfig::paper(0.001),
+        config,
         SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap(),
         &mut rng,
     )
@@ -54,7 +60,9 @@ fn main() {
     }
     let cpu = thread_cpu_seconds() - t0;
     println!(
-        "{n} epochs: {:.3} ms cpu/epoch, {:.3} ms wall/epoch, final loss {l:.4}",
+        "{n} epochs ({:?} prior, {:?} gradient): {:.3} ms cpu/epoch, {:.3} ms wall/epoch, final loss {l:.4}",
+        net.config().prior,
+        net.config().gradient,
         1e3 * cpu / n as f64,
         1e3 * w0.elapsed().as_secs_f64() / n as f64
     );
