@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
 """What makes a model compliant: the exploratory analysis of docs/fidelity-plan.md section 7.
 
-Reads only the committed raw results (docs/fidelity50/raw/sim/*/results.json and their
+Reads only committed files: the raw results (docs/fidelity50/raw/sim/*/results.json and their
 manifests: the trained model's final KL per layer, reconstruction error and generation MSE,
-and its Sim p(I)), and writes docs/fidelity50/predictors.{md,csv,png,svg}:
+and its Sim p(I)) and docs/fidelity50/predictors_window.csv (the prior's sigma per layer where
+the evidence changes and the mean a-update over the first window after it, per job: `cargo
+xtask sweep predictors docs/fidelity50/raw --out docs/fidelity50/predictors_window.csv`), and
+writes docs/fidelity50/predictors.{md,csv,png,svg}:
 
 - Spearman's rho of each predictor with Sim p(I), pooled over every model and within each
   profile (pooled over the variants), Holm over the predictors within each scope;
@@ -12,9 +15,8 @@ and its Sim p(I)), and writes docs/fidelity50/predictors.{md,csv,png,svg}:
   p ~ log10 w + log10 KL (top layer, then both layers); the indirect effect (total - direct)
   with a bootstrap 95 % CI over training seeds (2,000 resamples, seed 7).
 
-Exploratory, as the plan declares: explanations, not confirmations. Of the plan's predictors,
-the prior's sigma at the evidence change and the size of the first window's a-updates are not
-in the raw results (the simulate job does not record them) and are not computed here.
+Exploratory, as the plan declares: explanations, not confirmations. A job missing from
+predictors_window.csv is an error (rerun the command above after copying new jobs).
 
     python3 docs/fidelity50/predictors.py [--raw docs/fidelity50/raw] [--out docs/fidelity50]
 """
@@ -38,6 +40,9 @@ PREDICTORS = [
     ("log10_kl_high", "log10 final KL, High layer"),
     ("recon", "final reconstruction error"),
     ("gen_mse", "generation MSE"),
+    ("sigma_p_low", "prior sigma at the change, Low layer"),
+    ("sigma_p_high", "prior sigma at the change, High layer"),
+    ("a_update", "mean a-update, first window after the change"),
 ]
 DEFAULT_VARIANT = "nrl"
 
@@ -72,6 +77,16 @@ def load(raw):
         )
     if not models:
         sys.exit(f"{raw}: no finished simulate jobs")
+    window = os.path.join(os.path.dirname(os.path.abspath(raw)), "predictors_window.csv")
+    with open(window) as f:
+        rows = {r["job_id"]: r for r in csv.DictReader(f)}
+    for m in models:
+        r = rows.get(m["job_id"])
+        if r is None:
+            sys.exit(f"{window}: no row for job {m['job_id']} (rerun `cargo xtask sweep predictors`)")
+        m["sigma_p_low"] = float(r["sigma_p_0"])
+        m["sigma_p_high"] = float(r["sigma_p_1"])
+        m["a_update"] = float(r["a_update"])
     return models
 
 
@@ -170,7 +185,9 @@ def figure(models, best, out):
                        color=cmap(i / max(1, len(ws) - 1)), label=f"w = {w:g}", alpha=0.8)
         rho, p = stats.spearmanr([m[best] for m in ms], [m["p_i"] for m in ms])
         ax.set_title(f"gradient {variant}: {len(ms)} models, Spearman rho {rho:+.2f}")
-        ax.set_xlabel(name)
+        if best.startswith("sigma") or best == "a_update":
+            ax.set_xscale("log")
+        ax.set_xlabel(name + (" (log scale)" if ax.get_xscale() == "log" else ""))
         ax.set_ylabel("Sim p(I)")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
@@ -220,9 +237,9 @@ def main():
         "`python3 docs/fidelity50/predictors.py`.\n"
     )
     lines.append("## Spearman's rho with Sim p(I)\n")
-    lines.append("Pooled: every model (both variants, all profiles), Holm over the 4 predictors. "
-                 "Within profile: the models of one profile (both variants), Holm over the 12 "
-                 "within-profile tests.\n")
+    lines.append(f"Pooled: every model (both variants, all profiles), Holm over the {len(PREDICTORS)} "
+                 "predictors. Within profile: the models of one profile (both variants), Holm over "
+                 f"the {3 * len(PREDICTORS)} within-profile tests.\n")
     lines.append("| predictor | scope | n | rho | p | Holm p |")
     lines.append("|---|---|---|---|---|---|")
     for r in rows:
@@ -252,10 +269,11 @@ def main():
         )
     lines.append("")
     lines.append(
-        "Not computed: the plan's predictors \"the prior's sigma at the steps where the evidence "
-        "changes\" and \"the mean size of the regression's a-updates over the first window after "
-        "the change\" (the simulate job does not record them), and the fidelity-w grid's models "
-        "(their committed per-seed table has no final KL).\n"
+        "The prior's sigma is the mean over a layer's units of Eq. 4's sigma at the window-end "
+        "state of the first call given the new evidence; the a-update is the mean absolute "
+        "change of the window's a-variables by one call's regression, over the W calls after the "
+        "change; both averaged over the job's 6 pairs and its regression seeds. Not computed: "
+        "the fidelity-w grid's models (their committed per-seed table has no final KL).\n"
     )
     write_atomic(os.path.join(args.out, "predictors.md"), "\n".join(lines))
     print(f"wrote predictors.md, predictors.csv, predictors.png, predictors.svg ({len(models)} models)")

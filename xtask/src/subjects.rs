@@ -70,6 +70,18 @@ fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
     Ok(out)
 }
 
+/// `KEY=VALUE` arguments of `--select` as pairs.
+pub fn parse_select(select: &[String]) -> Result<Vec<(String, String)>, String> {
+    select
+        .iter()
+        .map(|kv| {
+            kv.split_once('=')
+                .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
+                .ok_or_else(|| format!("--select `{kv}`: must be KEY=VALUE"))
+        })
+        .collect()
+}
+
 /// Runs one `subjects` subcommand.
 pub fn subjects(cmd: SubjectsCmd) -> Res {
     use experiment::sim::human::population::PopulationSpec;
@@ -95,14 +107,7 @@ pub fn subjects(cmd: SubjectsCmd) -> Res {
             threads,
         } => {
             use experiment::sweep::subjects::{run_subjects, SubjectsConfig};
-            let select = select
-                .iter()
-                .map(|kv| {
-                    kv.split_once('=')
-                        .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
-                        .ok_or_else(|| format!("--select `{kv}`: must be KEY=VALUE"))
-                })
-                .collect::<Result<Vec<_>, _>>()?;
+            let select = parse_select(&select)?;
             let cfg = SubjectsConfig {
                 population,
                 sweep,

@@ -57,6 +57,23 @@ pub enum SweepCmd {
         #[arg(long)]
         strict: bool,
     },
+    /// The regression-time predictors of compliance of every finished simulate job (issue 23
+    /// section 3): the prior's sigma where the evidence changes and the mean size of the
+    /// a-updates over the first window after it, with each job's own simulate settings, as CSV.
+    Predictors {
+        /// The sweep's output directory (its `sim/<job>/manifest.json` and `train/<id>/run/`).
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+        /// A grid value the jobs must have, `KEY=VALUE` (repeatable).
+        #[arg(long = "select", value_name = "KEY=VALUE")]
+        select: Vec<String>,
+        /// The CSV to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+    },
 }
 
 /// Runs one `sweep` subcommand.
@@ -180,6 +197,21 @@ pub fn sweep(cmd: SweepCmd) -> Res {
         SweepCmd::Status { dir, out } => {
             let dir = dir.or(out).ok_or("sweep status: give the directory")?;
             println!("{}", jobs::status(&dir)?)
+        }
+        SweepCmd::Predictors {
+            dir,
+            select,
+            out,
+            threads,
+        } => {
+            let select = crate::subjects::parse_select(&select)?;
+            let t0 = std::time::Instant::now();
+            let n = experiment::sweep::predictors::run_predictors(&dir, &select, &out, threads)?;
+            println!(
+                "wrote {} ({n} jobs, {:.0} s)",
+                out.display(),
+                t0.elapsed().as_secs_f64()
+            );
         }
         SweepCmd::Merge { dir, strict } => {
             let r = experiment::sweep::merge(&dir)?;

@@ -748,3 +748,29 @@ fn the_kernel_path_is_chosen_by_pvrnn_kernels_and_every_path_trains_the_same_mod
     }
     assert!(models.iter().all(|m| m == &models[0]), "portable vs {best}");
 }
+
+/// `sweep predictors`: a directory that is no sweep and a `--select` that is no pair fail
+/// naming the problem, and no CSV is written.
+#[test]
+fn sweep_predictors_errors_name_the_problem() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("p.csv");
+    let o = out.to_str().unwrap();
+    let missing = tmp.path().join("no-sweep");
+    fails(
+        &xtask(
+            tmp.path(),
+            &["sweep", "predictors", missing.to_str().unwrap(), "--out", o],
+        ),
+        1,
+        &["no-sweep/sim"],
+    );
+    fs::create_dir_all(tmp.path().join("empty/sim")).unwrap();
+    let empty = tmp.path().join("empty");
+    let args = ["sweep", "predictors", empty.to_str().unwrap(), "--out", o];
+    fails(&xtask(tmp.path(), &args), 1, &["no finished job"]);
+    let mut bad = args.to_vec();
+    bad.extend(["--select", "network.gradient"]);
+    fails(&xtask(tmp.path(), &bad), 1, &["must be KEY=VALUE"]);
+    assert!(!out.exists());
+}

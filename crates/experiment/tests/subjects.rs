@@ -21,10 +21,10 @@ fn rows(text: &str) -> Vec<Vec<String>> {
         .collect()
 }
 
-#[test]
-fn subjects_rerun_the_sweeps_human_trials_per_subject_and_resume() {
-    let tmp = tempfile::tempdir().unwrap();
-    let grid_path = tmp.path().join("tiny.toml");
+/// A sweep of the three profiles of training seed 1, tiny (10 epochs, 12 steps), with the
+/// given preroll and regression window, run into `tmp/sweep`.
+fn tiny_sweep(tmp: &std::path::Path, preroll: usize, window: usize) -> PathBuf {
+    let grid_path = tmp.join("tiny.toml");
     std::fs::write(
         &grid_path,
         format!(
@@ -37,11 +37,11 @@ log_every = 10
 checkpoint_every = 10
 [base.simulate]
 steps = 12
-preroll = 4
+preroll = {preroll}
 seeds = 1
 protocol_trials = 3
 [base.simulate.regressor]
-window = 6
+window = {window}
 iterations = 2
 
 [axes]
@@ -53,12 +53,48 @@ profile = ["rigid", "mod", "flex"]
     )
     .unwrap();
     let grid = Grid::load(&grid_path).unwrap();
-    let sweep = tmp.path().join("sweep");
+    let sweep = tmp.join("sweep");
     let mut opts = RunOptions::new(&sweep);
     opts.jobs = 2;
     opts.progress = false;
     let r = run_grid(&grid, &opts).unwrap();
     assert!(r.failed.is_empty(), "{:?}", r.failed);
+    sweep
+}
+
+/// `sweep predictors` on a finished sweep: one row per selected job with its grid values, one
+/// prior sigma per layer and the a-update, all finite, the a-update positive.
+#[test]
+fn predictors_measure_every_selected_job() {
+    use experiment::sweep::predictors::run_predictors;
+    let tmp = tempfile::tempdir().unwrap();
+    let sweep = tiny_sweep(tmp.path(), 6, 6);
+    let out = tmp.path().join("p.csv");
+    assert_eq!(run_predictors(&sweep, &[], &out, 2).unwrap(), 3);
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(
+        text.lines().next(),
+        Some("job_id,train_id,profile,train.seed,sigma_p_0,sigma_p_1,a_update")
+    );
+    let rows = rows(&text);
+    assert_eq!(rows.len(), 3);
+    for r in &rows {
+        let v: Vec<f64> = r[4..].iter().map(|x| x.parse().unwrap()).collect();
+        assert!(v.iter().all(|x| x.is_finite() && *x > 0.0), "{r:?}");
+    }
+    let sel = [("profile".to_string(), "rigid".to_string())];
+    assert_eq!(run_predictors(&sweep, &sel, &out, 1).unwrap(), 1);
+    let short = [("simulate.preroll".to_string(), "1".to_string())];
+    let err = run_predictors(&sweep, &short, &out, 1)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no finished job"), "{err}");
+}
+
+#[test]
+fn subjects_rerun_the_sweeps_human_trials_per_subject_and_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sweep = tiny_sweep(tmp.path(), 4, 6);
 
     // Two subjects; the first is given the default human, whose trials the sweep ran.
     let mut pop = PopulationSpec {

@@ -13,6 +13,7 @@
 pub mod grid;
 pub mod jobs;
 pub mod merge;
+pub mod predictors;
 pub mod subjects;
 pub mod summary;
 

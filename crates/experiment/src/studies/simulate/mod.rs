@@ -8,6 +8,7 @@
 //! Documentation: `docs/simulation.md`.
 
 mod config;
+mod predictors;
 mod results;
 mod runs;
 mod study;
@@ -22,6 +23,7 @@ pub use config::{
     validate_preroll, Intentions, RegressW, SimOptions, DEFAULT_PREROLL, EVIDENCE,
     GENERATION_STEPS, INTENTION, MAX_PREROLL,
 };
+pub use predictors::{model_predictors, window_predictors, WindowPredictors};
 pub use results::{pair_results, recordings, sim_row, PairResult};
 pub use runs::{
     playback_posture, run_specs, run_specs_recorded, simulate_run, simulate_run_cfg,

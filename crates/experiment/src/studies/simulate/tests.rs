@@ -134,3 +134,57 @@ fn median_of_even_and_odd() {
     assert_eq!(median(&mut [4, 1, 3, 2]), Some(2.5));
     assert_eq!(median(&mut []), None);
 }
+
+/// The regression-time predictors on an untrained model: a preroll shorter than the window is
+/// refused naming it; sigma_p is one finite positive value per layer; the a-updates are
+/// Adam's (about proportional to its step size: 100 times the step gives more than 10 times
+/// the update, and a positive one).
+#[test]
+fn window_predictors_measure_the_first_window_after_the_change() {
+    use mtrnn_cells::model_file::Model;
+    use mtrnn_cells::regress::RegressorConfig;
+    use mtrnn_cells::{AVars, Network, NetworkConfig};
+    use pvrnn_core::{rng_from_seed, AdamConfig, SoftmaxCode};
+    let mut rng = rng_from_seed(4);
+    let code = SoftmaxCode::with_defaults(torobo_model::learned_joints()).unwrap();
+    let net = Network::<f32>::new(NetworkConfig::paper(0.001), code, &mut rng).unwrap();
+    let mut a = AVars::zeros(net.config(), 3, 30);
+    a.init(net.config(), &mut rng);
+    let labels: Vec<String> = EVIDENCE.iter().map(|s| s.to_string()).collect();
+    let model = Model {
+        net: net.clone(),
+        a,
+        labels,
+    };
+    let wave = |phase: f64| -> Vec<f64> {
+        (0..30)
+            .flat_map(|t| {
+                net.code().joints().iter().enumerate().map(move |(j, s)| {
+                    let u = 0.5 + 0.3 * (0.3 * t as f64 + phase + 0.2 * j as f64).sin();
+                    s.min + u * (s.max - s.min)
+                })
+            })
+            .collect()
+    };
+    let (own, ev) = (wave(0.0), wave(2.0));
+    let cfg = |alpha: f64| RegressorConfig {
+        adam: AdamConfig {
+            alpha,
+            ..RegressorConfig::default().adam
+        },
+        ..Default::default()
+    };
+    let err = window_predictors(&model, &own, &ev, 19, &cfg(0.1)).unwrap_err();
+    assert!(err.to_string().contains("preroll"), "{err}");
+    let big = window_predictors(&model, &own, &ev, 20, &cfg(0.1)).unwrap();
+    let small = window_predictors(&model, &own, &ev, 20, &cfg(0.001)).unwrap();
+    assert_eq!(big.sigma_p.len(), 2);
+    assert!(
+        big.sigma_p.iter().all(|s| s.is_finite() && *s > 0.0),
+        "{big:?}"
+    );
+    assert!(small.a_update > 0.0, "{small:?}");
+    assert!(big.a_update > 10.0 * small.a_update, "{big:?} vs {small:?}");
+    let both = model_predictors(&model, &[own.clone(), ev.clone(), own], 20, 0..1, &cfg(0.1));
+    assert_eq!(both.unwrap().sigma_p.len(), 2);
+}
