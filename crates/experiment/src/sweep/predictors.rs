@@ -4,25 +4,20 @@
 //! ([`crate::studies::simulate::model_predictors`]), with the job's own simulate settings
 //! (preroll, regression seeds, regressor), on its trained model read in place.
 
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-
-use serde_json::Value as Json;
 
 use crate::error::Error;
 use crate::io::atomic::write_atomic;
 use crate::jobs::models::load_run_model;
 use crate::jobs::pool::par_map;
 use crate::studies::simulate::{model_predictors, recordings};
+use crate::sweep::jobs::{train_dir, JobManifest, JobStatus, Stage, MANIFEST};
 use crate::sweep::SimulateConfig;
 
-/// One finished simulate job of the sweep.
+/// One finished simulate job of the sweep: its manifest and its simulate stage.
 struct Job {
-    job_id: String,
-    train_id: String,
-    values: BTreeMap<String, String>,
-    dataset: PathBuf,
+    manifest: JobManifest,
     simulate: SimulateConfig,
 }
 
@@ -31,49 +26,32 @@ fn bad(what: &Path, why: impl Into<String>) -> Error {
 }
 
 /// The finished simulate jobs of `sweep` whose grid values match every `select` pair, in the
-/// order of their directories' names.
+/// order of their directories' names. A manifest that does not parse is an error naming it.
 fn jobs(sweep: &Path, select: &[(String, String)]) -> Result<Vec<Job>, Error> {
     let sim = sweep.join("sim");
     let mut paths: Vec<PathBuf> = std::fs::read_dir(&sim)
         .map_err(Error::io(&sim))?
-        .filter_map(|e| e.ok().map(|e| e.path().join("manifest.json")))
+        .filter_map(|e| e.ok().map(|e| e.path().join(MANIFEST)))
         .filter(|p| p.is_file())
         .collect();
     paths.sort();
     let mut out = Vec::new();
     for path in paths {
         let text = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
-        let m: Json = serde_json::from_str(&text).map_err(|e| bad(&path, e.to_string()))?;
-        if m["status"] != "done" {
+        let manifest: JobManifest =
+            serde_json::from_str(&text).map_err(|e| bad(&path, e.to_string()))?;
+        if manifest.stage != Stage::Simulate || manifest.status != JobStatus::Done {
             continue;
         }
-        let values: BTreeMap<String, String> = m["values"]
-            .as_object()
-            .ok_or_else(|| bad(&path, "no `values` object"))?
+        if !select
             .iter()
-            .map(|(k, v)| (k.clone(), v.as_str().map_or(v.to_string(), str::to_string)))
-            .collect();
-        if !select.iter().all(|(k, v)| values.get(k) == Some(v)) {
+            .all(|(k, v)| manifest.values.get(k) == Some(v))
+        {
             continue;
         }
-        let simulate: SimulateConfig = serde_json::from_value(m["config"]["simulate"].clone())
+        let simulate: SimulateConfig = serde_json::from_value(manifest.config["simulate"].clone())
             .map_err(|e| bad(&path, format!("config.simulate: {e}")))?;
-        let field = |k: &str| {
-            m[k].as_str()
-                .map(str::to_string)
-                .ok_or_else(|| bad(&path, format!("no `{k}`")))
-        };
-        out.push(Job {
-            job_id: field("job_id")?,
-            train_id: field("train_id")?,
-            values,
-            dataset: PathBuf::from(
-                m["config"]["dataset"]
-                    .as_str()
-                    .unwrap_or("datasets/primitives"),
-            ),
-            simulate,
-        });
+        out.push(Job { manifest, simulate });
     }
     Ok(out)
 }
@@ -94,22 +72,29 @@ pub fn run_predictors(
             format!("no finished job with {select:?}"),
         ));
     }
-    let keys: Vec<String> = jobs[0].values.keys().cloned().collect();
+    let keys: Vec<String> = jobs[0].manifest.values.keys().cloned().collect();
     let done = std::sync::atomic::AtomicUsize::new(0);
     let rows = par_map(
         &jobs,
         threads,
         |j| {
-            let dir = sweep.join("train").join(&j.train_id).join("run");
-            let model = load_run_model(&dir)?;
-            let recorded = recordings(&model, &j.dataset)?;
+            let m = &j.manifest;
+            let model = load_run_model(&train_dir(sweep, &m.train_id).join("run"))?;
+            let dataset = m.config["dataset"]
+                .as_str()
+                .unwrap_or(crate::io::DEFAULT_DATASET);
+            let recorded = recordings(&model, Path::new(dataset))?;
             let s = &j.simulate;
-            let base = mtrnn_cells::regress::RegressorConfig {
-                burn_in: s.burn_in,
-                ..s.regressor.clone()
-            };
+            let pairs = s.intentions.pairs();
             let seeds = s.seed_base..s.seed_base + s.seeds;
-            model_predictors(&model, &recorded, s.preroll, seeds, &base)
+            model_predictors(
+                &model,
+                &recorded,
+                &pairs,
+                s.preroll,
+                seeds,
+                &s.study_regressor(),
+            )
         },
         || {
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
@@ -126,9 +111,10 @@ pub fn run_predictors(
     }
     csv.push_str(",a_update\n");
     for (j, r) in jobs.iter().zip(&rows) {
-        write!(csv, "{},{}", j.job_id, j.train_id).expect("a String");
+        let m = &j.manifest;
+        write!(csv, "{},{}", m.job_id, m.train_id).expect("a String");
         for k in &keys {
-            write!(csv, ",{}", j.values.get(k).map_or("", String::as_str)).expect("a String");
+            write!(csv, ",{}", m.values.get(k).map_or("", String::as_str)).expect("a String");
         }
         for s in &r.sigma_p {
             write!(csv, ",{s}").expect("a String");

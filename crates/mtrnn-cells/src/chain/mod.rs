@@ -116,7 +116,8 @@ pub(crate) fn chain<T: Real, P: Forward<T>>(
 ) -> Vec<Layer<T>> {
     assert!(
         P::SEQS.is_none_or(|n| n == seqs),
-        "sequences of the strategy"
+        "the product strategy runs {:?} sequences, not {seqs}",
+        P::SEQS
     );
     let cfg = net.config();
     cfg.layers
@@ -148,11 +149,6 @@ impl<T: Real> Chains<T> {
         seqs: usize,
         steps: usize,
     ) -> Self {
-        assert!(
-            P::SEQS.is_none_or(|n| n == seqs),
-            "the product strategy runs {:?} sequences, not {seqs}",
-            P::SEQS
-        );
         let prior = match prior_mode {
             PriorMode::SamePath => Vec::new(),
             PriorMode::FreeRunning => chain::<T, P>(net, steps, seqs, true),

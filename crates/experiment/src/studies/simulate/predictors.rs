@@ -79,12 +79,13 @@ pub fn window_predictors(
     })
 }
 
-/// [`window_predictors`] averaged over every pair (intention, evidence) with `intention !=
-/// evidence` of [`EVIDENCE`] and the regression seeds `seeds`; `recorded` holds the model's
-/// recordings in [`EVIDENCE`] order.
+/// [`window_predictors`] averaged over the (intention, evidence) `pairs` (indices into
+/// [`EVIDENCE`], e.g. [`super::Intentions::pairs`]) and the regression seeds `seeds`;
+/// `recorded` holds the model's recordings in [`EVIDENCE`] order.
 pub fn model_predictors(
     model: &Model,
     recorded: &[Vec<f64>],
+    pairs: &[(usize, usize)],
     preroll: usize,
     seeds: std::ops::Range<u64>,
     base: &RegressorConfig,
@@ -94,27 +95,26 @@ pub fn model_predictors(
         a_update: 0.0,
     };
     let mut n = 0usize;
-    for (i, label) in EVIDENCE.iter().enumerate() {
+    for &(i, h) in pairs {
+        let label = EVIDENCE[i];
         let intention = model
             .labels
             .iter()
             .position(|l| l == label)
             .ok_or_else(|| Error::value("intention", format!("'{label}' not trained")))?;
-        for h in (0..EVIDENCE.len()).filter(|&h| h != i) {
-            for seed in seeds.clone() {
-                let cfg = RegressorConfig {
-                    intention,
-                    seed,
-                    ..base.clone()
-                };
-                let p = window_predictors(model, &recorded[i], &recorded[h], preroll, &cfg)?;
-                sum.sigma_p
-                    .iter_mut()
-                    .zip(&p.sigma_p)
-                    .for_each(|(s, v)| *s += v);
-                sum.a_update += p.a_update;
-                n += 1;
-            }
+        for seed in seeds.clone() {
+            let cfg = RegressorConfig {
+                intention,
+                seed,
+                ..base.clone()
+            };
+            let p = window_predictors(model, &recorded[i], &recorded[h], preroll, &cfg)?;
+            sum.sigma_p
+                .iter_mut()
+                .zip(&p.sigma_p)
+                .for_each(|(s, v)| *s += v);
+            sum.a_update += p.a_update;
+            n += 1;
         }
     }
     let n = n.max(1) as f64;

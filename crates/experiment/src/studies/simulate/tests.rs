@@ -185,6 +185,8 @@ fn window_predictors_measure_the_first_window_after_the_change() {
     );
     assert!(small.a_update > 0.0, "{small:?}");
     assert!(big.a_update > 10.0 * small.a_update, "{big:?} vs {small:?}");
-    let both = model_predictors(&model, &[own.clone(), ev.clone(), own], 20, 0..1, &cfg(0.1));
+    let recorded = [own.clone(), ev.clone(), own];
+    let pairs = Intentions::All.pairs();
+    let both = model_predictors(&model, &recorded, &pairs, 20, 0..1, &cfg(0.1));
     assert_eq!(both.unwrap().sigma_p.len(), 2);
 }
