@@ -311,7 +311,8 @@ def strip(models, seeds, out):
                                edgecolor="black", zorder=3, label="paper" if i == 0 else None)
             ax.set_xticks(range(3), [NAMES[p] for p in PROFILES])
             ax.set_title(f"{OUTCOMES[o]}: {VNAME[v]}, n = {len(ss)} seeds", fontsize=9)
-            ax.legend(fontsize=8)
+            if o != "human":
+                ax.legend(fontsize=8)
             ax = axes[1][col]
             pairs = [("flex", "rigid"), ("mod", "rigid"), ("flex", "mod")]
             for i, (a, b) in enumerate(pairs):
@@ -328,6 +329,30 @@ def strip(models, seeds, out):
         for ext in ("png", "svg"):
             fig.savefig(os.path.join(out, f"strip_{o}.{ext}"), dpi=110)
         plt.close(fig)
+
+
+def exploratory():
+    """Plan section 4, descriptive: the exploratory seeds beside the confirmatory ones (no test).
+
+    Seeds 1-10 from docs/fidelity/default/per_seed.csv (the spec's regression pass); seeds
+    11-20 were measured for issue 23 and only their summary is on record (the issue's table)."""
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "fidelity", "default", "per_seed.csv")
+    try:
+        rows = [r for r in csv.DictReader(open(path)) if r["simulate.regressor.pass"] == "spec"]
+    except OSError:
+        return ""
+    by = {(r["profile"], int(r["train_seed"])): r for r in rows}
+    seeds = sorted({s for _, s in by if all((p, s) in by for p in PROFILES)})
+    lines = [f"\n### Exploratory seeds (default model, never pooled with the above)\n",
+             "| seeds | outcome | rigid | moderate | flexible | flexible - rigid (paired) |", "|---|---|---|---|---|---|"]
+    for col, oname in (("p_i", "Sim p(I)"), ("protocol_p_i", "Protocol Sim p(I)")):
+        x = {p: np.array([float(by[(p, s)][col]) for s in seeds]) for p in PROFILES}
+        r = paired(x["flex"] - x["rigid"])
+        lines.append(f"| {seeds[0]}-{seeds[-1]} ({len(seeds)}) | {oname} | " +
+                     " | ".join(f"{x[p].mean():.3f}" for p in PROFILES) +
+                     f" | {r['mean']:+.3f} [{r['lo']:+.3f}, {r['hi']:+.3f}], t = {r['t']:.2f} |")
+    lines.append("| 11-20 (10; issue 23) | Protocol Sim p(I) | 0.639 | 0.680 | 0.762 | +0.123 [-0.043, +0.289], t = 1.68 |")
+    return "\n".join(lines)
 
 
 def fmt_test(r):
@@ -369,7 +394,7 @@ def main():
             "## Primary family P (Holm over 4)", "", head] + [fmt_test(r) for r in tests["P"]] + \
            ["", "## Secondary family S (Holm over 16)", "", head] + [fmt_test(r) for r in tests["S"]] + \
            ["", "## Verdicts (section 5)", ""] + [f"- {k}: **{v}**" for k, v in verdicts(tests).items()] + \
-           ["", "## Descriptive", describe(models, seeds)]
+           ["", "## Descriptive", describe(models, seeds), exploratory()]
     open(os.path.join(out, "tests.md"), "w").write("\n".join(text) + "\n")
     open(os.path.join(out, "variance.md"), "w").write(
         "# Variance components (docs/fidelity-plan.md section 6)\n\n" +
