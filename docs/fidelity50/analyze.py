@@ -26,7 +26,10 @@ VARIANTS = ["nrl", "exact"]
 VNAME = {"nrl": "default (free-running, NRL's gradient)", "exact": "exact (free-running, exact gradient)"}
 SEEDS = list(range(21, 71))
 PAPER = {"sim": {"rigid": 0.466, "mod": 0.761, "flex": 0.843},
-         "effort": {"rigid": 1.84, "mod": 1.83, "flex": 1.97}}
+         "effort": {"rigid": 1.84, "mod": 1.83, "flex": 1.97},
+         # Table II, trials 1-3 with the one subject: the mean of the three trials
+         "human": {"rigid": (0.122 + 0.274 + 0.302) / 3, "mod": (0.562 + 0.705 + 0.590) / 3,
+                   "flex": (0.245 + 0.394 + 0.405) / 3}}
 OUTCOMES = {
     "sim": "Sim p(I)",
     "proto": "Protocol Sim p(I)",
@@ -305,14 +308,13 @@ def strip(models, seeds, out):
                 if len(x) > 1:
                     h = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
                     ax.errorbar(i + 0.3, x.mean(), yerr=h, fmt="o", color="black", capsize=4)
-                key = "effort" if o == "effort" else "sim"
-                if o in ("sim", "proto", "effort"):
+                key = o if o in ("effort", "human") else "sim"
+                if o in ("sim", "proto", "effort", "human"):
                     ax.scatter([i + 0.3], [PAPER[key][p]], marker="*", s=120, color="gold",
                                edgecolor="black", zorder=3, label="paper" if i == 0 else None)
             ax.set_xticks(range(3), [NAMES[p] for p in PROFILES])
             ax.set_title(f"{OUTCOMES[o]}: {VNAME[v]}, n = {len(ss)} seeds", fontsize=9)
-            if o != "human":
-                ax.legend(fontsize=8)
+            ax.legend(fontsize=8)
             ax = axes[1][col]
             pairs = [("flex", "rigid"), ("mod", "rigid"), ("flex", "mod")]
             for i, (a, b) in enumerate(pairs):
