@@ -1,26 +1,37 @@
-//! The paper's headline behaviour on committed models of the default study: the meta-prior
-//! `w` shapes cognitive compliance. The three models (`tests/fixtures/models/`, training seed
-//! and provenance in their README) were trained by `cargo xtask train --all` with the study's
-//! default (the paper's network as NRL computes it); a change that erases the effect in error
-//! regression, or a default that no longer matches these models, fails here. The full
-//! measurement over training seeds is `docs/fidelity.md`.
+//! What the confirmatory study (docs/fidelity.md, "The confirmatory study"; 50 training seeds per
+//! profile and variant, declared in docs/fidelity-plan.md) established, guarded on committed
+//! models (`tests/fixtures/models/`, provenance in their README):
+//!
+//! - the default model (free-running prior, NRL's gradient): the flexible agent is more
+//!   compliant than the rigid one (P1, P2); the place of the moderate agent is not resolved, so
+//!   it is not asserted;
+//! - the exact-gradient variant: the paper's order rigid < moderate < flexible (P3, P4, S3-S8).
+//!
+//! A change that erases either effect in error regression, or a default that no longer matches
+//! the default models, fails here. One model set per variant is a guard, not evidence.
 
 use experiment::jobs::train::TrainFile;
 use experiment::paper::Profile;
 use experiment::studies::simulate::{measure, nearest_primitive, simulate_run_cfg, EVIDENCE};
 use mtrnn_cells::model_file::{load_model, Model};
 use mtrnn_cells::regress::RegressorConfig;
+use mtrnn_cells::{GradientMode, PriorMode};
 use std::path::{Path, PathBuf};
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/models")
 }
 
-fn models() -> Vec<Model> {
+/// The three profiles' models in `dir` (relative to the fixtures).
+fn models_in(dir: &str) -> Vec<Model> {
     Profile::ALL
         .iter()
-        .map(|p| load_model(fixtures().join(format!("{p}.bin"))).unwrap())
+        .map(|p| load_model(fixtures().join(dir).join(format!("{p}.bin"))).unwrap())
         .collect()
+}
+
+fn models() -> Vec<Model> {
+    models_in("")
 }
 
 fn recordings(m: &Model) -> Vec<Vec<f64>> {
@@ -87,21 +98,46 @@ fn committed_models_are_the_study_default() {
 }
 
 #[test]
+fn exact_models_are_the_confirmatory_variant() {
+    for (m, (p, w)) in models_in("exact")
+        .iter()
+        .zip(Profile::ALL.map(|p| (p, p.w())))
+    {
+        let c = m.net.config();
+        assert_eq!(
+            (c.prior, c.gradient),
+            (PriorMode::FreeRunning, GradientMode::Exact),
+            "{p}"
+        );
+        assert!(c.layers.iter().all(|l| l.w == w), "{p}: w");
+        assert_eq!(m.labels, EVIDENCE, "{p}: labels");
+    }
+}
+
+#[test]
 fn the_rigid_agent_resists_a_change_of_primitive_more_than_the_flexible_one() {
     let c = compliance(&models());
-    let [(rigid, rigid_lat), (moderate, _), (flex, flex_lat)] = [c[0], c[1], c[2]];
+    let [(rigid, rigid_lat), _, (flex, flex_lat)] = [c[0], c[1], c[2]];
     // Measured: p(I) 0.286 / 0.553 / 0.793, latency 72 / 45 / 22.5 steps.
-    eprintln!("p(I) after the preroll and mean latency: {c:?}");
+    eprintln!("default model, p(I) after the preroll and mean latency: {c:?}");
     assert!(
         rigid + 0.2 < flex,
         "p(I): rigid {rigid:.3} is not clearly below flexible {flex:.3}"
     );
     assert!(
-        rigid + 0.1 < moderate && moderate + 0.1 < flex,
-        "p(I) not in the paper's order: {rigid:.3} / {moderate:.3} / {flex:.3}"
-    );
-    assert!(
         rigid_lat > flex_lat + 10.0,
         "latency: rigid {rigid_lat:.1} steps is not clearly above flexible {flex_lat:.1}"
+    );
+}
+
+#[test]
+fn with_the_exact_gradient_the_three_profiles_are_in_the_paper_order() {
+    let c = compliance(&models_in("exact"));
+    let [(rigid, _), (moderate, _), (flex, _)] = [c[0], c[1], c[2]];
+    // Measured: p(I) 0.138 / 0.456 / 0.718, latency 86 / 55 / 29 steps.
+    eprintln!("exact gradient, p(I) after the preroll and mean latency: {c:?}");
+    assert!(
+        rigid + 0.1 < moderate && moderate + 0.1 < flex,
+        "p(I) not in the paper's order: {rigid:.3} / {moderate:.3} / {flex:.3}"
     );
 }
