@@ -308,10 +308,9 @@ def strip(models, seeds, out):
                 if len(x) > 1:
                     h = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
                     ax.errorbar(i + 0.3, x.mean(), yerr=h, fmt="o", color="black", capsize=4)
-                key = o if o in ("effort", "human") else "sim"
-                if o in ("sim", "proto", "effort", "human"):
-                    ax.scatter([i + 0.3], [PAPER[key][p]], marker="*", s=120, color="gold",
-                               edgecolor="black", zorder=3, label="paper" if i == 0 else None)
+                key = "sim" if o == "proto" else o
+                ax.scatter([i + 0.3], [PAPER[key][p]], marker="*", s=120, color="gold",
+                           edgecolor="black", zorder=3, label="paper" if i == 0 else None)
             ax.set_xticks(range(3), [NAMES[p] for p in PROFILES])
             ax.set_title(f"{OUTCOMES[o]}: {VNAME[v]}, n = {len(ss)} seeds", fontsize=9)
             ax.legend(fontsize=8)
@@ -345,7 +344,7 @@ def exploratory():
         return ""
     by = {(r["profile"], int(r["train_seed"])): r for r in rows}
     seeds = sorted({s for _, s in by if all((p, s) in by for p in PROFILES)})
-    lines = [f"\n### Exploratory seeds (default model, never pooled with the above)\n",
+    lines = ["\n### Exploratory seeds (default model, never pooled with the above)\n",
              "| seeds | outcome | rigid | moderate | flexible | flexible - rigid (paired) |", "|---|---|---|---|---|---|"]
     for col, oname in (("p_i", "Sim p(I)"), ("protocol_p_i", "Protocol Sim p(I)")):
         x = {p: np.array([float(by[(p, s)][col]) for s in seeds]) for p in PROFILES}

@@ -81,37 +81,31 @@ fn compliance(models: &[Model]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-#[test]
-fn committed_models_are_the_study_default() {
-    let want = TrainFile::default();
-    for (m, (p, w)) in models().iter().zip(Profile::ALL.map(|p| (p, p.w()))) {
+/// Each model is its profile's: the variant `(prior, gradient)`, the default's layer count, the
+/// profile's `w` in every layer, the study's labels.
+fn assert_profiles(models: &[Model], variant: (PriorMode, GradientMode)) {
+    let layers = TrainFile::default().network.layers.len();
+    for (m, (p, w)) in models.iter().zip(Profile::ALL.map(|p| (p, p.w()))) {
         let c = m.net.config();
-        assert_eq!(
-            (c.prior, c.gradient),
-            (want.network.prior, want.network.gradient),
-            "{p}"
-        );
-        assert_eq!(c.layers.len(), want.network.layers.len(), "{p}");
+        assert_eq!((c.prior, c.gradient), variant, "{p}");
+        assert_eq!(c.layers.len(), layers, "{p}");
         assert!(c.layers.iter().all(|l| l.w == w), "{p}: w");
         assert_eq!(m.labels, EVIDENCE, "{p}: labels");
     }
 }
 
 #[test]
+fn committed_models_are_the_study_default() {
+    let want = TrainFile::default().network;
+    assert_profiles(&models(), (want.prior, want.gradient));
+}
+
+#[test]
 fn exact_models_are_the_confirmatory_variant() {
-    for (m, (p, w)) in models_in("exact")
-        .iter()
-        .zip(Profile::ALL.map(|p| (p, p.w())))
-    {
-        let c = m.net.config();
-        assert_eq!(
-            (c.prior, c.gradient),
-            (PriorMode::FreeRunning, GradientMode::Exact),
-            "{p}"
-        );
-        assert!(c.layers.iter().all(|l| l.w == w), "{p}: w");
-        assert_eq!(m.labels, EVIDENCE, "{p}: labels");
-    }
+    assert_profiles(
+        &models_in("exact"),
+        (PriorMode::FreeRunning, GradientMode::Exact),
+    );
 }
 
 #[test]
